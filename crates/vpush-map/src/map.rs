@@ -1,0 +1,312 @@
+//! The 2.5D occupancy height map: a log-odds layer, an observed mask, a height layer and a label layer.
+
+use serde::{Deserialize, Serialize};
+
+use crate::{CellRect, GridGeometry, HeightUpdate, MapConfig, MapError, LABEL_NONE};
+
+/// What is known about a cell.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CellState {
+    /// Never observed.
+    Unknown,
+    /// Observed, p < 0.5 - tau_unknown.
+    Free,
+    /// Observed, p > 0.5 + tau_unknown.
+    Occupied,
+    /// Observed, but p within tau_unknown of 0.5.
+    Uncertain,
+}
+
+/// Cell counts by state over a region.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct StateCounts {
+    /// Never-observed cells.
+    pub unknown: usize,
+    /// Free cells.
+    pub free: usize,
+    /// Occupied cells.
+    pub occupied: usize,
+    /// Observed but uncertain cells.
+    pub uncertain: usize,
+}
+
+impl StateCounts {
+    /// All cells counted.
+    pub fn total(&self) -> usize {
+        self.unknown + self.free + self.occupied + self.uncertain
+    }
+}
+
+/// The map. See DESIGN.md: square cells, OctoMap log-odds, max height, label of the highest hit.
+#[derive(Clone, Debug)]
+pub struct OccupancyHeightMap {
+    pub(crate) config: MapConfig,
+    pub(crate) grid: GridGeometry,
+    pub(crate) evaluation: CellRect,
+    /// Log-odds of occupancy; 0 where never observed.
+    pub(crate) log_odds: Vec<f32>,
+    /// Frames that observed the cell (saturating). Zero means unknown; kept apart from the log-odds so that a
+    /// cell that returns to p = 0.5 is not mistaken for an unobserved one (the reference's p == 0.5 test).
+    pub(crate) observations: Vec<u16>,
+    /// Height above the board top, metres; NaN where never observed.
+    pub(crate) height_m: Vec<f32>,
+    /// Label of the highest hit; [`LABEL_NONE`] where never observed.
+    pub(crate) labels: Vec<u16>,
+    /// Log-odds above which a cell is occupied.
+    occupied_above: f32,
+    /// Log-odds below which a cell is free.
+    free_below: f32,
+    pub(crate) scratch: crate::integrate::FrameScratch,
+}
+
+fn logit(p: f32) -> f32 {
+    (p / (1.0 - p)).ln()
+}
+
+impl OccupancyHeightMap {
+    /// An empty map (every cell unknown) for a configuration, which is validated first.
+    pub fn new(config: MapConfig) -> Result<Self, MapError> {
+        let grid = GridGeometry::from_config(&config)?;
+        let evaluation = grid.cells_with_centres_in(config.evaluation_x_m, config.evaluation_y_m);
+        if evaluation.cell_count() == 0 {
+            return Err(MapError::InvalidConfig("the evaluation region contains no cell centre".into()));
+        }
+        let n = grid.cell_count();
+        Ok(Self {
+            occupied_above: logit(0.5 + config.tau_unknown),
+            free_below: logit(0.5 - config.tau_unknown),
+            config,
+            grid,
+            evaluation,
+            log_odds: vec![0.0; n],
+            observations: vec![0; n],
+            height_m: vec![f32::NAN; n],
+            labels: vec![LABEL_NONE; n],
+            scratch: crate::integrate::FrameScratch::new(n),
+        })
+    }
+
+    /// Forgets everything (all cells unknown), keeping the allocation.
+    pub fn clear(&mut self) {
+        self.log_odds.fill(0.0);
+        self.observations.fill(0);
+        self.height_m.fill(f32::NAN);
+        self.labels.fill(LABEL_NONE);
+    }
+
+    /// The configuration the map was built with.
+    pub fn config(&self) -> &MapConfig {
+        &self.config
+    }
+
+    /// The grid geometry.
+    pub fn grid(&self) -> &GridGeometry {
+        &self.grid
+    }
+
+    /// The cells of the evaluation region (the board interior).
+    pub fn evaluation_region(&self) -> CellRect {
+        self.evaluation
+    }
+
+    /// Log-odds layer, row-major.
+    pub fn log_odds(&self) -> &[f32] {
+        &self.log_odds
+    }
+
+    /// Height above the board top in metres, row-major; NaN where never observed.
+    pub fn height_m(&self) -> &[f32] {
+        &self.height_m
+    }
+
+    /// Label layer, row-major.
+    pub fn labels(&self) -> &[u16] {
+        &self.labels
+    }
+
+    /// Number of frames that observed each cell, row-major.
+    pub fn observation_counts(&self) -> &[u16] {
+        &self.observations
+    }
+
+    /// Occupancy probability of a cell by index: 0.5 where unknown.
+    #[inline]
+    pub fn probability_at(&self, index: usize) -> f32 {
+        1.0 - 1.0 / (1.0 + self.log_odds[index].exp())
+    }
+
+    /// The probability layer, row-major (what the VAE sees).
+    pub fn probability_layer(&self) -> Vec<f32> {
+        (0..self.log_odds.len()).map(|i| self.probability_at(i)).collect()
+    }
+
+    /// State of a cell by index.
+    #[inline]
+    pub fn state_at(&self, index: usize) -> CellState {
+        if self.observations[index] == 0 {
+            return CellState::Unknown;
+        }
+        let l = self.log_odds[index];
+        if l > self.occupied_above {
+            CellState::Occupied
+        } else if l < self.free_below {
+            CellState::Free
+        } else {
+            CellState::Uncertain
+        }
+    }
+
+    /// State of a cell.
+    pub fn state(&self, row: usize, col: usize) -> CellState {
+        self.state_at(self.grid.index(row, col))
+    }
+
+    /// Whether a cell counts as unknown for h(M), by index (uncertain too when so configured).
+    #[inline]
+    pub fn counts_as_unknown(&self, index: usize) -> bool {
+        match self.state_at(index) {
+            CellState::Unknown => true,
+            CellState::Uncertain => self.config.unknown_counts_uncertain,
+            CellState::Free | CellState::Occupied => false,
+        }
+    }
+
+    /// Cell counts by state in a rectangle.
+    pub fn state_counts_in(&self, rect: CellRect) -> StateCounts {
+        let mut counts = StateCounts::default();
+        for row in rect.row_begin..rect.row_end {
+            for col in rect.col_begin..rect.col_end {
+                match self.state_at(self.grid.index(row, col)) {
+                    CellState::Unknown => counts.unknown += 1,
+                    CellState::Free => counts.free += 1,
+                    CellState::Occupied => counts.occupied += 1,
+                    CellState::Uncertain => counts.uncertain += 1,
+                }
+            }
+        }
+        counts
+    }
+
+    /// Cell counts by state in the evaluation region.
+    pub fn state_counts(&self) -> StateCounts {
+        self.state_counts_in(self.evaluation)
+    }
+
+    /// Number of cells of the evaluation region that count as unknown.
+    pub fn unknown_cell_count(&self) -> usize {
+        let counts = self.state_counts();
+        counts.unknown + if self.config.unknown_counts_uncertain { counts.uncertain } else { 0 }
+    }
+
+    /// h(M): the fraction of the evaluation region that is unknown (paper eq. 1; not Shannon entropy).
+    pub fn entropy(&self) -> f32 {
+        self.unknown_cell_count() as f32 / self.evaluation.cell_count() as f32
+    }
+
+    /// Coverage: the fraction of the evaluation region that is known, 1 - h(M).
+    pub fn coverage(&self) -> f32 {
+        1.0 - self.entropy()
+    }
+
+    /// Applies one observation to one cell: the log-odds step, the height and the label.
+    #[inline]
+    pub(crate) fn observe_cell(&mut self, index: usize, top_height_m: f32, label: u16) {
+        let hit = top_height_m > self.config.occupied_height_m;
+        let step = if hit { self.config.log_odds_hit } else { self.config.log_odds_miss };
+        self.log_odds[index] =
+            (self.log_odds[index] + step).clamp(self.config.log_odds_min, self.config.log_odds_max);
+        self.observations[index] = self.observations[index].saturating_add(1);
+        let old = self.height_m[index];
+        let replace = match self.config.height_update {
+            HeightUpdate::Latest => true,
+            HeightUpdate::Max => old.is_nan() || top_height_m > old,
+        };
+        if replace {
+            self.height_m[index] = top_height_m;
+            self.labels[index] = label;
+        }
+    }
+}
+
+/// Information gain between two unknown-cell counts: the relative drop of unknown cells (paper eq. 2).
+///
+/// Zero when nothing was unknown before (the reference code divides by zero there).
+pub fn information_gain(unknown_before: usize, unknown_after: usize) -> f32 {
+    if unknown_before == 0 {
+        return 0.0;
+    }
+    (unknown_before as f32 - unknown_after as f32) / unknown_before as f32
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_new_map_is_all_unknown() {
+        let map = OccupancyHeightMap::new(MapConfig::default()).expect("valid");
+        assert_eq!(map.entropy(), 1.0);
+        assert_eq!(map.coverage(), 0.0);
+        assert_eq!(map.state_counts().total(), map.evaluation_region().cell_count());
+    }
+
+    #[test]
+    fn one_hit_is_occupied_and_one_miss_is_uncertain() {
+        // OctoMap's numbers: a hit gives p = 0.70056 > 0.7, a miss p = 0.401, inside the uncertain band.
+        let mut map = OccupancyHeightMap::new(MapConfig::default()).expect("valid");
+        map.observe_cell(0, 0.05, 3);
+        map.observe_cell(1, 0.0, 1);
+        assert_eq!(map.state_at(0), CellState::Occupied);
+        assert_eq!(map.state_at(1), CellState::Uncertain);
+        map.observe_cell(1, 0.0, 1);
+        // Two misses give p = 0.31, still uncertain; the third gives 0.23.
+        assert_eq!(map.state_at(1), CellState::Uncertain);
+        map.observe_cell(1, 0.0, 1);
+        assert_eq!(map.state_at(1), CellState::Free);
+    }
+
+    #[test]
+    fn log_odds_are_clamped() {
+        let mut map = OccupancyHeightMap::new(MapConfig::default()).expect("valid");
+        for _ in 0..20 {
+            map.observe_cell(0, 0.05, 3);
+            map.observe_cell(1, 0.0, 1);
+        }
+        assert_eq!(map.log_odds()[0], 3.5);
+        assert_eq!(map.log_odds()[1], -2.0);
+    }
+
+    #[test]
+    fn height_keeps_the_maximum_and_its_label() {
+        let mut map = OccupancyHeightMap::new(MapConfig::default()).expect("valid");
+        map.observe_cell(5, 0.10, 7);
+        map.observe_cell(5, 0.04, 9);
+        assert_eq!(map.height_m()[5], 0.10);
+        assert_eq!(map.labels()[5], 7);
+        let latest = MapConfig { height_update: HeightUpdate::Latest, ..MapConfig::default() };
+        let mut map = OccupancyHeightMap::new(latest).expect("valid");
+        map.observe_cell(5, 0.10, 7);
+        map.observe_cell(5, 0.04, 9);
+        assert_eq!(map.height_m()[5], 0.04);
+    }
+
+    #[test]
+    fn uncertain_cells_count_as_unknown_only_when_asked() {
+        let config = MapConfig { unknown_counts_uncertain: true, ..MapConfig::default() };
+        let mut map = OccupancyHeightMap::new(config).expect("valid");
+        let r = map.evaluation_region();
+        let index = map.grid().index(r.row_begin, r.col_begin);
+        map.observe_cell(index, 0.0, 1);
+        map.observe_cell(index, 0.0, 1);
+        assert_eq!(map.unknown_cell_count(), r.cell_count());
+        map.observe_cell(index, 0.0, 1);
+        assert_eq!(map.unknown_cell_count(), r.cell_count() - 1);
+    }
+
+    #[test]
+    fn information_gain_of_nothing_unknown_is_zero_not_nan() {
+        assert_eq!(information_gain(0, 0), 0.0);
+        assert_eq!(information_gain(100, 75), 0.25);
+    }
+}
