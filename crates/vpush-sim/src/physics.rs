@@ -1,0 +1,216 @@
+//! Rigid-body physics with rapier3d: settling a scene until it is at rest.
+
+use glam::{Quat, Vec3};
+use rapier3d::prelude::{ColliderBuilder, PhysicsWorld, Pose, RigidBodyBuilder, RigidBodyHandle};
+use serde::{Deserialize, Serialize};
+
+use crate::{Scene, SimError};
+
+/// Physics settings. Gravity is -z.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PhysicsConfig {
+    /// Simulation step, seconds.
+    pub timestep_s: f32,
+    /// Give up settling after this much simulated time, seconds.
+    pub max_settle_s: f32,
+    /// An object is at rest below this linear speed, m/s.
+    pub rest_linear_mps: f32,
+    /// An object is at rest below this angular speed, rad/s.
+    pub rest_angular_radps: f32,
+    /// Every object must be at rest for this many consecutive steps.
+    pub rest_steps: usize,
+    /// Coulomb friction of every contact (the reference's lateral friction).
+    pub friction: f32,
+    /// Restitution of every contact.
+    pub restitution: f32,
+    /// An object tilted more than this from upright counts as dropped, degrees.
+    pub drop_tilt_deg: f32,
+}
+
+impl Default for PhysicsConfig {
+    fn default() -> Self {
+        Self {
+            timestep_s: 1.0 / 240.0,
+            max_settle_s: 4.0,
+            rest_linear_mps: 0.002,
+            rest_angular_radps: 0.02,
+            rest_steps: 24,
+            friction: 0.5,
+            restitution: 0.0,
+            drop_tilt_deg: 45.0,
+        }
+    }
+}
+
+impl PhysicsConfig {
+    /// Checks every value.
+    pub fn validate(&self) -> Result<(), SimError> {
+        let ok = self.timestep_s.is_finite()
+            && self.timestep_s > 0.0
+            && self.timestep_s <= 0.05
+            && self.max_settle_s.is_finite()
+            && self.max_settle_s > 0.0
+            && self.max_settle_s <= 60.0
+            && self.rest_linear_mps > 0.0
+            && self.rest_angular_radps > 0.0
+            && self.friction >= 0.0
+            && self.restitution >= 0.0
+            && self.drop_tilt_deg > 0.0;
+        if ok {
+            Ok(())
+        } else {
+            Err(SimError::InvalidConfig(format!("physics settings out of range: {self:?}")))
+        }
+    }
+}
+
+/// What settling did.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SettleReport {
+    /// Simulation steps taken.
+    pub steps: usize,
+    /// Whether every object came to rest before `max_settle_s`.
+    pub at_rest: bool,
+    /// Indices of objects that tipped over or left the board.
+    pub dropped: Vec<usize>,
+}
+
+/// A rapier world holding a scene: static shelf parts and one dynamic body per object.
+pub struct SceneWorld {
+    world: PhysicsWorld,
+    bodies: Vec<RigidBodyHandle>,
+    config: PhysicsConfig,
+}
+
+impl SceneWorld {
+    /// Builds the world for a scene.
+    pub fn new(scene: &Scene, config: &PhysicsConfig) -> Result<Self, SimError> {
+        config.validate()?;
+        let mut world = PhysicsWorld::new();
+        world.gravity = Vec3::new(0.0, 0.0, -9.81);
+        world.integration_parameters.dt = config.timestep_s;
+        for part in scene.shelf.static_parts() {
+            let h = part.half_extents_m;
+            let collider = ColliderBuilder::cuboid(h.x, h.y, h.z)
+                .translation(part.centre_m)
+                .friction(config.friction)
+                .restitution(config.restitution);
+            world.insert_collider(collider, None);
+        }
+        let mut bodies = Vec::with_capacity(scene.objects.len());
+        for object in &scene.objects {
+            let (shape, object_from_shape) = object.shape.parry_shape();
+            let body = RigidBodyBuilder::dynamic().pose(Pose::from_parts(object.position(), object.orientation()));
+            let collider = ColliderBuilder::new(shape)
+                .position(Pose::from_parts(Vec3::ZERO, object_from_shape))
+                .mass(object.mass_kg)
+                .friction(config.friction)
+                .restitution(config.restitution);
+            let (handle, _) = world.insert(body, collider);
+            bodies.push(handle);
+        }
+        Ok(Self { world, bodies, config: config.clone() })
+    }
+
+    /// Advances one step.
+    pub fn step(&mut self) {
+        self.world.step();
+    }
+
+    /// Whether every object is slower than the rest thresholds (or asleep).
+    pub fn all_at_rest(&self) -> bool {
+        self.bodies.iter().all(|h| {
+            self.world.bodies.get(*h).is_none_or(|b| {
+                b.is_sleeping()
+                    || (b.linvel().length() < self.config.rest_linear_mps
+                        && b.angvel().length() < self.config.rest_angular_radps)
+            })
+        })
+    }
+
+    /// Steps until every object has been at rest for `rest_steps` steps, or `max_settle_s` has passed.
+    pub fn settle(&mut self) -> (usize, bool) {
+        let max_steps = (self.config.max_settle_s / self.config.timestep_s).ceil() as usize;
+        let mut calm = 0;
+        for step in 1..=max_steps {
+            self.step();
+            calm = if self.all_at_rest() { calm + 1 } else { 0 };
+            if calm >= self.config.rest_steps {
+                return (step, true);
+            }
+        }
+        (max_steps, false)
+    }
+
+    /// World pose (centre, orientation) of object `index`.
+    pub fn object_pose(&self, index: usize) -> Option<(Vec3, Quat)> {
+        let body = self.world.bodies.get(*self.bodies.get(index)?)?;
+        let pose = body.position();
+        Some((pose.translation, pose.rotation))
+    }
+
+    /// Writes the current object poses back into a scene.
+    pub fn write_poses(&self, scene: &mut Scene) {
+        for (i, object) in scene.objects.iter_mut().enumerate() {
+            if let Some((p, q)) = self.object_pose(i) {
+                object.position_m = p.to_array();
+                object.orientation_xyzw = q.normalize().to_array();
+            }
+        }
+    }
+}
+
+/// Objects that tipped over (tilt above `drop_tilt_deg`) or left the board.
+pub fn dropped_objects(scene: &Scene, config: &PhysicsConfig) -> Vec<usize> {
+    let max_tilt = config.drop_tilt_deg.to_radians();
+    let [x0, x1] = scene.shelf.interior_x_m;
+    let [y0, y1] = scene.shelf.interior_y_m;
+    scene
+        .objects
+        .iter()
+        .enumerate()
+        .filter(|(_, o)| {
+            let [x, y, z] = o.position_m;
+            o.tilt_rad() > max_tilt || !(x0..=x1).contains(&x) || !(y0..=y1).contains(&y) || z < scene.shelf.board_top_z_m
+        })
+        .map(|(i, _)| i)
+        .collect()
+}
+
+/// Lets a scene come to rest under gravity and writes the resting poses into it.
+pub fn settle(scene: &mut Scene, config: &PhysicsConfig) -> Result<SettleReport, SimError> {
+    let mut world = SceneWorld::new(scene, config)?;
+    let (steps, at_rest) = world.settle();
+    world.write_poses(scene);
+    scene.settled = true;
+    Ok(SettleReport { steps, at_rest, dropped: dropped_objects(scene, config) })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_object_dropped_from_a_centimetre_comes_to_rest_on_the_board() {
+        let mut scene = Scene::from_json(r#"{"objects": [{"name": "cracker_box", "position_m": [0.0, 0.9, 1.03], "yaw_deg": 20}]}"#)
+            .expect("valid");
+        let report = settle(&mut scene, &PhysicsConfig::default()).expect("settles");
+        assert!(report.at_rest, "{report:?}");
+        assert!(report.dropped.is_empty());
+        let z = scene.objects[0].position_m[2];
+        assert!((z - (0.915 + 0.105)).abs() < 0.002, "{z}");
+        assert!(scene.objects[0].tilt_rad() < 0.01);
+    }
+
+    #[test]
+    fn settling_is_deterministic() {
+        let text = r#"{"objects": [{"name": "chips_can", "position_m": [0.1, 0.9, 1.04]},
+                                   {"name": "sugar_box", "position_m": [-0.1, 0.8, 1.01], "yaw_deg": 50}]}"#;
+        let mut a = Scene::from_json(text).expect("valid");
+        let mut b = a.clone();
+        settle(&mut a, &PhysicsConfig::default()).expect("settles");
+        settle(&mut b, &PhysicsConfig::default()).expect("settles");
+        assert_eq!(a, b);
+    }
+}

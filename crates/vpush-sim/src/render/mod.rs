@@ -1,0 +1,104 @@
+//! Depth and label images of a scene from a camera pose.
+
+mod primitives;
+mod raster;
+mod raycast;
+
+use glam::{Affine3A, Vec3};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use vpush_map::{DepthImage, PinholeIntrinsics};
+
+use crate::{CameraConfig, DepthNoiseConfig, RenderBackend, Scene, SimError};
+
+/// What a backend draws from.
+enum Geometry {
+    Triangles(Vec<([Vec3; 3], u16)>),
+    Shapes(Vec<raycast::PlacedShape>),
+}
+
+/// Renders one scene (fixed at construction) from any camera pose.
+///
+/// Depth is metres along the optical axis; pixels that see nothing nearer than `far_m` read 0 with label
+/// [`vpush_map::LABEL_NONE`]. The label image holds the shelf part or object label of each pixel.
+pub struct Renderer {
+    camera: CameraConfig,
+    intrinsics: PinholeIntrinsics,
+    geometry: Geometry,
+}
+
+impl Renderer {
+    /// Prepares a scene for rendering with a camera (the scene is validated first).
+    pub fn new(scene: &Scene, camera: &CameraConfig) -> Result<Self, SimError> {
+        camera.validate()?;
+        scene.validate()?;
+        let primitives = primitives::scene_primitives(scene);
+        let geometry = match camera.backend {
+            RenderBackend::Raster => {
+                let mut triangles = Vec::new();
+                for p in &primitives {
+                    primitives::triangulate(p, camera.cylinder_segments, &mut triangles);
+                }
+                Geometry::Triangles(triangles)
+            }
+            RenderBackend::Raycast => Geometry::Shapes(raycast::placed_shapes(&primitives)),
+        };
+        Ok(Self { camera: camera.clone(), intrinsics: camera.intrinsics()?, geometry })
+    }
+
+    /// The camera's intrinsics.
+    pub fn intrinsics(&self) -> &PinholeIntrinsics {
+        &self.intrinsics
+    }
+
+    /// The camera configuration.
+    pub fn camera(&self) -> &CameraConfig {
+        &self.camera
+    }
+
+    /// The exact (noise-free) depth and label image from `world_from_camera`.
+    pub fn render(&self, world_from_camera: &Affine3A) -> Result<DepthImage, SimError> {
+        if !world_from_camera.is_finite() {
+            return Err(SimError::InvalidPose("world_from_camera has non-finite entries".into()));
+        }
+        let k = &self.intrinsics;
+        let n = k.pixel_count();
+        let (mut depth, mut labels) = (vec![0.0f32; n], vec![0u16; n]);
+        let (near, far) = (self.camera.near_m, self.camera.far_m);
+        match &self.geometry {
+            Geometry::Triangles(t) => raster::rasterise(t, k, near, far, world_from_camera, &mut depth, &mut labels),
+            Geometry::Shapes(s) => raycast::raycast(s, k, near, far, world_from_camera, &mut depth, &mut labels),
+        }
+        Ok(DepthImage::new(k.width, k.height, depth, Some(labels))?)
+    }
+
+    /// What the sensor returns: the exact image, plus noise when the noise model is enabled. `frame_seed`
+    /// seeds the noise, so a frame is reproducible.
+    pub fn capture(&self, world_from_camera: &Affine3A, frame_seed: u64) -> Result<DepthImage, SimError> {
+        let mut image = self.render(world_from_camera)?;
+        if self.camera.noise.enabled {
+            apply_noise(&mut image, &self.camera.noise, frame_seed);
+        }
+        Ok(image)
+    }
+}
+
+/// Adds depth-dependent Gaussian noise and drops pixels, from a seeded stream.
+pub fn apply_noise(image: &mut DepthImage, noise: &DepthNoiseConfig, seed: u64) {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    for d in image.depth_m_mut() {
+        if !DepthImage::is_valid_depth(*d) {
+            continue;
+        }
+        let (u1, u2): (f32, f32) = (rng.random::<f32>().max(f32::MIN_POSITIVE), rng.random());
+        let drop: f32 = rng.random();
+        if drop < noise.dropout_probability {
+            *d = 0.0;
+            continue;
+        }
+        // Box-Muller.
+        let gaussian = (-2.0 * u1.ln()).sqrt() * (std::f32::consts::TAU * u2).cos();
+        let sigma = noise.sigma_base_m + noise.sigma_per_m2 * *d * *d;
+        *d = (*d + sigma * gaussian).max(0.0);
+    }
+}
