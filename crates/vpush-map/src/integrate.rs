@@ -25,6 +25,8 @@ pub(crate) struct FrameScratch {
     touched: Vec<u32>,
     /// World point of each pixel; NaN where the pixel is invalid or outside the z band.
     points: Vec<Vec3>,
+    /// Grid coordinates `(col, row)` of each pixel's point, possibly outside the grid; `i32::MIN` where invalid.
+    cells: Vec<(i32, i32)>,
 }
 
 impl FrameScratch {
@@ -113,6 +115,10 @@ impl OccupancyHeightMap {
         // 1. World points, and the cells they fall in.
         scratch.points.clear();
         scratch.points.reserve(w * h);
+        scratch.cells.clear();
+        scratch.cells.reserve(w * h);
+        const NO_CELL: (i32, i32) = (i32::MIN, i32::MIN);
+        let g = self.grid;
         for v in 0..h {
             for u in 0..w {
                 let i = v * w + u;
@@ -120,15 +126,20 @@ impl OccupancyHeightMap {
                 if !DepthImage::is_valid_depth(d) {
                     stats.invalid_pixels += 1;
                     scratch.points.push(Vec3::NAN);
+                    scratch.cells.push(NO_CELL);
                     continue;
                 }
                 stats.valid_pixels += 1;
                 let p = world_from_camera.transform_point3(intrinsics.ray_through_pixel(u as u32, v as u32) * d);
                 if !(p.z >= z_lo && p.z <= z_hi) {
                     scratch.points.push(Vec3::NAN);
+                    scratch.cells.push(NO_CELL);
                     continue;
                 }
                 scratch.points.push(p);
+                let col = ((p.x - g.x_min_m) / g.cell_size_m).floor().clamp(-1e9, 1e9) as i32;
+                let row = ((p.y - g.y_min_m) / g.cell_size_m).floor().clamp(-1e9, 1e9) as i32;
+                scratch.cells.push((col, row));
                 if let Some((row, col)) = self.grid.cell_of(p.x, p.y) {
                     stats.points_in_map += 1;
                     let label = labels.map_or(LABEL_NONE, |l| l[i]);
@@ -148,8 +159,12 @@ impl OccupancyHeightMap {
                     let i00 = v * w + u;
                     let (i10, i01, i11) = (i00 + 1, i00 + w, i00 + w + 1);
                     for tri in [[i00, i10, i01], [i10, i11, i01]] {
+                        let c = tri.map(|i| scratch.cells[i]);
+                        if c.contains(&NO_CELL) || within_two_by_two(&c) {
+                            continue;
+                        }
                         let p = tri.map(|i| scratch.points[i]);
-                        if p.iter().any(|q| q.x.is_nan()) || !filter.is_surface(&p) {
+                        if !filter.is_surface(&p) {
                             continue;
                         }
                         let top = (0..3).fold(0, |best, k| if p[k].z > p[best].z { k } else { best });
@@ -182,13 +197,6 @@ impl OccupancyHeightMap {
     /// height there.
     fn fill_triangle(&self, scratch: &mut FrameScratch, p: &[Vec3; 3], label: u16) {
         let g = [grid_coords(self, p[0]), grid_coords(self, p[1]), grid_coords(self, p[2])];
-        // Fast path: a triangle inside one cell adds nothing its corner points did not.
-        let same = |a: (f32, f32), b: (f32, f32)| {
-            (a.0 + 0.5).floor() == (b.0 + 0.5).floor() && (a.1 + 0.5).floor() == (b.1 + 0.5).floor()
-        };
-        if same(g[0], g[1]) && same(g[0], g[2]) {
-            return;
-        }
         let edge = |a: (f32, f32), b: (f32, f32), c: (f32, f32)| (b.0 - a.0) * (c.1 - a.1) - (b.1 - a.1) * (c.0 - a.0);
         let area = edge(g[0], g[1], g[2]);
         if area.abs() < 1e-6 {
@@ -216,6 +224,16 @@ impl OccupancyHeightMap {
             }
         }
     }
+}
+
+/// Whether the cells of a triangle's corners fit in a 2 x 2 block. Such a triangle covers no cell centre outside
+/// its corners' own cells (a linear bound on x + y or x - y separates the fourth centre), so it adds nothing the
+/// points did not: the common case at full resolution, skipped before any floating-point work.
+#[inline]
+fn within_two_by_two(cells: &[(i32, i32); 3]) -> bool {
+    let (c0, c1, c2) = (cells[0], cells[1], cells[2]);
+    let span = |a: i32, b: i32, c: i32| a.max(b).max(c) - a.min(b).min(c);
+    span(c0.0, c1.0, c2.0) <= 1 && span(c0.1, c1.1, c2.1) <= 1
 }
 
 /// Decides whether three neighbouring depth points lie on one surface or straddle a depth jump.

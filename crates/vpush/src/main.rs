@@ -1,1 +1,41 @@
-fn main() {}
+//! `vpush`: map a cluttered shelf with a wrist depth camera.
+
+mod commands;
+mod config;
+mod pipeline;
+
+use clap::{Parser, Subcommand};
+
+/// The git revision this binary was built from ("-dirty" when the tree had uncommitted changes).
+pub const GIT_REV: &str = env!("VPUSH_GIT_REV");
+
+/// Viewpoint and push planning for mapping a cluttered shelf.
+#[derive(Debug, Parser)]
+#[command(name = "vpush", version, about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Sample (or load) a scene, map it from the three initial views, write pictures and a report.
+    Map(commands::map::MapArgs),
+    /// Sample the scene of a seed and print it as JSON.
+    Scene(commands::scene::SceneArgs),
+    /// 3P coverage over many scenes, optionally at several resolutions, as JSON.
+    Survey(commands::survey::SurveyArgs),
+}
+
+fn main() {
+    let cli = Cli::parse();
+    let result = match &cli.command {
+        Command::Map(args) => commands::map::run(args),
+        Command::Scene(args) => commands::scene::run(args),
+        Command::Survey(args) => commands::survey::run(args),
+    };
+    if let Err(error) = result {
+        eprintln!("vpush: error: {error:#}");
+        std::process::exit(1);
+    }
+}

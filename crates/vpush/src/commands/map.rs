@@ -1,0 +1,132 @@
+//! `vpush map`: the main job. A scene mapped from the 3P views; pictures, depth images and a report.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+use clap::Args;
+use serde::Serialize;
+use vpush_map::{export, StateCounts, UnknownRegion};
+use vpush_sim::ViewRecord;
+
+use crate::config::VpushConfig;
+use crate::pipeline::{prepare_scene, run_three_p};
+use crate::GIT_REV;
+
+/// Arguments of `vpush map`.
+#[derive(Debug, Args)]
+pub struct MapArgs {
+    /// Scene seed (also seeds the depth noise when it is enabled).
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Map this scene file instead of sampling one (see `vpush scene` for the format).
+    #[arg(long)]
+    pub scene: Option<PathBuf>,
+    /// TOML configuration over the embedded defaults.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Output directory.
+    #[arg(long, default_value = "out/map")]
+    pub out: PathBuf,
+    /// Print the effective configuration as TOML and exit.
+    #[arg(long)]
+    pub print_config: bool,
+}
+
+/// What `report.json` holds. Only the `*_ms` fields change between runs with the same inputs.
+#[derive(Serialize)]
+struct MapReport<'a> {
+    seed: u64,
+    git_rev: &'static str,
+    config: &'a VpushConfig,
+    scene_source: &'a str,
+    objects: usize,
+    coverage: f32,
+    entropy: f32,
+    state_counts: StateCounts,
+    largest_unknown_region: Option<UnknownRegion>,
+    views: &'a [ViewRecord],
+    scene_ms: f64,
+    total_ms: f64,
+}
+
+/// Runs the main job.
+pub fn run(args: &MapArgs) -> Result<()> {
+    let config = VpushConfig::load(args.config.as_deref())?;
+    if args.print_config {
+        print!("{}", config.to_toml()?);
+        return Ok(());
+    }
+    let t0 = Instant::now();
+    let prepared = prepare_scene(&config, args.seed, args.scene.as_deref())?;
+    let run = run_three_p(&config, &prepared.scene, args.seed)?;
+    let total_ms = t0.elapsed().as_secs_f64() * 1e3;
+    let map = &run.map;
+    let report = MapReport {
+        seed: args.seed,
+        git_rev: GIT_REV,
+        config: &config,
+        scene_source: &prepared.source,
+        objects: prepared.scene.objects.len(),
+        coverage: map.coverage(),
+        entropy: map.entropy(),
+        state_counts: map.state_counts(),
+        largest_unknown_region: map.largest_unknown_region(),
+        views: &run.views,
+        scene_ms: prepared.prepare_ms,
+        total_ms,
+    };
+
+    std::fs::create_dir_all(&args.out).with_context(|| format!("cannot create {}", args.out.display()))?;
+    let out = |name: &str| args.out.join(name);
+    export::occupancy_picture(map).save_png(&out("occupancy.png"))?;
+    export::height_picture(map, 0.25).save_png(&out("height.png"))?;
+    export::label_picture(map, &prepared.scene.label_names()).save_png(&out("labels.png"))?;
+    for (i, image) in run.images.iter().enumerate() {
+        export::depth_picture(image, config.camera.near_m, config.camera.far_m).save_png(&out(&format!("depth_{i}.png")))?;
+        export::save_depth_png_mm(image, &out(&format!("depth_{i}_mm.png")))?;
+    }
+    write_atomically(&out("scene.json"), &prepared.scene.to_json())?;
+    write_atomically(&out("config.toml"), &config.to_toml()?)?;
+    write_atomically(&out("report.json"), &serde_json::to_string_pretty(&report)?)?;
+
+    println!(
+        "vpush map: seed {}, {} objects ({}), {} x {}, {} views, git {}",
+        args.seed,
+        report.objects,
+        prepared.source,
+        config.camera.width,
+        config.camera.height,
+        run.views.len(),
+        GIT_REV
+    );
+    for (i, v) in run.views.iter().enumerate() {
+        println!(
+            "  view {i}: h(M) {:.4}  coverage {:5.1} %  IG {:.4}  render {:6.2} ms  integrate {:6.2} ms",
+            v.entropy,
+            100.0 * v.coverage,
+            v.ig,
+            v.render_ms,
+            v.integrate_ms
+        );
+    }
+    let target = map.unknown_target_m();
+    println!(
+        "coverage after 3P: {:.1} %, h(M) {:.4}, largest unknown region around ({:.3}, {:.3}) m; {:.0} ms in all",
+        100.0 * report.coverage,
+        report.entropy,
+        target[0],
+        target[1],
+        total_ms
+    );
+    println!("wrote {}: occupancy.png, height.png, labels.png, depth_*.png, scene.json, config.toml, report.json", args.out.display());
+    Ok(())
+}
+
+/// Writes a text file through a temporary name, so a crash never leaves half a report.
+pub fn write_atomically(path: &Path, text: &str) -> Result<()> {
+    let tmp = path.with_extension("partial");
+    std::fs::write(&tmp, text).with_context(|| format!("cannot write {}", tmp.display()))?;
+    std::fs::rename(&tmp, path).with_context(|| format!("cannot write {}", path.display()))?;
+    Ok(())
+}

@@ -1,0 +1,5 @@
+//! One module per subcommand.
+
+pub mod map;
+pub mod scene;
+pub mod survey;

@@ -1,0 +1,107 @@
+//! The one TOML configuration of vpush: every section with its defaults (DESIGN.md), loaded, checked, printed.
+
+use std::path::Path;
+
+use anyhow::{bail, Context, Result};
+use serde::{Deserialize, Serialize};
+use vpush_map::MapConfig;
+use vpush_sim::{CameraConfig, PhysicsConfig, SceneSamplerConfig, ShelfGeometry, ToolTipPose, THREE_P_VIEWS};
+
+/// The initial views.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ThreePConfig {
+    /// Tool-tip poses scanned in order before any planner runs.
+    pub views: Vec<ToolTipPose>,
+}
+
+impl Default for ThreePConfig {
+    fn default() -> Self {
+        Self { views: THREE_P_VIEWS.to_vec() }
+    }
+}
+
+/// Everything configurable, one section per stage.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct VpushConfig {
+    /// The shelf compartment.
+    pub shelf: ShelfGeometry,
+    /// Scene sampling.
+    pub scene: SceneSamplerConfig,
+    /// Physics.
+    pub physics: PhysicsConfig,
+    /// The wrist camera.
+    pub camera: CameraConfig,
+    /// The map.
+    pub map: MapConfig,
+    /// The initial views.
+    pub three_p: ThreePConfig,
+}
+
+impl VpushConfig {
+    /// The embedded defaults, or a TOML file over them (missing keys keep their defaults; unknown keys are
+    /// errors, so a typo is not silently ignored).
+    pub fn load(path: Option<&Path>) -> Result<Self> {
+        let config = match path {
+            None => Self::default(),
+            Some(p) => {
+                let text = std::fs::read_to_string(p).with_context(|| format!("cannot read config {}", p.display()))?;
+                toml::from_str(&text).with_context(|| format!("invalid config {}", p.display()))?
+            }
+        };
+        config.validate()?;
+        Ok(config)
+    }
+
+    /// Checks every section and that the sections agree with each other.
+    pub fn validate(&self) -> Result<()> {
+        self.shelf.validate()?;
+        self.physics.validate()?;
+        self.camera.validate()?;
+        self.map.validate()?;
+        if (self.map.board_top_z_m - self.shelf.board_top_z_m).abs() > 1e-6 {
+            bail!(
+                "map.board_top_z_m = {} but shelf.board_top_z_m = {}: set both to the same board",
+                self.map.board_top_z_m,
+                self.shelf.board_top_z_m
+            );
+        }
+        if self.three_p.views.is_empty() {
+            bail!("three_p.views is empty: at least one initial view is needed");
+        }
+        for view in &self.three_p.views {
+            view.world_from_tool().with_context(|| "in three_p.views")?;
+        }
+        Ok(())
+    }
+
+    /// The effective configuration as TOML.
+    pub fn to_toml(&self) -> Result<String> {
+        Ok(toml::to_string(self)?)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn printed_defaults_parse_back_to_the_defaults() {
+        let text = VpushConfig::default().to_toml().expect("serialises");
+        let parsed: VpushConfig = toml::from_str(&text).expect("parses");
+        assert_eq!(parsed, VpushConfig::default());
+    }
+
+    #[test]
+    fn a_non_positive_cell_size_is_a_clear_error() {
+        let parsed: VpushConfig = toml::from_str("[map]\ncell_size_m = -0.002\n").expect("parses");
+        let message = format!("{:#}", parsed.validate().expect_err("invalid"));
+        assert!(message.contains("cell_size_m"), "{message}");
+    }
+
+    #[test]
+    fn typos_are_rejected() {
+        assert!(toml::from_str::<VpushConfig>("[map]\ncell_size = 0.002\n").is_err());
+    }
+}

@@ -1,0 +1,67 @@
+//! The stages the commands share: get a scene (sampled or from a file), then map it from the 3P views.
+
+use std::path::Path;
+use std::time::Instant;
+
+use anyhow::{bail, Context, Result};
+use vpush_map::{DepthImage, OccupancyHeightMap};
+use vpush_sim::{sample_scene, scan_views, settle, Renderer, Scene, ViewRecord};
+
+use crate::config::VpushConfig;
+
+/// A scene and how it came to be.
+pub struct PreparedScene {
+    /// The scene, at rest.
+    pub scene: Scene,
+    /// `"sampled"` or the file it was read from.
+    pub source: String,
+    /// Wall time of sampling or loading and settling, milliseconds.
+    pub prepare_ms: f64,
+}
+
+/// Samples the scene of `seed`, or reads `scene_file` (settling it when it says it is not at rest).
+pub fn prepare_scene(config: &VpushConfig, seed: u64, scene_file: Option<&Path>) -> Result<PreparedScene> {
+    let t0 = Instant::now();
+    let (scene, source) = match scene_file {
+        None => {
+            let scene = sample_scene(seed, &config.shelf, &config.scene, &config.physics)
+                .with_context(|| format!("sampling the scene of seed {seed}"))?;
+            (scene, "sampled".to_string())
+        }
+        Some(path) => {
+            let text =
+                std::fs::read_to_string(path).with_context(|| format!("cannot read scene {}", path.display()))?;
+            let mut scene = Scene::from_json(&text).with_context(|| format!("scene file {}", path.display()))?;
+            if !scene.settled {
+                let report = settle(&mut scene, &config.physics)?;
+                if !report.dropped.is_empty() {
+                    bail!(
+                        "scene file {}: objects {:?} fall over or off the board when settled",
+                        path.display(),
+                        report.dropped
+                    );
+                }
+            }
+            (scene, path.display().to_string())
+        }
+    };
+    Ok(PreparedScene { scene, source, prepare_ms: t0.elapsed().as_secs_f64() * 1e3 })
+}
+
+/// A scene mapped from the initial views.
+pub struct ThreePRun {
+    /// The map after the last view.
+    pub map: OccupancyHeightMap,
+    /// One record per view.
+    pub views: Vec<ViewRecord>,
+    /// The depth image of each view.
+    pub images: Vec<DepthImage>,
+}
+
+/// Maps a scene from the configured initial views; noise (when enabled) is seeded from `seed`.
+pub fn run_three_p(config: &VpushConfig, scene: &Scene, seed: u64) -> Result<ThreePRun> {
+    let renderer = Renderer::new(scene, &config.camera)?;
+    let mut map = OccupancyHeightMap::new(config.map.clone())?;
+    let (views, images) = scan_views(&renderer, &mut map, &config.three_p.views, seed)?;
+    Ok(ThreePRun { map, views, images })
+}
