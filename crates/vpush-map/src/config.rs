@@ -50,14 +50,14 @@ pub struct MapConfig {
     pub unknown_counts_uncertain: bool,
     /// How the height layer is updated.
     pub height_update: HeightUpdate,
-    /// Fill the cells between neighbouring depth pixels that lie on one surface (triangles of the depth image).
+    /// Observe the cells under each pixel's footprint on the surface, not only those its point falls in.
     /// Without it, far and grazing surfaces leave holes whose size depends on the image resolution.
     pub surface_fill: bool,
-    /// A depth-image triangle seen at a larger angle than this between its normal and the view ray is a depth jump
-    /// (an occlusion edge), not a surface, and fills nothing.
+    /// Two neighbouring pixels are on one surface unless the segment between them is within
+    /// 90 deg - max_incidence_deg of the view ray (a depth jump at an occlusion edge).
     pub max_incidence_deg: f32,
-    /// A depth-image triangle with an edge longer than this fills nothing.
-    pub max_triangle_edge_m: f32,
+    /// Neighbouring pixels farther apart than this are not on one surface.
+    pub max_neighbour_gap_m: f32,
     /// Unknown regions smaller than this many cells are ignored when looking for the largest one.
     pub min_unknown_region_cells: usize,
 }
@@ -82,7 +82,7 @@ impl Default for MapConfig {
             height_update: HeightUpdate::Max,
             surface_fill: true,
             max_incidence_deg: 85.0,
-            max_triangle_edge_m: 0.05,
+            max_neighbour_gap_m: 0.05,
             // The reference ignores unknown blobs under 160 of its 2.88 mm^2 pixels, i.e. about 460 mm^2.
             min_unknown_region_cells: 115,
         }
@@ -139,7 +139,7 @@ impl MapConfig {
             ("log_odds_min", self.log_odds_min),
             ("log_odds_max", self.log_odds_max),
             ("max_incidence_deg", self.max_incidence_deg),
-            ("max_triangle_edge_m", self.max_triangle_edge_m),
+            ("max_neighbour_gap_m", self.max_neighbour_gap_m),
         ] {
             if !v.is_finite() {
                 return Err(MapError::InvalidConfig(format!("{name} must be finite, got {v}")));
@@ -167,8 +167,8 @@ impl MapConfig {
         if !(self.max_incidence_deg > 0.0 && self.max_incidence_deg <= 90.0) {
             return Err(MapError::InvalidConfig("max_incidence_deg must be in (0, 90]".into()));
         }
-        if self.max_triangle_edge_m <= 0.0 {
-            return Err(MapError::InvalidConfig("max_triangle_edge_m must be positive".into()));
+        if self.max_neighbour_gap_m <= 0.0 {
+            return Err(MapError::InvalidConfig("max_neighbour_gap_m must be positive".into()));
         }
         Ok(())
     }

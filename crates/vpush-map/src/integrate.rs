@@ -1,10 +1,15 @@
 //! Integration of one depth frame into the map.
 //!
-//! The frame is turned into world points; every cell that receives a point, or that lies under a triangle of
-//! three neighbouring pixels on one surface, is observed once. Its highest measurement in the frame decides the
-//! update: more than `occupied_height_m` above the board is a hit (an object), lower is a miss (the board). The
-//! triangles make the observed set independent of the image resolution: without them, grazing views of the
-//! far board leave holes between pixel footprints that grow as the image shrinks.
+//! Each valid pixel is a world point and a small patch of surface: its footprint, the quadrilateral spanned by
+//! half the distance to its neighbours on the same surface (or, at an occlusion edge or the image border, half
+//! a pixel's spread at its own depth). A frame observes every cell that holds a point or whose centre lies under
+//! a footprint, once, at the highest height it measured there: more than `occupied_height_m` above the board is
+//! a hit (an object), lower is a miss (the board).
+//!
+//! The footprints make the observed set independent of the image resolution. With points alone, grazing views
+//! of the far board leave holes between rows of points whose size grows as the image shrinks (the reference
+//! code's map has them; at 320 x 240 it loses half its coverage), and a fill from pixel centre to pixel centre
+//! still loses a half-pixel band along every occlusion edge.
 //!
 //! Nothing here knows about the simulator: a real camera's frame, intrinsics and `world_from_camera` go through
 //! the same code.
@@ -25,8 +30,10 @@ pub(crate) struct FrameScratch {
     touched: Vec<u32>,
     /// World point of each pixel; NaN where the pixel is invalid or outside the z band.
     points: Vec<Vec3>,
-    /// Grid coordinates `(col, row)` of each pixel's point, possibly outside the grid; `i32::MIN` where invalid.
-    cells: Vec<(i32, i32)>,
+    /// Whether pixel `i` and its right neighbour lie on one surface.
+    linked_right: Vec<bool>,
+    /// Whether pixel `i` and the pixel below it lie on one surface.
+    linked_down: Vec<bool>,
 }
 
 impl FrameScratch {
@@ -62,11 +69,26 @@ pub struct FrameIntegration {
     pub hit_cells: usize,
 }
 
-/// Continuous grid coordinates of a world point, with cell centres at integers.
-#[inline]
-fn grid_coords(map: &OccupancyHeightMap, p: Vec3) -> (f32, f32) {
-    let g = &map.grid;
-    ((p.x - g.x_min_m) / g.cell_size_m - 0.5, (p.y - g.y_min_m) / g.cell_size_m - 0.5)
+/// Decides whether two neighbouring depth points lie on one surface or straddle a depth jump (an occlusion
+/// edge): across a jump the segment between them runs almost along the view ray.
+struct SurfaceTest {
+    camera_origin: Vec3,
+    /// sin(max_incidence): a segment closer than 90 deg - max_incidence to the ray is a jump.
+    max_cos_to_ray: f32,
+    max_gap_sq: f32,
+}
+
+impl SurfaceTest {
+    #[inline]
+    fn linked(&self, a: Vec3, b: Vec3) -> bool {
+        let gap = b - a;
+        let gap_sq = gap.length_squared();
+        if a.x.is_nan() || b.x.is_nan() || gap_sq > self.max_gap_sq {
+            return false;
+        }
+        let ray = 0.5 * (a + b) - self.camera_origin;
+        gap.dot(ray).abs() <= self.max_cos_to_ray * (gap_sq * ray.length_squared()).sqrt()
+    }
 }
 
 impl OccupancyHeightMap {
@@ -109,16 +131,13 @@ impl OccupancyHeightMap {
         let (w, h) = (image.width() as usize, image.height() as usize);
         let depth = image.depth_m();
         let labels = image.labels();
+        let label_of = |i: usize| labels.map_or(LABEL_NONE, |l| l[i]);
         let [z_lo, z_hi] = self.config.z_range_m;
         let mut stats = FrameIntegration::default();
 
-        // 1. World points, and the cells they fall in.
+        // 1. World points, each touching the cell it falls in (this is what marks vertical faces).
         scratch.points.clear();
         scratch.points.reserve(w * h);
-        scratch.cells.clear();
-        scratch.cells.reserve(w * h);
-        const NO_CELL: (i32, i32) = (i32::MIN, i32::MIN);
-        let g = self.grid;
         for v in 0..h {
             for u in 0..w {
                 let i = v * w + u;
@@ -126,52 +145,58 @@ impl OccupancyHeightMap {
                 if !DepthImage::is_valid_depth(d) {
                     stats.invalid_pixels += 1;
                     scratch.points.push(Vec3::NAN);
-                    scratch.cells.push(NO_CELL);
                     continue;
                 }
                 stats.valid_pixels += 1;
                 let p = world_from_camera.transform_point3(intrinsics.ray_through_pixel(u as u32, v as u32) * d);
                 if !(p.z >= z_lo && p.z <= z_hi) {
                     scratch.points.push(Vec3::NAN);
-                    scratch.cells.push(NO_CELL);
                     continue;
                 }
                 scratch.points.push(p);
-                let col = ((p.x - g.x_min_m) / g.cell_size_m).floor().clamp(-1e9, 1e9) as i32;
-                let row = ((p.y - g.y_min_m) / g.cell_size_m).floor().clamp(-1e9, 1e9) as i32;
-                scratch.cells.push((col, row));
                 if let Some((row, col)) = self.grid.cell_of(p.x, p.y) {
                     stats.points_in_map += 1;
-                    let label = labels.map_or(LABEL_NONE, |l| l[i]);
-                    scratch.touch(self.grid.index(row, col), p.z, label);
+                    scratch.touch(self.grid.index(row, col), p.z, label_of(i));
                 }
             }
         }
 
-        // 2. Surface triangles between neighbouring pixels.
-        if self.config.surface_fill && w > 1 && h > 1 {
-            let camera_origin = world_from_camera.translation.into();
-            let min_cos = self.config.max_incidence_deg.to_radians().cos();
-            let max_edge_sq = self.config.max_triangle_edge_m * self.config.max_triangle_edge_m;
-            let filter = TriangleFilter { camera_origin, min_cos, max_edge_sq };
-            for v in 0..h - 1 {
-                for u in 0..w - 1 {
-                    let i00 = v * w + u;
-                    let (i10, i01, i11) = (i00 + 1, i00 + w, i00 + w + 1);
-                    for tri in [[i00, i10, i01], [i10, i11, i01]] {
-                        let c = tri.map(|i| scratch.cells[i]);
-                        if c.contains(&NO_CELL) || within_two_by_two(&c) {
-                            continue;
-                        }
-                        let p = tri.map(|i| scratch.points[i]);
-                        if !filter.is_surface(&p) {
-                            continue;
-                        }
-                        let top = (0..3).fold(0, |best, k| if p[k].z > p[best].z { k } else { best });
-                        let label = labels.map_or(LABEL_NONE, |l| l[tri[top]]);
-                        self.fill_triangle(scratch, &p, label);
-                    }
+        // 2. Pixel footprints.
+        if self.config.surface_fill {
+            let test = SurfaceTest {
+                camera_origin: world_from_camera.translation.into(),
+                max_cos_to_ray: self.config.max_incidence_deg.to_radians().sin(),
+                max_gap_sq: self.config.max_neighbour_gap_m * self.config.max_neighbour_gap_m,
+            };
+            let points = &scratch.points;
+            scratch.linked_right.clear();
+            scratch.linked_down.clear();
+            for i in 0..w * h {
+                let (u, v) = (i % w, i / w);
+                scratch.linked_right.push(u + 1 < w && test.linked(points[i], points[i + 1]));
+                scratch.linked_down.push(v + 1 < h && test.linked(points[i], points[i + w]));
+            }
+            // Half a pixel at the pixel's own depth, for sides with no neighbour on the same surface.
+            let half_u = world_from_camera.transform_vector3(Vec3::new(0.5 / intrinsics.fx, 0.0, 0.0));
+            let half_v = world_from_camera.transform_vector3(Vec3::new(0.0, 0.5 / intrinsics.fy, 0.0));
+            for i in 0..w * h {
+                let p = scratch.points[i];
+                if p.x.is_nan() {
+                    continue;
                 }
+                let (u, v) = (i % w, i / w);
+                let pts = &scratch.points;
+                let half_step = |back: bool, ahead: bool, before: usize, after: usize, fronto: Vec3| match (back, ahead) {
+                    (true, true) => 0.25 * (pts[after] - pts[before]),
+                    (false, true) => 0.5 * (pts[after] - p),
+                    (true, false) => 0.5 * (p - pts[before]),
+                    (false, false) => fronto * depth[i],
+                };
+                let left = u > 0 && scratch.linked_right[i - 1];
+                let up = v > 0 && scratch.linked_down[i - w];
+                let du = half_step(left, scratch.linked_right[i], i.saturating_sub(1), i + 1, half_u);
+                let dv = half_step(up, scratch.linked_down[i], i.saturating_sub(w), i + w, half_v);
+                self.fill_quad(scratch, [p - du - dv, p + du - dv, p + du + dv, p - du + dv], label_of(i));
             }
         }
 
@@ -193,71 +218,48 @@ impl OccupancyHeightMap {
         stats
     }
 
-    /// Touches every cell whose centre lies under the xy projection of a world triangle, at the triangle's
-    /// height there.
-    fn fill_triangle(&self, scratch: &mut FrameScratch, p: &[Vec3; 3], label: u16) {
-        let g = [grid_coords(self, p[0]), grid_coords(self, p[1]), grid_coords(self, p[2])];
-        let edge = |a: (f32, f32), b: (f32, f32), c: (f32, f32)| (b.0 - a.0) * (c.1 - a.1) - (b.1 - a.1) * (c.0 - a.0);
-        let area = edge(g[0], g[1], g[2]);
-        if area.abs() < 1e-6 {
+    /// Touches every cell whose centre lies under the xy projection of a world quadrilateral (corners in
+    /// order), at the quadrilateral's height there.
+    fn fill_quad(&self, scratch: &mut FrameScratch, q: [Vec3; 4], label: u16) {
+        let g = &self.grid;
+        // Grid coordinates with cell centres at integers.
+        let gc = q.map(|p| ((p.x - g.x_min_m) / g.cell_size_m - 0.5, (p.y - g.y_min_m) / g.cell_size_m - 0.5));
+        let (mut x0, mut x1, mut y0, mut y1) = (gc[0].0, gc[0].0, gc[0].1, gc[0].1);
+        for c in &gc[1..] {
+            x0 = x0.min(c.0);
+            x1 = x1.max(c.0);
+            y0 = y0.min(c.1);
+            y1 = y1.max(c.1);
+        }
+        let (c0, c1) = (x0.ceil().max(0.0), x1.floor().min(g.cols as f32 - 1.0));
+        let (r0, r1) = (y0.ceil().max(0.0), y1.floor().min(g.rows as f32 - 1.0));
+        // Most footprints contain no cell centre at all: rejected here, before any per-cell work.
+        if c0 > c1 || r0 > r1 {
             return;
         }
-        let min_x = g[0].0.min(g[1].0).min(g[2].0).ceil().max(0.0);
-        let max_x = g[0].0.max(g[1].0).max(g[2].0).floor().min(self.grid.cols as f32 - 1.0);
-        let min_y = g[0].1.min(g[1].1).min(g[2].1).ceil().max(0.0);
-        let max_y = g[0].1.max(g[1].1).max(g[2].1).floor().min(self.grid.rows as f32 - 1.0);
-        if min_x > max_x || min_y > max_y {
-            return;
-        }
-        let inv_area = 1.0 / area;
-        for row in min_y as usize..=max_y as usize {
-            for col in min_x as usize..=max_x as usize {
+        for row in r0 as usize..=r1 as usize {
+            for col in c0 as usize..=c1 as usize {
                 let c = (col as f32, row as f32);
-                let b0 = edge(g[1], g[2], c) * inv_area;
-                let b1 = edge(g[2], g[0], c) * inv_area;
-                let b2 = edge(g[0], g[1], c) * inv_area;
-                if b0 < 0.0 || b1 < 0.0 || b2 < 0.0 {
-                    continue;
+                let z = height_in_triangle(&gc, &q, [0, 1, 2], c).or_else(|| height_in_triangle(&gc, &q, [0, 2, 3], c));
+                if let Some(z) = z {
+                    scratch.touch(g.index(row, col), z, label);
                 }
-                let z = b0 * p[0].z + b1 * p[1].z + b2 * p[2].z;
-                scratch.touch(self.grid.index(row, col), z, label);
             }
         }
     }
 }
 
-/// Whether the cells of a triangle's corners fit in a 2 x 2 block. Such a triangle covers no cell centre outside
-/// its corners' own cells (a linear bound on x + y or x - y separates the fourth centre), so it adds nothing the
-/// points did not: the common case at full resolution, skipped before any floating-point work.
+/// The height of triangle `t` of a quadrilateral at grid point `c`, if `c` lies inside it (edges included).
 #[inline]
-fn within_two_by_two(cells: &[(i32, i32); 3]) -> bool {
-    let (c0, c1, c2) = (cells[0], cells[1], cells[2]);
-    let span = |a: i32, b: i32, c: i32| a.max(b).max(c) - a.min(b).min(c);
-    span(c0.0, c1.0, c2.0) <= 1 && span(c0.1, c1.1, c2.1) <= 1
-}
-
-/// Decides whether three neighbouring depth points lie on one surface or straddle a depth jump.
-struct TriangleFilter {
-    camera_origin: Vec3,
-    min_cos: f32,
-    max_edge_sq: f32,
-}
-
-impl TriangleFilter {
-    #[inline]
-    fn is_surface(&self, p: &[Vec3; 3]) -> bool {
-        let (e1, e2, e3) = (p[1] - p[0], p[2] - p[0], p[2] - p[1]);
-        if e1.length_squared() > self.max_edge_sq
-            || e2.length_squared() > self.max_edge_sq
-            || e3.length_squared() > self.max_edge_sq
-        {
-            return false;
-        }
-        let normal = e1.cross(e2);
-        let ray = (p[0] + p[1] + p[2]) / 3.0 - self.camera_origin;
-        let denom = normal.length() * ray.length();
-        denom > 0.0 && normal.dot(ray).abs() >= self.min_cos * denom
+fn height_in_triangle(gc: &[(f32, f32); 4], q: &[Vec3; 4], t: [usize; 3], c: (f32, f32)) -> Option<f32> {
+    let (a, b, d) = (gc[t[0]], gc[t[1]], gc[t[2]]);
+    let edge = |p: (f32, f32), r: (f32, f32), s: (f32, f32)| (r.0 - p.0) * (s.1 - p.1) - (r.1 - p.1) * (s.0 - p.0);
+    let area = edge(a, b, d);
+    if area.abs() < 1e-9 {
+        return None;
     }
+    let (w0, w1, w2) = (edge(b, d, c) / area, edge(d, a, c) / area, edge(a, b, c) / area);
+    (w0 >= 0.0 && w1 >= 0.0 && w2 >= 0.0).then(|| w0 * q[t[0]].z + w1 * q[t[1]].z + w2 * q[t[2]].z)
 }
 
 #[cfg(test)]

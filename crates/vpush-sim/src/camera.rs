@@ -116,6 +116,47 @@ pub struct CameraConfig {
     pub cylinder_segments: u32,
     /// Depth noise.
     pub noise: DepthNoiseConfig,
+    /// The gripper in front of the camera, which hides part of every image.
+    pub gripper: GripperConfig,
+}
+
+/// A box of the gripper in the tool-tip frame (z along the approach axis, tip at z = 0; y toward the camera).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GripperPart {
+    /// What the box stands for.
+    pub name: String,
+    /// Centre in the tool-tip frame, metres.
+    pub centre_m: [f32; 3],
+    /// Full side lengths along the tool-tip frame's axes, metres.
+    pub size_m: [f32; 3],
+}
+
+/// The wrist camera looks past its own gripper: rendered with the scene, its pixels are then masked as
+/// invalid (label [`crate::LABEL_GRIPPER`]), as a real robot's must be. The reference code does the same with
+/// its robot's segmentation id (reference-code.md 2.3). Until the arm model lands, the gripper is a few boxes.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct GripperConfig {
+    /// Render and mask the gripper.
+    pub enabled: bool,
+    /// Its boxes; the default is a closed Robotiq 2F-85 between tool0 (z = -0.16) and the tip.
+    pub parts: Vec<GripperPart>,
+}
+
+impl Default for GripperConfig {
+    fn default() -> Self {
+        let part = |name: &str, centre_m, size_m| GripperPart { name: name.into(), centre_m, size_m };
+        Self {
+            enabled: true,
+            parts: vec![
+                // Coupling, housing and knuckles: 85 mm wide, 56 mm thick, from tool0 to the finger roots.
+                part("body", [0.0, 0.0, -0.115], [0.085, 0.056, 0.09]),
+                // The two closed fingers with their pads.
+                part("fingers", [0.0, 0.0, -0.035], [0.05, 0.028, 0.07]),
+            ],
+        }
+    }
 }
 
 impl Default for CameraConfig {
@@ -131,6 +172,7 @@ impl Default for CameraConfig {
             backend: RenderBackend::Raster,
             cylinder_segments: 64,
             noise: DepthNoiseConfig::default(),
+            gripper: GripperConfig::default(),
         }
     }
 }
@@ -150,6 +192,12 @@ impl CameraConfig {
         }
         if !(3..=4096).contains(&self.cylinder_segments) {
             return Err(SimError::InvalidConfig("cylinder_segments must be in [3, 4096]".into()));
+        }
+        for part in &self.gripper.parts {
+            let finite = part.centre_m.iter().chain(&part.size_m).all(|v| v.is_finite());
+            if !finite || part.size_m.iter().any(|v| *v <= 0.0) {
+                return Err(SimError::InvalidConfig(format!("gripper part '{}' needs finite centre and positive size", part.name)));
+            }
         }
         let n = &self.noise;
         if !(n.sigma_base_m >= 0.0 && n.sigma_per_m2 >= 0.0 && (0.0..=1.0).contains(&n.dropout_probability)) {

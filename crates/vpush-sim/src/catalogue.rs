@@ -24,7 +24,7 @@ const fn can(name: &'static str, diameter: f32, height: f32, mass_kg: f32) -> Ca
 }
 
 /// The YCB grocery items vpush samples scenes from.
-pub const YCB_CATALOGUE: [CatalogueItem; 11] = [
+pub const YCB_CATALOGUE: [CatalogueItem; 10] = [
     boxed("cracker_box", 0.16, 0.06, 0.21, 0.411),
     boxed("sugar_box", 0.089, 0.038, 0.175, 0.514),
     boxed("pudding_box", 0.110, 0.035, 0.089, 0.187),
@@ -35,7 +35,6 @@ pub const YCB_CATALOGUE: [CatalogueItem; 11] = [
     can("tomato_soup_can", 0.065, 0.102, 0.349),
     can("master_chef_can", 0.102, 0.139, 0.414),
     can("chips_can", 0.075, 0.233, 0.205),
-    can("tuna_fish_can", 0.085, 0.033, 0.171),
 ];
 
 /// Looks an item up by name.

@@ -9,22 +9,27 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use vpush_map::{DepthImage, PinholeIntrinsics};
 
-use crate::{CameraConfig, DepthNoiseConfig, RenderBackend, Scene, SimError};
+use crate::{CameraConfig, DepthNoiseConfig, RenderBackend, Scene, SimError, LABEL_GRIPPER};
 
 /// What a backend draws from.
 enum Geometry {
-    Triangles(Vec<([Vec3; 3], u16)>),
+    /// World triangles of the scene, and camera-frame triangles of the gripper.
+    Triangles { world: Vec<([Vec3; 3], u16)>, camera: Vec<([Vec3; 3], u16)> },
+    /// World shapes of the scene; the gripper's are placed per frame.
     Shapes(Vec<raycast::PlacedShape>),
 }
 
 /// Renders one scene (fixed at construction) from any camera pose.
 ///
 /// Depth is metres along the optical axis; pixels that see nothing nearer than `far_m` read 0 with label
-/// [`vpush_map::LABEL_NONE`]. The label image holds the shelf part or object label of each pixel.
+/// [`vpush_map::LABEL_NONE`]. The label image holds the shelf part or object label of each pixel; pixels that
+/// see the robot's own gripper read 0 with label [`LABEL_GRIPPER`].
 pub struct Renderer {
     camera: CameraConfig,
     intrinsics: PinholeIntrinsics,
     geometry: Geometry,
+    /// The gripper's boxes in the camera frame.
+    gripper_in_camera: Vec<primitives::Primitive>,
 }
 
 impl Renderer {
@@ -33,17 +38,21 @@ impl Renderer {
         camera.validate()?;
         scene.validate()?;
         let primitives = primitives::scene_primitives(scene);
+        let gripper_in_camera = primitives::gripper_primitives(camera);
+        let triangles_of = |list: &[primitives::Primitive]| {
+            let mut triangles = Vec::new();
+            for p in list {
+                primitives::triangulate(p, camera.cylinder_segments, &mut triangles);
+            }
+            triangles
+        };
         let geometry = match camera.backend {
             RenderBackend::Raster => {
-                let mut triangles = Vec::new();
-                for p in &primitives {
-                    primitives::triangulate(p, camera.cylinder_segments, &mut triangles);
-                }
-                Geometry::Triangles(triangles)
+                Geometry::Triangles { world: triangles_of(&primitives), camera: triangles_of(&gripper_in_camera) }
             }
             RenderBackend::Raycast => Geometry::Shapes(raycast::placed_shapes(&primitives)),
         };
-        Ok(Self { camera: camera.clone(), intrinsics: camera.intrinsics()?, geometry })
+        Ok(Self { camera: camera.clone(), intrinsics: camera.intrinsics()?, geometry, gripper_in_camera })
     }
 
     /// The camera's intrinsics.
@@ -66,8 +75,21 @@ impl Renderer {
         let (mut depth, mut labels) = (vec![0.0f32; n], vec![0u16; n]);
         let (near, far) = (self.camera.near_m, self.camera.far_m);
         match &self.geometry {
-            Geometry::Triangles(t) => raster::rasterise(t, k, near, far, world_from_camera, &mut depth, &mut labels),
-            Geometry::Shapes(s) => raycast::raycast(s, k, near, far, world_from_camera, &mut depth, &mut labels),
+            Geometry::Triangles { world, camera } => {
+                raster::rasterise([world, camera], k, near, far, world_from_camera, &mut depth, &mut labels)
+            }
+            Geometry::Shapes(shapes) => {
+                let gripper: Vec<_> =
+                    self.gripper_in_camera.iter().map(|p| p.transformed(world_from_camera)).collect();
+                let gripper = raycast::placed_shapes(&gripper);
+                raycast::raycast([shapes, &gripper], k, near, far, world_from_camera, &mut depth, &mut labels)
+            }
+        }
+        // The robot cannot measure the scene through its own gripper.
+        for (d, l) in depth.iter_mut().zip(&labels) {
+            if *l == LABEL_GRIPPER {
+                *d = 0.0;
+            }
         }
         Ok(DepthImage::new(k.width, k.height, depth, Some(labels))?)
     }

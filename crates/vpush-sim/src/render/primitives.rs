@@ -2,7 +2,7 @@
 
 use glam::{Affine3A, Quat, Vec3};
 
-use crate::{ObjectShape, Scene};
+use crate::{CameraConfig, ObjectShape, Scene, LABEL_GRIPPER};
 
 /// A labelled solid: the shelf's static boxes and every object.
 #[derive(Clone, Copy, Debug)]
@@ -17,6 +17,38 @@ impl Primitive {
     pub fn world_from_object(&self) -> Affine3A {
         Affine3A::from_rotation_translation(self.orientation, self.position_m)
     }
+
+    /// The same solid expressed in another frame: `frame_from_here * self`.
+    pub fn transformed(&self, frame_from_here: &Affine3A) -> Self {
+        let rotation = Quat::from_mat3a(&frame_from_here.matrix3);
+        Self {
+            position_m: frame_from_here.transform_point3(self.position_m),
+            orientation: (rotation * self.orientation).normalize(),
+            ..*self
+        }
+    }
+}
+
+/// The gripper's boxes in the camera frame (empty when the gripper is disabled).
+pub(crate) fn gripper_primitives(camera: &CameraConfig) -> Vec<Primitive> {
+    if !camera.gripper.enabled {
+        return Vec::new();
+    }
+    let camera_from_tool = camera.tool_from_camera().inverse();
+    camera
+        .gripper
+        .parts
+        .iter()
+        .map(|part| {
+            Primitive {
+                shape: ObjectShape::Box { size_m: part.size_m },
+                position_m: Vec3::from(part.centre_m),
+                orientation: Quat::IDENTITY,
+                label: LABEL_GRIPPER,
+            }
+            .transformed(&camera_from_tool)
+        })
+        .collect()
 }
 
 /// Every solid of a scene.

@@ -135,9 +135,10 @@ fn fill_row(t: &ScreenTriangle, py: f32, width: usize, depth_row: &mut [f32], la
     }
 }
 
-/// Renders `triangles` (world frame) into depth and label buffers (row-major, `k.width * k.height`).
+/// Renders triangles into depth and label buffers (row-major, `k.width * k.height`): `triangles[0]` in the
+/// world frame, `triangles[1]` in the camera frame (what moves with the camera).
 pub(crate) fn rasterise(
-    triangles: &[([Vec3; 3], u16)],
+    triangles: [&[([Vec3; 3], u16)]; 2],
     k: &PinholeIntrinsics,
     near_m: f32,
     far_m: f32,
@@ -146,7 +147,8 @@ pub(crate) fn rasterise(
     labels: &mut [u16],
 ) {
     let camera_from_world = world_from_camera.inverse();
-    let tris = screen_triangles(triangles, k, near_m, &camera_from_world);
+    let mut tris = screen_triangles(triangles[0], k, near_m, &camera_from_world);
+    tris.extend(screen_triangles(triangles[1], k, near_m, &Affine3A::IDENTITY));
     let w = k.width as usize;
     depth.fill(f32::INFINITY);
     labels.fill(LABEL_NONE);

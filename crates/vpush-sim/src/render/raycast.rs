@@ -32,7 +32,7 @@ pub(crate) fn placed_shapes(primitives: &[Primitive]) -> Vec<PlacedShape> {
 /// Renders by casting a ray through every pixel centre. Rays start on the near plane, so surfaces closer than
 /// `near_m` are not seen (as in the rasteriser, which clips there).
 pub(crate) fn raycast(
-    shapes: &[PlacedShape],
+    shapes: [&[PlacedShape]; 2],
     k: &PinholeIntrinsics,
     near_m: f32,
     far_m: f32,
@@ -50,7 +50,7 @@ pub(crate) fn raycast(
             let ray = Ray::new(origin + dir * near_m, dir);
             let mut best = far_m - near_m;
             let mut label = LABEL_NONE;
-            for s in shapes {
+            for s in shapes.iter().flat_map(|list| list.iter()) {
                 if let Some(t) = s.shape.cast_ray(&s.pose, &ray, best, false) {
                     if t < best {
                         best = t;
