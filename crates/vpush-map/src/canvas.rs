@@ -15,7 +15,9 @@ pub struct Canvas {
 impl Canvas {
     /// A canvas filled with one colour.
     pub fn new(width: u32, height: u32, background: Colour) -> Self {
-        Self { image: RgbImage::from_pixel(width.max(1), height.max(1), Rgb(background)) }
+        Self {
+            image: RgbImage::from_pixel(width.max(1), height.max(1), Rgb(background)),
+        }
     }
 
     /// Width in pixels.
@@ -58,11 +60,21 @@ impl Canvas {
         let mut cursor = x;
         for ch in text.chars() {
             let code = ch as usize;
-            let glyph = if code < 128 { font8x8::legacy::BASIC_LEGACY[code] } else { [0; 8] };
+            let glyph = if code < 128 {
+                font8x8::legacy::BASIC_LEGACY[code]
+            } else {
+                [0; 8]
+            };
             for (row, bits) in glyph.iter().enumerate() {
                 for col in 0..8 {
                     if bits & (1 << col) != 0 {
-                        self.fill_rect(cursor + col * scale, y + row as i64 * scale, scale, scale, colour);
+                        self.fill_rect(
+                            cursor + col * scale,
+                            y + row as i64 * scale,
+                            scale,
+                            scale,
+                            colour,
+                        );
                     }
                 }
             }
@@ -79,7 +91,14 @@ impl Canvas {
     }
 
     /// A horizontal colour bar from `ramp(0)` to `ramp(1)` with tick labels under it.
-    pub fn colour_bar(&mut self, x: i64, y: i64, w: i64, ramp: impl Fn(f32) -> Colour, ticks: &[(f32, String)]) {
+    pub fn colour_bar(
+        &mut self,
+        x: i64,
+        y: i64,
+        w: i64,
+        ramp: impl Fn(f32) -> Colour,
+        ticks: &[(f32, String)],
+    ) {
         for i in 0..w {
             let c = ramp(i as f32 / (w - 1).max(1) as f32);
             self.fill_rect(x + i, y, 1, 14, c);
@@ -95,7 +114,10 @@ impl Canvas {
 
     /// Encodes the canvas as PNG.
     pub fn save_png(&self, path: &std::path::Path) -> Result<(), MapError> {
-        self.image.save(path).map_err(|e| MapError::Io { path: path.display().to_string(), message: e.to_string() })
+        self.image.save(path).map_err(|e| MapError::Io {
+            path: path.display().to_string(),
+            message: e.to_string(),
+        })
     }
 
     /// The image drawn so far.
@@ -115,14 +137,31 @@ pub fn ramp(stops: &[Colour], t: f32) -> Colour {
     let j = (i + 1).min(stops.len() - 1);
     let f = scaled - i as f32;
     let mix = |a: u8, b: u8| (f32::from(a) + (f32::from(b) - f32::from(a)) * f).round() as u8;
-    [mix(stops[i][0], stops[j][0]), mix(stops[i][1], stops[j][1]), mix(stops[i][2], stops[j][2])]
+    [
+        mix(stops[i][0], stops[j][0]),
+        mix(stops[i][1], stops[j][1]),
+        mix(stops[i][2], stops[j][2]),
+    ]
 }
 
 /// Viridis-like stops (dark blue to yellow), for heights.
-pub const VIRIDIS: [Colour; 5] = [[68, 1, 84], [59, 82, 139], [33, 145, 140], [94, 201, 98], [253, 231, 37]];
+pub const VIRIDIS: [Colour; 5] = [
+    [68, 1, 84],
+    [59, 82, 139],
+    [33, 145, 140],
+    [94, 201, 98],
+    [253, 231, 37],
+];
 
 /// Turbo-like stops (blue, cyan, green, yellow, red), for depth.
-pub const TURBO: [Colour; 6] = [[48, 18, 59], [40, 140, 230], [30, 220, 150], [170, 240, 50], [250, 160, 30], [160, 20, 10]];
+pub const TURBO: [Colour; 6] = [
+    [48, 18, 59],
+    [40, 140, 230],
+    [30, 220, 150],
+    [170, 240, 50],
+    [250, 160, 30],
+    [160, 20, 10],
+];
 
 #[cfg(test)]
 mod tests {

@@ -126,7 +126,9 @@ impl MapConfig {
             )));
         }
         let inside = |r: [f32; 2], outer: [f32; 2]| r[0] >= outer[0] && r[1] <= outer[1];
-        if !inside(self.evaluation_x_m, self.x_range_m) || !inside(self.evaluation_y_m, self.y_range_m) {
+        if !inside(self.evaluation_x_m, self.x_range_m)
+            || !inside(self.evaluation_y_m, self.y_range_m)
+        {
             return Err(MapError::InvalidConfig(
                 "the evaluation region must lie inside the map extent".into(),
             ));
@@ -142,7 +144,9 @@ impl MapConfig {
             ("max_neighbour_gap_m", self.max_neighbour_gap_m),
         ] {
             if !v.is_finite() {
-                return Err(MapError::InvalidConfig(format!("{name} must be finite, got {v}")));
+                return Err(MapError::InvalidConfig(format!(
+                    "{name} must be finite, got {v}"
+                )));
             }
         }
         if self.log_odds_hit <= 0.0 || self.log_odds_miss >= 0.0 {
@@ -162,13 +166,19 @@ impl MapConfig {
             )));
         }
         if self.occupied_height_m < 0.0 {
-            return Err(MapError::InvalidConfig("occupied_height_m must not be negative".into()));
+            return Err(MapError::InvalidConfig(
+                "occupied_height_m must not be negative".into(),
+            ));
         }
         if !(self.max_incidence_deg > 0.0 && self.max_incidence_deg <= 90.0) {
-            return Err(MapError::InvalidConfig("max_incidence_deg must be in (0, 90]".into()));
+            return Err(MapError::InvalidConfig(
+                "max_incidence_deg must be in (0, 90]".into(),
+            ));
         }
         if self.max_neighbour_gap_m <= 0.0 {
-            return Err(MapError::InvalidConfig("max_neighbour_gap_m must be positive".into()));
+            return Err(MapError::InvalidConfig(
+                "max_neighbour_gap_m must be positive".into(),
+            ));
         }
         Ok(())
     }
@@ -186,7 +196,10 @@ mod tests {
     #[test]
     fn non_positive_cell_size_is_rejected_with_its_name() {
         for bad in [0.0, -0.002, f32::NAN, f32::INFINITY] {
-            let config = MapConfig { cell_size_m: bad, ..MapConfig::default() };
+            let config = MapConfig {
+                cell_size_m: bad,
+                ..MapConfig::default()
+            };
             let message = config.validate().expect_err("must fail").to_string();
             assert!(message.contains("cell_size_m"), "{message}");
         }
@@ -194,7 +207,10 @@ mod tests {
 
     #[test]
     fn evaluation_region_outside_the_grid_is_rejected() {
-        let config = MapConfig { evaluation_x_m: [-0.6, 0.3], ..MapConfig::default() };
+        let config = MapConfig {
+            evaluation_x_m: [-0.6, 0.3],
+            ..MapConfig::default()
+        };
         assert!(config.validate().is_err());
     }
 

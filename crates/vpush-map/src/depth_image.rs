@@ -19,10 +19,17 @@ pub struct DepthImage {
 
 impl DepthImage {
     /// A depth image from its buffers, checked for size.
-    pub fn new(width: u32, height: u32, depth_m: Vec<f32>, labels: Option<Vec<u16>>) -> Result<Self, MapError> {
+    pub fn new(
+        width: u32,
+        height: u32,
+        depth_m: Vec<f32>,
+        labels: Option<Vec<u16>>,
+    ) -> Result<Self, MapError> {
         let n = width as usize * height as usize;
         if n == 0 {
-            return Err(MapError::InvalidDepthImage("the image has no pixels".into()));
+            return Err(MapError::InvalidDepthImage(
+                "the image has no pixels".into(),
+            ));
         }
         if depth_m.len() != n {
             return Err(MapError::InvalidDepthImage(format!(
@@ -38,7 +45,12 @@ impl DepthImage {
                 )));
             }
         }
-        Ok(Self { width, height, depth_m, labels })
+        Ok(Self {
+            width,
+            height,
+            depth_m,
+            labels,
+        })
     }
 
     /// Width in pixels.
@@ -74,6 +86,9 @@ impl DepthImage {
 
     /// Number of valid pixels.
     pub fn valid_pixel_count(&self) -> usize {
-        self.depth_m.iter().filter(|d| Self::is_valid_depth(**d)).count()
+        self.depth_m
+            .iter()
+            .filter(|d| Self::is_valid_depth(**d))
+            .count()
     }
 }

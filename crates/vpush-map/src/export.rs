@@ -25,19 +25,40 @@ fn fade(c: Colour) -> Colour {
 
 /// Draws the grid with a colour per cell, the title, the region outline and the scale bar; the caller adds the
 /// legend in the band under the map, which starts at the returned y.
-fn map_canvas(map: &OccupancyHeightMap, title: &str, colour_of: impl Fn(usize) -> Colour) -> (Canvas, i64) {
+fn map_canvas(
+    map: &OccupancyHeightMap,
+    title: &str,
+    colour_of: impl Fn(usize) -> Colour,
+) -> (Canvas, i64) {
     let g = map.grid();
-    let (w, h) = (g.cols as i64 * PIXELS_PER_CELL, g.rows as i64 * PIXELS_PER_CELL);
-    let mut canvas = Canvas::new((w + 2 * MARGIN) as u32, (h + TITLE_H + LEGEND_H + 2 * MARGIN) as u32, BACKGROUND);
+    let (w, h) = (
+        g.cols as i64 * PIXELS_PER_CELL,
+        g.rows as i64 * PIXELS_PER_CELL,
+    );
+    let mut canvas = Canvas::new(
+        (w + 2 * MARGIN) as u32,
+        (h + TITLE_H + LEGEND_H + 2 * MARGIN) as u32,
+        BACKGROUND,
+    );
     canvas.text(MARGIN, 8, title, 1, [0, 0, 0]);
     let region = map.evaluation_region();
     let top = MARGIN + TITLE_H;
     for row in 0..g.rows {
         for col in 0..g.cols {
             let c = colour_of(g.index(row, col));
-            let c = if region.contains(row, col) { c } else { fade(c) };
+            let c = if region.contains(row, col) {
+                c
+            } else {
+                fade(c)
+            };
             let y = top + (g.rows - 1 - row) as i64 * PIXELS_PER_CELL;
-            canvas.fill_rect(MARGIN + col as i64 * PIXELS_PER_CELL, y, PIXELS_PER_CELL, PIXELS_PER_CELL, c);
+            canvas.fill_rect(
+                MARGIN + col as i64 * PIXELS_PER_CELL,
+                y,
+                PIXELS_PER_CELL,
+                PIXELS_PER_CELL,
+                c,
+            );
         }
     }
     let rx = MARGIN + region.col_begin as i64 * PIXELS_PER_CELL;
@@ -63,7 +84,11 @@ pub fn occupancy_picture(map: &OccupancyHeightMap) -> Canvas {
         CellState::Uncertain => UNCERTAIN_COLOUR,
         CellState::Occupied => OCCUPIED_COLOUR,
     };
-    let title = format!("occupancy   h(M) = {:.3}   coverage = {:.1} %", map.entropy(), 100.0 * map.coverage());
+    let title = format!(
+        "occupancy   h(M) = {:.3}   coverage = {:.1} %",
+        map.entropy(),
+        100.0 * map.coverage()
+    );
     let (mut canvas, y) = map_canvas(map, &title, colour);
     let mut x = MARGIN;
     for (c, name) in [
@@ -79,7 +104,11 @@ pub fn occupancy_picture(map: &OccupancyHeightMap) -> Canvas {
 
 /// The height layer, from the board (0) to `max_height_m`, unknown in its own colour.
 pub fn height_picture(map: &OccupancyHeightMap, max_height_m: f32) -> Canvas {
-    let max_height_m = if max_height_m.is_finite() && max_height_m > 0.0 { max_height_m } else { 0.3 };
+    let max_height_m = if max_height_m.is_finite() && max_height_m > 0.0 {
+        max_height_m
+    } else {
+        0.3
+    };
     let heights = map.height_m();
     let colour = |i: usize| {
         let h = heights[i];
@@ -129,7 +158,13 @@ pub fn label_colour(label: u16) -> Colour {
 /// The label layer: the id of the highest hit per cell, with a legend of the given names.
 pub fn label_picture(map: &OccupancyHeightMap, names: &[(u16, String)]) -> Canvas {
     let labels = map.labels();
-    let colour = |i: usize| if map.state_at(i) == CellState::Unknown { UNKNOWN_COLOUR } else { label_colour(labels[i]) };
+    let colour = |i: usize| {
+        if map.state_at(i) == CellState::Unknown {
+            UNKNOWN_COLOUR
+        } else {
+            label_colour(labels[i])
+        }
+    };
     let (mut canvas, y) = map_canvas(map, "label of the highest hit", colour);
     let mut x = canvas.swatch(MARGIN, y, UNKNOWN_COLOUR, "unknown");
     let mut line = 0;
@@ -151,17 +186,34 @@ pub fn label_picture(map: &OccupancyHeightMap, names: &[(u16, String)]) -> Canva
 /// A depth image coloured from `near_m` (blue) to `far_m` (red); invalid pixels black.
 pub fn depth_picture(image: &DepthImage, near_m: f32, far_m: f32) -> Canvas {
     let (w, h) = (image.width() as i64, image.height() as i64);
-    let mut canvas = Canvas::new((w + 2 * MARGIN) as u32, (h + TITLE_H + LEGEND_H + MARGIN) as u32, BACKGROUND);
+    let mut canvas = Canvas::new(
+        (w + 2 * MARGIN) as u32,
+        (h + TITLE_H + LEGEND_H + MARGIN) as u32,
+        BACKGROUND,
+    );
     canvas.text(MARGIN, 8, "depth along the optical axis", 1, [0, 0, 0]);
     let span = (far_m - near_m).max(1e-6);
     for (i, d) in image.depth_m().iter().enumerate() {
-        let c = if DepthImage::is_valid_depth(*d) { ramp(&TURBO, (d - near_m) / span) } else { [0, 0, 0] };
+        let c = if DepthImage::is_valid_depth(*d) {
+            ramp(&TURBO, (d - near_m) / span)
+        } else {
+            [0, 0, 0]
+        };
         canvas.put(MARGIN + i as i64 % w, MARGIN + TITLE_H + i as i64 / w, c);
     }
     let y = MARGIN + TITLE_H + h + 10;
     let x = canvas.swatch(MARGIN, y, [0, 0, 0], "no hit");
-    let ticks = [(0.0, format!("{near_m:.2} m")), (1.0, format!("{far_m:.2} m"))];
-    canvas.colour_bar(x + 30, y, (w - x - 60).clamp(60, 400), |t| ramp(&TURBO, t), &ticks);
+    let ticks = [
+        (0.0, format!("{near_m:.2} m")),
+        (1.0, format!("{far_m:.2} m")),
+    ];
+    canvas.colour_bar(
+        x + 30,
+        y,
+        (w - x - 60).clamp(60, 400),
+        |t| ramp(&TURBO, t),
+        &ticks,
+    );
     canvas
 }
 
@@ -170,9 +222,22 @@ pub fn save_depth_png_mm(image: &DepthImage, path: &Path) -> Result<(), MapError
     let data: Vec<u16> = image
         .depth_m()
         .iter()
-        .map(|d| if DepthImage::is_valid_depth(*d) { (d * 1000.0).round().clamp(0.0, 65535.0) as u16 } else { 0 })
+        .map(|d| {
+            if DepthImage::is_valid_depth(*d) {
+                (d * 1000.0).round().clamp(0.0, 65535.0) as u16
+            } else {
+                0
+            }
+        })
         .collect();
-    let buffer = image::ImageBuffer::<image::Luma<u16>, Vec<u16>>::from_raw(image.width(), image.height(), data)
-        .ok_or_else(|| MapError::InvalidDepthImage("buffer size does not match".into()))?;
-    buffer.save(path).map_err(|e| MapError::Io { path: path.display().to_string(), message: e.to_string() })
+    let buffer = image::ImageBuffer::<image::Luma<u16>, Vec<u16>>::from_raw(
+        image.width(),
+        image.height(),
+        data,
+    )
+    .ok_or_else(|| MapError::InvalidDepthImage("buffer size does not match".into()))?;
+    buffer.save(path).map_err(|e| MapError::Io {
+        path: path.display().to_string(),
+        message: e.to_string(),
+    })
 }

@@ -44,7 +44,8 @@ impl CellRect {
 
     /// Whether the cell lies in the rectangle.
     pub fn contains(&self, row: usize, col: usize) -> bool {
-        (self.row_begin..self.row_end).contains(&row) && (self.col_begin..self.col_end).contains(&col)
+        (self.row_begin..self.row_end).contains(&row)
+            && (self.col_begin..self.col_end).contains(&col)
     }
 }
 
@@ -78,9 +79,10 @@ impl GridGeometry {
     /// The cell containing a world point, or `None` outside the grid (NaN included).
     #[inline]
     pub fn cell_of(&self, x_m: f32, y_m: f32) -> Option<(usize, usize)> {
-        let col = ((x_m - self.x_min_m) / self.cell_size_m).floor();
-        let row = ((y_m - self.y_min_m) / self.cell_size_m).floor();
-        // The comparisons are false for NaN, so NaN points fall out here.
+        let col = (x_m - self.x_min_m) / self.cell_size_m;
+        let row = (y_m - self.y_min_m) / self.cell_size_m;
+        // The comparisons are false for NaN, so NaN points fall out here; truncation is floor for these
+        // non-negative values (and avoids a libm call).
         if col >= 0.0 && row >= 0.0 && (col as usize) < self.cols && (row as usize) < self.rows {
             Some((row as usize, col as usize))
         } else {

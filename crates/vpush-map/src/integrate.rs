@@ -15,6 +15,7 @@
 //! the same code.
 
 use glam::{Affine3A, Vec3};
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::{DepthImage, MapError, OccupancyHeightMap, PinholeIntrinsics, LABEL_NONE};
@@ -38,7 +39,11 @@ pub(crate) struct FrameScratch {
 
 impl FrameScratch {
     pub(crate) fn new(cells: usize) -> Self {
-        Self { top_z: vec![f32::NEG_INFINITY; cells], top_label: vec![LABEL_NONE; cells], ..Self::default() }
+        Self {
+            top_z: vec![f32::NEG_INFINITY; cells],
+            top_label: vec![LABEL_NONE; cells],
+            ..Self::default()
+        }
     }
 
     #[inline]
@@ -87,7 +92,8 @@ impl SurfaceTest {
             return false;
         }
         let ray = 0.5 * (a + b) - self.camera_origin;
-        gap.dot(ray).abs() <= self.max_cos_to_ray * (gap_sq * ray.length_squared()).sqrt()
+        let along = gap.dot(ray);
+        along * along <= self.max_cos_to_ray * self.max_cos_to_ray * gap_sq * ray.length_squared()
     }
 }
 
@@ -113,7 +119,9 @@ impl OccupancyHeightMap {
             )));
         }
         if !world_from_camera.is_finite() {
-            return Err(MapError::InvalidPose("world_from_camera has non-finite entries".into()));
+            return Err(MapError::InvalidPose(
+                "world_from_camera has non-finite entries".into(),
+            ));
         }
         let mut scratch = std::mem::take(&mut self.scratch);
         let stats = self.integrate_with(&mut scratch, image, intrinsics, world_from_camera);
@@ -135,33 +143,42 @@ impl OccupancyHeightMap {
         let [z_lo, z_hi] = self.config.z_range_m;
         let mut stats = FrameIntegration::default();
 
-        // 1. World points, each touching the cell it falls in (this is what marks vertical faces).
-        scratch.points.clear();
-        scratch.points.reserve(w * h);
-        for v in 0..h {
-            for u in 0..w {
-                let i = v * w + u;
-                let d = depth[i];
-                if !DepthImage::is_valid_depth(d) {
-                    stats.invalid_pixels += 1;
-                    scratch.points.push(Vec3::NAN);
-                    continue;
+        // 1. World points, row by row in parallel; NaN where invalid or outside the z band.
+        scratch.points.resize(w * h, Vec3::NAN);
+        scratch
+            .points
+            .par_chunks_mut(w)
+            .enumerate()
+            .for_each(|(v, row)| {
+                for (u, point) in row.iter_mut().enumerate() {
+                    let d = depth[v * w + u];
+                    *point = Vec3::NAN;
+                    if DepthImage::is_valid_depth(d) {
+                        let p = world_from_camera
+                            .transform_point3(intrinsics.ray_through_pixel(u as u32, v as u32) * d);
+                        if p.z >= z_lo && p.z <= z_hi {
+                            *point = p;
+                        }
+                    }
                 }
-                stats.valid_pixels += 1;
-                let p = world_from_camera.transform_point3(intrinsics.ray_through_pixel(u as u32, v as u32) * d);
-                if !(p.z >= z_lo && p.z <= z_hi) {
-                    scratch.points.push(Vec3::NAN);
-                    continue;
-                }
-                scratch.points.push(p);
-                if let Some((row, col)) = self.grid.cell_of(p.x, p.y) {
-                    stats.points_in_map += 1;
-                    scratch.touch(self.grid.index(row, col), p.z, label_of(i));
-                }
+            });
+        stats.valid_pixels = depth
+            .iter()
+            .filter(|d| DepthImage::is_valid_depth(**d))
+            .count();
+        stats.invalid_pixels = w * h - stats.valid_pixels;
+
+        // 2. Each point touches the cell it falls in (this is what marks vertical faces, whose footprints have
+        //    no area seen from above).
+        for i in 0..w * h {
+            let p = scratch.points[i];
+            if let Some((row, col)) = self.grid.cell_of(p.x, p.y) {
+                stats.points_in_map += 1;
+                scratch.touch(self.grid.index(row, col), p.z, label_of(i));
             }
         }
 
-        // 2. Pixel footprints.
+        // 3. Pixel footprints, in parallel bands of rows; the cells they cover are merged afterwards.
         if self.config.surface_fill {
             let test = SurfaceTest {
                 camera_origin: world_from_camera.translation.into(),
@@ -169,38 +186,60 @@ impl OccupancyHeightMap {
                 max_gap_sq: self.config.max_neighbour_gap_m * self.config.max_neighbour_gap_m,
             };
             let points = &scratch.points;
-            scratch.linked_right.clear();
-            scratch.linked_down.clear();
-            for i in 0..w * h {
-                let (u, v) = (i % w, i / w);
-                scratch.linked_right.push(u + 1 < w && test.linked(points[i], points[i + 1]));
-                scratch.linked_down.push(v + 1 < h && test.linked(points[i], points[i + w]));
-            }
-            // Half a pixel at the pixel's own depth, for sides with no neighbour on the same surface.
-            let half_u = world_from_camera.transform_vector3(Vec3::new(0.5 / intrinsics.fx, 0.0, 0.0));
-            let half_v = world_from_camera.transform_vector3(Vec3::new(0.0, 0.5 / intrinsics.fy, 0.0));
-            for i in 0..w * h {
-                let p = scratch.points[i];
-                if p.x.is_nan() {
-                    continue;
-                }
-                let (u, v) = (i % w, i / w);
-                let pts = &scratch.points;
-                let half_step = |back: bool, ahead: bool, before: usize, after: usize, fronto: Vec3| match (back, ahead) {
-                    (true, true) => 0.25 * (pts[after] - pts[before]),
-                    (false, true) => 0.5 * (pts[after] - p),
-                    (true, false) => 0.5 * (p - pts[before]),
-                    (false, false) => fronto * depth[i],
-                };
-                let left = u > 0 && scratch.linked_right[i - 1];
-                let up = v > 0 && scratch.linked_down[i - w];
-                let du = half_step(left, scratch.linked_right[i], i.saturating_sub(1), i + 1, half_u);
-                let dv = half_step(up, scratch.linked_down[i], i.saturating_sub(w), i + w, half_v);
-                self.fill_quad(scratch, [p - du - dv, p + du - dv, p + du + dv, p - du + dv], label_of(i));
+            scratch.linked_right.resize(w * h, false);
+            scratch.linked_down.resize(w * h, false);
+            scratch
+                .linked_right
+                .par_chunks_mut(w)
+                .zip(scratch.linked_down.par_chunks_mut(w))
+                .enumerate()
+                .for_each(|(v, (right, down))| {
+                    for u in 0..w {
+                        let i = v * w + u;
+                        right[u] = u + 1 < w && test.linked(points[i], points[i + 1]);
+                        down[u] = v + 1 < h && test.linked(points[i], points[i + w]);
+                    }
+                });
+            let footprints = Footprints {
+                grid: self.grid,
+                points,
+                depth,
+                linked_right: &scratch.linked_right,
+                linked_down: &scratch.linked_down,
+                labels,
+                width: w,
+                // Half a pixel at the pixel's own depth, for sides with no neighbour on the same surface.
+                half_u: world_from_camera.transform_vector3(Vec3::new(
+                    0.5 / intrinsics.fx,
+                    0.0,
+                    0.0,
+                )),
+                half_v: world_from_camera.transform_vector3(Vec3::new(
+                    0.0,
+                    0.5 / intrinsics.fy,
+                    0.0,
+                )),
+            };
+            let bands: Vec<Vec<CellTouch>> = (0..h.div_ceil(FOOTPRINT_BAND_ROWS))
+                .into_par_iter()
+                .map(|band| {
+                    let rows =
+                        band * FOOTPRINT_BAND_ROWS..((band + 1) * FOOTPRINT_BAND_ROWS).min(h);
+                    let mut out = Vec::new();
+                    for v in rows {
+                        for u in 0..w {
+                            footprints.cover(v * w + u, &mut out);
+                        }
+                    }
+                    out
+                })
+                .collect();
+            for touch in bands.iter().flatten() {
+                scratch.touch(touch.index as usize, touch.z, touch.label);
             }
         }
 
-        // 3. One update per observed cell.
+        // 4. One update per observed cell.
         let board = self.config.board_top_z_m;
         let touched = std::mem::take(&mut scratch.touched);
         for &index in &touched {
@@ -217,48 +256,141 @@ impl OccupancyHeightMap {
         scratch.touched.clear();
         stats
     }
+}
 
-    /// Touches every cell whose centre lies under the xy projection of a world quadrilateral (corners in
-    /// order), at the quadrilateral's height there.
-    fn fill_quad(&self, scratch: &mut FrameScratch, q: [Vec3; 4], label: u16) {
-        let g = &self.grid;
-        // Grid coordinates with cell centres at integers.
-        let gc = q.map(|p| ((p.x - g.x_min_m) / g.cell_size_m - 0.5, (p.y - g.y_min_m) / g.cell_size_m - 0.5));
-        let (mut x0, mut x1, mut y0, mut y1) = (gc[0].0, gc[0].0, gc[0].1, gc[0].1);
-        for c in &gc[1..] {
-            x0 = x0.min(c.0);
-            x1 = x1.max(c.0);
-            y0 = y0.min(c.1);
-            y1 = y1.max(c.1);
-        }
-        let (c0, c1) = (x0.ceil().max(0.0), x1.floor().min(g.cols as f32 - 1.0));
-        let (r0, r1) = (y0.ceil().max(0.0), y1.floor().min(g.rows as f32 - 1.0));
-        // Most footprints contain no cell centre at all: rejected here, before any per-cell work.
-        if c0 > c1 || r0 > r1 {
+/// Rows per parallel task when covering footprints.
+const FOOTPRINT_BAND_ROWS: usize = 16;
+
+/// A cell covered by a footprint, at a height, with the pixel's label.
+struct CellTouch {
+    index: u32,
+    z: f32,
+    label: u16,
+}
+
+/// What computing a pixel's footprint needs to see.
+struct Footprints<'a> {
+    grid: crate::GridGeometry,
+    points: &'a [Vec3],
+    depth: &'a [f32],
+    linked_right: &'a [bool],
+    linked_down: &'a [bool],
+    labels: Option<&'a [u16]>,
+    width: usize,
+    half_u: Vec3,
+    half_v: Vec3,
+}
+
+impl Footprints<'_> {
+    /// Appends the cells whose centres lie under pixel `i`'s footprint.
+    #[inline]
+    fn cover(&self, i: usize, out: &mut Vec<CellTouch>) {
+        let p = self.points[i];
+        if p.x.is_nan() {
             return;
         }
-        for row in r0 as usize..=r1 as usize {
-            for col in c0 as usize..=c1 as usize {
+        let (w, pts) = (self.width, self.points);
+        let (u, v) = (i % w, i / w);
+        // Half the way to each linked neighbour (a central difference when both sides are linked).
+        let half_step = |back: bool, ahead: bool, before: usize, after: usize, fronto: Vec3| match (
+            back, ahead,
+        ) {
+            (true, true) => 0.25 * (pts[after] - pts[before]),
+            (false, true) => 0.5 * (pts[after] - p),
+            (true, false) => 0.5 * (p - pts[before]),
+            (false, false) => fronto * self.depth[i],
+        };
+        let left = u > 0 && self.linked_right[i - 1];
+        let up = v > 0 && self.linked_down[i - w];
+        let du = half_step(
+            left,
+            self.linked_right[i],
+            i.saturating_sub(1),
+            i + 1,
+            self.half_u,
+        );
+        let dv = half_step(
+            up,
+            self.linked_down[i],
+            i.saturating_sub(w),
+            i + w,
+            self.half_v,
+        );
+        let g = &self.grid;
+        let inv_cell = 1.0 / g.cell_size_m;
+        // Grid coordinates with cell centres at integers.
+        let (gx, gy) = (
+            (p.x - g.x_min_m) * inv_cell - 0.5,
+            (p.y - g.y_min_m) * inv_cell - 0.5,
+        );
+        let ex = (du.x.abs() + dv.x.abs()) * inv_cell;
+        let ey = (du.y.abs() + dv.y.abs()) * inv_cell;
+        // Most footprints hold no cell centre at all: rejected here, before any per-cell work.
+        let (c1, r1) = (floor_i32(gx + ex), floor_i32(gy + ey));
+        if (c1 as f32) < gx - ex || (r1 as f32) < gy - ey {
+            return;
+        }
+        let (c0, r0) = (floor_i32(gx - ex) + 1, floor_i32(gy - ey) + 1);
+        let (c0, r0) = (c0.max(0), r0.max(0));
+        let (c1, r1) = (c1.min(g.cols as i32 - 1), r1.min(g.rows as i32 - 1));
+        let quad = [p - du - dv, p + du - dv, p + du + dv, p - du + dv];
+        let gc = quad.map(|q| {
+            (
+                (q.x - g.x_min_m) * inv_cell - 0.5,
+                (q.y - g.y_min_m) * inv_cell - 0.5,
+            )
+        });
+        let label = self.labels.map_or(LABEL_NONE, |l| l[i]);
+        for row in r0..=r1 {
+            for col in c0..=c1 {
                 let c = (col as f32, row as f32);
-                let z = height_in_triangle(&gc, &q, [0, 1, 2], c).or_else(|| height_in_triangle(&gc, &q, [0, 2, 3], c));
+                let z = height_in_triangle(&gc, &quad, [0, 1, 2], c)
+                    .or_else(|| height_in_triangle(&gc, &quad, [0, 2, 3], c));
                 if let Some(z) = z {
-                    scratch.touch(g.index(row, col), z, label);
+                    out.push(CellTouch {
+                        index: g.index(row as usize, col as usize) as u32,
+                        z,
+                        label,
+                    });
                 }
             }
         }
     }
 }
 
+/// `x.floor()` as an integer, without the libm call that `f32::floor` becomes on baseline x86-64 (it was a
+/// sixth of integration time). Saturates outside the `i32` range, where the grid never is.
+#[inline]
+pub(crate) fn floor_i32(x: f32) -> i32 {
+    let t = x as i32;
+    if (t as f32) > x {
+        t - 1
+    } else {
+        t
+    }
+}
+
 /// The height of triangle `t` of a quadrilateral at grid point `c`, if `c` lies inside it (edges included).
 #[inline]
-fn height_in_triangle(gc: &[(f32, f32); 4], q: &[Vec3; 4], t: [usize; 3], c: (f32, f32)) -> Option<f32> {
+fn height_in_triangle(
+    gc: &[(f32, f32); 4],
+    q: &[Vec3; 4],
+    t: [usize; 3],
+    c: (f32, f32),
+) -> Option<f32> {
     let (a, b, d) = (gc[t[0]], gc[t[1]], gc[t[2]]);
-    let edge = |p: (f32, f32), r: (f32, f32), s: (f32, f32)| (r.0 - p.0) * (s.1 - p.1) - (r.1 - p.1) * (s.0 - p.0);
+    let edge = |p: (f32, f32), r: (f32, f32), s: (f32, f32)| {
+        (r.0 - p.0) * (s.1 - p.1) - (r.1 - p.1) * (s.0 - p.0)
+    };
     let area = edge(a, b, d);
     if area.abs() < 1e-9 {
         return None;
     }
-    let (w0, w1, w2) = (edge(b, d, c) / area, edge(d, a, c) / area, edge(a, b, c) / area);
+    let (w0, w1, w2) = (
+        edge(b, d, c) / area,
+        edge(d, a, c) / area,
+        edge(a, b, c) / area,
+    );
     (w0 >= 0.0 && w1 >= 0.0 && w2 >= 0.0).then(|| w0 * q[t[0]].z + w1 * q[t[1]].z + w2 * q[t[2]].z)
 }
 
@@ -276,14 +408,17 @@ mod tests {
     }
 
     fn flat_board(k: &PinholeIntrinsics, height_m: f32) -> DepthImage {
-        DepthImage::new(k.width, k.height, vec![height_m; k.pixel_count()], None).expect("sizes match")
+        DepthImage::new(k.width, k.height, vec![height_m; k.pixel_count()], None)
+            .expect("sizes match")
     }
 
     #[test]
     fn a_board_seen_from_above_is_observed_and_not_occupied() {
         let k = PinholeIntrinsics::from_vertical_fov(160, 120, 58f32.to_radians()).expect("valid");
         let mut map = OccupancyHeightMap::new(MapConfig::default()).expect("valid");
-        let stats = map.integrate(&flat_board(&k, 0.4), &k, &looking_down(0.4)).expect("integrates");
+        let stats = map
+            .integrate(&flat_board(&k, 0.4), &k, &looking_down(0.4))
+            .expect("integrates");
         assert_eq!(stats.invalid_pixels, 0);
         assert!(stats.observed_cells > 10_000);
         assert_eq!(stats.hit_cells, 0);
@@ -303,7 +438,9 @@ mod tests {
             }
         }
         let mut map = OccupancyHeightMap::new(MapConfig::default()).expect("valid");
-        let stats = map.integrate(&image, &k, &looking_down(0.4)).expect("integrates");
+        let stats = map
+            .integrate(&image, &k, &looking_down(0.4))
+            .expect("integrates");
         assert_eq!(stats.invalid_pixels, k.pixel_count().div_ceil(3));
         assert!(map.log_odds().iter().all(|l| l.is_finite()));
         assert!(map.height_m().iter().all(|h| h.is_nan() || h.abs() < 1e-3));
@@ -314,7 +451,9 @@ mod tests {
         let k = PinholeIntrinsics::from_vertical_fov(64, 48, 1.0).expect("valid");
         let image = DepthImage::new(64, 48, vec![0.0; 64 * 48], None).expect("sizes");
         let mut map = OccupancyHeightMap::new(MapConfig::default()).expect("valid");
-        let stats = map.integrate(&image, &k, &looking_down(0.4)).expect("integrates");
+        let stats = map
+            .integrate(&image, &k, &looking_down(0.4))
+            .expect("integrates");
         assert_eq!(stats.observed_cells, 0);
         assert_eq!(map.entropy(), 1.0);
     }
@@ -324,11 +463,17 @@ mod tests {
         let k = PinholeIntrinsics::from_vertical_fov(64, 48, 1.0).expect("valid");
         let image = DepthImage::new(32, 24, vec![0.5; 32 * 24], None).expect("sizes");
         let mut map = OccupancyHeightMap::new(MapConfig::default()).expect("valid");
-        assert!(matches!(map.integrate(&image, &k, &looking_down(0.4)), Err(MapError::InvalidDepthImage(_))));
+        assert!(matches!(
+            map.integrate(&image, &k, &looking_down(0.4)),
+            Err(MapError::InvalidDepthImage(_))
+        ));
         let image = DepthImage::new(64, 48, vec![0.5; 64 * 48], None).expect("sizes");
         let mut pose = looking_down(0.4);
         pose.translation.x = f32::NAN;
-        assert!(matches!(map.integrate(&image, &k, &pose), Err(MapError::InvalidPose(_))));
+        assert!(matches!(
+            map.integrate(&image, &k, &pose),
+            Err(MapError::InvalidPose(_))
+        ));
         assert!(DepthImage::new(64, 48, vec![0.5; 10], None).is_err());
     }
 
@@ -344,7 +489,8 @@ mod tests {
             }
         }
         let mut map = OccupancyHeightMap::new(MapConfig::default()).expect("valid");
-        map.integrate(&image, &k, &looking_down(0.4)).expect("integrates");
+        map.integrate(&image, &k, &looking_down(0.4))
+            .expect("integrates");
         let grid = *map.grid();
         let mut occupied_cols = Vec::new();
         let row = grid.cell_of(0.0, 0.9).expect("inside").0;
@@ -355,7 +501,11 @@ mod tests {
         }
         // The plateau ends at x = 0 (the optical axis); nothing occupied beyond the cell that holds x = 0.
         let edge_col = grid.cell_of(0.0, 0.9).expect("inside").1;
-        assert!(occupied_cols.iter().all(|&c| c <= edge_col), "{:?}", occupied_cols.last());
+        assert!(
+            occupied_cols.iter().all(|&c| c <= edge_col),
+            "{:?}",
+            occupied_cols.last()
+        );
         assert!(!occupied_cols.is_empty());
     }
 }

@@ -28,25 +28,41 @@ pub struct PinholeIntrinsics {
 impl PinholeIntrinsics {
     /// A centred camera with square pixels from its vertical field of view (what PyBullet's
     /// `computeProjectionMatrixFOV` takes).
-    pub fn from_vertical_fov(width: u32, height: u32, vertical_fov_rad: f32) -> Result<Self, MapError> {
+    pub fn from_vertical_fov(
+        width: u32,
+        height: u32,
+        vertical_fov_rad: f32,
+    ) -> Result<Self, MapError> {
         if width == 0 || height == 0 || width > 16384 || height > 16384 {
             return Err(MapError::InvalidIntrinsics(format!(
                 "image size must be between 1 and 16384 pixels per side, got {width} x {height}"
             )));
         }
-        if !(vertical_fov_rad.is_finite() && vertical_fov_rad > 0.0 && vertical_fov_rad < std::f32::consts::PI) {
+        if !(vertical_fov_rad.is_finite()
+            && vertical_fov_rad > 0.0
+            && vertical_fov_rad < std::f32::consts::PI)
+        {
             return Err(MapError::InvalidIntrinsics(format!(
                 "the vertical field of view must be in (0, 180) degrees, got {} degrees",
                 vertical_fov_rad.to_degrees()
             )));
         }
         let f = 0.5 * height as f32 / (0.5 * vertical_fov_rad).tan();
-        Ok(Self { width, height, fx: f, fy: f, cx: 0.5 * width as f32, cy: 0.5 * height as f32 })
+        Ok(Self {
+            width,
+            height,
+            fx: f,
+            fy: f,
+            cx: 0.5 * width as f32,
+            cy: 0.5 * height as f32,
+        })
     }
 
     /// Checks that the values describe a usable camera.
     pub fn validate(&self) -> Result<(), MapError> {
-        let finite = [self.fx, self.fy, self.cx, self.cy].iter().all(|v| v.is_finite());
+        let finite = [self.fx, self.fy, self.cx, self.cy]
+            .iter()
+            .all(|v| v.is_finite());
         if !finite || self.fx <= 0.0 || self.fy <= 0.0 || self.width == 0 || self.height == 0 {
             return Err(MapError::InvalidIntrinsics(format!(
                 "focal lengths must be positive and finite and the image non-empty, got {self:?}"
@@ -64,7 +80,11 @@ impl PinholeIntrinsics {
     /// `depth * ray` is the point at that depth.
     #[inline]
     pub fn ray_through_pixel(&self, u: u32, v: u32) -> Vec3 {
-        Vec3::new((u as f32 + 0.5 - self.cx) / self.fx, (v as f32 + 0.5 - self.cy) / self.fy, 1.0)
+        Vec3::new(
+            (u as f32 + 0.5 - self.cx) / self.fx,
+            (v as f32 + 0.5 - self.cy) / self.fy,
+            1.0,
+        )
     }
 
     /// Image coordinates of a point in the optical frame (continuous, pixel centres at `k + 0.5`), or `None`
@@ -84,7 +104,14 @@ impl PinholeIntrinsics {
     pub fn resized(&self, width: u32, height: u32) -> Self {
         let sx = width as f32 / self.width as f32;
         let sy = height as f32 / self.height as f32;
-        Self { width, height, fx: self.fx * sx, fy: self.fy * sy, cx: self.cx * sx, cy: self.cy * sy }
+        Self {
+            width,
+            height,
+            fx: self.fx * sx,
+            fy: self.fy * sy,
+            cx: self.cx * sx,
+            cy: self.cy * sy,
+        }
     }
 }
 

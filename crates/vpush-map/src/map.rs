@@ -70,7 +70,9 @@ impl OccupancyHeightMap {
         let grid = GridGeometry::from_config(&config)?;
         let evaluation = grid.cells_with_centres_in(config.evaluation_x_m, config.evaluation_y_m);
         if evaluation.cell_count() == 0 {
-            return Err(MapError::InvalidConfig("the evaluation region contains no cell centre".into()));
+            return Err(MapError::InvalidConfig(
+                "the evaluation region contains no cell centre".into(),
+            ));
         }
         let n = grid.cell_count();
         Ok(Self {
@@ -138,7 +140,9 @@ impl OccupancyHeightMap {
 
     /// The probability layer, row-major (what the VAE sees).
     pub fn probability_layer(&self) -> Vec<f32> {
-        (0..self.log_odds.len()).map(|i| self.probability_at(i)).collect()
+        (0..self.log_odds.len())
+            .map(|i| self.probability_at(i))
+            .collect()
     }
 
     /// State of a cell by index.
@@ -196,7 +200,12 @@ impl OccupancyHeightMap {
     /// Number of cells of the evaluation region that count as unknown.
     pub fn unknown_cell_count(&self) -> usize {
         let counts = self.state_counts();
-        counts.unknown + if self.config.unknown_counts_uncertain { counts.uncertain } else { 0 }
+        counts.unknown
+            + if self.config.unknown_counts_uncertain {
+                counts.uncertain
+            } else {
+                0
+            }
     }
 
     /// h(M): the fraction of the evaluation region that is unknown (paper eq. 1; not Shannon entropy).
@@ -213,7 +222,11 @@ impl OccupancyHeightMap {
     #[inline]
     pub(crate) fn observe_cell(&mut self, index: usize, top_height_m: f32, label: u16) {
         let hit = top_height_m > self.config.occupied_height_m;
-        let step = if hit { self.config.log_odds_hit } else { self.config.log_odds_miss };
+        let step = if hit {
+            self.config.log_odds_hit
+        } else {
+            self.config.log_odds_miss
+        };
         self.log_odds[index] =
             (self.log_odds[index] + step).clamp(self.config.log_odds_min, self.config.log_odds_max);
         self.observations[index] = self.observations[index].saturating_add(1);
@@ -248,7 +261,10 @@ mod tests {
         let map = OccupancyHeightMap::new(MapConfig::default()).expect("valid");
         assert_eq!(map.entropy(), 1.0);
         assert_eq!(map.coverage(), 0.0);
-        assert_eq!(map.state_counts().total(), map.evaluation_region().cell_count());
+        assert_eq!(
+            map.state_counts().total(),
+            map.evaluation_region().cell_count()
+        );
     }
 
     #[test]
@@ -284,7 +300,10 @@ mod tests {
         map.observe_cell(5, 0.04, 9);
         assert_eq!(map.height_m()[5], 0.10);
         assert_eq!(map.labels()[5], 7);
-        let latest = MapConfig { height_update: HeightUpdate::Latest, ..MapConfig::default() };
+        let latest = MapConfig {
+            height_update: HeightUpdate::Latest,
+            ..MapConfig::default()
+        };
         let mut map = OccupancyHeightMap::new(latest).expect("valid");
         map.observe_cell(5, 0.10, 7);
         map.observe_cell(5, 0.04, 9);
@@ -293,7 +312,10 @@ mod tests {
 
     #[test]
     fn uncertain_cells_count_as_unknown_only_when_asked() {
-        let config = MapConfig { unknown_counts_uncertain: true, ..MapConfig::default() };
+        let config = MapConfig {
+            unknown_counts_uncertain: true,
+            ..MapConfig::default()
+        };
         let mut map = OccupancyHeightMap::new(config).expect("valid");
         let r = map.evaluation_region();
         let index = map.grid().index(r.row_begin, r.col_begin);

@@ -44,19 +44,28 @@ impl OccupancyHeightMap {
                         (r, c + 1),
                     ];
                     for (nr, nc) in neighbours {
-                        if nr < rows && nc < cols && !seen[local(nr, nc)] && self.is_unknown_local(nr, nc) {
+                        if nr < rows
+                            && nc < cols
+                            && !seen[local(nr, nc)]
+                            && self.is_unknown_local(nr, nc)
+                        {
                             seen[local(nr, nc)] = true;
                             stack.push((nr, nc));
                         }
                     }
                 }
-                if count >= self.config.min_unknown_region_cells && best.is_none_or(|b| count > b.cell_count) {
+                if count >= self.config.min_unknown_region_cells
+                    && best.is_none_or(|b| count > b.cell_count)
+                {
                     let g = &self.grid;
                     let mean_row = rect.row_begin as f64 + sum_r / count as f64;
                     let mean_col = rect.col_begin as f64 + sum_c / count as f64;
                     let x = f64::from(g.x_min_m) + (mean_col + 0.5) * f64::from(g.cell_size_m);
                     let y = f64::from(g.y_min_m) + (mean_row + 0.5) * f64::from(g.cell_size_m);
-                    best = Some(UnknownRegion { cell_count: count, centroid_m: [x as f32, y as f32] });
+                    best = Some(UnknownRegion {
+                        cell_count: count,
+                        centroid_m: [x as f32, y as f32],
+                    });
                 }
             }
         }
@@ -112,10 +121,22 @@ mod tests {
     fn the_larger_of_two_blobs_wins_and_its_centroid_is_right() {
         let mut map = OccupancyHeightMap::new(MapConfig::default()).expect("valid");
         let r = map.evaluation_region();
-        let small = |row: usize, col: usize| row >= r.row_begin + 10 && row < r.row_begin + 22 && col >= r.col_begin + 10 && col < r.col_begin + 22;
-        let large = |row: usize, col: usize| row >= r.row_begin + 100 && row < r.row_begin + 130 && col >= r.col_begin + 200 && col < r.col_begin + 240;
+        let small = |row: usize, col: usize| {
+            row >= r.row_begin + 10
+                && row < r.row_begin + 22
+                && col >= r.col_begin + 10
+                && col < r.col_begin + 22
+        };
+        let large = |row: usize, col: usize| {
+            row >= r.row_begin + 100
+                && row < r.row_begin + 130
+                && col >= r.col_begin + 200
+                && col < r.col_begin + 240
+        };
         observe_all_but(&mut map, |row, col| small(row, col) || large(row, col));
-        let region = map.largest_unknown_region().expect("one region is large enough");
+        let region = map
+            .largest_unknown_region()
+            .expect("one region is large enough");
         assert_eq!(region.cell_count, 30 * 40);
         let [x, y] = map.grid().cell_centre(r.row_begin + 100, r.col_begin + 200);
         let expected = [x + 19.5 * 0.002, y + 14.5 * 0.002];
@@ -127,7 +148,9 @@ mod tests {
     fn blobs_below_the_minimum_size_are_ignored() {
         let mut map = OccupancyHeightMap::new(MapConfig::default()).expect("valid");
         let r = map.evaluation_region();
-        observe_all_but(&mut map, |row, col| row < r.row_begin + 5 && col < r.col_begin + 5);
+        observe_all_but(&mut map, |row, col| {
+            row < r.row_begin + 5 && col < r.col_begin + 5
+        });
         assert_eq!(map.largest_unknown_region(), None);
     }
 }

@@ -30,23 +30,35 @@ pub struct ToolTipPose {
 impl ToolTipPose {
     /// A pose from `[x, y, z, yaw_deg, pitch_deg]`, the order the reference code writes its views in.
     pub const fn from_array(v: [f32; 5]) -> Self {
-        Self { x_m: v[0], y_m: v[1], z_m: v[2], yaw_deg: v[3], pitch_deg: v[4] }
+        Self {
+            x_m: v[0],
+            y_m: v[1],
+            z_m: v[2],
+            yaw_deg: v[3],
+            pitch_deg: v[4],
+        }
     }
 
     /// World rotation of the tool frame.
     pub fn rotation(&self) -> Quat {
         // PyBullet's euler (roll, pitch, yaw) = init_ori + (pitch, 0, yaw) with init_ori = (pi/2, 0, pi),
         // applied as Rz(yaw) * Ry * Rx(roll).
-        Quat::from_rotation_z(PI + self.yaw_deg.to_radians()) * Quat::from_rotation_x(FRAC_PI_2 + self.pitch_deg.to_radians())
+        Quat::from_rotation_z(PI + self.yaw_deg.to_radians())
+            * Quat::from_rotation_x(FRAC_PI_2 + self.pitch_deg.to_radians())
     }
 
     /// `world_from_tool`, or an error for non-finite values.
     pub fn world_from_tool(&self) -> Result<Affine3A, SimError> {
         let values = [self.x_m, self.y_m, self.z_m, self.yaw_deg, self.pitch_deg];
         if !values.iter().all(|v| v.is_finite()) {
-            return Err(SimError::InvalidPose(format!("tool-tip pose has non-finite values: {self:?}")));
+            return Err(SimError::InvalidPose(format!(
+                "tool-tip pose has non-finite values: {self:?}"
+            )));
         }
-        Ok(Affine3A::from_rotation_translation(self.rotation(), Vec3::new(self.x_m, self.y_m, self.z_m)))
+        Ok(Affine3A::from_rotation_translation(
+            self.rotation(),
+            Vec3::new(self.x_m, self.y_m, self.z_m),
+        ))
     }
 }
 
@@ -87,7 +99,12 @@ pub struct DepthNoiseConfig {
 
 impl Default for DepthNoiseConfig {
     fn default() -> Self {
-        Self { enabled: false, sigma_base_m: 0.0005, sigma_per_m2: 0.0025, dropout_probability: 0.01 }
+        Self {
+            enabled: false,
+            sigma_base_m: 0.0005,
+            sigma_per_m2: 0.0025,
+            dropout_probability: 0.01,
+        }
     }
 }
 
@@ -146,7 +163,11 @@ pub struct GripperConfig {
 
 impl Default for GripperConfig {
     fn default() -> Self {
-        let part = |name: &str, centre_m, size_m| GripperPart { name: name.into(), centre_m, size_m };
+        let part = |name: &str, centre_m, size_m| GripperPart {
+            name: name.into(),
+            centre_m,
+            size_m,
+        };
         Self {
             enabled: true,
             parts: vec![
@@ -181,41 +202,68 @@ impl CameraConfig {
     /// Checks every value.
     pub fn validate(&self) -> Result<(), SimError> {
         self.intrinsics()?;
-        if !(self.near_m.is_finite() && self.far_m.is_finite() && self.near_m > 0.0 && self.near_m < self.far_m) {
+        if !(self.near_m.is_finite()
+            && self.far_m.is_finite()
+            && self.near_m > 0.0
+            && self.near_m < self.far_m)
+        {
             return Err(SimError::InvalidConfig(format!(
                 "camera needs 0 < near_m < far_m, got {} and {}",
                 self.near_m, self.far_m
             )));
         }
         if !(self.mount_up_m.is_finite() && self.mount_back_m.is_finite()) {
-            return Err(SimError::InvalidConfig("camera mounting must be finite".into()));
+            return Err(SimError::InvalidConfig(
+                "camera mounting must be finite".into(),
+            ));
         }
         if !(3..=4096).contains(&self.cylinder_segments) {
-            return Err(SimError::InvalidConfig("cylinder_segments must be in [3, 4096]".into()));
+            return Err(SimError::InvalidConfig(
+                "cylinder_segments must be in [3, 4096]".into(),
+            ));
         }
         for part in &self.gripper.parts {
-            let finite = part.centre_m.iter().chain(&part.size_m).all(|v| v.is_finite());
+            let finite = part
+                .centre_m
+                .iter()
+                .chain(&part.size_m)
+                .all(|v| v.is_finite());
             if !finite || part.size_m.iter().any(|v| *v <= 0.0) {
-                return Err(SimError::InvalidConfig(format!("gripper part '{}' needs finite centre and positive size", part.name)));
+                return Err(SimError::InvalidConfig(format!(
+                    "gripper part '{}' needs finite centre and positive size",
+                    part.name
+                )));
             }
         }
         let n = &self.noise;
-        if !(n.sigma_base_m >= 0.0 && n.sigma_per_m2 >= 0.0 && (0.0..=1.0).contains(&n.dropout_probability)) {
-            return Err(SimError::InvalidConfig("noise: sigmas must be >= 0 and dropout_probability in [0, 1]".into()));
+        if !(n.sigma_base_m >= 0.0
+            && n.sigma_per_m2 >= 0.0
+            && (0.0..=1.0).contains(&n.dropout_probability))
+        {
+            return Err(SimError::InvalidConfig(
+                "noise: sigmas must be >= 0 and dropout_probability in [0, 1]".into(),
+            ));
         }
         Ok(())
     }
 
     /// The pinhole intrinsics.
     pub fn intrinsics(&self) -> Result<PinholeIntrinsics, SimError> {
-        Ok(PinholeIntrinsics::from_vertical_fov(self.width, self.height, self.vertical_fov_deg.to_radians())?)
+        Ok(PinholeIntrinsics::from_vertical_fov(
+            self.width,
+            self.height,
+            self.vertical_fov_deg.to_radians(),
+        )?)
     }
 
     /// `tool_from_camera`: the camera sits `mount_up_m` along the tool's y and `mount_back_m` behind the tip,
     /// looking along the approach axis; the optical frame has x right, y down, z forward.
     pub fn tool_from_camera(&self) -> Affine3A {
         // Optical x = -tool x, optical y = -tool y, optical z = tool z: a half turn about z.
-        Affine3A::from_rotation_translation(Quat::from_rotation_z(PI), Vec3::new(0.0, self.mount_up_m, -self.mount_back_m))
+        Affine3A::from_rotation_translation(
+            Quat::from_rotation_z(PI),
+            Vec3::new(0.0, self.mount_up_m, -self.mount_back_m),
+        )
     }
 
     /// `world_from_camera` for a tool-tip pose.
@@ -235,8 +283,14 @@ mod tests {
     #[test]
     fn the_home_view_matches_the_reference_camera() {
         // reference-code.md 2.2: camera at (0.000, 0.358, 1.034) looking along +y with up = +z.
-        let pose = CameraConfig::default().world_from_camera(&THREE_P_VIEWS[0]).expect("finite");
-        assert!(close(pose.translation.into(), Vec3::new(0.0, 0.358, 1.034), 1e-3), "{:?}", pose.translation);
+        let pose = CameraConfig::default()
+            .world_from_camera(&THREE_P_VIEWS[0])
+            .expect("finite");
+        assert!(
+            close(pose.translation.into(), Vec3::new(0.0, 0.358, 1.034), 1e-3),
+            "{:?}",
+            pose.translation
+        );
         assert!(close(pose.transform_vector3(Vec3::Z), Vec3::Y, 1e-3));
         assert!(close(pose.transform_vector3(Vec3::Y), -Vec3::Z, 1e-3));
         assert!(close(pose.transform_vector3(Vec3::X), Vec3::X, 1e-3));
@@ -247,20 +301,49 @@ mod tests {
         // reference-code.md 4.1: V1 camera about (-0.279, 0.343, 1.324), forward (0.243, 0.908, -0.341).
         let config = CameraConfig::default();
         let left = config.world_from_camera(&THREE_P_VIEWS[1]).expect("finite");
-        assert!(close(left.translation.into(), Vec3::new(-0.279, 0.343, 1.324), 2e-3), "{:?}", left.translation);
-        assert!(close(left.transform_vector3(Vec3::Z), Vec3::new(0.243, 0.908, -0.341), 2e-3));
+        assert!(
+            close(
+                left.translation.into(),
+                Vec3::new(-0.279, 0.343, 1.324),
+                2e-3
+            ),
+            "{:?}",
+            left.translation
+        );
+        assert!(close(
+            left.transform_vector3(Vec3::Z),
+            Vec3::new(0.243, 0.908, -0.341),
+            2e-3
+        ));
         let right = config.world_from_camera(&THREE_P_VIEWS[2]).expect("finite");
-        assert!(close(right.translation.into(), Vec3::new(0.279, 0.343, 1.324), 2e-3));
-        assert!(close(right.transform_vector3(Vec3::Z), Vec3::new(-0.244, 0.908, -0.341), 2e-3));
+        assert!(close(
+            right.translation.into(),
+            Vec3::new(0.279, 0.343, 1.324),
+            2e-3
+        ));
+        assert!(close(
+            right.transform_vector3(Vec3::Z),
+            Vec3::new(-0.244, 0.908, -0.341),
+            2e-3
+        ));
     }
 
     #[test]
     fn non_finite_poses_and_bad_cameras_are_errors() {
-        let bad = ToolTipPose { x_m: f32::NAN, ..THREE_P_VIEWS[0] };
+        let bad = ToolTipPose {
+            x_m: f32::NAN,
+            ..THREE_P_VIEWS[0]
+        };
         assert!(CameraConfig::default().world_from_camera(&bad).is_err());
-        let camera = CameraConfig { near_m: 2.0, ..CameraConfig::default() };
+        let camera = CameraConfig {
+            near_m: 2.0,
+            ..CameraConfig::default()
+        };
         assert!(camera.validate().is_err());
-        let camera = CameraConfig { width: 0, ..CameraConfig::default() };
+        let camera = CameraConfig {
+            width: 0,
+            ..CameraConfig::default()
+        };
         assert!(camera.validate().is_err());
     }
 }

@@ -16,11 +16,22 @@ pub struct CatalogueItem {
 }
 
 const fn boxed(name: &'static str, x: f32, y: f32, z: f32, mass_kg: f32) -> CatalogueItem {
-    CatalogueItem { name, shape: ObjectShape::Box { size_m: [x, y, z] }, mass_kg }
+    CatalogueItem {
+        name,
+        shape: ObjectShape::Box { size_m: [x, y, z] },
+        mass_kg,
+    }
 }
 
 const fn can(name: &'static str, diameter: f32, height: f32, mass_kg: f32) -> CatalogueItem {
-    CatalogueItem { name, shape: ObjectShape::Cylinder { radius_m: 0.5 * diameter, height_m: height }, mass_kg }
+    CatalogueItem {
+        name,
+        shape: ObjectShape::Cylinder {
+            radius_m: 0.5 * diameter,
+            height_m: height,
+        },
+        mass_kg,
+    }
 }
 
 /// The YCB grocery items vpush samples scenes from.

@@ -30,7 +30,10 @@ mod scene;
 mod shape;
 mod shelf;
 
-pub use camera::{CameraConfig, DepthNoiseConfig, GripperConfig, GripperPart, RenderBackend, ToolTipPose, THREE_P_VIEWS};
+pub use camera::{
+    CameraConfig, DepthNoiseConfig, GripperConfig, GripperPart, RenderBackend, ToolTipPose,
+    THREE_P_VIEWS,
+};
 pub use catalogue::{catalogue_item, CatalogueItem, YCB_CATALOGUE};
 pub use error::SimError;
 pub use physics::{dropped_objects, settle, PhysicsConfig, SceneWorld, SettleReport};
@@ -40,6 +43,6 @@ pub use scan::{frame_seed, scan_view, scan_views, ViewRecord};
 pub use scene::{Scene, SceneObject, CONTAINMENT_TOLERANCE_M, OVERLAP_TOLERANCE_M};
 pub use shape::ObjectShape;
 pub use shelf::{
-    ShelfGeometry, StaticPart, FIRST_OBJECT_LABEL, LABEL_BACK_WALL, LABEL_BOARD, LABEL_GRIPPER, LABEL_LEFT_WALL, LABEL_RIGHT_WALL,
-    LABEL_UPPER_BOARD,
+    ShelfGeometry, StaticPart, FIRST_OBJECT_LABEL, LABEL_BACK_WALL, LABEL_BOARD, LABEL_GRIPPER,
+    LABEL_LEFT_WALL, LABEL_RIGHT_WALL, LABEL_UPPER_BOARD,
 };

@@ -60,7 +60,9 @@ impl PhysicsConfig {
         if ok {
             Ok(())
         } else {
-            Err(SimError::InvalidConfig(format!("physics settings out of range: {self:?}")))
+            Err(SimError::InvalidConfig(format!(
+                "physics settings out of range: {self:?}"
+            )))
         }
     }
 }
@@ -101,7 +103,8 @@ impl SceneWorld {
         let mut bodies = Vec::with_capacity(scene.objects.len());
         for object in &scene.objects {
             let (shape, object_from_shape) = object.shape.parry_shape();
-            let body = RigidBodyBuilder::dynamic().pose(Pose::from_parts(object.position(), object.orientation()));
+            let body = RigidBodyBuilder::dynamic()
+                .pose(Pose::from_parts(object.position(), object.orientation()));
             let collider = ColliderBuilder::new(shape)
                 .position(Pose::from_parts(Vec3::ZERO, object_from_shape))
                 .mass(object.mass_kg)
@@ -110,7 +113,11 @@ impl SceneWorld {
             let (handle, _) = world.insert(body, collider);
             bodies.push(handle);
         }
-        Ok(Self { world, bodies, config: config.clone() })
+        Ok(Self {
+            world,
+            bodies,
+            config: config.clone(),
+        })
     }
 
     /// Advances one step.
@@ -172,7 +179,10 @@ pub fn dropped_objects(scene: &Scene, config: &PhysicsConfig) -> Vec<usize> {
         .enumerate()
         .filter(|(_, o)| {
             let [x, y, z] = o.position_m;
-            o.tilt_rad() > max_tilt || !(x0..=x1).contains(&x) || !(y0..=y1).contains(&y) || z < scene.shelf.board_top_z_m
+            o.tilt_rad() > max_tilt
+                || !(x0..=x1).contains(&x)
+                || !(y0..=y1).contains(&y)
+                || z < scene.shelf.board_top_z_m
         })
         .map(|(i, _)| i)
         .collect()
@@ -184,7 +194,11 @@ pub fn settle(scene: &mut Scene, config: &PhysicsConfig) -> Result<SettleReport,
     let (steps, at_rest) = world.settle();
     world.write_poses(scene);
     scene.settled = true;
-    Ok(SettleReport { steps, at_rest, dropped: dropped_objects(scene, config) })
+    Ok(SettleReport {
+        steps,
+        at_rest,
+        dropped: dropped_objects(scene, config),
+    })
 }
 
 #[cfg(test)]

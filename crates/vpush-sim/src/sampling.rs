@@ -6,7 +6,10 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::{dropped_objects, settle, CatalogueItem, PhysicsConfig, Scene, SceneObject, ShelfGeometry, SimError, YCB_CATALOGUE};
+use crate::{
+    dropped_objects, settle, CatalogueItem, PhysicsConfig, Scene, SceneObject, ShelfGeometry,
+    SimError, YCB_CATALOGUE,
+};
 
 /// How scenes are drawn.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -58,11 +61,21 @@ impl SceneSamplerConfig {
             )));
         }
         let ranges = [self.placement_x_m, self.placement_y_m];
-        if !ranges.iter().all(|r| r[0].is_finite() && r[1].is_finite() && r[0] <= r[1]) {
-            return Err(SimError::InvalidConfig("placement ranges need finite min <= max".into()));
+        if !ranges
+            .iter()
+            .all(|r| r[0].is_finite() && r[1].is_finite() && r[0] <= r[1])
+        {
+            return Err(SimError::InvalidConfig(
+                "placement ranges need finite min <= max".into(),
+            ));
         }
-        if !(self.board_margin_m >= 0.0 && self.min_gap_m >= 0.0) || self.placement_tries == 0 || self.scene_tries == 0 {
-            return Err(SimError::InvalidConfig("margins must be non-negative and tries positive".into()));
+        if !(self.board_margin_m >= 0.0 && self.min_gap_m >= 0.0)
+            || self.placement_tries == 0
+            || self.scene_tries == 0
+        {
+            return Err(SimError::InvalidConfig(
+                "margins must be non-negative and tries positive".into(),
+            ));
         }
         if self.items.is_empty() {
             return Ok(YCB_CATALOGUE.to_vec());
@@ -70,9 +83,9 @@ impl SceneSamplerConfig {
         self.items
             .iter()
             .map(|name| {
-                crate::catalogue_item(name)
-                    .copied()
-                    .ok_or_else(|| SimError::InvalidConfig(format!("'{name}' is not a catalogue item")))
+                crate::catalogue_item(name).copied().ok_or_else(|| {
+                    SimError::InvalidConfig(format!("'{name}' is not a catalogue item"))
+                })
             })
             .collect()
     }
@@ -97,7 +110,12 @@ pub fn sample_scene(
             last_problem = format!("could not fit {count} objects without overlap");
             continue;
         };
-        let mut scene = Scene { seed: Some(seed), shelf: shelf.clone(), settled: false, objects };
+        let mut scene = Scene {
+            seed: Some(seed),
+            shelf: shelf.clone(),
+            settled: false,
+            objects,
+        };
         let report = settle(&mut scene, physics)?;
         let dropped = dropped_objects(&scene, physics);
         if !dropped.is_empty() {
@@ -138,7 +156,11 @@ fn place_objects(
             let x = sample_in(rng, sampler.placement_x_m);
             let y = sample_in(rng, sampler.placement_y_m);
             let yaw = rng.random_range(-std::f32::consts::PI..std::f32::consts::PI);
-            let position = Vec3::new(x, y, shelf.board_top_z_m + 0.5 * item.shape.height_m() + 0.001);
+            let position = Vec3::new(
+                x,
+                y,
+                shelf.board_top_z_m + 0.5 * item.shape.height_m() + 0.001,
+            );
             let orientation = Quat::from_rotation_z(yaw);
             let (min, max) = item.shape.world_aabb(position, orientation);
             if min.x < x0 + m || max.x > x1 - m || min.y < y0 + m || max.y > y1 - m {
@@ -151,7 +173,10 @@ fn place_objects(
                 position_m: position.to_array(),
                 orientation_xyzw: orientation.to_array(),
             };
-            if placed.iter().all(|other| clear_of(&candidate, other, sampler.min_gap_m)) {
+            if placed
+                .iter()
+                .all(|other| clear_of(&candidate, other, sampler.min_gap_m))
+            {
                 fitted = Some(candidate);
                 break;
             }
@@ -183,7 +208,11 @@ mod tests {
 
     #[test]
     fn the_same_seed_gives_the_same_scene_and_another_seed_another() {
-        let (shelf, sampler, physics) = (ShelfGeometry::default(), SceneSamplerConfig::default(), PhysicsConfig::default());
+        let (shelf, sampler, physics) = (
+            ShelfGeometry::default(),
+            SceneSamplerConfig::default(),
+            PhysicsConfig::default(),
+        );
         let a = sample_scene(3, &shelf, &sampler, &physics).expect("samples");
         let b = sample_scene(3, &shelf, &sampler, &physics).expect("samples");
         let c = sample_scene(4, &shelf, &sampler, &physics).expect("samples");
@@ -196,11 +225,33 @@ mod tests {
     #[test]
     fn impossible_requests_are_errors() {
         let (shelf, physics) = (ShelfGeometry::default(), PhysicsConfig::default());
-        let crowded = SceneSamplerConfig { min_objects: 40, max_objects: 40, scene_tries: 2, placement_tries: 20, ..Default::default() };
-        assert!(matches!(sample_scene(0, &shelf, &crowded, &physics), Err(SimError::Sampling(_))));
-        let inverted = SceneSamplerConfig { min_objects: 5, max_objects: 2, ..Default::default() };
-        assert!(matches!(sample_scene(0, &shelf, &inverted, &physics), Err(SimError::InvalidConfig(_))));
-        let unknown = SceneSamplerConfig { items: vec!["anvil".into()], ..Default::default() };
-        assert!(matches!(sample_scene(0, &shelf, &unknown, &physics), Err(SimError::InvalidConfig(_))));
+        let crowded = SceneSamplerConfig {
+            min_objects: 40,
+            max_objects: 40,
+            scene_tries: 2,
+            placement_tries: 20,
+            ..Default::default()
+        };
+        assert!(matches!(
+            sample_scene(0, &shelf, &crowded, &physics),
+            Err(SimError::Sampling(_))
+        ));
+        let inverted = SceneSamplerConfig {
+            min_objects: 5,
+            max_objects: 2,
+            ..Default::default()
+        };
+        assert!(matches!(
+            sample_scene(0, &shelf, &inverted, &physics),
+            Err(SimError::InvalidConfig(_))
+        ));
+        let unknown = SceneSamplerConfig {
+            items: vec!["anvil".into()],
+            ..Default::default()
+        };
+        assert!(matches!(
+            sample_scene(0, &shelf, &unknown, &physics),
+            Err(SimError::InvalidConfig(_))
+        ));
     }
 }

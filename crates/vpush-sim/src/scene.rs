@@ -49,14 +49,23 @@ impl TryFrom<SceneObjectFile> for SceneObject {
     fn try_from(file: SceneObjectFile) -> Result<Self, String> {
         let item = catalogue_item(&file.name);
         let shape = file.shape.or(item.map(|i| i.shape)).ok_or_else(|| {
-            format!("object '{}' is not in the catalogue, so it needs a 'shape'", file.name)
+            format!(
+                "object '{}' is not in the catalogue, so it needs a 'shape'",
+                file.name
+            )
         })?;
         let mass_kg = file.mass_kg.or(item.map(|i| i.mass_kg)).ok_or_else(|| {
-            format!("object '{}' is not in the catalogue, so it needs 'mass_kg'", file.name)
+            format!(
+                "object '{}' is not in the catalogue, so it needs 'mass_kg'",
+                file.name
+            )
         })?;
         let orientation_xyzw = match (file.orientation_xyzw, file.yaw_deg) {
             (Some(_), Some(_)) => {
-                return Err(format!("object '{}': give orientation_xyzw or yaw_deg, not both", file.name))
+                return Err(format!(
+                    "object '{}': give orientation_xyzw or yaw_deg, not both",
+                    file.name
+                ))
             }
             (Some(q), None) => q,
             (None, yaw) => Quat::from_rotation_z(yaw.unwrap_or(0.0).to_radians()).to_array(),
@@ -73,7 +82,13 @@ impl TryFrom<SceneObjectFile> for SceneObject {
                 ))
             }
         };
-        Ok(Self { name: file.name, shape, mass_kg, position_m, orientation_xyzw })
+        Ok(Self {
+            name: file.name,
+            shape,
+            mass_kg,
+            position_m,
+            orientation_xyzw,
+        })
     }
 }
 
@@ -90,7 +105,10 @@ impl SceneObject {
 
     /// Angle between the object's z axis and world z: 0 upright, more than 45 degrees counts as dropped.
     pub fn tilt_rad(&self) -> f32 {
-        (self.orientation() * Vec3::Z).dot(Vec3::Z).clamp(-1.0, 1.0).acos()
+        (self.orientation() * Vec3::Z)
+            .dot(Vec3::Z)
+            .clamp(-1.0, 1.0)
+            .acos()
     }
 }
 
@@ -114,7 +132,8 @@ pub struct Scene {
 impl Scene {
     /// Parses and validates a scene file.
     pub fn from_json(text: &str) -> Result<Self, SimError> {
-        let mut scene: Scene = serde_json::from_str(text).map_err(|e| SimError::SceneFormat(e.to_string()))?;
+        let mut scene: Scene =
+            serde_json::from_str(text).map_err(|e| SimError::SceneFormat(e.to_string()))?;
         for object in &mut scene.objects {
             if object.position_m[2].is_nan() {
                 object.position_m[2] = scene.shelf.board_top_z_m + 0.5 * object.shape.height_m();
@@ -137,7 +156,11 @@ impl Scene {
 
     /// `(label, name)` for every object, for legends.
     pub fn label_names(&self) -> Vec<(u16, String)> {
-        self.objects.iter().enumerate().map(|(i, o)| (Self::object_label(i), o.name.clone())).collect()
+        self.objects
+            .iter()
+            .enumerate()
+            .map(|(i, o)| (Self::object_label(i), o.name.clone()))
+            .collect()
     }
 
     /// Checks that the scene is physically possible: valid numbers, every object inside the compartment, no two
@@ -145,23 +168,35 @@ impl Scene {
     pub fn validate(&self) -> Result<(), SimError> {
         self.shelf.validate()?;
         if self.objects.len() > 200 {
-            return Err(SimError::InvalidScene(format!("{} objects is more than a shelf holds (200)", self.objects.len())));
+            return Err(SimError::InvalidScene(format!(
+                "{} objects is more than a shelf holds (200)",
+                self.objects.len()
+            )));
         }
         let describe = |i: usize| format!("object {i} ('{}')", self.objects[i].name);
         for (i, object) in self.objects.iter().enumerate() {
-            object.shape.validate().map_err(|e| SimError::InvalidScene(format!("{}: {e}", describe(i))))?;
+            object
+                .shape
+                .validate()
+                .map_err(|e| SimError::InvalidScene(format!("{}: {e}", describe(i))))?;
             if !(object.mass_kg.is_finite() && object.mass_kg > 0.0) {
-                return Err(SimError::InvalidScene(format!("{}: mass_kg must be positive", describe(i))));
+                return Err(SimError::InvalidScene(format!(
+                    "{}: mass_kg must be positive",
+                    describe(i)
+                )));
             }
             let q = object.orientation_xyzw;
             let norm = q.iter().map(|v| v * v).sum::<f32>().sqrt();
-            if !object.position_m.iter().all(|v| v.is_finite()) || !(norm.is_finite() && norm > 0.5 && norm < 2.0) {
+            let unit_quaternion = norm.is_finite() && norm > 0.5 && norm < 2.0;
+            if !(object.position_m.iter().all(|v| v.is_finite()) && unit_quaternion) {
                 return Err(SimError::InvalidScene(format!(
                     "{}: position must be finite and orientation_xyzw a unit quaternion",
                     describe(i)
                 )));
             }
-            let (min, max) = object.shape.world_aabb(object.position(), object.orientation());
+            let (min, max) = object
+                .shape
+                .world_aabb(object.position(), object.orientation());
             let t = CONTAINMENT_TOLERANCE_M;
             let [x0, x1] = self.shelf.interior_x_m;
             let [y0, y1] = self.shelf.interior_y_m;
@@ -187,12 +222,23 @@ impl Scene {
         let shapes: Vec<_> = self
             .objects
             .iter()
-            .map(|o| (o.shape.parry_shape().0, o.shape.parry_pose(o.position(), o.orientation())))
+            .map(|o| {
+                (
+                    o.shape.parry_shape().0,
+                    o.shape.parry_pose(o.position(), o.orientation()),
+                )
+            })
             .collect();
         for i in 0..shapes.len() {
             for j in i + 1..shapes.len() {
-                let contact = parry3d::query::contact(&shapes[i].1, shapes[i].0.as_ref(), &shapes[j].1, shapes[j].0.as_ref(), 0.0)
-                    .map_err(|_| SimError::InvalidScene("unsupported shape pair".into()))?;
+                let contact = parry3d::query::contact(
+                    &shapes[i].1,
+                    shapes[i].0.as_ref(),
+                    &shapes[j].1,
+                    shapes[j].0.as_ref(),
+                    0.0,
+                )
+                .map_err(|_| SimError::InvalidScene("unsupported shape pair".into()))?;
                 if let Some(c) = contact {
                     if c.dist < -OVERLAP_TOLERANCE_M {
                         return Err(SimError::InvalidScene(format!(
@@ -235,13 +281,24 @@ mod tests {
         )
         .expect_err("overlap");
         let message = err.to_string();
-        assert!(message.contains("overlap") && message.contains("cracker_box") && message.contains("sugar_box"), "{message}");
+        assert!(
+            message.contains("overlap")
+                && message.contains("cracker_box")
+                && message.contains("sugar_box"),
+            "{message}"
+        );
     }
 
     #[test]
     fn objects_outside_the_shelf_are_rejected() {
-        for position in ["[0.38, 0.9]", "[0.0, 0.69]", "[0.0, 0.9, 1.25]", "[0.0, 0.9, 0.9]"] {
-            let text = format!(r#"{{"objects": [{{"name": "cracker_box", "position_m": {position}}}]}}"#);
+        for position in [
+            "[0.38, 0.9]",
+            "[0.0, 0.69]",
+            "[0.0, 0.9, 1.25]",
+            "[0.0, 0.9, 0.9]",
+        ] {
+            let text =
+                format!(r#"{{"objects": [{{"name": "cracker_box", "position_m": {position}}}]}}"#);
             let err = Scene::from_json(&text).expect_err(position);
             assert!(matches!(err, SimError::InvalidScene(_)), "{err}");
         }
@@ -257,10 +314,16 @@ mod tests {
             r#"{"objects": [{"name": "chips_can", "position_m": [0, 0.9], "yaw_deg": 1, "orientation_xyzw": [0,0,0,1]}]}"#,
             r#"{"objects": [], "colour": 3}"#,
         ] {
-            assert!(matches!(Scene::from_json(text), Err(SimError::SceneFormat(_))), "{text}");
+            assert!(
+                matches!(Scene::from_json(text), Err(SimError::SceneFormat(_))),
+                "{text}"
+            );
         }
         let nan = r#"{"objects": [{"name": "chips_can", "position_m": [0, 0.9], "mass_kg": -1}]}"#;
-        assert!(matches!(Scene::from_json(nan), Err(SimError::InvalidScene(_))));
+        assert!(matches!(
+            Scene::from_json(nan),
+            Err(SimError::InvalidScene(_))
+        ));
     }
 
     #[test]

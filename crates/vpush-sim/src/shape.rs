@@ -37,7 +37,9 @@ impl ObjectShape {
         if dims.iter().all(|d| d.is_finite() && *d > 0.0 && *d < 1.0) {
             Ok(())
         } else {
-            Err(SimError::InvalidScene(format!("shape dimensions must be in (0, 1) m, got {self:?}")))
+            Err(SimError::InvalidScene(format!(
+                "shape dimensions must be in (0, 1) m, got {self:?}"
+            )))
         }
     }
 
@@ -53,10 +55,14 @@ impl ObjectShape {
     /// stand along y, ours along z).
     pub fn parry_shape(&self) -> (SharedShape, Quat) {
         match *self {
-            Self::Box { size_m } => (SharedShape::new(Cuboid::new(0.5 * Vec3::from(size_m))), Quat::IDENTITY),
-            Self::Cylinder { radius_m, height_m } => {
-                (SharedShape::new(Cylinder::new(0.5 * height_m, radius_m)), Quat::from_rotation_x(FRAC_PI_2))
-            }
+            Self::Box { size_m } => (
+                SharedShape::new(Cuboid::new(0.5 * Vec3::from(size_m))),
+                Quat::IDENTITY,
+            ),
+            Self::Cylinder { radius_m, height_m } => (
+                SharedShape::new(Cylinder::new(0.5 * height_m, radius_m)),
+                Quat::from_rotation_x(FRAC_PI_2),
+            ),
         }
     }
 

@@ -72,11 +72,27 @@ impl ShelfGeometry {
     pub fn validate(&self) -> Result<(), SimError> {
         let [x0, x1] = self.interior_x_m;
         let [y0, y1] = self.interior_y_m;
-        let all = [x0, x1, y0, y1, self.board_top_z_m, self.clear_height_m, self.wall_thickness_m, self.board_thickness_m];
+        let all = [
+            x0,
+            x1,
+            y0,
+            y1,
+            self.board_top_z_m,
+            self.clear_height_m,
+            self.wall_thickness_m,
+            self.board_thickness_m,
+        ];
         if !all.iter().all(|v| v.is_finite()) {
-            return Err(SimError::InvalidConfig("shelf geometry has non-finite values".into()));
+            return Err(SimError::InvalidConfig(
+                "shelf geometry has non-finite values".into(),
+            ));
         }
-        if x0 >= x1 || y0 >= y1 || self.clear_height_m <= 0.0 || self.wall_thickness_m <= 0.0 || self.board_thickness_m <= 0.0 {
+        if x0 >= x1
+            || y0 >= y1
+            || self.clear_height_m <= 0.0
+            || self.wall_thickness_m <= 0.0
+            || self.board_thickness_m <= 0.0
+        {
             return Err(SimError::InvalidConfig(
                 "shelf interior ranges need min < max and positive height and thicknesses".into(),
             ));
@@ -103,10 +119,30 @@ impl ShelfGeometry {
             half_extents_m: 0.5 * (max - min),
         };
         [
-            boxed(LABEL_BOARD, "board", Vec3::new(x0 - t, y0, z_bottom), Vec3::new(x1 + t, y1 + t, self.board_top_z_m)),
-            boxed(LABEL_BACK_WALL, "back wall", Vec3::new(x0 - t, y1, z_bottom), Vec3::new(x1 + t, y1 + t, z_top)),
-            boxed(LABEL_LEFT_WALL, "left wall", Vec3::new(x0 - t, y0, z_bottom), Vec3::new(x0, y1 + t, z_top)),
-            boxed(LABEL_RIGHT_WALL, "right wall", Vec3::new(x1, y0, z_bottom), Vec3::new(x1 + t, y1 + t, z_top)),
+            boxed(
+                LABEL_BOARD,
+                "board",
+                Vec3::new(x0 - t, y0, z_bottom),
+                Vec3::new(x1 + t, y1 + t, self.board_top_z_m),
+            ),
+            boxed(
+                LABEL_BACK_WALL,
+                "back wall",
+                Vec3::new(x0 - t, y1, z_bottom),
+                Vec3::new(x1 + t, y1 + t, z_top),
+            ),
+            boxed(
+                LABEL_LEFT_WALL,
+                "left wall",
+                Vec3::new(x0 - t, y0, z_bottom),
+                Vec3::new(x0, y1 + t, z_top),
+            ),
+            boxed(
+                LABEL_RIGHT_WALL,
+                "right wall",
+                Vec3::new(x1, y0, z_bottom),
+                Vec3::new(x1 + t, y1 + t, z_top),
+            ),
             boxed(
                 LABEL_UPPER_BOARD,
                 "upper board",

@@ -3,12 +3,17 @@
 use glam::{Affine3A, Mat3, Vec3};
 use vpush_map::{CellState, MapConfig, OccupancyHeightMap};
 use vpush_sim::{
-    sample_scene, CameraConfig, PhysicsConfig, RenderBackend, Renderer, Scene, SceneSamplerConfig, ShelfGeometry,
-    ToolTipPose, FIRST_OBJECT_LABEL, LABEL_BOARD, THREE_P_VIEWS,
+    sample_scene, CameraConfig, PhysicsConfig, RenderBackend, Renderer, Scene, SceneSamplerConfig,
+    ShelfGeometry, ToolTipPose, FIRST_OBJECT_LABEL, LABEL_BOARD, THREE_P_VIEWS,
 };
 
 fn camera(backend: RenderBackend, width: u32, height: u32) -> CameraConfig {
-    CameraConfig { backend, width, height, ..CameraConfig::default() }
+    CameraConfig {
+        backend,
+        width,
+        height,
+        ..CameraConfig::default()
+    }
 }
 
 /// A camera at `position` looking straight down, image x along world +x.
@@ -27,7 +32,10 @@ fn centre_depth(renderer: &Renderer, world_from_camera: &Affine3A) -> (f32, u16)
     let image = renderer.render(world_from_camera).expect("renders");
     let (w, h) = (image.width() as usize, image.height() as usize);
     let i = (h / 2) * w + w / 2;
-    (image.depth_m()[i], image.labels().expect("rendered images carry labels")[i])
+    (
+        image.depth_m()[i],
+        image.labels().expect("rendered images carry labels")[i],
+    )
 }
 
 #[test]
@@ -37,28 +45,44 @@ fn centre_depth_of_one_box_matches_the_analytic_distance_within_a_millimetre() {
         let renderer = Renderer::new(&scene, &camera(backend, 640, 480)).expect("renderer");
         // The home view looks along +y; the box's front face is the plane y = 0.9 - 0.03, facing the camera, so
         // the depth along the optical axis is the same for every pixel on it.
-        let world_from_camera = renderer.camera().world_from_camera(&THREE_P_VIEWS[0]).expect("pose");
+        let world_from_camera = renderer
+            .camera()
+            .world_from_camera(&THREE_P_VIEWS[0])
+            .expect("pose");
         let expected = 0.87 - world_from_camera.translation.y;
         let (depth, label) = centre_depth(&renderer, &world_from_camera);
         assert_eq!(label, FIRST_OBJECT_LABEL, "{backend:?}");
-        assert!((depth - expected).abs() < 1e-3, "{backend:?}: {depth} vs {expected}");
+        assert!(
+            (depth - expected).abs() < 1e-3,
+            "{backend:?}: {depth} vs {expected}"
+        );
         // From above (under the board above): the top face at z = 0.915 + 0.21.
         let above = looking_down(Vec3::new(0.0, 0.9, 1.28));
         let (depth, _) = centre_depth(&renderer, &above);
-        assert!((depth - (1.28 - 1.125)).abs() < 1e-3, "{backend:?}: {depth}");
+        assert!(
+            (depth - (1.28 - 1.125)).abs() < 1e-3,
+            "{backend:?}: {depth}"
+        );
     }
 }
 
 #[test]
 fn centre_depth_of_one_can_matches_the_analytic_distance_within_a_millimetre() {
-    let scene = Scene::from_json(r#"{"objects": [{"name": "master_chef_can", "position_m": [0.0, 0.9]}]}"#)
-        .expect("valid scene");
+    let scene =
+        Scene::from_json(r#"{"objects": [{"name": "master_chef_can", "position_m": [0.0, 0.9]}]}"#)
+            .expect("valid scene");
     for backend in [RenderBackend::Raster, RenderBackend::Raycast] {
         let renderer = Renderer::new(&scene, &camera(backend, 640, 480)).expect("renderer");
-        let world_from_camera = renderer.camera().world_from_camera(&THREE_P_VIEWS[0]).expect("pose");
+        let world_from_camera = renderer
+            .camera()
+            .world_from_camera(&THREE_P_VIEWS[0])
+            .expect("pose");
         let (depth, _) = centre_depth(&renderer, &world_from_camera);
         let expected = 0.9 - 0.051 - world_from_camera.translation.y;
-        assert!((depth - expected).abs() < 1e-3, "{backend:?}: {depth} vs {expected}");
+        assert!(
+            (depth - expected).abs() < 1e-3,
+            "{backend:?}: {depth} vs {expected}"
+        );
     }
 }
 
@@ -66,11 +90,13 @@ fn centre_depth_of_one_can_matches_the_analytic_distance_within_a_millimetre() {
 fn the_map_marks_exactly_the_footprint_of_one_box_occupied_within_one_cell() {
     let yaw = 30f32.to_radians();
     let scene = one_box(30.0);
-    let renderer = Renderer::new(&scene, &camera(RenderBackend::Raster, 640, 480)).expect("renderer");
+    let renderer =
+        Renderer::new(&scene, &camera(RenderBackend::Raster, 640, 480)).expect("renderer");
     let world_from_camera = looking_down(Vec3::new(0.0, 0.9, 1.28));
     let image = renderer.render(&world_from_camera).expect("renders");
     let mut map = OccupancyHeightMap::new(MapConfig::default()).expect("map");
-    map.integrate(&image, renderer.intrinsics(), &world_from_camera).expect("integrates");
+    map.integrate(&image, renderer.intrinsics(), &world_from_camera)
+        .expect("integrates");
     let grid = *map.grid();
     let cell = grid.cell_size_m;
     // Signed distance of a cell centre outside the box footprint (negative inside).
@@ -89,7 +115,10 @@ fn the_map_marks_exactly_the_footprint_of_one_box_occupied_within_one_cell() {
             let d = outside_by(x, y);
             let occupied = map.state(row, col) == CellState::Occupied;
             if occupied {
-                assert!(d <= cell * 1.5, "cell ({row}, {col}) at ({x:.4}, {y:.4}) is occupied {d:.4} m outside the box");
+                assert!(
+                    d <= cell * 1.5,
+                    "cell ({row}, {col}) at ({x:.4}, {y:.4}) is occupied {d:.4} m outside the box"
+                );
             }
             if d < -cell * 1.5 {
                 inside += 1;
@@ -100,27 +129,52 @@ fn the_map_marks_exactly_the_footprint_of_one_box_occupied_within_one_cell() {
             }
         }
     }
-    assert_eq!(inside, inside_occupied, "every cell more than a cell inside the footprint is occupied");
+    assert_eq!(
+        inside, inside_occupied,
+        "every cell more than a cell inside the footprint is occupied"
+    );
     assert!(inside > 2000, "{inside}");
 }
 
 #[test]
 fn rasteriser_and_ray_caster_agree_on_a_sampled_scene() {
-    let scene = sample_scene(11, &ShelfGeometry::default(), &SceneSamplerConfig::default(), &PhysicsConfig::default())
-        .expect("scene");
+    let scene = sample_scene(
+        11,
+        &ShelfGeometry::default(),
+        &SceneSamplerConfig::default(),
+        &PhysicsConfig::default(),
+    )
+    .expect("scene");
     let raster = Renderer::new(&scene, &camera(RenderBackend::Raster, 160, 120)).expect("renderer");
-    let raycast = Renderer::new(&scene, &camera(RenderBackend::Raycast, 160, 120)).expect("renderer");
+    let raycast =
+        Renderer::new(&scene, &camera(RenderBackend::Raycast, 160, 120)).expect("renderer");
     for view in THREE_P_VIEWS {
         let pose = raster.camera().world_from_camera(&view).expect("pose");
         let a = raster.render(&pose).expect("renders");
         let b = raycast.render(&pose).expect("renders");
         let n = a.depth_m().len();
-        let depth_off = a.depth_m().iter().zip(b.depth_m()).filter(|(x, y)| (*x - *y).abs() > 2e-3).count();
+        let depth_off = a
+            .depth_m()
+            .iter()
+            .zip(b.depth_m())
+            .filter(|(x, y)| (*x - *y).abs() > 2e-3)
+            .count();
         let labels = a.labels().zip(b.labels()).expect("labels");
-        let label_off = labels.0.iter().zip(labels.1).filter(|(x, y)| x != y).count();
+        let label_off = labels
+            .0
+            .iter()
+            .zip(labels.1)
+            .filter(|(x, y)| x != y)
+            .count();
         // Only silhouette pixels of the tessellated cylinders may differ.
-        assert!(depth_off * 200 < n, "{view:?}: {depth_off} of {n} pixels differ in depth");
-        assert!(label_off * 200 < n, "{view:?}: {label_off} of {n} pixels differ in label");
+        assert!(
+            depth_off * 200 < n,
+            "{view:?}: {depth_off} of {n} pixels differ in depth"
+        );
+        assert!(
+            label_off * 200 < n,
+            "{view:?}: {label_off} of {n} pixels differ in label"
+        );
         assert!(labels.0.contains(&LABEL_BOARD));
     }
 }
@@ -128,13 +182,19 @@ fn rasteriser_and_ray_caster_agree_on_a_sampled_scene() {
 #[test]
 fn a_camera_looking_away_from_the_shelf_observes_nothing_and_breaks_nothing() {
     let scene = one_box(0.0);
-    let renderer = Renderer::new(&scene, &camera(RenderBackend::Raster, 320, 240)).expect("renderer");
-    let away = ToolTipPose { yaw_deg: 180.0, ..THREE_P_VIEWS[0] };
+    let renderer =
+        Renderer::new(&scene, &camera(RenderBackend::Raster, 320, 240)).expect("renderer");
+    let away = ToolTipPose {
+        yaw_deg: 180.0,
+        ..THREE_P_VIEWS[0]
+    };
     let pose = renderer.camera().world_from_camera(&away).expect("pose");
     let image = renderer.render(&pose).expect("renders");
     assert_eq!(image.valid_pixel_count(), 0);
     let mut map = OccupancyHeightMap::new(MapConfig::default()).expect("map");
-    let stats = map.integrate(&image, renderer.intrinsics(), &pose).expect("integrates");
+    let stats = map
+        .integrate(&image, renderer.intrinsics(), &pose)
+        .expect("integrates");
     assert_eq!(stats.observed_cells, 0);
     assert_eq!(map.entropy(), 1.0);
 }

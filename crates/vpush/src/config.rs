@@ -5,7 +5,9 @@ use std::path::Path;
 use anyhow::{bail, Context, Result};
 use serde::{Deserialize, Serialize};
 use vpush_map::MapConfig;
-use vpush_sim::{CameraConfig, PhysicsConfig, SceneSamplerConfig, ShelfGeometry, ToolTipPose, THREE_P_VIEWS};
+use vpush_sim::{
+    CameraConfig, PhysicsConfig, SceneSamplerConfig, ShelfGeometry, ToolTipPose, THREE_P_VIEWS,
+};
 
 /// The initial views.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -17,7 +19,9 @@ pub struct ThreePConfig {
 
 impl Default for ThreePConfig {
     fn default() -> Self {
-        Self { views: THREE_P_VIEWS.to_vec() }
+        Self {
+            views: THREE_P_VIEWS.to_vec(),
+        }
     }
 }
 
@@ -46,7 +50,8 @@ impl VpushConfig {
         let config = match path {
             None => Self::default(),
             Some(p) => {
-                let text = std::fs::read_to_string(p).with_context(|| format!("cannot read config {}", p.display()))?;
+                let text = std::fs::read_to_string(p)
+                    .with_context(|| format!("cannot read config {}", p.display()))?;
                 toml::from_str(&text).with_context(|| format!("invalid config {}", p.display()))?
             }
         };

@@ -20,7 +20,11 @@ pub struct PreparedScene {
 }
 
 /// Samples the scene of `seed`, or reads `scene_file` (settling it when it says it is not at rest).
-pub fn prepare_scene(config: &VpushConfig, seed: u64, scene_file: Option<&Path>) -> Result<PreparedScene> {
+pub fn prepare_scene(
+    config: &VpushConfig,
+    seed: u64,
+    scene_file: Option<&Path>,
+) -> Result<PreparedScene> {
     let t0 = Instant::now();
     let (scene, source) = match scene_file {
         None => {
@@ -29,9 +33,10 @@ pub fn prepare_scene(config: &VpushConfig, seed: u64, scene_file: Option<&Path>)
             (scene, "sampled".to_string())
         }
         Some(path) => {
-            let text =
-                std::fs::read_to_string(path).with_context(|| format!("cannot read scene {}", path.display()))?;
-            let mut scene = Scene::from_json(&text).with_context(|| format!("scene file {}", path.display()))?;
+            let text = std::fs::read_to_string(path)
+                .with_context(|| format!("cannot read scene {}", path.display()))?;
+            let mut scene = Scene::from_json(&text)
+                .with_context(|| format!("scene file {}", path.display()))?;
             if !scene.settled {
                 let report = settle(&mut scene, &config.physics)?;
                 if !report.dropped.is_empty() {
@@ -45,7 +50,11 @@ pub fn prepare_scene(config: &VpushConfig, seed: u64, scene_file: Option<&Path>)
             (scene, path.display().to_string())
         }
     };
-    Ok(PreparedScene { scene, source, prepare_ms: t0.elapsed().as_secs_f64() * 1e3 })
+    Ok(PreparedScene {
+        scene,
+        source,
+        prepare_ms: t0.elapsed().as_secs_f64() * 1e3,
+    })
 }
 
 /// A scene mapped from the initial views.

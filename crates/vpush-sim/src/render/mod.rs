@@ -14,7 +14,10 @@ use crate::{CameraConfig, DepthNoiseConfig, RenderBackend, Scene, SimError, LABE
 /// What a backend draws from.
 enum Geometry {
     /// World triangles of the scene, and camera-frame triangles of the gripper.
-    Triangles { world: Vec<([Vec3; 3], u16)>, camera: Vec<([Vec3; 3], u16)> },
+    Triangles {
+        world: Vec<([Vec3; 3], u16)>,
+        camera: Vec<([Vec3; 3], u16)>,
+    },
     /// World shapes of the scene; the gripper's are placed per frame.
     Shapes(Vec<raycast::PlacedShape>),
 }
@@ -47,12 +50,18 @@ impl Renderer {
             triangles
         };
         let geometry = match camera.backend {
-            RenderBackend::Raster => {
-                Geometry::Triangles { world: triangles_of(&primitives), camera: triangles_of(&gripper_in_camera) }
-            }
+            RenderBackend::Raster => Geometry::Triangles {
+                world: triangles_of(&primitives),
+                camera: triangles_of(&gripper_in_camera),
+            },
             RenderBackend::Raycast => Geometry::Shapes(raycast::placed_shapes(&primitives)),
         };
-        Ok(Self { camera: camera.clone(), intrinsics: camera.intrinsics()?, geometry, gripper_in_camera })
+        Ok(Self {
+            camera: camera.clone(),
+            intrinsics: camera.intrinsics()?,
+            geometry,
+            gripper_in_camera,
+        })
     }
 
     /// The camera's intrinsics.
@@ -68,21 +77,40 @@ impl Renderer {
     /// The exact (noise-free) depth and label image from `world_from_camera`.
     pub fn render(&self, world_from_camera: &Affine3A) -> Result<DepthImage, SimError> {
         if !world_from_camera.is_finite() {
-            return Err(SimError::InvalidPose("world_from_camera has non-finite entries".into()));
+            return Err(SimError::InvalidPose(
+                "world_from_camera has non-finite entries".into(),
+            ));
         }
         let k = &self.intrinsics;
         let n = k.pixel_count();
         let (mut depth, mut labels) = (vec![0.0f32; n], vec![0u16; n]);
         let (near, far) = (self.camera.near_m, self.camera.far_m);
         match &self.geometry {
-            Geometry::Triangles { world, camera } => {
-                raster::rasterise([world, camera], k, near, far, world_from_camera, &mut depth, &mut labels)
-            }
+            Geometry::Triangles { world, camera } => raster::rasterise(
+                [world, camera],
+                k,
+                near,
+                far,
+                world_from_camera,
+                &mut depth,
+                &mut labels,
+            ),
             Geometry::Shapes(shapes) => {
-                let gripper: Vec<_> =
-                    self.gripper_in_camera.iter().map(|p| p.transformed(world_from_camera)).collect();
+                let gripper: Vec<_> = self
+                    .gripper_in_camera
+                    .iter()
+                    .map(|p| p.transformed(world_from_camera))
+                    .collect();
                 let gripper = raycast::placed_shapes(&gripper);
-                raycast::raycast([shapes, &gripper], k, near, far, world_from_camera, &mut depth, &mut labels)
+                raycast::raycast(
+                    [shapes, &gripper],
+                    k,
+                    near,
+                    far,
+                    world_from_camera,
+                    &mut depth,
+                    &mut labels,
+                )
             }
         }
         // The robot cannot measure the scene through its own gripper.
@@ -96,7 +124,11 @@ impl Renderer {
 
     /// What the sensor returns: the exact image, plus noise when the noise model is enabled. `frame_seed`
     /// seeds the noise, so a frame is reproducible.
-    pub fn capture(&self, world_from_camera: &Affine3A, frame_seed: u64) -> Result<DepthImage, SimError> {
+    pub fn capture(
+        &self,
+        world_from_camera: &Affine3A,
+        frame_seed: u64,
+    ) -> Result<DepthImage, SimError> {
         let mut image = self.render(world_from_camera)?;
         if self.camera.noise.enabled {
             apply_noise(&mut image, &self.camera.noise, frame_seed);

@@ -41,7 +41,9 @@ pub(crate) fn gripper_primitives(camera: &CameraConfig) -> Vec<Primitive> {
         .iter()
         .map(|part| {
             Primitive {
-                shape: ObjectShape::Box { size_m: part.size_m },
+                shape: ObjectShape::Box {
+                    size_m: part.size_m,
+                },
                 position_m: Vec3::from(part.centre_m),
                 orientation: Quat::IDENTITY,
                 label: LABEL_GRIPPER,
@@ -53,12 +55,18 @@ pub(crate) fn gripper_primitives(camera: &CameraConfig) -> Vec<Primitive> {
 
 /// Every solid of a scene.
 pub(crate) fn scene_primitives(scene: &Scene) -> Vec<Primitive> {
-    let shelf = scene.shelf.static_parts().into_iter().map(|part| Primitive {
-        shape: ObjectShape::Box { size_m: (2.0 * part.half_extents_m).to_array() },
-        position_m: part.centre_m,
-        orientation: Quat::IDENTITY,
-        label: part.label,
-    });
+    let shelf = scene
+        .shelf
+        .static_parts()
+        .into_iter()
+        .map(|part| Primitive {
+            shape: ObjectShape::Box {
+                size_m: (2.0 * part.half_extents_m).to_array(),
+            },
+            position_m: part.centre_m,
+            orientation: Quat::IDENTITY,
+            label: part.label,
+        });
     let objects = scene.objects.iter().enumerate().map(|(i, o)| Primitive {
         shape: o.shape,
         position_m: o.position(),
@@ -73,7 +81,14 @@ pub(crate) fn triangulate(primitive: &Primitive, segments: u32, out: &mut Vec<([
     let m = primitive.world_from_object();
     let label = primitive.label;
     let mut push = |a: Vec3, b: Vec3, c: Vec3| {
-        out.push(([m.transform_point3(a), m.transform_point3(b), m.transform_point3(c)], label));
+        out.push((
+            [
+                m.transform_point3(a),
+                m.transform_point3(b),
+                m.transform_point3(c),
+            ],
+            label,
+        ));
     };
     match primitive.shape {
         ObjectShape::Box { size_m } => {
@@ -86,7 +101,14 @@ pub(crate) fn triangulate(primitive: &Primitive, segments: u32, out: &mut Vec<([
                 )
             };
             // Each face as two triangles over its four corners (winding is irrelevant: nothing is culled).
-            const FACES: [[usize; 4]; 6] = [[0, 1, 3, 2], [4, 5, 7, 6], [0, 1, 5, 4], [2, 3, 7, 6], [0, 2, 6, 4], [1, 3, 7, 5]];
+            const FACES: [[usize; 4]; 6] = [
+                [0, 1, 3, 2],
+                [4, 5, 7, 6],
+                [0, 1, 5, 4],
+                [2, 3, 7, 6],
+                [0, 2, 6, 4],
+                [1, 3, 7, 5],
+            ];
             for f in FACES {
                 push(corner(f[0]), corner(f[1]), corner(f[2]));
                 push(corner(f[0]), corner(f[2]), corner(f[3]));

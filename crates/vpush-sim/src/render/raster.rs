@@ -48,7 +48,8 @@ fn screen_triangle(k: &PinholeIntrinsics, p: [Vec3; 3], label: u16) -> Option<Sc
     let project = |v: Vec3| [k.fx * v.x / v.z + k.cx, k.fy * v.y / v.z + k.cy];
     let mut xy = [project(p[0]), project(p[1]), project(p[2])];
     let mut inv_z = [1.0 / p[0].z, 1.0 / p[1].z, 1.0 / p[2].z];
-    let mut area = (xy[1][0] - xy[0][0]) * (xy[2][1] - xy[0][1]) - (xy[1][1] - xy[0][1]) * (xy[2][0] - xy[0][0]);
+    let mut area = (xy[1][0] - xy[0][0]) * (xy[2][1] - xy[0][1])
+        - (xy[1][1] - xy[0][1]) * (xy[2][0] - xy[0][0]);
     if !area.is_finite() || area.abs() < 1e-9 {
         return None;
     }
@@ -62,11 +63,21 @@ fn screen_triangle(k: &PinholeIntrinsics, p: [Vec3; 3], label: u16) -> Option<Sc
     // Rows whose centre v + 0.5 lies in [y_min, y_max].
     let first = (y_min - 0.5).ceil().max(0.0);
     let last = (y_max - 0.5).floor().min(k.height as f32 - 1.0);
-    let (x_min, x_max) = (xy[0][0].min(xy[1][0]).min(xy[2][0]), xy[0][0].max(xy[1][0]).max(xy[2][0]));
+    let (x_min, x_max) = (
+        xy[0][0].min(xy[1][0]).min(xy[2][0]),
+        xy[0][0].max(xy[1][0]).max(xy[2][0]),
+    );
     if first > last || x_max < 0.0 || x_min > k.width as f32 {
         return None;
     }
-    Some(ScreenTriangle { xy, inv_z, area, row_first: first as usize, row_last: last as usize, label })
+    Some(ScreenTriangle {
+        xy,
+        inv_z,
+        area,
+        row_first: first as usize,
+        row_last: last as usize,
+        label,
+    })
 }
 
 /// Projects and clips every triangle for one camera pose.
@@ -94,7 +105,13 @@ fn screen_triangles(
 
 /// Fills one row of one triangle into a band.
 #[inline]
-fn fill_row(t: &ScreenTriangle, py: f32, width: usize, depth_row: &mut [f32], label_row: &mut [u16]) {
+fn fill_row(
+    t: &ScreenTriangle,
+    py: f32,
+    width: usize,
+    depth_row: &mut [f32],
+    label_row: &mut [u16],
+) {
     // Edge k runs between the two corners other than k; its edge function is the barycentric weight of corner k.
     let mut lo = 0.0f32;
     let mut hi = width as f32;
@@ -148,12 +165,20 @@ pub(crate) fn rasterise(
 ) {
     let camera_from_world = world_from_camera.inverse();
     let mut tris = screen_triangles(triangles[0], k, near_m, &camera_from_world);
-    tris.extend(screen_triangles(triangles[1], k, near_m, &Affine3A::IDENTITY));
+    tris.extend(screen_triangles(
+        triangles[1],
+        k,
+        near_m,
+        &Affine3A::IDENTITY,
+    ));
     let w = k.width as usize;
     depth.fill(f32::INFINITY);
     labels.fill(LABEL_NONE);
-    depth.par_chunks_mut(BAND_ROWS * w).zip(labels.par_chunks_mut(BAND_ROWS * w)).enumerate().for_each(
-        |(band, (depth_band, label_band))| {
+    depth
+        .par_chunks_mut(BAND_ROWS * w)
+        .zip(labels.par_chunks_mut(BAND_ROWS * w))
+        .enumerate()
+        .for_each(|(band, (depth_band, label_band))| {
             let row0 = band * BAND_ROWS;
             let rows = depth_band.len() / w;
             for t in &tris {
@@ -163,7 +188,13 @@ pub(crate) fn rasterise(
                 let (r_first, r_last) = (t.row_first.max(row0), t.row_last.min(row0 + rows - 1));
                 for v in r_first..=r_last {
                     let offset = (v - row0) * w;
-                    fill_row(t, v as f32 + 0.5, w, &mut depth_band[offset..offset + w], &mut label_band[offset..offset + w]);
+                    fill_row(
+                        t,
+                        v as f32 + 0.5,
+                        w,
+                        &mut depth_band[offset..offset + w],
+                        &mut label_band[offset..offset + w],
+                    );
                 }
             }
             for (d, l) in depth_band.iter_mut().zip(label_band.iter_mut()) {
@@ -172,6 +203,5 @@ pub(crate) fn rasterise(
                     *l = LABEL_NONE;
                 }
             }
-        },
-    );
+        });
 }

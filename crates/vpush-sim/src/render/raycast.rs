@@ -42,28 +42,32 @@ pub(crate) fn raycast(
 ) {
     let w = k.width as usize;
     let origin = glam::Vec3::from(world_from_camera.translation);
-    depth.par_chunks_mut(w).zip(labels.par_chunks_mut(w)).enumerate().for_each(|(v, (depth_row, label_row))| {
-        for u in 0..w {
-            let ray_camera = k.ray_through_pixel(u as u32, v as u32);
-            let dir = world_from_camera.transform_vector3(ray_camera);
-            // Start on the near plane; the ray parameter is then depth - near along the optical axis.
-            let ray = Ray::new(origin + dir * near_m, dir);
-            let mut best = far_m - near_m;
-            let mut label = LABEL_NONE;
-            for s in shapes.iter().flat_map(|list| list.iter()) {
-                if let Some(t) = s.shape.cast_ray(&s.pose, &ray, best, false) {
-                    if t < best {
-                        best = t;
-                        label = s.label;
+    depth
+        .par_chunks_mut(w)
+        .zip(labels.par_chunks_mut(w))
+        .enumerate()
+        .for_each(|(v, (depth_row, label_row))| {
+            for u in 0..w {
+                let ray_camera = k.ray_through_pixel(u as u32, v as u32);
+                let dir = world_from_camera.transform_vector3(ray_camera);
+                // Start on the near plane; the ray parameter is then depth - near along the optical axis.
+                let ray = Ray::new(origin + dir * near_m, dir);
+                let mut best = far_m - near_m;
+                let mut label = LABEL_NONE;
+                for s in shapes.iter().flat_map(|list| list.iter()) {
+                    if let Some(t) = s.shape.cast_ray(&s.pose, &ray, best, false) {
+                        if t < best {
+                            best = t;
+                            label = s.label;
+                        }
                     }
                 }
+                if label == LABEL_NONE {
+                    depth_row[u] = 0.0;
+                } else {
+                    depth_row[u] = best + near_m;
+                }
+                label_row[u] = label;
             }
-            if label == LABEL_NONE {
-                depth_row[u] = 0.0;
-            } else {
-                depth_row[u] = best + near_m;
-            }
-            label_row[u] = label;
-        }
-    });
+        });
 }

@@ -77,13 +77,15 @@ pub fn run(args: &MapArgs) -> Result<()> {
         total_ms,
     };
 
-    std::fs::create_dir_all(&args.out).with_context(|| format!("cannot create {}", args.out.display()))?;
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("cannot create {}", args.out.display()))?;
     let out = |name: &str| args.out.join(name);
     export::occupancy_picture(map).save_png(&out("occupancy.png"))?;
     export::height_picture(map, 0.25).save_png(&out("height.png"))?;
     export::label_picture(map, &prepared.scene.label_names()).save_png(&out("labels.png"))?;
     for (i, image) in run.images.iter().enumerate() {
-        export::depth_picture(image, config.camera.near_m, config.camera.far_m).save_png(&out(&format!("depth_{i}.png")))?;
+        export::depth_picture(image, config.camera.near_m, config.camera.far_m)
+            .save_png(&out(&format!("depth_{i}.png")))?;
         export::save_depth_png_mm(image, &out(&format!("depth_{i}_mm.png")))?;
     }
     write_atomically(&out("scene.json"), &prepared.scene.to_json())?;

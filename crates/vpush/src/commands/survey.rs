@@ -50,7 +50,9 @@ struct SurveyReport {
 }
 
 fn parse_resolution(text: &str) -> Result<(u32, u32)> {
-    let (w, h) = text.split_once('x').with_context(|| format!("resolution '{text}' is not WIDTHxHEIGHT"))?;
+    let (w, h) = text
+        .split_once('x')
+        .with_context(|| format!("resolution '{text}' is not WIDTHxHEIGHT"))?;
     Ok((w.trim().parse()?, h.trim().parse()?))
 }
 
@@ -63,7 +65,10 @@ pub fn run(args: &SurveyArgs) -> Result<()> {
     let resolutions: Vec<(u32, u32)> = if args.resolutions.is_empty() {
         vec![(config.camera.width, config.camera.height)]
     } else {
-        args.resolutions.iter().map(|r| parse_resolution(r)).collect::<Result<_>>()?
+        args.resolutions
+            .iter()
+            .map(|r| parse_resolution(r))
+            .collect::<Result<_>>()?
     };
     let seeds: Vec<u64> = (args.seed_start..args.seed_start + args.scenes).collect();
     // Scene-major, so each scene is sampled once for all resolutions.
@@ -77,10 +82,18 @@ pub fn run(args: &SurveyArgs) -> Result<()> {
                     let mut c = config.clone();
                     c.camera.width = width;
                     c.camera.height = height;
-                    Ok(f64::from(run_three_p(&c, &prepared.scene, seed)?.map.coverage()))
+                    Ok(f64::from(
+                        run_three_p(&c, &prepared.scene, seed)?.map.coverage(),
+                    ))
                 })
                 .collect::<Result<Vec<f64>>>()?;
-            eprintln!("seed {seed}: coverage {:?}", coverages.iter().map(|c| format!("{:.2} %", 100.0 * c)).collect::<Vec<_>>());
+            eprintln!(
+                "seed {seed}: coverage {:?}",
+                coverages
+                    .iter()
+                    .map(|c| format!("{:.2} %", 100.0 * c))
+                    .collect::<Vec<_>>()
+            );
             Ok(coverages)
         })
         .collect::<Result<_>>()?;
@@ -100,9 +113,20 @@ pub fn run(args: &SurveyArgs) -> Result<()> {
         })
         .collect();
     let max_abs_difference_pp = (1..resolutions.len())
-        .map(|k| per_scene.iter().map(|s| 100.0 * (s[k] - s[0]).abs()).fold(0.0, f64::max))
+        .map(|k| {
+            per_scene
+                .iter()
+                .map(|s| 100.0 * (s[k] - s[0]).abs())
+                .fold(0.0, f64::max)
+        })
         .collect();
-    let report = SurveyReport { git_rev: GIT_REV, seeds, config, resolutions: summaries, max_abs_difference_pp };
+    let report = SurveyReport {
+        git_rev: GIT_REV,
+        seeds,
+        config,
+        resolutions: summaries,
+        max_abs_difference_pp,
+    };
     println!("{}", serde_json::to_string_pretty(&report)?);
     Ok(())
 }
