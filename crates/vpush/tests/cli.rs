@@ -1,0 +1,129 @@
+//! The command line as a user runs it: determinism of the main job, and clear errors on bad input.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn vpush(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_vpush")).args(args).output().expect("the vpush binary runs")
+}
+
+fn temp_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("vpush-cli-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    dir
+}
+
+/// The report with every wall-time field removed.
+fn report_without_timings(dir: &Path) -> serde_json::Value {
+    fn strip(value: &mut serde_json::Value) {
+        match value {
+            serde_json::Value::Object(map) => {
+                map.retain(|key, _| !key.ends_with("_ms"));
+                map.values_mut().for_each(strip);
+            }
+            serde_json::Value::Array(items) => items.iter_mut().for_each(strip),
+            _ => {}
+        }
+    }
+    let text = std::fs::read_to_string(dir.join("report.json")).expect("report.json written");
+    let mut value: serde_json::Value = serde_json::from_str(&text).expect("report.json is JSON");
+    strip(&mut value);
+    value
+}
+
+fn small_config(dir: &Path) -> PathBuf {
+    let path = dir.join("small.toml");
+    std::fs::write(&path, "[camera]\nwidth = 320\nheight = 240\n").expect("write config");
+    path
+}
+
+#[test]
+fn two_runs_of_the_same_seed_write_identical_maps_and_reports() {
+    let dir = temp_dir("determinism");
+    let config = small_config(&dir);
+    let (a, b) = (dir.join("a"), dir.join("b"));
+    for out in [&a, &b] {
+        let output = vpush(&["map", "--seed", "7", "--config", config.to_str().expect("utf-8"), "--out", out.to_str().expect("utf-8")]);
+        assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
+    }
+    for file in ["occupancy.png", "height.png", "labels.png", "depth_0_mm.png", "scene.json"] {
+        let (x, y) = (std::fs::read(a.join(file)).expect("a"), std::fs::read(b.join(file)).expect("b"));
+        assert!(x == y, "{file} differs between two runs");
+    }
+    let report = report_without_timings(&a);
+    assert_eq!(report, report_without_timings(&b));
+    assert_eq!(report["seed"], 7);
+    assert_eq!(report["views"].as_array().map(Vec::len), Some(3));
+    for key in ["git_rev", "config", "coverage", "entropy"] {
+        assert!(report.get(key).is_some(), "report.json lacks {key}");
+    }
+    let coverage = report["coverage"].as_f64().expect("number");
+    let entropy = report["entropy"].as_f64().expect("number");
+    assert!((coverage + entropy - 1.0).abs() < 1e-5);
+}
+
+#[test]
+fn a_scene_file_with_overlapping_objects_is_refused_and_nothing_is_written() {
+    let dir = temp_dir("overlap");
+    let scene = dir.join("scene.json");
+    std::fs::write(
+        &scene,
+        r#"{"objects": [{"name": "cracker_box", "position_m": [0.0, 0.9]}, {"name": "sugar_box", "position_m": [0.02, 0.9]}]}"#,
+    )
+    .expect("write scene");
+    let out = dir.join("out");
+    let output = vpush(&["map", "--scene", scene.to_str().expect("utf-8"), "--out", out.to_str().expect("utf-8")]);
+    assert!(!output.status.success());
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(stderr.contains("overlap") && stderr.lines().count() == 1, "{stderr}");
+    assert!(!out.exists(), "a refused scene must not leave output behind");
+}
+
+#[test]
+fn a_config_with_a_non_positive_cell_size_is_a_one_line_error() {
+    let dir = temp_dir("config");
+    let config = dir.join("bad.toml");
+    std::fs::write(&config, "[map]\ncell_size_m = 0.0\n").expect("write config");
+    let output = vpush(&["map", "--config", config.to_str().expect("utf-8"), "--out", dir.join("out").to_str().expect("utf-8")]);
+    assert!(!output.status.success());
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(stderr.contains("cell_size_m") && stderr.lines().count() == 1, "{stderr}");
+}
+
+#[test]
+fn a_hand_written_scene_is_settled_and_mapped() {
+    let dir = temp_dir("hand-written");
+    let scene = dir.join("scene.json");
+    std::fs::write(&scene, r#"{"objects": [{"name": "chips_can", "position_m": [0.1, 0.85]}, {"name": "cracker_box", "position_m": [-0.15, 0.95], "yaw_deg": 20}]}"#)
+        .expect("write scene");
+    let config = small_config(&dir);
+    let out = dir.join("out");
+    let output = vpush(&["map", "--scene", scene.to_str().expect("utf-8"), "--config", config.to_str().expect("utf-8"), "--out", out.to_str().expect("utf-8")]);
+    assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
+    let report = report_without_timings(&out);
+    assert_eq!(report["objects"], 2);
+}
+
+#[test]
+fn print_config_prints_toml_that_loads_back() {
+    let output = vpush(&["map", "--print-config"]);
+    assert!(output.status.success());
+    let dir = temp_dir("print-config");
+    let path = dir.join("printed.toml");
+    std::fs::write(&path, &output.stdout).expect("write");
+    let again = vpush(&["map", "--print-config", "--config", path.to_str().expect("utf-8")]);
+    assert_eq!(output.stdout, again.stdout);
+    assert!(String::from_utf8_lossy(&output.stdout).contains("cell_size_m = 0.002"));
+}
+
+#[test]
+fn scene_prints_a_scene_that_loads_back() {
+    let output = vpush(&["scene", "--seed", "3"]);
+    assert!(output.status.success());
+    let value: serde_json::Value = serde_json::from_slice(&output.stdout).expect("JSON");
+    assert_eq!(value["seed"], 3);
+    assert_eq!(value["settled"], true);
+    let n = value["objects"].as_array().map_or(0, Vec::len);
+    assert!((8..=10).contains(&n), "{n}");
+}
