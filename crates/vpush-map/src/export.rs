@@ -8,8 +8,8 @@ use std::path::Path;
 use crate::canvas::{ramp, Canvas, Colour, TURBO, VIRIDIS};
 use crate::{CellState, DepthImage, MapError, OccupancyHeightMap, LABEL_NONE};
 
-/// Colour of unknown cells in every map picture.
-pub const UNKNOWN_COLOUR: Colour = [120, 72, 168];
+/// Colour of unknown cells in every map picture: mid grey, as in rviz (free light, occupied dark).
+pub const UNKNOWN_COLOUR: Colour = [150, 150, 160];
 const FREE_COLOUR: Colour = [242, 242, 242];
 const UNCERTAIN_COLOUR: Colour = [246, 190, 80];
 const OCCUPIED_COLOUR: Colour = [28, 28, 28];
@@ -138,7 +138,7 @@ pub fn label_colour(label: u16) -> Colour {
         [60, 180, 75],
         [0, 130, 200],
         [245, 130, 48],
-        [145, 30, 180],
+        [128, 128, 0],
         [70, 240, 240],
         [240, 50, 230],
         [210, 245, 60],
@@ -150,7 +150,7 @@ pub fn label_colour(label: u16) -> Colour {
     match label {
         LABEL_NONE => FREE_COLOUR,
         1 => [215, 215, 215],
-        2..=15 => [120, 120, 120],
+        2..=15 => [110, 80, 50],
         l => PALETTE[(l as usize - 16) % PALETTE.len()],
     }
 }
