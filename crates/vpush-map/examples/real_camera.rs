@@ -14,7 +14,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         Some(path) => {
             let png = image::open(&path)?.into_luma16();
             if png.width() != intrinsics.width || png.height() != intrinsics.height {
-                return Err(format!("{path} is {} x {}, the intrinsics are 640 x 480", png.width(), png.height()).into());
+                return Err(format!(
+                    "{path} is {} x {}, the intrinsics are 640 x 480",
+                    png.width(),
+                    png.height()
+                )
+                .into());
             }
             // 0 means "no measurement", as the camera writes it; integration skips it.
             png.pixels().map(|p| f32::from(p.0[0]) / 1000.0).collect()
@@ -24,8 +29,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     };
     let frame = DepthImage::new(intrinsics.width, intrinsics.height, depth, None)?;
     // The camera 28 cm above the middle of the board, looking straight down (optical x along world +x).
-    let world_from_camera =
-        Affine3A::from_mat3_translation(Mat3::from_cols(Vec3::X, -Vec3::Y, -Vec3::Z), Vec3::new(0.0, 0.9, 1.28));
+    let world_from_camera = Affine3A::from_mat3_translation(
+        Mat3::from_cols(Vec3::X, -Vec3::Y, -Vec3::Z),
+        Vec3::new(0.0, 0.9, 1.28),
+    );
     let mut map = OccupancyHeightMap::new(MapConfig::default())?;
     let stats = map.integrate(&frame, &intrinsics, &world_from_camera)?;
     println!(

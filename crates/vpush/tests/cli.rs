@@ -4,7 +4,10 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 fn vpush(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_vpush")).args(args).output().expect("the vpush binary runs")
+    Command::new(env!("CARGO_BIN_EXE_vpush"))
+        .args(args)
+        .output()
+        .expect("the vpush binary runs")
 }
 
 fn temp_dir(name: &str) -> PathBuf {
@@ -44,11 +47,32 @@ fn two_runs_of_the_same_seed_write_identical_maps_and_reports() {
     let config = small_config(&dir);
     let (a, b) = (dir.join("a"), dir.join("b"));
     for out in [&a, &b] {
-        let output = vpush(&["map", "--seed", "7", "--config", config.to_str().expect("utf-8"), "--out", out.to_str().expect("utf-8")]);
-        assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
+        let output = vpush(&[
+            "map",
+            "--seed",
+            "7",
+            "--config",
+            config.to_str().expect("utf-8"),
+            "--out",
+            out.to_str().expect("utf-8"),
+        ]);
+        assert!(
+            output.status.success(),
+            "{}",
+            String::from_utf8_lossy(&output.stderr)
+        );
     }
-    for file in ["occupancy.png", "height.png", "labels.png", "depth_0_mm.png", "scene.json"] {
-        let (x, y) = (std::fs::read(a.join(file)).expect("a"), std::fs::read(b.join(file)).expect("b"));
+    for file in [
+        "occupancy.png",
+        "height.png",
+        "labels.png",
+        "depth_0_mm.png",
+        "scene.json",
+    ] {
+        let (x, y) = (
+            std::fs::read(a.join(file)).expect("a"),
+            std::fs::read(b.join(file)).expect("b"),
+        );
         assert!(x == y, "{file} differs between two runs");
     }
     let report = report_without_timings(&a);
@@ -73,11 +97,23 @@ fn a_scene_file_with_overlapping_objects_is_refused_and_nothing_is_written() {
     )
     .expect("write scene");
     let out = dir.join("out");
-    let output = vpush(&["map", "--scene", scene.to_str().expect("utf-8"), "--out", out.to_str().expect("utf-8")]);
+    let output = vpush(&[
+        "map",
+        "--scene",
+        scene.to_str().expect("utf-8"),
+        "--out",
+        out.to_str().expect("utf-8"),
+    ]);
     assert!(!output.status.success());
     let stderr = String::from_utf8_lossy(&output.stderr);
-    assert!(stderr.contains("overlap") && stderr.lines().count() == 1, "{stderr}");
-    assert!(!out.exists(), "a refused scene must not leave output behind");
+    assert!(
+        stderr.contains("overlap") && stderr.lines().count() == 1,
+        "{stderr}"
+    );
+    assert!(
+        !out.exists(),
+        "a refused scene must not leave output behind"
+    );
 }
 
 #[test]
@@ -85,10 +121,19 @@ fn a_config_with_a_non_positive_cell_size_is_a_one_line_error() {
     let dir = temp_dir("config");
     let config = dir.join("bad.toml");
     std::fs::write(&config, "[map]\ncell_size_m = 0.0\n").expect("write config");
-    let output = vpush(&["map", "--config", config.to_str().expect("utf-8"), "--out", dir.join("out").to_str().expect("utf-8")]);
+    let output = vpush(&[
+        "map",
+        "--config",
+        config.to_str().expect("utf-8"),
+        "--out",
+        dir.join("out").to_str().expect("utf-8"),
+    ]);
     assert!(!output.status.success());
     let stderr = String::from_utf8_lossy(&output.stderr);
-    assert!(stderr.contains("cell_size_m") && stderr.lines().count() == 1, "{stderr}");
+    assert!(
+        stderr.contains("cell_size_m") && stderr.lines().count() == 1,
+        "{stderr}"
+    );
 }
 
 #[test]
@@ -99,8 +144,20 @@ fn a_hand_written_scene_is_settled_and_mapped() {
         .expect("write scene");
     let config = small_config(&dir);
     let out = dir.join("out");
-    let output = vpush(&["map", "--scene", scene.to_str().expect("utf-8"), "--config", config.to_str().expect("utf-8"), "--out", out.to_str().expect("utf-8")]);
-    assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
+    let output = vpush(&[
+        "map",
+        "--scene",
+        scene.to_str().expect("utf-8"),
+        "--config",
+        config.to_str().expect("utf-8"),
+        "--out",
+        out.to_str().expect("utf-8"),
+    ]);
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
     let report = report_without_timings(&out);
     assert_eq!(report["objects"], 2);
 }
@@ -112,7 +169,12 @@ fn print_config_prints_toml_that_loads_back() {
     let dir = temp_dir("print-config");
     let path = dir.join("printed.toml");
     std::fs::write(&path, &output.stdout).expect("write");
-    let again = vpush(&["map", "--print-config", "--config", path.to_str().expect("utf-8")]);
+    let again = vpush(&[
+        "map",
+        "--print-config",
+        "--config",
+        path.to_str().expect("utf-8"),
+    ]);
     assert_eq!(output.stdout, again.stdout);
     assert!(String::from_utf8_lossy(&output.stdout).contains("cell_size_m = 0.002"));
 }
