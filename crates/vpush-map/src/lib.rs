@@ -33,6 +33,7 @@ mod grid;
 mod integrate;
 mod intrinsics;
 mod map;
+mod raymarch;
 mod region;
 
 pub use canvas::{ramp, Canvas, Colour, TURBO, VIRIDIS};
@@ -43,4 +44,5 @@ pub use grid::{CellRect, GridGeometry};
 pub use integrate::FrameIntegration;
 pub use intrinsics::PinholeIntrinsics;
 pub use map::{information_gain, CellState, OccupancyHeightMap, StateCounts};
+pub use raymarch::{CellVisit, RayEnd};
 pub use region::UnknownRegion;

@@ -218,9 +218,11 @@ impl OccupancyHeightMap {
         1.0 - self.entropy()
     }
 
-    /// Applies one observation to one cell: the log-odds step, the height and the label.
+    /// Applies one observation to one cell by index: a hit when `top_height_m` (above the board) exceeds
+    /// `occupied_height_m`, else a miss; the height and label layers as configured. What integration does for
+    /// every observed cell; public for sensors that measure heights directly and for synthetic maps.
     #[inline]
-    pub(crate) fn observe_cell(&mut self, index: usize, top_height_m: f32, label: u16) {
+    pub fn observe_cell(&mut self, index: usize, top_height_m: f32, label: u16) {
         let hit = top_height_m > self.config.occupied_height_m;
         let step = if hit {
             self.config.log_odds_hit

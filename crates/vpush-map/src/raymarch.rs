@@ -1,0 +1,166 @@
+//! Ray marching through the map's 2.5D column model: the shared engine of predicted information gain.
+//!
+//! A known occupied cell is a solid column from the board up to its measured height; a free or uncertain cell
+//! is empty above the board; an unknown cell is unknown space. A ray from a candidate camera pose walks the
+//! cells under it in order (a 2D DDA in xy, with the ray's height at each cell) and ends where it reaches the
+//! board or enters a known column, as a real depth ray would end on that surface.
+
+use glam::Vec3;
+
+use crate::{CellState, OccupancyHeightMap};
+
+/// One cell a ray passes through.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CellVisit {
+    /// Row-major cell index.
+    pub index: usize,
+    /// State of the cell.
+    pub state: CellState,
+    /// Lowest height of the ray above the board inside the cell, metres.
+    pub height_above_board_m: f32,
+}
+
+/// Where a ray ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum RayEnd {
+    /// On the board, in this cell.
+    Board(usize),
+    /// Against a known occupied column, in this cell.
+    Column(usize),
+    /// It left the map or its range without hitting anything.
+    Open,
+}
+
+impl OccupancyHeightMap {
+    /// Marches a ray from `origin` along `direction` (need not be unit length) for at most `max_range_m`,
+    /// calling `visit` for every cell it passes through, including the cell where it ends. `visit` returns
+    /// `false` to stop early (the ray then counts as [`RayEnd::Open`]).
+    pub fn march_ray(
+        &self,
+        origin: Vec3,
+        direction: Vec3,
+        max_range_m: f32,
+        mut visit: impl FnMut(CellVisit) -> bool,
+    ) -> RayEnd {
+        let length = direction.length();
+        if !(length > 0.0 && length.is_finite() && origin.is_finite() && max_range_m > 0.0) {
+            return RayEnd::Open;
+        }
+        let d = direction / length;
+        let g = &self.grid;
+        let board = self.config.board_top_z_m;
+        let (x_max, y_max) = (g.x_min_m + g.cols as f32 * g.cell_size_m, g.y_min_m + g.rows as f32 * g.cell_size_m);
+        // Clip the ray to the grid's xy box (slab test), so that a camera outside the map still marches it.
+        let (mut t0, mut t1) = (0.0f32, max_range_m);
+        for (o, dd, lo, hi) in [(origin.x, d.x, g.x_min_m, x_max), (origin.y, d.y, g.y_min_m, y_max)] {
+            if dd.abs() < 1e-12 {
+                if o < lo || o >= hi {
+                    return RayEnd::Open;
+                }
+            } else {
+                let (a, b) = ((lo - o) / dd, (hi - o) / dd);
+                t0 = t0.max(a.min(b));
+                t1 = t1.min(a.max(b));
+            }
+        }
+        // And to the board plane: past it the ray is under the board.
+        if d.z < 0.0 {
+            t1 = t1.min((board - origin.z) / d.z + 1e-6);
+        }
+        if t0 >= t1 {
+            return RayEnd::Open;
+        }
+        let start = origin + d * (t0 + 1e-6);
+        let inv = 1.0 / g.cell_size_m;
+        let mut col = (((start.x - g.x_min_m) * inv) as i64).clamp(0, g.cols as i64 - 1);
+        let mut row = (((start.y - g.y_min_m) * inv) as i64).clamp(0, g.rows as i64 - 1);
+        let step_col: i64 = if d.x >= 0.0 { 1 } else { -1 };
+        let step_row: i64 = if d.y >= 0.0 { 1 } else { -1 };
+        let boundary = |cell: i64, step: i64, origin_m: f32| origin_m + (cell + i64::from(step > 0)) as f32 * g.cell_size_m;
+        let t_cross = |o: f32, dd: f32, edge: f32| if dd.abs() < 1e-12 { f32::INFINITY } else { (edge - o) / dd };
+        let mut t_next_col = t_cross(origin.x, d.x, boundary(col, step_col, g.x_min_m));
+        let mut t_next_row = t_cross(origin.y, d.y, boundary(row, step_row, g.y_min_m));
+        let (dt_col, dt_row) = (
+            if d.x.abs() < 1e-12 { f32::INFINITY } else { g.cell_size_m / d.x.abs() },
+            if d.y.abs() < 1e-12 { f32::INFINITY } else { g.cell_size_m / d.y.abs() },
+        );
+        loop {
+            let t_exit = t_next_col.min(t_next_row).min(t1);
+            // A descending ray is lowest where it leaves the cell.
+            let z_low = if d.z < 0.0 { origin.z + d.z * t_exit } else { origin.z + d.z * t0.max(0.0) };
+            let height = z_low - board;
+            let index = g.index(row as usize, col as usize);
+            let state = self.state_at(index);
+            let visit_info = CellVisit { index, state, height_above_board_m: height.max(0.0) };
+            let end = if height <= 1e-4 {
+                Some(RayEnd::Board(index))
+            } else if state == CellState::Occupied && height <= self.height_m[index] {
+                Some(RayEnd::Column(index))
+            } else {
+                None
+            };
+            if !visit(visit_info) {
+                return RayEnd::Open;
+            }
+            if let Some(end) = end {
+                return end;
+            }
+            if t_exit >= t1 {
+                return RayEnd::Open;
+            }
+            if t_next_col < t_next_row {
+                col += step_col;
+                t_next_col += dt_col;
+            } else {
+                row += step_row;
+                t_next_row += dt_row;
+            }
+            if col < 0 || row < 0 || col >= g.cols as i64 || row >= g.rows as i64 {
+                return RayEnd::Open;
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::MapConfig;
+
+    #[test]
+    fn a_ray_down_onto_an_empty_map_ends_on_the_board_in_the_cell_below() {
+        let map = OccupancyHeightMap::new(MapConfig::default()).expect("map");
+        let mut visited = Vec::new();
+        let end = map.march_ray(Vec3::new(0.001, 0.901, 1.2), Vec3::new(0.0, 0.0, -1.0), 2.0, |v| {
+            visited.push(v.index);
+            true
+        });
+        let (row, col) = map.grid().cell_of(0.001, 0.901).expect("inside");
+        assert_eq!(end, RayEnd::Board(map.grid().index(row, col)));
+        assert_eq!(visited.len(), 1);
+    }
+
+    #[test]
+    fn a_slanted_ray_stops_at_a_known_column_and_passes_over_lower_ones() {
+        let mut map = OccupancyHeightMap::new(MapConfig::default()).expect("map");
+        let (r, c_low) = map.grid().cell_of(0.0, 0.9).expect("inside");
+        let (_, c_high) = map.grid().cell_of(0.1, 0.9).expect("inside");
+        let low = map.grid().index(r, c_low);
+        let high = map.grid().index(r, c_high);
+        map.observe_cell(low, 0.02, 20);
+        map.observe_cell(high, 0.2, 21);
+        // From x = -0.2 at 20 cm above the board, dropping 1 cm per 10 cm: over the 2 cm column at x = 0 (ray at
+        // 18 cm) and into the 20 cm one at x = 0.1.
+        let end = map.march_ray(Vec3::new(-0.2, 0.9, 0.915 + 0.2), Vec3::new(1.0, 0.0, -0.1), 1.0, |_| true);
+        assert_eq!(end, RayEnd::Column(high));
+    }
+
+    #[test]
+    fn rays_that_miss_the_map_or_are_degenerate_are_open() {
+        let map = OccupancyHeightMap::new(MapConfig::default()).expect("map");
+        assert_eq!(map.march_ray(Vec3::new(0.0, 0.9, 1.2), Vec3::Z, 1.0, |_| true), RayEnd::Open);
+        assert_eq!(map.march_ray(Vec3::new(0.0, 0.9, 1.2), Vec3::ZERO, 1.0, |_| true), RayEnd::Open);
+        assert_eq!(map.march_ray(Vec3::new(5.0, 0.9, 1.2), -Vec3::Y, 1.0, |_| true), RayEnd::Open);
+        assert_eq!(map.march_ray(Vec3::NAN, -Vec3::Z, 1.0, |_| true), RayEnd::Open);
+    }
+}

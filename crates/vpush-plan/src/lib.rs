@@ -1,0 +1,29 @@
+//! # vpush-plan: deciding where to look next, and measuring how well it was decided
+//!
+//! The 5D viewpoint action ([`ActionSpace`]), a gym-style environment ([`ViewEnv`]: `reset` maps a scene from
+//! 3P, `step` moves the camera, renders, integrates and rewards), predicted information gain of candidate views
+//! through the map's 2.5D column model ([`score_views`]), the baselines behind one trait
+//! ([`ViewpointPlanner`]: [`RandomPlanner`], [`Rse`], [`Gmc`]) and the paired evaluation harness
+//! ([`evaluate`]) with standard errors and paired t-tests ([`stats`]).
+
+mod action;
+mod collision;
+mod env;
+mod error;
+mod eval;
+mod gain;
+mod planner;
+mod planners;
+pub mod stats;
+
+pub use action::ActionSpace;
+pub use collision::CollisionProxy;
+pub use env::{
+    EnvConfig, MapEncoder, RewardConfig, StepInfo, StepResult, TerminationConfig, TerminationRule, ViewEnv, ZeroEncoder,
+    HOME_POSE, LATENT_LEN, OBSERVATION_LEN,
+};
+pub use error::PlanError;
+pub use eval::{evaluate, make_planner, run_episode, EpisodeOutcome, EvalConfig, EvalReport, EvalSetup, MethodSummary, PairComparison, PLANNER_NAMES};
+pub use gain::{score_view, score_views, GainConfig, ViewRays, ViewScore};
+pub use planner::{sample_candidates, Candidate, PlanContext, PlannedView, ViewpointPlanner};
+pub use planners::{Gmc, RandomPlanner, Rse};
