@@ -7,7 +7,7 @@
 
 use glam::Vec3;
 
-use crate::{CellState, OccupancyHeightMap};
+use crate::{CellRect, CellState, OccupancyHeightMap};
 
 /// One cell a ray passes through.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -40,6 +40,23 @@ impl OccupancyHeightMap {
         origin: Vec3,
         direction: Vec3,
         max_range_m: f32,
+        visit: impl FnMut(CellVisit) -> bool,
+    ) -> RayEnd {
+        let all = CellRect { row_begin: 0, row_end: self.grid.rows, col_begin: 0, col_end: self.grid.cols };
+        self.march_ray_within(all, f32::INFINITY, origin, direction, max_range_m, visit)
+    }
+
+    /// [`Self::march_ray`] restricted to a rectangle of cells and to the band up to `ceiling_m` above the board:
+    /// the ray starts where it enters both and is open when it leaves the rectangle. Planners march through the
+    /// evaluation region below the tallest clutter only, which skips the long stretch of unmapped floor between
+    /// the camera and the shelf and the free air above the objects.
+    pub fn march_ray_within(
+        &self,
+        rect: CellRect,
+        ceiling_m: f32,
+        origin: Vec3,
+        direction: Vec3,
+        max_range_m: f32,
         mut visit: impl FnMut(CellVisit) -> bool,
     ) -> RayEnd {
         let length = direction.length();
@@ -49,10 +66,16 @@ impl OccupancyHeightMap {
         let d = direction / length;
         let g = &self.grid;
         let board = self.config.board_top_z_m;
-        let (x_max, y_max) = (g.x_min_m + g.cols as f32 * g.cell_size_m, g.y_min_m + g.rows as f32 * g.cell_size_m);
-        // Clip the ray to the grid's xy box (slab test), so that a camera outside the map still marches it.
+        if rect.row_begin >= rect.row_end.min(g.rows) || rect.col_begin >= rect.col_end.min(g.cols) {
+            return RayEnd::Open;
+        }
+        let (row_lo, row_hi) = (rect.row_begin as i64, rect.row_end.min(g.rows) as i64);
+        let (col_lo, col_hi) = (rect.col_begin as i64, rect.col_end.min(g.cols) as i64);
+        let (x_lo, x_hi) = (g.x_min_m + col_lo as f32 * g.cell_size_m, g.x_min_m + col_hi as f32 * g.cell_size_m);
+        let (y_lo, y_hi) = (g.y_min_m + row_lo as f32 * g.cell_size_m, g.y_min_m + row_hi as f32 * g.cell_size_m);
+        // Clip the ray to the rectangle's xy box (slab test), so that a camera outside it still marches it.
         let (mut t0, mut t1) = (0.0f32, max_range_m);
-        for (o, dd, lo, hi) in [(origin.x, d.x, g.x_min_m, x_max), (origin.y, d.y, g.y_min_m, y_max)] {
+        for (o, dd, lo, hi) in [(origin.x, d.x, x_lo, x_hi), (origin.y, d.y, y_lo, y_hi)] {
             if dd.abs() < 1e-12 {
                 if o < lo || o >= hi {
                     return RayEnd::Open;
@@ -63,17 +86,22 @@ impl OccupancyHeightMap {
                 t1 = t1.min(a.max(b));
             }
         }
-        // And to the board plane: past it the ray is under the board.
+        // And to the band between the board plane (past it the ray is under the board) and the ceiling.
         if d.z < 0.0 {
             t1 = t1.min((board - origin.z) / d.z + 1e-6);
+            if ceiling_m.is_finite() {
+                t0 = t0.max((board + ceiling_m - origin.z) / d.z);
+            }
+        } else if origin.z > board + ceiling_m {
+            return RayEnd::Open;
         }
         if t0 >= t1 {
             return RayEnd::Open;
         }
         let start = origin + d * (t0 + 1e-6);
         let inv = 1.0 / g.cell_size_m;
-        let mut col = (((start.x - g.x_min_m) * inv) as i64).clamp(0, g.cols as i64 - 1);
-        let mut row = (((start.y - g.y_min_m) * inv) as i64).clamp(0, g.rows as i64 - 1);
+        let mut col = (((start.x - g.x_min_m) * inv) as i64).clamp(col_lo, col_hi - 1);
+        let mut row = (((start.y - g.y_min_m) * inv) as i64).clamp(row_lo, row_hi - 1);
         let step_col: i64 = if d.x >= 0.0 { 1 } else { -1 };
         let step_row: i64 = if d.y >= 0.0 { 1 } else { -1 };
         let boundary = |cell: i64, step: i64, origin_m: f32| origin_m + (cell + i64::from(step > 0)) as f32 * g.cell_size_m;
@@ -115,7 +143,7 @@ impl OccupancyHeightMap {
                 row += step_row;
                 t_next_row += dt_row;
             }
-            if col < 0 || row < 0 || col >= g.cols as i64 || row >= g.rows as i64 {
+            if col < col_lo || row < row_lo || col >= col_hi || row >= row_hi {
                 return RayEnd::Open;
             }
         }

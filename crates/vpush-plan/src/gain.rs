@@ -4,7 +4,7 @@
 use glam::Vec3;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
-use vpush_map::{CellState, OccupancyHeightMap, RayEnd};
+use vpush_map::{OccupancyHeightMap, RayEnd};
 use vpush_sim::{CameraConfig, ToolTipPose};
 
 use crate::PlanError;
@@ -17,8 +17,8 @@ pub struct GainConfig {
     pub rays_x: u32,
     /// Rays across the image height.
     pub rays_y: u32,
-    /// Unknown cells are unknown space up to this height above the board (the tallest objects); a ray above
-    /// it passes over the clutter in free air.
+    /// Unknown cells are unknown space up to this height above the board (the tallest objects); above it a ray
+    /// is in free air, and only the part of each ray below it is scored.
     pub unknown_column_height_m: f32,
     /// RSE visibility: the paper's product of (1 - p) over the cells before, or the reference code's product of
     /// p (a known quirk, baselines-and-formats.md 1a).
@@ -97,47 +97,62 @@ fn gmc_visibility(p: f32) -> f32 {
     }
 }
 
-/// What a cell is to the scorers.
+/// What a cell is to the scorers, precomputed once per planning step for every cell of the evaluation
+/// region (the occupancy probability needs an `exp`, the state two loads: both add up over millions of visits).
+#[derive(Clone, Copy)]
 enum Seen {
     /// Outside the evaluation region: not part of the map's question.
     Outside,
-    /// Unknown space the ray passes through.
+    /// Unknown space.
     Unknown,
-    /// Unknown cell, but the ray is above anything that could stand there.
-    Air,
     /// Known, with this occupancy probability.
     Known(f32),
 }
 
-fn classify(map: &OccupancyHeightMap, index: usize, height_m: f32, config: &GainConfig) -> Seen {
-    let cols = map.grid().cols;
-    if !map.evaluation_region().contains(index / cols, index % cols) {
-        return Seen::Outside;
-    }
-    if map.counts_as_unknown(index) {
-        if height_m <= config.unknown_column_height_m {
-            Seen::Unknown
-        } else {
-            Seen::Air
+/// The per-cell table the scorers read.
+pub struct ProbeGrid {
+    cells: Vec<Seen>,
+}
+
+impl ProbeGrid {
+    /// The table of a map.
+    pub fn new(map: &OccupancyHeightMap) -> Self {
+        let mut cells = vec![Seen::Outside; map.grid().cell_count()];
+        let r = map.evaluation_region();
+        for row in r.row_begin..r.row_end {
+            for col in r.col_begin..r.col_end {
+                let i = map.grid().index(row, col);
+                cells[i] = if map.counts_as_unknown(i) { Seen::Unknown } else { Seen::Known(map.probability_at(i)) };
+            }
         }
-    } else {
-        Seen::Known(map.probability_at(index))
+        Self { cells }
     }
 }
 
 /// Scores one view.
 pub fn score_view(map: &OccupancyHeightMap, rays: &ViewRays, config: &GainConfig, want_covered: bool) -> ViewScore {
+    score_view_with(map, &ProbeGrid::new(map), rays, config, want_covered)
+}
+
+fn score_view_with(
+    map: &OccupancyHeightMap,
+    probe: &ProbeGrid,
+    rays: &ViewRays,
+    config: &GainConfig,
+    want_covered: bool,
+) -> ViewScore {
     let mut score = ViewScore::default();
+    let region = map.evaluation_region();
     let h_unknown = entropy(0.5);
     for &direction in &rays.directions {
         // RSE state, and the state before the last visited cell (the end cell is visited too).
         let (mut ray_ig, mut p_vis, mut prev_unknown) = (0.0f32, 1.0f32, false);
         let mut before_last = (0.0f32, 1.0f32, false);
         let mut gmc_vis = 1.0f32;
-        let end = map.march_ray(rays.origin, direction, rays.max_range_m, |visit| {
+        let end = map.march_ray_within(region, config.unknown_column_height_m, rays.origin, direction, rays.max_range_m, |visit| {
             before_last = (ray_ig, p_vis, prev_unknown);
-            match classify(map, visit.index, visit.height_above_board_m, config) {
-                Seen::Outside | Seen::Air => {}
+            match probe.cells[visit.index] {
+                Seen::Outside => {}
                 Seen::Unknown => {
                     prev_unknown = true;
                     ray_ig += p_vis * h_unknown;
@@ -155,23 +170,30 @@ pub fn score_view(map: &OccupancyHeightMap, rays: &ViewRays, config: &GainConfig
                     gmc_vis *= gmc_visibility(p);
                 }
             }
+            // Flush vanishing visibilities to zero: products of many factors below 1 otherwise sink into
+            // subnormal floats, whose multiplications were a third of the planning time.
+            if p_vis < 1e-20 {
+                p_vis = 0.0;
+            }
+            if gmc_vis < 1e-20 {
+                gmc_vis = 0.0;
+            }
             true
         });
         let end_cell = match end {
             RayEnd::Board(c) | RayEnd::Column(c) => Some(c),
             RayEnd::Open => None,
         };
-        if let Some(c) = end_cell {
-            let cols = map.grid().cols;
-            let inside = map.evaluation_region().contains(c / cols, c % cols);
-            if inside && map.counts_as_unknown(c) {
-                score.revealed += 1.0;
+        match end_cell.map(|c| probe.cells[c]) {
+            Some(Seen::Unknown) => score.revealed += 1.0,
+            Some(Seen::Known(p)) => {
+                // RSE: the unknown run right in front of a known surface, seen from this view.
+                let (ig, vis, unknown_before) = before_last;
+                if unknown_before {
+                    score.rse += ig + vis * entropy(p);
+                }
             }
-            // RSE: the unknown run right in front of a known surface, seen from this view.
-            let (ig, vis, unknown_before) = before_last;
-            if inside && unknown_before && map.state_at(c) != CellState::Unknown && !map.counts_as_unknown(c) {
-                score.rse += ig + vis * entropy(map.probability_at(c));
-            }
+            Some(Seen::Outside) | None => {}
         }
     }
     if want_covered {
@@ -183,7 +205,8 @@ pub fn score_view(map: &OccupancyHeightMap, rays: &ViewRays, config: &GainConfig
 
 /// Scores many views in parallel.
 pub fn score_views(map: &OccupancyHeightMap, views: &[&ViewRays], config: &GainConfig, want_covered: bool) -> Vec<ViewScore> {
-    views.par_iter().map(|rays| score_view(map, rays, config, want_covered)).collect()
+    let probe = ProbeGrid::new(map);
+    views.par_iter().map(|rays| score_view_with(map, &probe, rays, config, want_covered)).collect()
 }
 
 #[cfg(test)]
