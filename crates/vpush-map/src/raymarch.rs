@@ -18,6 +18,10 @@ pub struct CellVisit {
     pub state: CellState,
     /// Lowest height of the ray above the board inside the cell, metres.
     pub height_above_board_m: f32,
+    /// Length of the ray inside the cell (up to where it ends), metres.
+    pub length_m: f32,
+    /// Distance from the ray's origin to where it leaves the cell (or ends), metres.
+    pub distance_m: f32,
 }
 
 /// Where a ray ended.
@@ -42,7 +46,12 @@ impl OccupancyHeightMap {
         max_range_m: f32,
         visit: impl FnMut(CellVisit) -> bool,
     ) -> RayEnd {
-        let all = CellRect { row_begin: 0, row_end: self.grid.rows, col_begin: 0, col_end: self.grid.cols };
+        let all = CellRect {
+            row_begin: 0,
+            row_end: self.grid.rows,
+            col_begin: 0,
+            col_end: self.grid.cols,
+        };
         self.march_ray_within(all, f32::INFINITY, origin, direction, max_range_m, visit)
     }
 
@@ -66,13 +75,20 @@ impl OccupancyHeightMap {
         let d = direction / length;
         let g = &self.grid;
         let board = self.config.board_top_z_m;
-        if rect.row_begin >= rect.row_end.min(g.rows) || rect.col_begin >= rect.col_end.min(g.cols) {
+        if rect.row_begin >= rect.row_end.min(g.rows) || rect.col_begin >= rect.col_end.min(g.cols)
+        {
             return RayEnd::Open;
         }
         let (row_lo, row_hi) = (rect.row_begin as i64, rect.row_end.min(g.rows) as i64);
         let (col_lo, col_hi) = (rect.col_begin as i64, rect.col_end.min(g.cols) as i64);
-        let (x_lo, x_hi) = (g.x_min_m + col_lo as f32 * g.cell_size_m, g.x_min_m + col_hi as f32 * g.cell_size_m);
-        let (y_lo, y_hi) = (g.y_min_m + row_lo as f32 * g.cell_size_m, g.y_min_m + row_hi as f32 * g.cell_size_m);
+        let (x_lo, x_hi) = (
+            g.x_min_m + col_lo as f32 * g.cell_size_m,
+            g.x_min_m + col_hi as f32 * g.cell_size_m,
+        );
+        let (y_lo, y_hi) = (
+            g.y_min_m + row_lo as f32 * g.cell_size_m,
+            g.y_min_m + row_hi as f32 * g.cell_size_m,
+        );
         // Clip the ray to the rectangle's xy box (slab test), so that a camera outside it still marches it.
         let (mut t0, mut t1) = (0.0f32, max_range_m);
         for (o, dd, lo, hi) in [(origin.x, d.x, x_lo, x_hi), (origin.y, d.y, y_lo, y_hi)] {
@@ -104,22 +120,55 @@ impl OccupancyHeightMap {
         let mut row = (((start.y - g.y_min_m) * inv) as i64).clamp(row_lo, row_hi - 1);
         let step_col: i64 = if d.x >= 0.0 { 1 } else { -1 };
         let step_row: i64 = if d.y >= 0.0 { 1 } else { -1 };
-        let boundary = |cell: i64, step: i64, origin_m: f32| origin_m + (cell + i64::from(step > 0)) as f32 * g.cell_size_m;
-        let t_cross = |o: f32, dd: f32, edge: f32| if dd.abs() < 1e-12 { f32::INFINITY } else { (edge - o) / dd };
+        let boundary = |cell: i64, step: i64, origin_m: f32| {
+            origin_m + (cell + i64::from(step > 0)) as f32 * g.cell_size_m
+        };
+        let t_cross = |o: f32, dd: f32, edge: f32| {
+            if dd.abs() < 1e-12 {
+                f32::INFINITY
+            } else {
+                (edge - o) / dd
+            }
+        };
         let mut t_next_col = t_cross(origin.x, d.x, boundary(col, step_col, g.x_min_m));
         let mut t_next_row = t_cross(origin.y, d.y, boundary(row, step_row, g.y_min_m));
         let (dt_col, dt_row) = (
-            if d.x.abs() < 1e-12 { f32::INFINITY } else { g.cell_size_m / d.x.abs() },
-            if d.y.abs() < 1e-12 { f32::INFINITY } else { g.cell_size_m / d.y.abs() },
+            if d.x.abs() < 1e-12 {
+                f32::INFINITY
+            } else {
+                g.cell_size_m / d.x.abs()
+            },
+            if d.y.abs() < 1e-12 {
+                f32::INFINITY
+            } else {
+                g.cell_size_m / d.y.abs()
+            },
         );
+        let mut t_enter = t0;
         loop {
             let t_exit = t_next_col.min(t_next_row).min(t1);
             // A descending ray is lowest where it leaves the cell.
-            let z_low = if d.z < 0.0 { origin.z + d.z * t_exit } else { origin.z + d.z * t0.max(0.0) };
+            let z_low = if d.z < 0.0 {
+                origin.z + d.z * t_exit
+            } else {
+                origin.z + d.z * t0.max(0.0)
+            };
             let height = z_low - board;
             let index = g.index(row as usize, col as usize);
             let state = self.state_at(index);
-            let visit_info = CellVisit { index, state, height_above_board_m: height.max(0.0) };
+            // Where a descending ray meets the board inside this cell, it ends there.
+            let t_end = if d.z < 0.0 && height <= 1e-4 {
+                ((board - origin.z) / d.z).clamp(t_enter, t_exit)
+            } else {
+                t_exit
+            };
+            let visit_info = CellVisit {
+                index,
+                state,
+                height_above_board_m: height.max(0.0),
+                length_m: (t_end - t_enter).max(0.0),
+                distance_m: t_end,
+            };
             let end = if height <= 1e-4 {
                 Some(RayEnd::Board(index))
             } else if state == CellState::Occupied && height <= self.height_m[index] {
@@ -136,6 +185,7 @@ impl OccupancyHeightMap {
             if t_exit >= t1 {
                 return RayEnd::Open;
             }
+            t_enter = t_exit;
             if t_next_col < t_next_row {
                 col += step_col;
                 t_next_col += dt_col;
@@ -159,10 +209,15 @@ mod tests {
     fn a_ray_down_onto_an_empty_map_ends_on_the_board_in_the_cell_below() {
         let map = OccupancyHeightMap::new(MapConfig::default()).expect("map");
         let mut visited = Vec::new();
-        let end = map.march_ray(Vec3::new(0.001, 0.901, 1.2), Vec3::new(0.0, 0.0, -1.0), 2.0, |v| {
-            visited.push(v.index);
-            true
-        });
+        let end = map.march_ray(
+            Vec3::new(0.001, 0.901, 1.2),
+            Vec3::new(0.0, 0.0, -1.0),
+            2.0,
+            |v| {
+                visited.push(v.index);
+                true
+            },
+        );
         let (row, col) = map.grid().cell_of(0.001, 0.901).expect("inside");
         assert_eq!(end, RayEnd::Board(map.grid().index(row, col)));
         assert_eq!(visited.len(), 1);
@@ -179,16 +234,33 @@ mod tests {
         map.observe_cell(high, 0.2, 21);
         // From x = -0.2 at 20 cm above the board, dropping 1 cm per 10 cm: over the 2 cm column at x = 0 (ray at
         // 18 cm) and into the 20 cm one at x = 0.1.
-        let end = map.march_ray(Vec3::new(-0.2, 0.9, 0.915 + 0.2), Vec3::new(1.0, 0.0, -0.1), 1.0, |_| true);
+        let end = map.march_ray(
+            Vec3::new(-0.2, 0.9, 0.915 + 0.2),
+            Vec3::new(1.0, 0.0, -0.1),
+            1.0,
+            |_| true,
+        );
         assert_eq!(end, RayEnd::Column(high));
     }
 
     #[test]
     fn rays_that_miss_the_map_or_are_degenerate_are_open() {
         let map = OccupancyHeightMap::new(MapConfig::default()).expect("map");
-        assert_eq!(map.march_ray(Vec3::new(0.0, 0.9, 1.2), Vec3::Z, 1.0, |_| true), RayEnd::Open);
-        assert_eq!(map.march_ray(Vec3::new(0.0, 0.9, 1.2), Vec3::ZERO, 1.0, |_| true), RayEnd::Open);
-        assert_eq!(map.march_ray(Vec3::new(5.0, 0.9, 1.2), -Vec3::Y, 1.0, |_| true), RayEnd::Open);
-        assert_eq!(map.march_ray(Vec3::NAN, -Vec3::Z, 1.0, |_| true), RayEnd::Open);
+        assert_eq!(
+            map.march_ray(Vec3::new(0.0, 0.9, 1.2), Vec3::Z, 1.0, |_| true),
+            RayEnd::Open
+        );
+        assert_eq!(
+            map.march_ray(Vec3::new(0.0, 0.9, 1.2), Vec3::ZERO, 1.0, |_| true),
+            RayEnd::Open
+        );
+        assert_eq!(
+            map.march_ray(Vec3::new(5.0, 0.9, 1.2), -Vec3::Y, 1.0, |_| true),
+            RayEnd::Open
+        );
+        assert_eq!(
+            map.march_ray(Vec3::NAN, -Vec3::Z, 1.0, |_| true),
+            RayEnd::Open
+        );
     }
 }

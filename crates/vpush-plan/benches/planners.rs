@@ -3,35 +3,61 @@
 use criterion::{criterion_group, criterion_main, Criterion};
 use vpush_map::{MapConfig, OccupancyHeightMap};
 use vpush_plan::{
-    sample_candidates, score_views, ActionSpace, CollisionProxy, EvalConfig, Gmc, PlanContext, RandomPlanner, Rse,
-    ViewpointPlanner, HOME_POSE,
+    sample_candidates, score_views, ActionSpace, CollisionProxy, EvalConfig, Gmc, PlanContext,
+    RandomPlanner, Rse, ViewpointPlanner, HOME_POSE,
 };
-use vpush_sim::{sample_scene, scan_views, CameraConfig, PhysicsConfig, Renderer, SceneSamplerConfig, ShelfGeometry, THREE_P_VIEWS};
+use vpush_sim::{
+    sample_scene, scan_views, CameraConfig, PhysicsConfig, Renderer, SceneSamplerConfig,
+    ShelfGeometry, THREE_P_VIEWS,
+};
 
 fn planners(c: &mut Criterion) {
-    let scene = sample_scene(7, &ShelfGeometry::default(), &SceneSamplerConfig::default(), &PhysicsConfig::default())
-        .expect("scene");
+    let scene = sample_scene(
+        7,
+        &ShelfGeometry::default(),
+        &SceneSamplerConfig::default(),
+        &PhysicsConfig::default(),
+    )
+    .expect("scene");
     let camera = CameraConfig::default();
     let renderer = Renderer::new(&scene, &camera).expect("renderer");
     let mut map = OccupancyHeightMap::new(MapConfig::default()).expect("map");
     scan_views(&renderer, &mut map, &THREE_P_VIEWS, 7).expect("3P");
     let eval = EvalConfig::default();
     let proxy = CollisionProxy::new(&scene, &camera);
-    let candidates =
-        sample_candidates(eval.candidates, 7, &ActionSpace::default(), &camera, &eval.gain, &proxy).expect("candidates");
+    let candidates = sample_candidates(
+        eval.candidates,
+        7,
+        &ActionSpace::default(),
+        &camera,
+        &eval.gain,
+        &proxy,
+    )
+    .expect("candidates");
     let visited = vec![false; candidates.len()];
-    let context =
-        PlanContext { map: &map, current: &HOME_POSE, camera: &camera, candidates: &candidates, visited: &visited, step: 0 };
+    let context = PlanContext {
+        map: &map,
+        current: &HOME_POSE,
+        camera: &camera,
+        candidates: &candidates,
+        visited: &visited,
+        step: 0,
+    };
     let mut group = c.benchmark_group("plan_step");
-    let mut boxed: Vec<Box<dyn ViewpointPlanner>> =
-        vec![Box::new(RandomPlanner::new(1)), Box::new(Rse::new(eval.gain.clone())), Box::new(Gmc::new(eval.gain.clone()))];
+    let mut boxed: Vec<Box<dyn ViewpointPlanner>> = vec![
+        Box::new(RandomPlanner::new(1)),
+        Box::new(Rse::new(eval.gain.clone())),
+        Box::new(Gmc::new(eval.gain.clone())),
+    ];
     for planner in &mut boxed {
         let name = planner.name().to_string();
         group.bench_function(name, |b| b.iter(|| planner.plan(&context).expect("plans")));
     }
     group.finish();
     let rays: Vec<_> = candidates.iter().map(|c| &c.rays).collect();
-    c.bench_function("predicted_gain/128_views", |b| b.iter(|| score_views(&map, &rays, &eval.gain, false)));
+    c.bench_function("predicted_gain/128_views", |b| {
+        b.iter(|| score_views(&map, &rays, &eval.gain, false))
+    });
 }
 
 criterion_group! {

@@ -23,7 +23,13 @@ pub struct ActionSpace {
 
 impl Default for ActionSpace {
     fn default() -> Self {
-        Self { x_m: [-0.34, 0.34], y_m: [0.45, 0.70], z_m: [0.97, 1.17], yaw_deg: [-15.0, 15.0], pitch_deg: [0.0, 20.0] }
+        Self {
+            x_m: [-0.34, 0.34],
+            y_m: [0.45, 0.70],
+            z_m: [0.97, 1.17],
+            yaw_deg: [-15.0, 15.0],
+            pitch_deg: [0.0, 20.0],
+        }
     }
 }
 
@@ -37,10 +43,16 @@ impl ActionSpace {
 
     /// Checks that every range is finite with min <= max.
     pub fn validate(&self) -> Result<(), PlanError> {
-        if self.ranges().iter().all(|r| r[0].is_finite() && r[1].is_finite() && r[0] <= r[1]) {
+        if self
+            .ranges()
+            .iter()
+            .all(|r| r[0].is_finite() && r[1].is_finite() && r[0] <= r[1])
+        {
             Ok(())
         } else {
-            Err(PlanError::InvalidConfig(format!("action space ranges need finite min <= max: {self:?}")))
+            Err(PlanError::InvalidConfig(format!(
+                "action space ranges need finite min <= max: {self:?}"
+            )))
         }
     }
 
@@ -68,7 +80,11 @@ impl ActionSpace {
         let mut out = [0.0; 5];
         for (k, (r, v)) in self.ranges().iter().zip(values).enumerate() {
             let span = r[1] - r[0];
-            out[k] = if span > 0.0 { (2.0 * (v - r[0]) / span - 1.0).clamp(-1.0, 1.0) } else { 0.0 };
+            out[k] = if span > 0.0 {
+                (2.0 * (v - r[0]) / span - 1.0).clamp(-1.0, 1.0)
+            } else {
+                0.0
+            };
         }
         out
     }
@@ -83,9 +99,19 @@ mod tests {
         let space = ActionSpace::default();
         let low = space.to_pose(&[-1.0; 5]).expect("valid");
         let high = space.to_pose(&[1.0; 5]).expect("valid");
-        assert_eq!((low.x_m, low.y_m, low.z_m, low.yaw_deg, low.pitch_deg), (-0.34, 0.45, 0.97, -15.0, 0.0));
-        assert_eq!((high.x_m, high.y_m, high.z_m, high.yaw_deg, high.pitch_deg), (0.34, 0.70, 1.17, 15.0, 20.0));
-        let round_trip = space.to_action(&space.to_pose(&[0.25, -0.5, 0.0, 0.75, -1.0]).expect("valid"));
+        assert_eq!(
+            (low.x_m, low.y_m, low.z_m, low.yaw_deg, low.pitch_deg),
+            (-0.34, 0.45, 0.97, -15.0, 0.0)
+        );
+        assert_eq!(
+            (high.x_m, high.y_m, high.z_m, high.yaw_deg, high.pitch_deg),
+            (0.34, 0.70, 1.17, 15.0, 20.0)
+        );
+        let round_trip = space.to_action(
+            &space
+                .to_pose(&[0.25, -0.5, 0.0, 0.75, -1.0])
+                .expect("valid"),
+        );
         for (a, b) in round_trip.iter().zip([0.25, -0.5, 0.0, 0.75, -1.0]) {
             assert!((a - b).abs() < 1e-5);
         }
@@ -94,8 +120,15 @@ mod tests {
     #[test]
     fn nan_and_out_of_range_actions_are_rejected() {
         let space = ActionSpace::default();
-        for bad in [[f32::NAN, 0.0, 0.0, 0.0, 0.0], [0.0, 1.5, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, f32::INFINITY, 0.0]] {
-            assert!(matches!(space.to_pose(&bad), Err(PlanError::InvalidAction(_))), "{bad:?}");
+        for bad in [
+            [f32::NAN, 0.0, 0.0, 0.0, 0.0],
+            [0.0, 1.5, 0.0, 0.0, 0.0],
+            [0.0, 0.0, 0.0, f32::INFINITY, 0.0],
+        ] {
+            assert!(
+                matches!(space.to_pose(&bad), Err(PlanError::InvalidAction(_))),
+                "{bad:?}"
+            );
         }
     }
 }

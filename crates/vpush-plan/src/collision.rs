@@ -26,16 +26,30 @@ impl CollisionProxy {
             "camera".to_string(),
         )];
         for part in &camera.gripper.parts {
-            parts.push((Cuboid::new(0.5 * glam::Vec3::from(part.size_m)), glam::Vec3::from(part.centre_m), part.name.clone()));
+            parts.push((
+                Cuboid::new(0.5 * glam::Vec3::from(part.size_m)),
+                glam::Vec3::from(part.centre_m),
+                part.name.clone(),
+            ));
         }
         let mut obstacles: Vec<(SharedShape, Pose, String)> = scene
             .shelf
             .static_parts()
             .iter()
-            .map(|p| (SharedShape::cuboid(p.half_extents_m.x, p.half_extents_m.y, p.half_extents_m.z), Pose::from_translation(p.centre_m), p.name.to_string()))
+            .map(|p| {
+                (
+                    SharedShape::cuboid(p.half_extents_m.x, p.half_extents_m.y, p.half_extents_m.z),
+                    Pose::from_translation(p.centre_m),
+                    p.name.to_string(),
+                )
+            })
             .collect();
         for (i, o) in scene.objects.iter().enumerate() {
-            obstacles.push((o.shape.parry_shape().0, o.shape.parry_pose(o.position(), o.orientation()), format!("object {i} ({})", o.name)));
+            obstacles.push((
+                o.shape.parry_shape().0,
+                o.shape.parry_pose(o.position(), o.orientation()),
+                format!("object {i} ({})", o.name),
+            ));
         }
         Self { parts, obstacles }
     }
@@ -47,8 +61,15 @@ impl CollisionProxy {
         for (shape, centre, part) in &self.parts {
             let pose = Pose::from_parts(world_from_tool.transform_point3(*centre), rotation);
             for (obstacle, obstacle_pose, name) in &self.obstacles {
-                let hit = parry3d::query::intersection_test(&pose, shape, obstacle_pose, obstacle.as_ref())
-                    .map_err(|_| PlanError::InvalidConfig("unsupported shape pair in collision check".into()))?;
+                let hit = parry3d::query::intersection_test(
+                    &pose,
+                    shape,
+                    obstacle_pose,
+                    obstacle.as_ref(),
+                )
+                .map_err(|_| {
+                    PlanError::InvalidConfig("unsupported shape pair in collision check".into())
+                })?;
                 if hit.intersecting {
                     return Ok(Some(format!("{part} hits {name}")));
                 }

@@ -6,7 +6,9 @@ use std::collections::VecDeque;
 use glam::Vec3;
 use serde::{Deserialize, Serialize};
 use vpush_map::{information_gain, MapConfig, OccupancyHeightMap};
-use vpush_sim::{frame_seed, scan_view, scan_views, CameraConfig, Renderer, Scene, ToolTipPose, THREE_P_VIEWS};
+use vpush_sim::{
+    frame_seed, scan_view, scan_views, CameraConfig, Renderer, Scene, ToolTipPose, THREE_P_VIEWS,
+};
 
 use crate::{ActionSpace, CollisionProxy, PlanError};
 
@@ -31,7 +33,12 @@ pub struct RewardConfig {
 
 impl Default for RewardConfig {
     fn default() -> Self {
-        Self { alpha: 1.0, beta: 10.0, eta: 25.0, collision_reward_only: false }
+        Self {
+            alpha: 1.0,
+            beta: 10.0,
+            eta: 25.0,
+            collision_reward_only: false,
+        }
     }
 }
 
@@ -64,7 +71,13 @@ pub struct TerminationConfig {
 
 impl Default for TerminationConfig {
     fn default() -> Self {
-        Self { tau_single: 0.01, tau_sum: 0.05, rule: TerminationRule::And, min_steps: 3, max_steps: 10 }
+        Self {
+            tau_single: 0.01,
+            tau_sum: 0.05,
+            rule: TerminationRule::And,
+            min_steps: 3,
+            max_steps: 10,
+        }
     }
 }
 
@@ -162,7 +175,11 @@ pub struct ViewEnv {
 
 /// Largest distance between two camera positions in the action space, used to normalise the motion cost.
 fn motion_scale(space: &ActionSpace) -> f32 {
-    let d = Vec3::new(space.x_m[1] - space.x_m[0], space.y_m[1] - space.y_m[0], space.z_m[1] - space.z_m[0]);
+    let d = Vec3::new(
+        space.x_m[1] - space.x_m[0],
+        space.y_m[1] - space.y_m[0],
+        space.z_m[1] - space.z_m[0],
+    );
     d.length().max(1e-3)
 }
 
@@ -178,9 +195,18 @@ impl ViewEnv {
         camera.validate()?;
         map_config.validate()?;
         if config.termination.max_steps == 0 {
-            return Err(PlanError::InvalidConfig("termination.max_steps must be at least 1".into()));
+            return Err(PlanError::InvalidConfig(
+                "termination.max_steps must be at least 1".into(),
+            ));
         }
-        Ok(Self { config, camera, map_config, views_3p, encoder: Box::new(ZeroEncoder), episode: None })
+        Ok(Self {
+            config,
+            camera,
+            map_config,
+            views_3p,
+            encoder: Box::new(ZeroEncoder),
+            episode: None,
+        })
     }
 
     /// Replaces the map encoder (the VAE, once trained).
@@ -245,7 +271,10 @@ impl ViewEnv {
         let pose = self.config.action_space.to_pose(action)?;
         let reward_config = self.config.reward.clone();
         let termination = self.config.termination.clone();
-        let episode = self.episode.as_mut().ok_or_else(|| PlanError::State("step before reset".into()))?;
+        let episode = self
+            .episode
+            .as_mut()
+            .ok_or_else(|| PlanError::State("step before reset".into()))?;
         if episode.done {
             return Err(PlanError::State("the episode has ended; call reset".into()));
         }
@@ -265,8 +294,14 @@ impl ViewEnv {
             if episode.entropy_changes.len() == 3 {
                 episode.entropy_changes.pop_front();
             }
-            episode.entropy_changes.push_back(entropy_before - record.entropy);
-            (information_gain(unknown_before, episode.map.unknown_cell_count()), motion, false)
+            episode
+                .entropy_changes
+                .push_back(entropy_before - record.entropy);
+            (
+                information_gain(unknown_before, episode.map.unknown_cell_count()),
+                motion,
+                false,
+            )
         };
         episode.last_ig = ig;
         episode.last_motion_m = motion_m;
@@ -277,14 +312,18 @@ impl ViewEnv {
             let r_coll = if collision { -reward_config.eta } else { 0.0 };
             r_coll - reward_config.alpha * motion_m + reward_config.beta * ig
         };
-        let settled = episode.entropy_changes.len() == 3 && episode.steps >= termination.min_steps && {
-            let each = episode.entropy_changes.iter().all(|d| *d < termination.tau_single);
-            let sum = episode.entropy_changes.iter().sum::<f32>() < termination.tau_sum;
-            match termination.rule {
-                TerminationRule::And => each && sum,
-                TerminationRule::Or => each || sum,
-            }
-        };
+        let settled =
+            episode.entropy_changes.len() == 3 && episode.steps >= termination.min_steps && {
+                let each = episode
+                    .entropy_changes
+                    .iter()
+                    .all(|d| *d < termination.tau_single);
+                let sum = episode.entropy_changes.iter().sum::<f32>() < termination.tau_sum;
+                match termination.rule {
+                    TerminationRule::And => each && sum,
+                    TerminationRule::Or => each || sum,
+                }
+            };
         let terminated = collision || settled;
         let truncated = !terminated && episode.steps >= termination.max_steps;
         episode.done = terminated || truncated;
@@ -298,18 +337,29 @@ impl ViewEnv {
             steps: episode.steps,
             pose,
         };
-        Ok(StepResult { observation: self.observation()?, reward, terminated, truncated, info })
+        Ok(StepResult {
+            observation: self.observation()?,
+            reward,
+            terminated,
+            truncated,
+            info,
+        })
     }
 
     /// The observation: latent (32), last action (5), IG, motion cost, collision flag, centre of the largest
     /// unknown region (3), every value in [-1, 1].
     pub fn observation(&self) -> Result<[f32; OBSERVATION_LEN], PlanError> {
-        let episode = self.episode.as_ref().ok_or_else(|| PlanError::State("no episode; call reset".into()))?;
+        let episode = self
+            .episode
+            .as_ref()
+            .ok_or_else(|| PlanError::State("no episode; call reset".into()))?;
         let mut obs = [0.0f32; OBSERVATION_LEN];
         self.encoder.encode(&episode.map, &mut obs[..LATENT_LEN]);
         obs[LATENT_LEN..LATENT_LEN + 5].copy_from_slice(&episode.last_action);
         obs[37] = 2.0 * episode.last_ig.clamp(0.0, 1.0) - 1.0;
-        obs[38] = 2.0 * (episode.last_motion_m / motion_scale(&self.config.action_space)).clamp(0.0, 1.0) - 1.0;
+        obs[38] = 2.0
+            * (episode.last_motion_m / motion_scale(&self.config.action_space)).clamp(0.0, 1.0)
+            - 1.0;
         obs[39] = if episode.last_collision { 1.0 } else { -1.0 };
         let config = episode.map.config();
         let [x, y] = episode.map.unknown_target_m();

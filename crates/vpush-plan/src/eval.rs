@@ -10,8 +10,8 @@ use vpush_sim::{CameraConfig, Scene, ToolTipPose};
 
 use crate::stats::{mean, paired_t_test, percentile, standard_error, PairedT};
 use crate::{
-    sample_candidates, Candidate, CollisionProxy, EnvConfig, GainConfig, Gmc, PlanContext, PlanError, RandomPlanner,
-    Rse, ViewEnv, ViewpointPlanner,
+    sample_candidates, Candidate, CollisionProxy, EnvConfig, GainConfig, Gmc, PlanContext,
+    PlanError, RandomPlanner, Rse, ViewEnv, ViewpointPlanner,
 };
 
 /// The planners `make_planner` knows.
@@ -31,7 +31,11 @@ pub struct EvalConfig {
 
 impl Default for EvalConfig {
     fn default() -> Self {
-        Self { views: 5, candidates: 128, gain: GainConfig::default() }
+        Self {
+            views: 5,
+            candidates: 128,
+            gain: GainConfig::default(),
+        }
     }
 }
 
@@ -90,14 +94,28 @@ pub fn run_episode(
     planner.reset(seed);
     let entropy_3p = env.entropy_3p().unwrap_or(1.0);
     let mut visited = vec![false; candidates.len()];
-    let mut outcome =
-        EpisodeOutcome { seed, entropy_3p, entropy_final: entropy_3p, views: 0, plan_ms: Vec::new(), collisions: 0, poses: Vec::new() };
+    let mut outcome = EpisodeOutcome {
+        seed,
+        entropy_3p,
+        entropy_final: entropy_3p,
+        views: 0,
+        plan_ms: Vec::new(),
+        collisions: 0,
+        poses: Vec::new(),
+    };
     for step in 0..views {
         let (map, current) = match (env.map(), env.pose()) {
             (Some(m), Some(p)) => (m, p),
             _ => return Err(PlanError::State("environment lost its episode".into())),
         };
-        let context = PlanContext { map, current: &current, camera: env.camera(), candidates, visited: &visited, step };
+        let context = PlanContext {
+            map,
+            current: &current,
+            camera: env.camera(),
+            candidates,
+            visited: &visited,
+            step,
+        };
         let t0 = Instant::now();
         let planned = planner.plan(&context)?;
         outcome.plan_ms.push(t0.elapsed().as_secs_f64() * 1e3);
@@ -187,7 +205,11 @@ pub struct EvalSetup<'a> {
 }
 
 /// Runs every planner on every scene (scenes in parallel) and summarises.
-pub fn evaluate(setup: &EvalSetup<'_>, planners: &[&str], seeds: &[u64]) -> Result<EvalReport, PlanError> {
+pub fn evaluate(
+    setup: &EvalSetup<'_>,
+    planners: &[&str],
+    seeds: &[u64],
+) -> Result<EvalReport, PlanError> {
     for name in planners {
         make_planner(name, &setup.eval.gain)?;
     }
@@ -202,14 +224,32 @@ pub fn evaluate(setup: &EvalSetup<'_>, planners: &[&str], seeds: &[u64]) -> Resu
         .map(|&seed| -> Result<Vec<EpisodeOutcome>, PlanError> {
             let scene = (setup.scene_for)(seed)?;
             let proxy = CollisionProxy::new(&scene, &setup.camera);
-            let candidates =
-                sample_candidates(setup.eval.candidates, seed, &env_config.action_space, &setup.camera, &setup.eval.gain, &proxy)?;
-            let mut env = ViewEnv::new(env_config.clone(), setup.camera.clone(), setup.map.clone(), setup.views_3p.clone())?;
+            let candidates = sample_candidates(
+                setup.eval.candidates,
+                seed,
+                &env_config.action_space,
+                &setup.camera,
+                &setup.eval.gain,
+                &proxy,
+            )?;
+            let mut env = ViewEnv::new(
+                env_config.clone(),
+                setup.camera.clone(),
+                setup.map.clone(),
+                setup.views_3p.clone(),
+            )?;
             let outcomes = planners
                 .iter()
                 .map(|name| {
                     let mut planner = make_planner(name, &setup.eval.gain)?;
-                    run_episode(&mut env, &scene, seed, planner.as_mut(), &candidates, setup.eval.views)
+                    run_episode(
+                        &mut env,
+                        &scene,
+                        seed,
+                        planner.as_mut(),
+                        &candidates,
+                        setup.eval.views,
+                    )
                 })
                 .collect::<Result<Vec<_>, PlanError>>()?;
             (setup.on_scene_done)();
@@ -222,7 +262,10 @@ pub fn evaluate(setup: &EvalSetup<'_>, planners: &[&str], seeds: &[u64]) -> Resu
         .map(|(k, name)| {
             let episodes: Vec<&EpisodeOutcome> = per_scene.iter().map(|s| &s[k]).collect();
             let reduction: Vec<f64> = episodes.iter().map(|e| e.entropy_reduction_pct()).collect();
-            let times: Vec<f64> = episodes.iter().flat_map(|e| e.plan_ms.iter().copied()).collect();
+            let times: Vec<f64> = episodes
+                .iter()
+                .flat_map(|e| e.plan_ms.iter().copied())
+                .collect();
             MethodSummary {
                 method: name.to_string(),
                 entropy_reduction_mean: mean(&reduction),
@@ -245,6 +288,18 @@ pub fn evaluate(setup: &EvalSetup<'_>, planners: &[&str], seeds: &[u64]) -> Resu
             });
         }
     }
-    let entropy_3p_mean = mean(&per_scene.iter().filter_map(|s| s.first()).map(|e| f64::from(e.entropy_3p)).collect::<Vec<_>>());
-    Ok(EvalReport { seeds: seeds.to_vec(), entropy_3p_mean, methods, paired_t, episodes: per_scene })
+    let entropy_3p_mean = mean(
+        &per_scene
+            .iter()
+            .filter_map(|s| s.first())
+            .map(|e| f64::from(e.entropy_3p))
+            .collect::<Vec<_>>(),
+    );
+    Ok(EvalReport {
+        seeds: seeds.to_vec(),
+        entropy_3p_mean,
+        methods,
+        paired_t,
+        episodes: per_scene,
+    })
 }

@@ -20,16 +20,35 @@ pub struct GainConfig {
     /// Unknown cells are unknown space up to this height above the board (the tallest objects); above it a ray
     /// is in free air, and only the part of each ray below it is scored.
     pub unknown_column_height_m: f32,
-    /// RSE visibility: the paper's product of (1 - p) over the cells before, or the reference code's product of
-    /// p (a known quirk, baselines-and-formats.md 1a).
+    /// Rate at which unknown space hides a standing surface, per metre the ray travels across the board: the
+    /// probability that an unknown cell crossed over a horizontal length l stops the ray is 1 - exp(-rate l).
+    /// Objects stand as columns, so what counts is how much floor the ray passes over, not how steeply.
+    /// 6.7 per metre is a mean free path of 15 cm, about the spacing of objects on a cluttered board.
+    pub hidden_surface_per_m: f32,
+    /// RSE visibility: the paper's product of (1 - p) over the unknown cells before, or the reference code's
+    /// product of p (a known quirk, baselines-and-formats.md 1a).
     pub rse_visibility_uses_p: bool,
-    /// GMC: an unknown cell counts as covered by a view when its visibility along the ray exceeds this.
+    /// GMC: a view covers the cell a ray ends in when the ray's visibility there exceeds this.
     pub gmc_min_visibility: f32,
+    /// GMC coverage is counted on blocks of this many cells per side, so that sparse probe rays of different
+    /// views that land on the same patch are seen to overlap.
+    pub coverage_block_cells: usize,
+    /// A ray's footprint on the surface it ends on is counted up to this many cells (grazing rays).
+    pub max_footprint_cells: f32,
 }
 
 impl Default for GainConfig {
     fn default() -> Self {
-        Self { rays_x: 32, rays_y: 24, unknown_column_height_m: 0.25, rse_visibility_uses_p: false, gmc_min_visibility: 0.3 }
+        Self {
+            rays_x: 32,
+            rays_y: 24,
+            unknown_column_height_m: 0.25,
+            hidden_surface_per_m: 6.7,
+            rse_visibility_uses_p: false,
+            gmc_min_visibility: 0.3,
+            coverage_block_cells: 5,
+            max_footprint_cells: 100.0,
+        }
     }
 }
 
@@ -42,11 +61,17 @@ pub struct ViewRays {
     pub directions: Vec<Vec3>,
     /// Ray length: the camera's far limit.
     pub max_range_m: f32,
+    /// Solid angle each probe ray stands for, steradians.
+    pub solid_angle_sr: f32,
 }
 
 impl ViewRays {
     /// The probe rays of a tool-tip pose for a camera.
-    pub fn new(camera: &CameraConfig, pose: &ToolTipPose, config: &GainConfig) -> Result<Self, PlanError> {
+    pub fn new(
+        camera: &CameraConfig,
+        pose: &ToolTipPose,
+        config: &GainConfig,
+    ) -> Result<Self, PlanError> {
         let world_from_camera = camera.world_from_camera(pose)?;
         let k = camera.intrinsics()?;
         let (nx, ny) = (config.rays_x.max(1), config.rays_y.max(1));
@@ -59,21 +84,32 @@ impl ViewRays {
                 directions.push(world_from_camera.transform_vector3(ray));
             }
         }
-        Ok(Self { origin: world_from_camera.translation.into(), directions, max_range_m: camera.far_m })
+        let solid_angle_sr =
+            (k.width as f32 / nx as f32 / k.fx) * (k.height as f32 / ny as f32 / k.fy);
+        let directions = directions
+            .into_iter()
+            .map(|d| d.normalize_or_zero())
+            .collect();
+        Ok(Self {
+            origin: world_from_camera.translation.into(),
+            directions,
+            max_range_m: camera.far_m,
+            solid_angle_sr,
+        })
     }
 }
 
 /// The scores of one view.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct ViewScore {
-    /// Rays that would end in a cell unknown now: the plain predicted gain.
+    /// Expected number of unknown cells the view would observe: each ray ends on the surface of the cell it
+    /// reaches (its footprint there) or, with the hidden-surface probability, on something standing in unknown
+    /// space before it. The predicted gain of h(M), and GMC's local gain.
     pub revealed: f32,
-    /// Rear side entropy.
+    /// Rear side entropy: visibility-weighted entropy of the unknown run right in front of a known surface.
     pub rse: f32,
-    /// GMC's local information gain: visibility-weighted entropy of the unknown cells along the rays.
-    pub gmc_local: f32,
-    /// Unknown cells this view covers with visibility above `gmc_min_visibility`, sorted, deduplicated (only
-    /// when asked for).
+    /// Coverage blocks (see `coverage_block_cells`) of the unknown cells this view's rays end in with
+    /// visibility above `gmc_min_visibility`, sorted and deduplicated (only when asked for).
     pub covered: Vec<u32>,
 }
 
@@ -83,17 +119,6 @@ fn entropy(p: f32) -> f32 {
         0.0
     } else {
         -p * p.ln() - (1.0 - p) * (1.0 - p).ln()
-    }
-}
-
-/// GMC's piecewise-linear visibility of a cell of occupancy p (baselines-and-formats.md 1b).
-fn gmc_visibility(p: f32) -> f32 {
-    if p < 0.45 {
-        1.0
-    } else if p > 0.65 {
-        0.0
-    } else {
-        (0.65 - p) / 0.2
     }
 }
 
@@ -122,7 +147,11 @@ impl ProbeGrid {
         for row in r.row_begin..r.row_end {
             for col in r.col_begin..r.col_end {
                 let i = map.grid().index(row, col);
-                cells[i] = if map.counts_as_unknown(i) { Seen::Unknown } else { Seen::Known(map.probability_at(i)) };
+                cells[i] = if map.counts_as_unknown(i) {
+                    Seen::Unknown
+                } else {
+                    Seen::Known(map.probability_at(i))
+                };
             }
         }
         Self { cells }
@@ -130,7 +159,12 @@ impl ProbeGrid {
 }
 
 /// Scores one view.
-pub fn score_view(map: &OccupancyHeightMap, rays: &ViewRays, config: &GainConfig, want_covered: bool) -> ViewScore {
+pub fn score_view(
+    map: &OccupancyHeightMap,
+    rays: &ViewRays,
+    config: &GainConfig,
+    want_covered: bool,
+) -> ViewScore {
     score_view_with(map, &ProbeGrid::new(map), rays, config, want_covered)
 }
 
@@ -141,59 +175,109 @@ fn score_view_with(
     config: &GainConfig,
     want_covered: bool,
 ) -> ViewScore {
+    /// What a ray has accumulated so far.
+    #[derive(Clone, Copy)]
+    struct RayState {
+        /// Probability that nothing hidden has stopped the ray yet.
+        vis: f32,
+        /// Expected unknown cells observed so far on hidden surfaces.
+        revealed: f32,
+        /// RSE: entropy of the current unknown run, its visibility, and whether the ray is in one.
+        run_ig: f32,
+        rse_vis: f32,
+        in_run: bool,
+    }
     let mut score = ViewScore::default();
     let region = map.evaluation_region();
+    let g = map.grid();
+    let cell_area = g.cell_size_m * g.cell_size_m;
     let h_unknown = entropy(0.5);
+    let block = config.coverage_block_cells.max(1);
+    let block_cols = g.cols.div_ceil(block);
     for &direction in &rays.directions {
-        // RSE state, and the state before the last visited cell (the end cell is visited too).
-        let (mut ray_ig, mut p_vis, mut prev_unknown) = (0.0f32, 1.0f32, false);
-        let mut before_last = (0.0f32, 1.0f32, false);
-        let mut gmc_vis = 1.0f32;
-        let end = map.march_ray_within(region, config.unknown_column_height_m, rays.origin, direction, rays.max_range_m, |visit| {
-            before_last = (ray_ig, p_vis, prev_unknown);
-            match probe.cells[visit.index] {
-                Seen::Outside => {}
-                Seen::Unknown => {
-                    prev_unknown = true;
-                    ray_ig += p_vis * h_unknown;
-                    p_vis *= 0.5;
-                    score.gmc_local += gmc_vis * h_unknown;
-                    if want_covered && gmc_vis > config.gmc_min_visibility {
-                        score.covered.push(visit.index as u32);
-                    }
-                    gmc_vis *= gmc_visibility(0.5);
-                }
-                Seen::Known(p) => {
-                    prev_unknown = false;
-                    ray_ig = 0.0;
-                    p_vis *= if config.rse_visibility_uses_p { p } else { 1.0 - p };
-                    gmc_vis *= gmc_visibility(p);
-                }
-            }
-            // Flush vanishing visibilities to zero: products of many factors below 1 otherwise sink into
-            // subnormal floats, whose multiplications were a third of the planning time.
-            if p_vis < 1e-20 {
-                p_vis = 0.0;
-            }
-            if gmc_vis < 1e-20 {
-                gmc_vis = 0.0;
-            }
-            true
-        });
-        let end_cell = match end {
-            RayEnd::Board(c) | RayEnd::Column(c) => Some(c),
-            RayEnd::Open => None,
+        let horizontal = (1.0 - direction.z * direction.z).max(0.0).sqrt();
+        let fresh = RayState {
+            vis: 1.0,
+            revealed: 0.0,
+            run_ig: 0.0,
+            rse_vis: 1.0,
+            in_run: false,
         };
-        match end_cell.map(|c| probe.cells[c]) {
-            Some(Seen::Unknown) => score.revealed += 1.0,
-            Some(Seen::Known(p)) => {
-                // RSE: the unknown run right in front of a known surface, seen from this view.
-                let (ig, vis, unknown_before) = before_last;
-                if unknown_before {
-                    score.rse += ig + vis * entropy(p);
+        let (mut state, mut before_last) = (fresh, fresh);
+        let mut last = None;
+        let end = map.march_ray_within(
+            region,
+            config.unknown_column_height_m,
+            rays.origin,
+            direction,
+            rays.max_range_m,
+            |visit| {
+                before_last = state;
+                last = Some(visit);
+                match probe.cells[visit.index] {
+                    Seen::Outside => {}
+                    Seen::Unknown => {
+                        let q = 1.0
+                            - (-config.hidden_surface_per_m * visit.length_m * horizontal).exp();
+                        state.revealed += state.vis * q;
+                        state.vis *= 1.0 - q;
+                        state.in_run = true;
+                        state.run_ig +=
+                            state.rse_vis * h_unknown * (visit.length_m / g.cell_size_m);
+                        state.rse_vis *= if config.rse_visibility_uses_p {
+                            q
+                        } else {
+                            1.0 - q
+                        };
+                    }
+                    // Air over known cells is free: it ends an unknown run and blocks nothing.
+                    Seen::Known(_) => {
+                        state.in_run = false;
+                        state.run_ig = 0.0;
+                    }
+                }
+                // Flush vanishing visibilities to zero: products of many factors below 1 otherwise sink into
+                // subnormal floats, whose multiplications were a third of the planning time.
+                if state.vis < 1e-20 {
+                    state.vis = 0.0;
+                }
+                if state.rse_vis < 1e-20 {
+                    state.rse_vis = 0.0;
+                }
+                true
+            },
+        );
+        let (end_cell, end_visit) = match (end, last) {
+            (RayEnd::Board(c) | RayEnd::Column(c), Some(v)) => (c, v),
+            _ => {
+                score.revealed += state.revealed;
+                continue;
+            }
+        };
+        // The end cell is where the ray meets a surface: undo its pass-through accounting.
+        let state = before_last;
+        score.revealed += state.revealed;
+        match probe.cells[end_cell] {
+            Seen::Unknown => {
+                // The footprint of the ray on the board: its solid angle at that distance over the incidence.
+                let incidence_cos = direction.z.abs().max(0.05);
+                let d = end_visit.distance_m;
+                let footprint = (rays.solid_angle_sr * d * d / incidence_cos / cell_area)
+                    .clamp(1.0, config.max_footprint_cells);
+                score.revealed += state.vis * footprint;
+                if want_covered && state.vis > config.gmc_min_visibility {
+                    let (row, col) = (end_cell / g.cols, end_cell % g.cols);
+                    score
+                        .covered
+                        .push(((row / block) * block_cols + col / block) as u32);
                 }
             }
-            Some(Seen::Outside) | None => {}
+            Seen::Known(p) => {
+                if state.in_run {
+                    score.rse += state.run_ig + state.rse_vis * entropy(p);
+                }
+            }
+            Seen::Outside => {}
         }
     }
     if want_covered {
@@ -204,9 +288,17 @@ fn score_view_with(
 }
 
 /// Scores many views in parallel.
-pub fn score_views(map: &OccupancyHeightMap, views: &[&ViewRays], config: &GainConfig, want_covered: bool) -> Vec<ViewScore> {
+pub fn score_views(
+    map: &OccupancyHeightMap,
+    views: &[&ViewRays],
+    config: &GainConfig,
+    want_covered: bool,
+) -> Vec<ViewScore> {
     let probe = ProbeGrid::new(map);
-    views.par_iter().map(|rays| score_view_with(map, &probe, rays, config, want_covered)).collect()
+    views
+        .par_iter()
+        .map(|rays| score_view_with(map, &probe, rays, config, want_covered))
+        .collect()
 }
 
 #[cfg(test)]
@@ -222,7 +314,16 @@ mod tests {
                 directions.push(Vec3::new(0.01 * i as f32, 0.3 + 0.01 * j as f32, -1.0));
             }
         }
-        ViewRays { origin: Vec3::new(x, y, 1.25), directions, max_range_m: 1.0 }
+        let directions = directions
+            .into_iter()
+            .map(|d: Vec3| d.normalize())
+            .collect();
+        ViewRays {
+            origin: Vec3::new(x, y, 1.25),
+            directions,
+            max_range_m: 1.0,
+            solid_angle_sr: 1e-4,
+        }
     }
 
     fn observe_region(map: &mut OccupancyHeightMap, height: impl Fn(usize, usize) -> Option<f32>) {
@@ -243,10 +344,14 @@ mod tests {
     fn a_view_of_a_fully_known_map_gains_nothing() {
         let mut map = OccupancyHeightMap::new(MapConfig::default()).expect("map");
         observe_region(&mut map, |_, _| Some(0.0));
-        let score = score_view(&map, &rays_looking_down(0.0, 0.7), &GainConfig::default(), true);
+        let score = score_view(
+            &map,
+            &rays_looking_down(0.0, 0.7),
+            &GainConfig::default(),
+            true,
+        );
         assert_eq!(score.revealed, 0.0);
         assert_eq!(score.rse, 0.0);
-        assert_eq!(score.gmc_local, 0.0);
         assert!(score.covered.is_empty());
     }
 
@@ -268,10 +373,19 @@ mod tests {
         });
         // Both bundles land about 10 cm further into the shelf: at y = 0.98 (unknown, behind the wall of columns)
         // and y = 0.75 (free board).
-        let behind = score_view(&map, &rays_looking_down(0.0, 0.88), &GainConfig::default(), true);
-        let board = score_view(&map, &rays_looking_down(0.0, 0.65), &GainConfig::default(), true);
+        let behind = score_view(
+            &map,
+            &rays_looking_down(0.0, 0.88),
+            &GainConfig::default(),
+            true,
+        );
+        let board = score_view(
+            &map,
+            &rays_looking_down(0.0, 0.65),
+            &GainConfig::default(),
+            true,
+        );
         assert!(behind.revealed > board.revealed, "{behind:?} {board:?}");
-        assert!(behind.gmc_local > board.gmc_local);
         assert!(!behind.covered.is_empty());
         assert_eq!(board.revealed, 0.0);
     }

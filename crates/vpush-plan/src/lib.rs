@@ -19,11 +19,14 @@ pub mod stats;
 pub use action::ActionSpace;
 pub use collision::CollisionProxy;
 pub use env::{
-    EnvConfig, MapEncoder, RewardConfig, StepInfo, StepResult, TerminationConfig, TerminationRule, ViewEnv, ZeroEncoder,
-    HOME_POSE, LATENT_LEN, OBSERVATION_LEN,
+    EnvConfig, MapEncoder, RewardConfig, StepInfo, StepResult, TerminationConfig, TerminationRule,
+    ViewEnv, ZeroEncoder, HOME_POSE, LATENT_LEN, OBSERVATION_LEN,
 };
 pub use error::PlanError;
-pub use eval::{evaluate, make_planner, run_episode, EpisodeOutcome, EvalConfig, EvalReport, EvalSetup, MethodSummary, PairComparison, PLANNER_NAMES};
+pub use eval::{
+    evaluate, make_planner, run_episode, EpisodeOutcome, EvalConfig, EvalReport, EvalSetup,
+    MethodSummary, PairComparison, PLANNER_NAMES,
+};
 pub use gain::{score_view, score_views, GainConfig, ViewRays, ViewScore};
 pub use planner::{sample_candidates, Candidate, PlanContext, PlannedView, ViewpointPlanner};
 pub use planners::{Gmc, RandomPlanner, Rse};

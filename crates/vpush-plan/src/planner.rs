@@ -35,11 +35,16 @@ pub fn sample_candidates(
         let action: [f32; 5] = std::array::from_fn(|_| rng.random_range(-1.0f32..=1.0));
         let pose = space.to_pose(&action)?;
         if proxy.check(&pose)?.is_none() {
-            out.push(Candidate { rays: ViewRays::new(camera, &pose, gain)?, pose });
+            out.push(Candidate {
+                rays: ViewRays::new(camera, &pose, gain)?,
+                pose,
+            });
         }
     }
     if out.is_empty() {
-        return Err(PlanError::InvalidConfig("no reachable candidate view in the action space".into()));
+        return Err(PlanError::InvalidConfig(
+            "no reachable candidate view in the action space".into(),
+        ));
     }
     Ok(out)
 }
@@ -82,17 +87,26 @@ pub trait ViewpointPlanner: Send {
 
 /// Indices of the candidates not yet visited.
 pub(crate) fn open_candidates(context: &PlanContext<'_>) -> Vec<usize> {
-    (0..context.candidates.len()).filter(|&i| !context.visited.get(i).copied().unwrap_or(false)).collect()
+    (0..context.candidates.len())
+        .filter(|&i| !context.visited.get(i).copied().unwrap_or(false))
+        .collect()
 }
 
 /// Distance from the current camera to a candidate's camera: the motion cost, used to break ties.
 pub(crate) fn motion_cost(context: &PlanContext<'_>, candidate: &Candidate) -> f32 {
-    let here = context.camera.world_from_camera(context.current).map(|p| glam::Vec3::from(p.translation));
+    let here = context
+        .camera
+        .world_from_camera(context.current)
+        .map(|p| glam::Vec3::from(p.translation));
     here.map_or(f32::INFINITY, |h| h.distance(candidate.rays.origin))
 }
 
 /// The best open candidate by a score (higher is better; ties to the lower motion cost, then the lower index).
-pub(crate) fn best_by(context: &PlanContext<'_>, open: &[usize], scores: &[f32]) -> Result<PlannedView, PlanError> {
+pub(crate) fn best_by(
+    context: &PlanContext<'_>,
+    open: &[usize],
+    scores: &[f32],
+) -> Result<PlannedView, PlanError> {
     let mut best: Option<(usize, f32, f32)> = None;
     for (k, &i) in open.iter().enumerate() {
         let (s, c) = (scores[k], motion_cost(context, &context.candidates[i]));
@@ -104,6 +118,10 @@ pub(crate) fn best_by(context: &PlanContext<'_>, open: &[usize], scores: &[f32])
             best = Some((i, s, c));
         }
     }
-    let (i, _, _) = best.ok_or_else(|| PlanError::State("every candidate view has been visited".into()))?;
-    Ok(PlannedView { pose: context.candidates[i].pose, candidate: Some(i) })
+    let (i, _, _) =
+        best.ok_or_else(|| PlanError::State("every candidate view has been visited".into()))?;
+    Ok(PlannedView {
+        pose: context.candidates[i].pose,
+        candidate: Some(i),
+    })
 }

@@ -65,10 +65,24 @@ pub fn paired_t_test(a: &[f64], b: &[f64]) -> Option<PairedT> {
     let df = d.len() - 1;
     if se == 0.0 {
         let p_value = if m == 0.0 { 1.0 } else { 0.0 };
-        return Some(PairedT { mean_difference: m, t: if m == 0.0 { 0.0 } else { f64::INFINITY * m.signum() }, df, p_value });
+        return Some(PairedT {
+            mean_difference: m,
+            t: if m == 0.0 {
+                0.0
+            } else {
+                f64::INFINITY * m.signum()
+            },
+            df,
+            p_value,
+        });
     }
     let t = m / se;
-    Some(PairedT { mean_difference: m, t, df, p_value: student_t_two_sided_p(t, df as f64) })
+    Some(PairedT {
+        mean_difference: m,
+        t,
+        df,
+        p_value: student_t_two_sided_p(t, df as f64),
+    })
 }
 
 /// Two-sided p-value of Student's t with `df` degrees of freedom: I_{df/(df+t^2)}(df/2, 1/2).

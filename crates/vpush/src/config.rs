@@ -5,6 +5,7 @@ use std::path::Path;
 use anyhow::{bail, Context, Result};
 use serde::{Deserialize, Serialize};
 use vpush_map::MapConfig;
+use vpush_plan::{EnvConfig, EvalConfig};
 use vpush_sim::{
     CameraConfig, PhysicsConfig, SceneSamplerConfig, ShelfGeometry, ToolTipPose, THREE_P_VIEWS,
 };
@@ -41,6 +42,10 @@ pub struct VpushConfig {
     pub map: MapConfig,
     /// The initial views.
     pub three_p: ThreePConfig,
+    /// The viewpoint environment: action space, reward, termination.
+    pub env: EnvConfig,
+    /// Planner evaluation: views per episode, candidate views, probe rays.
+    pub eval: EvalConfig,
 }
 
 impl VpushConfig {
@@ -71,6 +76,10 @@ impl VpushConfig {
                 self.map.board_top_z_m,
                 self.shelf.board_top_z_m
             );
+        }
+        self.env.action_space.validate()?;
+        if self.eval.views == 0 || self.eval.candidates == 0 {
+            bail!("eval.views and eval.candidates must be at least 1");
         }
         if self.three_p.views.is_empty() {
             bail!("three_p.views is empty: at least one initial view is needed");

@@ -25,6 +25,8 @@ enum Command {
     Scene(commands::scene::SceneArgs),
     /// 3P coverage over many scenes, optionally at several resolutions, as JSON.
     Survey(commands::survey::SurveyArgs),
+    /// Compare viewpoint planners on the same scenes: entropy reduction, views, planning time, t-tests.
+    Eval(commands::eval::EvalArgs),
 }
 
 fn main() {
@@ -33,6 +35,7 @@ fn main() {
         Command::Map(args) => commands::map::run(args),
         Command::Scene(args) => commands::scene::run(args),
         Command::Survey(args) => commands::survey::run(args),
+        Command::Eval(args) => commands::eval::run(args),
     };
     if let Err(error) = result {
         eprintln!("vpush: error: {error:#}");

@@ -19,7 +19,10 @@ pub struct Gmc {
 impl Gmc {
     /// GMC with a probe configuration.
     pub fn new(gain: GainConfig) -> Self {
-        Self { gain, local_weight: 0.5 }
+        Self {
+            gain,
+            local_weight: 0.5,
+        }
     }
 }
 
@@ -29,8 +32,11 @@ pub fn greedy_max_coverage(sets: &[Vec<u32>], cell_count: usize) -> Vec<usize> {
     let mut covered = vec![false; cell_count];
     let mut gained = vec![0usize; sets.len()];
     // Lazy greedy: upper bounds in a max-heap, re-evaluated when popped (gains only shrink).
-    let mut heap: BinaryHeap<(usize, std::cmp::Reverse<usize>)> =
-        sets.iter().enumerate().map(|(i, s)| (s.len(), std::cmp::Reverse(i))).collect();
+    let mut heap: BinaryHeap<(usize, std::cmp::Reverse<usize>)> = sets
+        .iter()
+        .enumerate()
+        .map(|(i, s)| (s.len(), std::cmp::Reverse(i)))
+        .collect();
     while let Some((bound, std::cmp::Reverse(i))) = heap.pop() {
         if bound == 0 {
             break;
@@ -62,14 +68,22 @@ impl ViewpointPlanner for Gmc {
         let scores = score_views(context.map, &rays, &self.gain, true);
         let sets: Vec<Vec<u32>> = scores.iter().map(|s| s.covered.clone()).collect();
         let cover = greedy_max_coverage(&sets, context.map.grid().cell_count());
-        let local_sum: f32 = scores.iter().map(|s| s.gmc_local).sum();
+        let local_sum: f32 = scores.iter().map(|s| s.revealed).sum();
         let cover_sum: usize = cover.iter().sum();
         let utility: Vec<f32> = scores
             .iter()
             .zip(&cover)
             .map(|(s, &c)| {
-                let local = if local_sum > 0.0 { s.gmc_local / local_sum } else { 0.0 };
-                let global = if cover_sum > 0 { c as f32 / cover_sum as f32 } else { 0.0 };
+                let local = if local_sum > 0.0 {
+                    s.revealed / local_sum
+                } else {
+                    0.0
+                };
+                let global = if cover_sum > 0 {
+                    c as f32 / cover_sum as f32
+                } else {
+                    0.0
+                };
                 self.local_weight * local + (1.0 - self.local_weight) * global
             })
             .collect();

@@ -15,7 +15,9 @@ pub struct RandomPlanner {
 impl RandomPlanner {
     /// A random planner; `reset` reseeds it per episode.
     pub fn new(seed: u64) -> Self {
-        Self { rng: ChaCha8Rng::seed_from_u64(seed) }
+        Self {
+            rng: ChaCha8Rng::seed_from_u64(seed),
+        }
     }
 }
 
@@ -31,9 +33,14 @@ impl ViewpointPlanner for RandomPlanner {
     fn plan(&mut self, context: &PlanContext<'_>) -> Result<PlannedView, PlanError> {
         let open = open_candidates(context);
         if open.is_empty() {
-            return Err(PlanError::State("every candidate view has been visited".into()));
+            return Err(PlanError::State(
+                "every candidate view has been visited".into(),
+            ));
         }
         let i = open[self.rng.random_range(0..open.len())];
-        Ok(PlannedView { pose: context.candidates[i].pose, candidate: Some(i) })
+        Ok(PlannedView {
+            pose: context.candidates[i].pose,
+            candidate: Some(i),
+        })
     }
 }

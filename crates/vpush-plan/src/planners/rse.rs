@@ -25,7 +25,10 @@ impl ViewpointPlanner for Rse {
     fn plan(&mut self, context: &PlanContext<'_>) -> Result<PlannedView, PlanError> {
         let open = open_candidates(context);
         let rays: Vec<_> = open.iter().map(|&i| &context.candidates[i].rays).collect();
-        let scores: Vec<f32> = score_views(context.map, &rays, &self.gain, false).iter().map(|s| s.rse).collect();
+        let scores: Vec<f32> = score_views(context.map, &rays, &self.gain, false)
+            .iter()
+            .map(|s| s.rse)
+            .collect();
         best_by(context, &open, &scores)
     }
 }

@@ -1,5 +1,6 @@
 //! One module per subcommand.
 
+pub mod eval;
 pub mod map;
 pub mod scene;
 pub mod survey;
