@@ -27,7 +27,7 @@ pub fn sample_candidates(
     proxy: &CollisionProxy,
 ) -> Result<Vec<Candidate>, PlanError> {
     space.validate()?;
-    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0xCA4D_1DA7_E5u64);
+    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x00CA_4D1D_A7E5_u64);
     let mut out = Vec::with_capacity(count);
     let mut tries = 0;
     while out.len() < count && tries < count * 20 {

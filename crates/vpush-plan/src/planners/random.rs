@@ -27,7 +27,7 @@ impl ViewpointPlanner for RandomPlanner {
     }
 
     fn reset(&mut self, seed: u64) {
-        self.rng = ChaCha8Rng::seed_from_u64(seed ^ 0x5EED_0F_5A4D_0Au64);
+        self.rng = ChaCha8Rng::seed_from_u64(seed ^ 0x5EED_0F5A_4D0A_u64);
     }
 
     fn plan(&mut self, context: &PlanContext<'_>) -> Result<PlannedView, PlanError> {

@@ -1,0 +1,154 @@
+//! The environment and the harness as a planner author meets them.
+
+use vpush_map::MapConfig;
+use vpush_plan::{evaluate, EnvConfig, EvalConfig, EvalSetup, PlanError, ViewEnv, OBSERVATION_LEN};
+use vpush_sim::{
+    sample_scene, CameraConfig, PhysicsConfig, Scene, SceneSamplerConfig, ShelfGeometry,
+    THREE_P_VIEWS,
+};
+
+fn small_camera() -> CameraConfig {
+    CameraConfig {
+        width: 160,
+        height: 120,
+        ..CameraConfig::default()
+    }
+}
+
+fn env() -> ViewEnv {
+    ViewEnv::new(
+        EnvConfig::default(),
+        small_camera(),
+        MapConfig::default(),
+        THREE_P_VIEWS.to_vec(),
+    )
+    .expect("env")
+}
+
+fn scene(seed: u64) -> Scene {
+    sample_scene(
+        seed,
+        &ShelfGeometry::default(),
+        &SceneSamplerConfig::default(),
+        &PhysicsConfig::default(),
+    )
+    .expect("scene")
+}
+
+#[test]
+fn nan_and_out_of_range_actions_are_rejected_and_change_nothing() {
+    let mut env = env();
+    assert!(
+        matches!(env.step(&[0.0; 5]), Err(PlanError::State(_))),
+        "step before reset"
+    );
+    let observation = env.reset(&scene(1), 1).expect("reset");
+    let entropy = env.map().expect("map").entropy();
+    for bad in [
+        [f32::NAN, 0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 2.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, f32::NEG_INFINITY],
+    ] {
+        assert!(
+            matches!(env.step(&bad), Err(PlanError::InvalidAction(_))),
+            "{bad:?}"
+        );
+    }
+    assert_eq!(env.map().expect("map").entropy(), entropy);
+    assert_eq!(env.observation().expect("observation"), observation);
+    let result = env.step(&[0.0; 5]).expect("a valid action steps");
+    assert_eq!(result.info.steps, 1);
+}
+
+#[test]
+fn observations_are_43_values_within_the_declared_bounds() {
+    let mut env = env();
+    let observation = env.reset(&scene(2), 2).expect("reset");
+    let (low, high) = ViewEnv::observation_bounds();
+    assert_eq!(observation.len(), OBSERVATION_LEN);
+    let mut all = vec![observation];
+    for a in [
+        [-1.0, -1.0, -1.0, -1.0, -1.0],
+        [1.0, 1.0, 1.0, 1.0, 1.0],
+        [0.3, -0.2, 0.5, 0.0, 0.9],
+    ] {
+        all.push(env.step(&a).expect("steps").observation);
+    }
+    for obs in all {
+        for (k, v) in obs.iter().enumerate() {
+            assert!(
+                v.is_finite() && *v >= low[k] && *v <= high[k],
+                "observation[{k}] = {v}"
+            );
+        }
+    }
+}
+
+#[test]
+fn a_pose_that_would_collide_is_flagged_penalised_and_not_executed() {
+    // A cracker box at the very front edge of the board; the tool tip at the front plane, at its height.
+    let scene =
+        Scene::from_json(r#"{"objects": [{"name": "cracker_box", "position_m": [0.0, 0.729]}]}"#)
+            .expect("scene");
+    let mut env = env();
+    env.reset(&scene, 3).expect("reset");
+    let before = env.map().expect("map").log_odds().to_vec();
+    let pose_before = env.pose();
+    let result = env.step(&[0.0, 1.0, 0.0, 0.0, 0.0]).expect("steps");
+    assert!(result.info.collision, "{:?}", result.info);
+    assert!(result.terminated);
+    assert!(result.reward <= -25.0);
+    assert_eq!(result.observation[39], 1.0);
+    assert_eq!(
+        env.map().expect("map").log_odds(),
+        before.as_slice(),
+        "nothing was observed"
+    );
+    assert_eq!(env.pose(), pose_before, "the camera did not move");
+    assert!(env.step(&[0.0; 5]).is_err(), "the episode has ended");
+}
+
+#[test]
+fn the_paper_termination_needs_three_small_changes() {
+    let mut env = env();
+    env.reset(&scene(4), 4).expect("reset");
+    // Looking at the same pose again and again adds nothing after the first time.
+    let mut ended_at = None;
+    for step in 1..=10 {
+        let r = env.step(&[0.0, -1.0, -1.0, 0.0, -1.0]).expect("steps");
+        if r.terminated || r.truncated {
+            ended_at = Some((step, r.terminated));
+            break;
+        }
+    }
+    let (step, terminated) = ended_at.expect("the episode ends");
+    assert!(terminated && (3..=4).contains(&step), "ended at {step}");
+}
+
+#[test]
+fn evaluation_is_deterministic_per_seed() {
+    let scene_for = |seed: u64| -> Result<Scene, PlanError> { Ok(scene(seed)) };
+    let on_done = || {};
+    let setup = EvalSetup {
+        env: EnvConfig::default(),
+        camera: small_camera(),
+        map: MapConfig::default(),
+        views_3p: THREE_P_VIEWS.to_vec(),
+        eval: EvalConfig {
+            views: 2,
+            candidates: 24,
+            ..EvalConfig::default()
+        },
+        scene_for: &scene_for,
+        on_scene_done: &on_done,
+    };
+    let run = || evaluate(&setup, &["random", "rse", "gmc"], &[5, 6]).expect("evaluates");
+    let (a, b) = (run(), run());
+    for (x, y) in a.methods.iter().zip(&b.methods) {
+        assert_eq!(x.entropy_reduction, y.entropy_reduction, "{}", x.method);
+    }
+    for (ex, ey) in a.episodes.iter().flatten().zip(b.episodes.iter().flatten()) {
+        assert_eq!(ex.poses, ey.poses);
+    }
+    assert!(evaluate(&setup, &["oracle"], &[5]).is_err());
+}
