@@ -22,6 +22,8 @@ pub struct CellVisit {
     pub length_m: f32,
     /// Distance from the ray's origin to where it leaves the cell (or ends), metres.
     pub distance_m: f32,
+    /// The ray ends in this cell (on the board or against a column): it is the last visit.
+    pub ends_here: bool,
 }
 
 /// Where a ray ended.
@@ -162,19 +164,20 @@ impl OccupancyHeightMap {
             } else {
                 t_exit
             };
-            let visit_info = CellVisit {
-                index,
-                state,
-                height_above_board_m: height.max(0.0),
-                length_m: (t_end - t_enter).max(0.0),
-                distance_m: t_end,
-            };
             let end = if height <= 1e-4 {
                 Some(RayEnd::Board(index))
             } else if state == CellState::Occupied && height <= self.height_m[index] {
                 Some(RayEnd::Column(index))
             } else {
                 None
+            };
+            let visit_info = CellVisit {
+                index,
+                state,
+                height_above_board_m: height.max(0.0),
+                length_m: (t_end - t_enter).max(0.0),
+                distance_m: t_end,
+                ends_here: end.is_some(),
             };
             if !visit(visit_info) {
                 return RayEnd::Open;

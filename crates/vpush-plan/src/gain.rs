@@ -40,8 +40,9 @@ pub struct GainConfig {
 impl Default for GainConfig {
     fn default() -> Self {
         Self {
-            rays_x: 32,
-            rays_y: 24,
+            // A probe ray every 3 degrees: an object 6 cm wide half a metre away gets two or three.
+            rays_x: 24,
+            rays_y: 18,
             unknown_column_height_m: 0.25,
             hidden_surface_per_m: 6.7,
             rse_visibility_uses_p: false,
@@ -196,15 +197,14 @@ fn score_view_with(
     let block_cols = g.cols.div_ceil(block);
     for &direction in &rays.directions {
         let horizontal = (1.0 - direction.z * direction.z).max(0.0).sqrt();
-        let fresh = RayState {
+        let mut state = RayState {
             vis: 1.0,
             revealed: 0.0,
             run_ig: 0.0,
             rse_vis: 1.0,
             in_run: false,
         };
-        let (mut state, mut before_last) = (fresh, fresh);
-        let mut last = None;
+        let mut end_distance = 0.0f32;
         let end = map.march_ray_within(
             region,
             config.unknown_column_height_m,
@@ -212,13 +212,18 @@ fn score_view_with(
             direction,
             rays.max_range_m,
             |visit| {
-                before_last = state;
-                last = Some(visit);
+                // The end cell is where the ray meets a surface, not a cell it passes through.
+                if visit.ends_here {
+                    end_distance = visit.distance_m;
+                    return true;
+                }
                 match probe.cells[visit.index] {
                     Seen::Outside => {}
                     Seen::Unknown => {
-                        let q = 1.0
-                            - (-config.hidden_surface_per_m * visit.length_m * horizontal).exp();
+                        // 1 - exp(-x) to second order: x stays below 0.02 for 2 mm cells, and exp was a tenth of
+                        // the planning time.
+                        let x = config.hidden_surface_per_m * visit.length_m * horizontal;
+                        let q = (x - 0.5 * x * x).clamp(0.0, 1.0);
                         state.revealed += state.vis * q;
                         state.vis *= 1.0 - q;
                         state.in_run = true;
@@ -247,21 +252,16 @@ fn score_view_with(
                 true
             },
         );
-        let (end_cell, end_visit) = match (end, last) {
-            (RayEnd::Board(c) | RayEnd::Column(c), Some(v)) => (c, v),
-            _ => {
-                score.revealed += state.revealed;
-                continue;
-            }
-        };
-        // The end cell is where the ray meets a surface: undo its pass-through accounting.
-        let state = before_last;
         score.revealed += state.revealed;
+        let end_cell = match end {
+            RayEnd::Board(c) | RayEnd::Column(c) => c,
+            RayEnd::Open => continue,
+        };
         match probe.cells[end_cell] {
             Seen::Unknown => {
                 // The footprint of the ray on the board: its solid angle at that distance over the incidence.
                 let incidence_cos = direction.z.abs().max(0.05);
-                let d = end_visit.distance_m;
+                let d = end_distance;
                 let footprint = (rays.solid_angle_sr * d * d / incidence_cos / cell_area)
                     .clamp(1.0, config.max_footprint_cells);
                 score.revealed += state.vis * footprint;
