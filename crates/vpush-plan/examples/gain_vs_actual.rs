@@ -9,8 +9,8 @@
 use vpush_map::{information_gain, MapConfig, OccupancyHeightMap};
 use vpush_plan::{sample_candidates, score_views, ActionSpace, CollisionProxy, EvalConfig};
 use vpush_sim::{
-    sample_scene, scan_view, scan_views, CameraConfig, PhysicsConfig, Renderer, SceneSamplerConfig, ShelfGeometry,
-    THREE_P_VIEWS,
+    sample_scene, scan_view, scan_views, CameraConfig, PhysicsConfig, Renderer, SceneSamplerConfig,
+    ShelfGeometry, THREE_P_VIEWS,
 };
 
 fn ranks(values: &[f64]) -> Vec<f64> {
@@ -43,16 +43,32 @@ fn spearman(a: &[f64], b: &[f64]) -> f64 {
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let scenes: u64 = std::env::args().nth(1).map_or(Ok(5), |s| s.parse())?;
-    let camera = CameraConfig { width: 320, height: 240, ..CameraConfig::default() };
+    let camera = CameraConfig {
+        width: 320,
+        height: 240,
+        ..CameraConfig::default()
+    };
     let eval = EvalConfig::default();
     println!("seed  spearman(rse, actual IG)  spearman(revealed, actual IG)  rse-best IG  revealed-best IG  mean IG");
     for seed in 2_000_000..2_000_000 + scenes {
-        let scene = sample_scene(seed, &ShelfGeometry::default(), &SceneSamplerConfig::default(), &PhysicsConfig::default())?;
+        let scene = sample_scene(
+            seed,
+            &ShelfGeometry::default(),
+            &SceneSamplerConfig::default(),
+            &PhysicsConfig::default(),
+        )?;
         let renderer = Renderer::new(&scene, &camera)?;
         let mut map = OccupancyHeightMap::new(MapConfig::default())?;
         scan_views(&renderer, &mut map, &THREE_P_VIEWS, seed)?;
         let proxy = CollisionProxy::new(&scene, &camera);
-        let candidates = sample_candidates(eval.candidates, seed, &ActionSpace::default(), &camera, &eval.gain, &proxy)?;
+        let candidates = sample_candidates(
+            eval.candidates,
+            seed,
+            &ActionSpace::default(),
+            &camera,
+            &eval.gain,
+            &proxy,
+        )?;
         let rays: Vec<_> = candidates.iter().map(|c| &c.rays).collect();
         let scores = score_views(&map, &rays, &eval.gain, false);
         let mut actual = Vec::new();
@@ -60,11 +76,18 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             let mut trial = map.clone();
             let before = trial.unknown_cell_count();
             scan_view(&renderer, &mut trial, &c.pose, seed)?;
-            actual.push(f64::from(information_gain(before, trial.unknown_cell_count())));
+            actual.push(f64::from(information_gain(
+                before,
+                trial.unknown_cell_count(),
+            )));
         }
         let rse: Vec<f64> = scores.iter().map(|s| f64::from(s.rse)).collect();
         let revealed: Vec<f64> = scores.iter().map(|s| f64::from(s.revealed)).collect();
-        let argmax = |v: &[f64]| (0..v.len()).max_by(|&a, &b| v[a].total_cmp(&v[b])).unwrap_or(0);
+        let argmax = |v: &[f64]| {
+            (0..v.len())
+                .max_by(|&a, &b| v[a].total_cmp(&v[b]))
+                .unwrap_or(0)
+        };
         println!(
             "{seed}  {:>24.3}  {:>29.3}  {:>11.4}  {:>16.4}  {:>7.4}",
             spearman(&rse, &actual),

@@ -7,7 +7,8 @@ use glam::Vec3;
 use serde::{Deserialize, Serialize};
 use vpush_map::{information_gain, MapConfig, OccupancyHeightMap};
 use vpush_sim::{
-    frame_seed, scan_view, scan_views, CameraConfig, Renderer, Scene, ToolTipPose, THREE_P_VIEWS,
+    frame_seed, sample_scene, scan_view, scan_views, CameraConfig, PhysicsConfig, Renderer, Scene,
+    SceneSamplerConfig, ShelfGeometry, ToolTipPose, THREE_P_VIEWS,
 };
 
 use crate::{ActionSpace, CollisionProxy, PlanError};
@@ -170,6 +171,7 @@ pub struct ViewEnv {
     map_config: MapConfig,
     views_3p: Vec<ToolTipPose>,
     encoder: Box<dyn MapEncoder>,
+    sampling: Option<(ShelfGeometry, SceneSamplerConfig, PhysicsConfig)>,
     episode: Option<Episode>,
 }
 
@@ -205,8 +207,28 @@ impl ViewEnv {
             map_config,
             views_3p,
             encoder: Box::new(ZeroEncoder),
+            sampling: None,
             episode: None,
         })
+    }
+
+    /// Lets [`Self::reset_seed`] sample its scenes with these settings.
+    pub fn with_scene_sampling(
+        mut self,
+        shelf: ShelfGeometry,
+        sampler: SceneSamplerConfig,
+        physics: PhysicsConfig,
+    ) -> Self {
+        self.sampling = Some((shelf, sampler, physics));
+        self
+    }
+
+    /// The gym-style reset: samples the scene of `seed` (see [`Self::with_scene_sampling`]; the defaults
+    /// otherwise), maps it from 3P and returns the observation.
+    pub fn reset_seed(&mut self, seed: u64) -> Result<[f32; OBSERVATION_LEN], PlanError> {
+        let (shelf, sampler, physics) = self.sampling.clone().unwrap_or_default();
+        let scene = sample_scene(seed, &shelf, &sampler, &physics)?;
+        self.reset(&scene, seed)
     }
 
     /// Replaces the map encoder (the VAE, once trained).

@@ -63,7 +63,12 @@ fn nan_and_out_of_range_actions_are_rejected_and_change_nothing() {
 #[test]
 fn observations_are_43_values_within_the_declared_bounds() {
     let mut env = env();
-    let observation = env.reset(&scene(2), 2).expect("reset");
+    let observation = env.reset_seed(2).expect("reset");
+    assert_eq!(
+        env.reset(&scene(2), 2).expect("reset"),
+        observation,
+        "reset_seed samples the scene of the seed"
+    );
     let (low, high) = ViewEnv::observation_bounds();
     assert_eq!(observation.len(), OBSERVATION_LEN);
     let mut all = vec![observation];
