@@ -3,8 +3,8 @@
 use criterion::{criterion_group, criterion_main, Criterion};
 use vpush_map::{MapConfig, OccupancyHeightMap};
 use vpush_plan::{
-    sample_candidates, score_views, ActionSpace, CollisionProxy, EvalConfig, Gmc, PlanContext,
-    RandomPlanner, Rse, ViewpointPlanner, HOME_POSE,
+    sample_candidates, score_views, ActionSpace, EvalConfig, Gmc, PlanContext, RandomPlanner, Rse,
+    ViewpointPlanner, HOME_POSE,
 };
 use vpush_sim::{
     sample_scene, scan_views, CameraConfig, PhysicsConfig, Renderer, SceneSamplerConfig,
@@ -24,7 +24,7 @@ fn planners(c: &mut Criterion) {
     let mut map = OccupancyHeightMap::new(MapConfig::default()).expect("map");
     scan_views(&renderer, &mut map, &THREE_P_VIEWS, 7).expect("3P");
     let eval = EvalConfig::default();
-    let proxy = CollisionProxy::new(&scene, &camera);
+    let proxy = vpush_plan::ArmInScene::new(&scene, &camera, Default::default());
     let candidates = sample_candidates(
         eval.candidates,
         7,

@@ -7,7 +7,7 @@
 //! ```
 
 use vpush_map::{information_gain, MapConfig, OccupancyHeightMap};
-use vpush_plan::{sample_candidates, score_views, ActionSpace, CollisionProxy, EvalConfig};
+use vpush_plan::{sample_candidates, score_views, ActionSpace, EvalConfig};
 use vpush_sim::{
     sample_scene, scan_view, scan_views, CameraConfig, PhysicsConfig, Renderer, SceneSamplerConfig,
     ShelfGeometry, THREE_P_VIEWS,
@@ -60,7 +60,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let renderer = Renderer::new(&scene, &camera)?;
         let mut map = OccupancyHeightMap::new(MapConfig::default())?;
         scan_views(&renderer, &mut map, &THREE_P_VIEWS, seed)?;
-        let proxy = CollisionProxy::new(&scene, &camera);
+        let proxy = vpush_plan::ArmInScene::new(&scene, &camera, Default::default());
         let candidates = sample_candidates(
             eval.candidates,
             seed,

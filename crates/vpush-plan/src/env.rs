@@ -11,7 +11,9 @@ use vpush_sim::{
     SceneSamplerConfig, ShelfGeometry, ToolTipPose, THREE_P_VIEWS,
 };
 
-use crate::{ActionSpace, CollisionProxy, PlanError};
+use vpush_arm::{Joints, MotionConfig, HOME_JOINTS};
+
+use crate::{ActionSpace, ArmInScene, MoveOutcome, PlanError};
 
 /// Length of the observation vector (the paper's 43).
 pub const OBSERVATION_LEN: usize = 43;
@@ -92,6 +94,8 @@ pub struct EnvConfig {
     pub reward: RewardConfig,
     /// Termination.
     pub termination: TerminationConfig,
+    /// Arm motion planning.
+    pub motion: MotionConfig,
 }
 
 /// Maps the map to the observation's 32 latent values. Zeros until the VAE exists.
@@ -120,10 +124,16 @@ pub struct StepInfo {
     pub ig: f32,
     /// Motion cost: distance between the previous and the new camera positions, metres (0 when not executed).
     pub motion_cost_m: f32,
-    /// The pose would collide (or was unreachable) and was not executed.
+    /// The pose would collide or was unreachable, and was not executed.
     pub collision: bool,
-    /// What it would have hit.
+    /// What it would have hit, or why it was unreachable.
     pub collision_with: Option<String>,
+    /// The pose has no joint solution within the limits (flagged and penalised like a collision).
+    pub unreachable: bool,
+    /// The arm's joints after the step.
+    pub joints: Joints,
+    /// Joint-space length of the executed path, radians (the motion cost stays the camera distance).
+    pub joint_path_rad: f64,
     /// Steps taken in this episode.
     pub steps: usize,
     /// The executed (or refused) tool-tip pose.
@@ -150,7 +160,8 @@ pub const HOME_POSE: ToolTipPose = THREE_P_VIEWS[0];
 
 struct Episode {
     renderer: Renderer,
-    proxy: CollisionProxy,
+    arm: ArmInScene,
+    joints: Joints,
     map: OccupancyHeightMap,
     seed: u64,
     steps: usize,
@@ -250,13 +261,14 @@ impl ViewEnv {
     /// the sensor noise of the episode.
     pub fn reset(&mut self, scene: &Scene, seed: u64) -> Result<[f32; OBSERVATION_LEN], PlanError> {
         let renderer = Renderer::new(scene, &self.camera)?;
-        let proxy = CollisionProxy::new(scene, &self.camera);
+        let arm = ArmInScene::new(scene, &self.camera, self.config.motion.clone());
         let mut map = OccupancyHeightMap::new(self.map_config.clone())?;
         scan_views(&renderer, &mut map, &self.views_3p, seed)?;
         let entropy_3p = map.entropy();
         self.episode = Some(Episode {
             renderer,
-            proxy,
+            arm,
+            joints: HOME_JOINTS,
             map,
             seed,
             steps: 0,
@@ -287,6 +299,16 @@ impl ViewEnv {
         self.episode.as_ref().map(|e| e.pose)
     }
 
+    /// The arm's joints.
+    pub fn joints(&self) -> Option<Joints> {
+        self.episode.as_ref().map(|e| e.joints)
+    }
+
+    /// The arm among the current scene.
+    pub fn arm(&self) -> Option<&ArmInScene> {
+        self.episode.as_ref().map(|e| &e.arm)
+    }
+
     /// Moves to a normalised action. NaN or out-of-range actions are errors and change nothing; a pose the
     /// wrist cannot take without hitting the scene is refused (collision flag, penalty, episode ends).
     pub fn step(&mut self, action: &[f32; 5]) -> Result<StepResult, PlanError> {
@@ -302,7 +324,23 @@ impl ViewEnv {
         }
         episode.steps += 1;
         episode.last_action = *action;
-        let collision_with = episode.proxy.check(&pose)?;
+        let outcome = episode.arm.move_to(
+            &episode.joints,
+            &pose,
+            frame_seed(episode.seed, 1000 + episode.steps),
+        )?;
+        let (collision_with, unreachable, path_length_rad) = match &outcome {
+            MoveOutcome::Reached {
+                joints,
+                path_length_rad,
+                ..
+            } => {
+                episode.joints = *joints;
+                (None, false, *path_length_rad)
+            }
+            MoveOutcome::Unreachable(why) => (Some(why.clone()), true, 0.0),
+            MoveOutcome::Collision(what) => (Some(what.clone()), false, 0.0),
+        };
         let (ig, motion_m, collision) = if collision_with.is_some() {
             (0.0, 0.0, true)
         } else {
@@ -356,6 +394,9 @@ impl ViewEnv {
             motion_cost_m: motion_m,
             collision,
             collision_with,
+            unreachable,
+            joints: episode.joints,
+            joint_path_rad: path_length_rad,
             steps: episode.steps,
             pose,
         };

@@ -10,8 +10,8 @@ use vpush_sim::{CameraConfig, Scene, ToolTipPose};
 
 use crate::stats::{mean, paired_t_test, percentile, standard_error, PairedT};
 use crate::{
-    sample_candidates, Candidate, CollisionProxy, EnvConfig, GainConfig, Gmc, PlanContext,
-    PlanError, RandomPlanner, Rse, ViewEnv, ViewpointPlanner,
+    sample_candidates, Candidate, EnvConfig, GainConfig, Gmc, PlanContext, PlanError,
+    RandomPlanner, Rse, ViewEnv, ViewpointPlanner,
 };
 
 /// The planners `make_planner` knows.
@@ -223,7 +223,7 @@ pub fn evaluate(
         .par_iter()
         .map(|&seed| -> Result<Vec<EpisodeOutcome>, PlanError> {
             let scene = (setup.scene_for)(seed)?;
-            let proxy = CollisionProxy::new(&scene, &setup.camera);
+            let proxy = crate::ArmInScene::new(&scene, &setup.camera, env_config.motion.clone());
             let candidates = sample_candidates(
                 setup.eval.candidates,
                 seed,

@@ -7,17 +7,16 @@
 //! ([`evaluate`]) with standard errors and paired t-tests ([`stats`]).
 
 mod action;
-mod collision;
 mod env;
 mod error;
 mod eval;
 mod gain;
 mod planner;
 mod planners;
+mod reach;
 pub mod stats;
 
 pub use action::ActionSpace;
-pub use collision::CollisionProxy;
 pub use env::{
     EnvConfig, MapEncoder, RewardConfig, StepInfo, StepResult, TerminationConfig, TerminationRule,
     ViewEnv, ZeroEncoder, HOME_POSE, LATENT_LEN, OBSERVATION_LEN,
@@ -30,3 +29,4 @@ pub use eval::{
 pub use gain::{score_view, score_views, GainConfig, ViewRays, ViewScore};
 pub use planner::{sample_candidates, Candidate, PlanContext, PlannedView, ViewpointPlanner};
 pub use planners::{Gmc, RandomPlanner, Rse};
+pub use reach::{scene_obstacles, tool_boxes, world_from_tip, ArmInScene, MoveOutcome};

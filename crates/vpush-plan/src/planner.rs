@@ -5,10 +5,10 @@ use rand_chacha::ChaCha8Rng;
 use vpush_map::OccupancyHeightMap;
 use vpush_sim::{CameraConfig, ToolTipPose};
 
-use crate::{ActionSpace, CollisionProxy, GainConfig, PlanError, ViewRays};
+use crate::{ActionSpace, ArmInScene, GainConfig, PlanError, ViewRays};
 
-/// A pose a baseline may choose: sampled uniformly from the action space, kept when reachable (collision-free
-/// for the wrist proxy until the arm model lands).
+/// A pose a baseline may choose: sampled uniformly from the action space, kept when it is a viewpoint (the arm
+/// reaches it from home without a collision at the goal).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Candidate {
     /// The tool-tip pose.
@@ -24,7 +24,7 @@ pub fn sample_candidates(
     space: &ActionSpace,
     camera: &CameraConfig,
     gain: &GainConfig,
-    proxy: &CollisionProxy,
+    arm: &ArmInScene,
 ) -> Result<Vec<Candidate>, PlanError> {
     space.validate()?;
     let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x00CA_4D1D_A7E5_u64);
@@ -34,7 +34,7 @@ pub fn sample_candidates(
         tries += 1;
         let action: [f32; 5] = std::array::from_fn(|_| rng.random_range(-1.0f32..=1.0));
         let pose = space.to_pose(&action)?;
-        if proxy.check(&pose)?.is_none() {
+        if arm.is_viewpoint(&pose, &vpush_arm::HOME_JOINTS)? {
             out.push(Candidate {
                 rays: ViewRays::new(camera, &pose, gain)?,
                 pose,

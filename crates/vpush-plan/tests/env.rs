@@ -157,3 +157,34 @@ fn evaluation_is_deterministic_per_seed() {
     }
     assert!(evaluate(&setup, &["oracle"], &[5]).is_err());
 }
+
+#[test]
+fn the_three_initial_views_are_reachable_and_collision_free_in_sampled_shelves() {
+    for seed in 0..10 {
+        let scene = scene(seed);
+        let arm = vpush_plan::ArmInScene::new(&scene, &small_camera(), Default::default());
+        let mut joints = vpush_arm::HOME_JOINTS;
+        for view in THREE_P_VIEWS {
+            match arm.move_to(&joints, &view, seed).expect("valid pose") {
+                vpush_plan::MoveOutcome::Reached { joints: q, .. } => joints = q,
+                other => panic!("seed {seed}: {view:?} -> {other:?}"),
+            }
+        }
+    }
+}
+
+#[test]
+fn the_home_joints_hold_the_tool_tip_at_the_home_view() {
+    let arm = vpush_arm::Ur5::default();
+    let reached = arm.world_from_tip(&vpush_arm::HOME_JOINTS);
+    let wanted = vpush_plan::world_from_tip(&vpush_plan::HOME_POSE).expect("finite");
+    assert!((reached.translation - wanted.translation).length() < 1e-3);
+    let r = reached.matrix3.transpose() * wanted.matrix3;
+    let angle = ((r.x_axis.x + r.y_axis.y + r.z_axis.z - 1.0) * 0.5)
+        .clamp(-1.0, 1.0)
+        .acos();
+    assert!(
+        angle < 0.01,
+        "{angle} rad between the URDF home and the reference's home view"
+    );
+}

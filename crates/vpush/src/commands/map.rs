@@ -6,7 +6,9 @@ use std::time::Instant;
 use anyhow::{Context, Result};
 use clap::Args;
 use serde::Serialize;
+use vpush_arm::{Joints, HOME_JOINTS};
 use vpush_map::{export, StateCounts, UnknownRegion};
+use vpush_plan::{ArmInScene, MoveOutcome};
 use vpush_sim::ViewRecord;
 
 use crate::config::VpushConfig;
@@ -45,9 +47,49 @@ struct MapReport<'a> {
     entropy: f32,
     state_counts: StateCounts,
     largest_unknown_region: Option<UnknownRegion>,
-    views: &'a [ViewRecord],
+    views: Vec<ViewReport<'a>>,
     scene_ms: f64,
     total_ms: f64,
+}
+
+/// A view as the report gives it: what it saw, and how the arm got there.
+#[derive(Serialize)]
+struct ViewReport<'a> {
+    #[serde(flatten)]
+    record: &'a ViewRecord,
+    /// The arm reached the pose from the previous view without a collision.
+    reachable: bool,
+    /// The joint solution, radians, when reachable.
+    joints: Option<Joints>,
+    /// Why not, otherwise.
+    unreachable_because: Option<String>,
+}
+
+/// Moves the arm through the views in order from home, recording each joint solution.
+fn arm_through_views<'a>(
+    config: &VpushConfig,
+    scene: &vpush_sim::Scene,
+    views: &'a [ViewRecord],
+) -> Result<Vec<ViewReport<'a>>> {
+    let arm = ArmInScene::new(scene, &config.camera, config.env.motion.clone());
+    let mut joints = HOME_JOINTS;
+    let mut out = Vec::with_capacity(views.len());
+    for (i, record) in views.iter().enumerate() {
+        let (reachable, solution, why) = match arm.move_to(&joints, &record.pose, i as u64)? {
+            MoveOutcome::Reached { joints: q, .. } => {
+                joints = q;
+                (true, Some(q), None)
+            }
+            MoveOutcome::Unreachable(why) | MoveOutcome::Collision(why) => (false, None, Some(why)),
+        };
+        out.push(ViewReport {
+            record,
+            reachable,
+            joints: solution,
+            unreachable_because: why,
+        });
+    }
+    Ok(out)
 }
 
 /// Runs the main job.
@@ -72,7 +114,7 @@ pub fn run(args: &MapArgs) -> Result<()> {
         entropy: map.entropy(),
         state_counts: map.state_counts(),
         largest_unknown_region: map.largest_unknown_region(),
-        views: &run.views,
+        views: arm_through_views(&config, &prepared.scene, &run.views)?,
         scene_ms: prepared.prepare_ms,
         total_ms,
     };

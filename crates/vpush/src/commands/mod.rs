@@ -1,5 +1,6 @@
 //! One module per subcommand.
 
+pub mod arm;
 pub mod eval;
 pub mod map;
 pub mod scene;

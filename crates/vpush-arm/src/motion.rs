@@ -1,0 +1,174 @@
+//! Joint-space motion: a straight move when it is free, otherwise RRT-Connect within a time budget, then
+//! shortcutting.
+
+use std::time::Instant;
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::{ArmCollisionModel, ArmError, Joints};
+
+/// Motion planning settings.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct MotionConfig {
+    /// Give up after this long, milliseconds.
+    pub budget_ms: f64,
+    /// Longest tree edge, radians (largest joint change).
+    pub step_rad: f64,
+    /// Shortcutting attempts on a found path.
+    pub shortcut_tries: usize,
+}
+
+impl Default for MotionConfig {
+    fn default() -> Self {
+        Self {
+            budget_ms: 200.0,
+            step_rad: 0.3,
+            shortcut_tries: 40,
+        }
+    }
+}
+
+/// A collision-free joint path and what it cost.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct JointPath {
+    /// Waypoints from start to goal.
+    pub waypoints: Vec<Joints>,
+    /// Sum of the joint-space (Euclidean) lengths of the segments, radians.
+    pub length_rad: f64,
+    /// Whether the straight move was free (no planning needed).
+    pub straight: bool,
+}
+
+fn distance(a: &Joints, b: &Joints) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y) * (x - y))
+        .sum::<f64>()
+        .sqrt()
+}
+
+fn steer(from: &Joints, to: &Joints, step: f64) -> Joints {
+    let d = a_max(from, to);
+    if d <= step {
+        return *to;
+    }
+    let s = step / d;
+    std::array::from_fn(|i| from[i] + (to[i] - from[i]) * s)
+}
+
+fn a_max(a: &Joints, b: &Joints) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f64::max)
+}
+
+fn length(path: &[Joints]) -> f64 {
+    path.windows(2).map(|w| distance(&w[0], &w[1])).sum()
+}
+
+/// A collision-free path from `start` to `goal`; `seed` makes the sampling reproducible.
+pub fn plan_motion(
+    model: &ArmCollisionModel,
+    start: &Joints,
+    goal: &Joints,
+    config: &MotionConfig,
+    seed: u64,
+) -> Result<JointPath, ArmError> {
+    if let Some(hit) = model.check(start) {
+        return Err(ArmError::NoPath(format!(
+            "the start is in collision ({hit})"
+        )));
+    }
+    if let Some(hit) = model.check(goal) {
+        return Err(ArmError::NoPath(format!(
+            "the goal is in collision ({hit})"
+        )));
+    }
+    if model.check_path(start, goal).is_none() {
+        return Ok(JointPath {
+            waypoints: vec![*start, *goal],
+            length_rad: distance(start, goal),
+            straight: true,
+        });
+    }
+    let t0 = Instant::now();
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let arm = model.arm();
+    // Two trees of (configuration, parent index).
+    let mut trees: [Vec<(Joints, usize)>; 2] = [vec![(*start, 0)], vec![(*goal, 0)]];
+    let nearest = |tree: &[(Joints, usize)], q: &Joints| {
+        (0..tree.len())
+            .min_by(|&a, &b| distance(&tree[a].0, q).total_cmp(&distance(&tree[b].0, q)))
+            .unwrap_or(0)
+    };
+    let mut iterations = 0;
+    while t0.elapsed().as_secs_f64() * 1e3 < config.budget_ms {
+        iterations += 1;
+        let sample: Joints = std::array::from_fn(|i| rng.random_range(arm.lower[i]..=arm.upper[i]));
+        let (a, b) = if iterations % 2 == 0 { (0, 1) } else { (1, 0) };
+        // Extend tree a toward the sample.
+        let near = nearest(&trees[a], &sample);
+        let new = steer(&trees[a][near].0, &sample, config.step_rad);
+        if model.check_path(&trees[a][near].0, &new).is_some() {
+            continue;
+        }
+        trees[a].push((new, near));
+        let new_index = trees[a].len() - 1;
+        // Connect tree b toward the new node.
+        let mut from = nearest(&trees[b], &new);
+        loop {
+            let target = steer(&trees[b][from].0, &new, config.step_rad);
+            if model.check_path(&trees[b][from].0, &target).is_some() {
+                break;
+            }
+            trees[b].push((target, from));
+            from = trees[b].len() - 1;
+            if a_max(&target, &new) < 1e-9 {
+                // Joined: walk both trees back to their roots.
+                let walk = |tree: &[(Joints, usize)], mut i: usize| {
+                    let mut out = vec![tree[i].0];
+                    while i != 0 {
+                        i = tree[i].1;
+                        out.push(tree[i].0);
+                    }
+                    out
+                };
+                let (mut to_a, to_b) = (walk(&trees[a], new_index), walk(&trees[b], from));
+                to_a.reverse();
+                let mut path: Vec<Joints> =
+                    to_a.into_iter().chain(to_b.into_iter().skip(1)).collect();
+                if a == 1 {
+                    path.reverse();
+                }
+                shortcut(model, &mut path, config.shortcut_tries, &mut rng);
+                return Ok(JointPath {
+                    length_rad: length(&path),
+                    waypoints: path,
+                    straight: false,
+                });
+            }
+        }
+    }
+    Err(ArmError::NoPath(format!(
+        "none found in {:.0} ms ({iterations} iterations)",
+        config.budget_ms
+    )))
+}
+
+/// Replaces random sub-paths by straight moves where those are free.
+fn shortcut(model: &ArmCollisionModel, path: &mut Vec<Joints>, tries: usize, rng: &mut ChaCha8Rng) {
+    for _ in 0..tries {
+        if path.len() < 3 {
+            return;
+        }
+        let i = rng.random_range(0..path.len() - 2);
+        let j = rng.random_range(i + 2..path.len());
+        if model.check_path(&path[i], &path[j]).is_none() {
+            path.drain(i + 1..j);
+        }
+    }
+}

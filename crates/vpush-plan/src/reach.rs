@@ -1,0 +1,155 @@
+//! The arm in a scene: whether a tool-tip pose is a viewpoint the UR5 can take (inverse kinematics within the
+//! limits, no collision at the goal), and the collision-free motion there.
+
+use glam::{DAffine3, DQuat, DVec3, Vec3};
+use parry3d::math::Pose;
+use parry3d::shape::SharedShape;
+use serde::{Deserialize, Serialize};
+use vpush_arm::{
+    plan_motion, ArmCollisionModel, ArmError, Joints, MotionConfig, Obstacle, ToolBox, Ur5,
+};
+use vpush_sim::{CameraConfig, Scene, ToolTipPose};
+
+use crate::PlanError;
+
+/// Camera housing of a RealSense D405: 42 x 42 x 23 mm.
+const CAMERA_HOUSING_M: [f32; 3] = [0.042, 0.042, 0.023];
+
+/// `world_from_tip` of a tool-tip pose in f64 (the orientation convention of [`ToolTipPose::rotation`]).
+pub fn world_from_tip(pose: &ToolTipPose) -> Result<DAffine3, PlanError> {
+    pose.world_from_tool()?;
+    let rotation =
+        DQuat::from_rotation_z(std::f64::consts::PI + f64::from(pose.yaw_deg).to_radians())
+            * DQuat::from_rotation_x(
+                std::f64::consts::FRAC_PI_2 + f64::from(pose.pitch_deg).to_radians(),
+            );
+    Ok(DAffine3::from_rotation_translation(
+        rotation,
+        DVec3::new(
+            f64::from(pose.x_m),
+            f64::from(pose.y_m),
+            f64::from(pose.z_m),
+        ),
+    ))
+}
+
+/// How a requested move ended.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub enum MoveOutcome {
+    /// The arm got there.
+    Reached {
+        /// The joint solution at the goal.
+        joints: Joints,
+        /// Joint-space length of the path, radians.
+        path_length_rad: f64,
+        /// Waypoints of the path.
+        waypoints: usize,
+    },
+    /// No joint solution within the limits.
+    Unreachable(String),
+    /// The goal collides, or no collision-free path was found.
+    Collision(String),
+}
+
+/// The UR5 among a scene's shelf and objects, with the camera and gripper at its tool tip.
+pub struct ArmInScene {
+    model: ArmCollisionModel,
+    motion: MotionConfig,
+}
+
+/// The shelf's parts and the objects of a scene as obstacles.
+pub fn scene_obstacles(scene: &Scene) -> Vec<Obstacle> {
+    let mut out: Vec<Obstacle> = scene
+        .shelf
+        .static_parts()
+        .iter()
+        .map(|p| Obstacle {
+            shape: SharedShape::cuboid(p.half_extents_m.x, p.half_extents_m.y, p.half_extents_m.z),
+            pose: Pose::from_translation(p.centre_m),
+            name: p.name.to_string(),
+        })
+        .collect();
+    for (i, o) in scene.objects.iter().enumerate() {
+        out.push(Obstacle {
+            shape: o.shape.parry_shape().0,
+            pose: o.shape.parry_pose(o.position(), o.orientation()),
+            name: format!("object {i} ({})", o.name),
+        });
+    }
+    out
+}
+
+/// The boxes at the tool tip: the camera housing and the gripper's parts.
+pub fn tool_boxes(camera: &CameraConfig) -> Vec<ToolBox> {
+    let mut out = vec![ToolBox {
+        name: "camera".into(),
+        centre_m: Vec3::new(0.0, camera.mount_up_m, -camera.mount_back_m),
+        size_m: Vec3::from(CAMERA_HOUSING_M),
+    }];
+    out.extend(camera.gripper.parts.iter().map(|p| ToolBox {
+        name: p.name.clone(),
+        centre_m: Vec3::from(p.centre_m),
+        size_m: Vec3::from(p.size_m),
+    }));
+    out
+}
+
+impl ArmInScene {
+    /// The default UR5 in a scene.
+    pub fn new(scene: &Scene, camera: &CameraConfig, motion: MotionConfig) -> Self {
+        Self {
+            model: ArmCollisionModel::new(
+                Ur5::default(),
+                scene_obstacles(scene),
+                &tool_boxes(camera),
+            ),
+            motion,
+        }
+    }
+
+    /// The collision model.
+    pub fn model(&self) -> &ArmCollisionModel {
+        &self.model
+    }
+
+    /// The joint solution nearest to `current` for a pose, if the pose is reachable.
+    pub fn solve(&self, pose: &ToolTipPose, current: &Joints) -> Result<Option<Joints>, PlanError> {
+        Ok(self
+            .model
+            .arm()
+            .inverse_nearest(&world_from_tip(pose)?, current))
+    }
+
+    /// Whether a pose is a viewpoint: reachable, and collision-free at the solution nearest to `current`.
+    pub fn is_viewpoint(&self, pose: &ToolTipPose, current: &Joints) -> Result<bool, PlanError> {
+        Ok(self
+            .solve(pose, current)?
+            .is_some_and(|q| self.model.check(&q).is_none()))
+    }
+
+    /// Moves from `current` to a pose: inverse kinematics, a goal check, then a straight or planned path.
+    pub fn move_to(
+        &self,
+        current: &Joints,
+        pose: &ToolTipPose,
+        seed: u64,
+    ) -> Result<MoveOutcome, PlanError> {
+        let Some(goal) = self.solve(pose, current)? else {
+            return Ok(MoveOutcome::Unreachable(format!(
+                "no joint solution within the limits for {pose:?}"
+            )));
+        };
+        if let Some(hit) = self.model.check(&goal) {
+            return Ok(MoveOutcome::Collision(hit));
+        }
+        match plan_motion(&self.model, current, &goal, &self.motion, seed) {
+            Ok(path) => Ok(MoveOutcome::Reached {
+                joints: goal,
+                path_length_rad: path.length_rad,
+                waypoints: path.waypoints.len(),
+            }),
+            Err(ArmError::NoPath(why)) => Ok(MoveOutcome::Collision(why)),
+            Err(e) => Err(PlanError::InvalidConfig(e.to_string())),
+        }
+    }
+}
