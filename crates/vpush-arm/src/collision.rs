@@ -83,6 +83,14 @@ pub fn urdf_joint_origins(arm: &Ur5, q: &Joints) -> [DVec3; 8] {
     out
 }
 
+/// The link capsules of a configuration: (one end, other end, radius), world frame, base link first.
+pub fn link_capsules(arm: &Ur5, q: &Joints) -> Vec<(DVec3, DVec3, f64)> {
+    let origins = urdf_joint_origins(arm, q);
+    (0..7)
+        .map(|k| (origins[k], origins[k + 1], f64::from(LINK_RADII[k])))
+        .collect()
+}
+
 /// The arm against a fixed set of obstacles.
 pub struct ArmCollisionModel {
     arm: Ur5,

@@ -228,6 +228,7 @@ mod tests {
                 .zip(&q)
                 .all(|(a, b)| wrap_angle(a - b).abs() < 1e-6)));
         }
+        eprintln!("IK round trip over {tested} configurations: worst position error {worst_position:.3e} m, worst orientation error {worst_angle:.3e} rad");
         assert!(tested > 9_900, "{tested}");
         assert!(worst_position < 1e-6, "{worst_position}");
         assert!(worst_angle < 1e-6, "{worst_angle}");

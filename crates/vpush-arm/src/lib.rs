@@ -11,7 +11,7 @@ mod error;
 mod kinematics;
 mod motion;
 
-pub use collision::{urdf_joint_origins, ArmCollisionModel, Obstacle, ToolBox};
+pub use collision::{link_capsules, urdf_joint_origins, ArmCollisionModel, Obstacle, ToolBox};
 pub use error::ArmError;
 pub use kinematics::{
     wrap_angle, Joints, Ur5, HOME_JOINTS, TOOL_TIP_OFFSET_M, UR5_A, UR5_ALPHA, UR5_D,

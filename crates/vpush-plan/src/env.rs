@@ -7,7 +7,7 @@ use glam::Vec3;
 use serde::{Deserialize, Serialize};
 use vpush_map::{information_gain, MapConfig, OccupancyHeightMap};
 use vpush_sim::{
-    frame_seed, sample_scene, scan_view, scan_views, CameraConfig, PhysicsConfig, Renderer, Scene,
+    frame_seed, sample_scene, scan_view_with_robot, CameraConfig, PhysicsConfig, Renderer, Scene,
     SceneSamplerConfig, ShelfGeometry, ToolTipPose, THREE_P_VIEWS,
 };
 
@@ -263,12 +263,29 @@ impl ViewEnv {
         let renderer = Renderer::new(scene, &self.camera)?;
         let arm = ArmInScene::new(scene, &self.camera, self.config.motion.clone());
         let mut map = OccupancyHeightMap::new(self.map_config.clone())?;
-        scan_views(&renderer, &mut map, &self.views_3p, seed)?;
+        // 3P with the arm: each view is taken where the arm got to, with its links masked.
+        let mut joints = HOME_JOINTS;
+        for (i, (outcome, q)) in arm
+            .move_through(&self.views_3p, seed)?
+            .into_iter()
+            .enumerate()
+        {
+            if let MoveOutcome::Reached { .. } = outcome {
+                scan_view_with_robot(
+                    &renderer,
+                    &mut map,
+                    &self.views_3p[i],
+                    &arm.robot_capsules(&q),
+                    frame_seed(seed, i),
+                )?;
+                joints = q;
+            }
+        }
         let entropy_3p = map.entropy();
         self.episode = Some(Episode {
             renderer,
             arm,
-            joints: HOME_JOINTS,
+            joints,
             map,
             seed,
             steps: 0,
@@ -348,7 +365,14 @@ impl ViewEnv {
             let unknown_before = episode.map.unknown_cell_count();
             let entropy_before = episode.map.entropy();
             let noise_seed = frame_seed(episode.seed, self.views_3p.len() + episode.steps);
-            let (record, _) = scan_view(&episode.renderer, &mut episode.map, &pose, noise_seed)?;
+            let robot = episode.arm.robot_capsules(&episode.joints);
+            let (record, _) = scan_view_with_robot(
+                &episode.renderer,
+                &mut episode.map,
+                &pose,
+                &robot,
+                noise_seed,
+            )?;
             let motion = Vec3::from(record.camera_position_m).distance(before.translation.into());
             episode.pose = pose;
             if episode.entropy_changes.len() == 3 {

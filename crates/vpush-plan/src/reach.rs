@@ -6,9 +6,10 @@ use parry3d::math::Pose;
 use parry3d::shape::SharedShape;
 use serde::{Deserialize, Serialize};
 use vpush_arm::{
-    plan_motion, ArmCollisionModel, ArmError, Joints, MotionConfig, Obstacle, ToolBox, Ur5,
+    link_capsules, plan_motion, ArmCollisionModel, ArmError, Joints, MotionConfig, Obstacle,
+    ToolBox, Ur5, HOME_JOINTS,
 };
-use vpush_sim::{CameraConfig, Scene, ToolTipPose};
+use vpush_sim::{CameraConfig, RobotCapsule, Scene, ToolTipPose};
 
 use crate::PlanError;
 
@@ -110,6 +111,38 @@ impl ArmInScene {
     /// The collision model.
     pub fn model(&self) -> &ArmCollisionModel {
         &self.model
+    }
+
+    /// The arm's links in a configuration, for the renderer to draw and mask.
+    pub fn robot_capsules(&self, q: &Joints) -> Vec<RobotCapsule> {
+        let f = |v: glam::DVec3| Vec3::new(v.x as f32, v.y as f32, v.z as f32);
+        link_capsules(self.model.arm(), q)
+            .into_iter()
+            .map(|(a, b, r)| RobotCapsule {
+                a_m: f(a),
+                b_m: f(b),
+                radius_m: r as f32,
+            })
+            .collect()
+    }
+
+    /// Moves through `views` in order from home: the joints at each view (None where it was not reached; the arm
+    /// then stays where it was).
+    pub fn move_through(
+        &self,
+        views: &[ToolTipPose],
+        seed: u64,
+    ) -> Result<Vec<(MoveOutcome, Joints)>, PlanError> {
+        let mut joints = HOME_JOINTS;
+        let mut out = Vec::with_capacity(views.len());
+        for (i, view) in views.iter().enumerate() {
+            let outcome = self.move_to(&joints, view, seed.wrapping_add(i as u64))?;
+            if let MoveOutcome::Reached { joints: q, .. } = &outcome {
+                joints = *q;
+            }
+            out.push((outcome, joints));
+        }
+        Ok(out)
     }
 
     /// The joint solution nearest to `current` for a pose, if the pose is reachable.

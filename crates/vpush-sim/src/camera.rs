@@ -150,7 +150,7 @@ pub struct GripperPart {
 }
 
 /// The wrist camera looks past its own gripper: rendered with the scene, its pixels are then masked as
-/// invalid (label [`crate::LABEL_GRIPPER`]), as a real robot's must be. The reference code does the same with
+/// invalid (label [`crate::LABEL_ROBOT`]), as a real robot's must be. The reference code does the same with
 /// its robot's segmentation id (reference-code.md 2.3). Until the arm model lands, the gripper is a few boxes.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]

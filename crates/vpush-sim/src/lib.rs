@@ -37,12 +37,12 @@ pub use camera::{
 pub use catalogue::{catalogue_item, CatalogueItem, YCB_CATALOGUE};
 pub use error::SimError;
 pub use physics::{dropped_objects, settle, PhysicsConfig, SceneWorld, SettleReport};
-pub use render::{apply_noise, Renderer};
+pub use render::{apply_noise, Renderer, RobotCapsule};
 pub use sampling::{sample_scene, SceneSamplerConfig};
-pub use scan::{frame_seed, scan_view, scan_views, ViewRecord};
+pub use scan::{frame_seed, scan_view, scan_view_with_robot, scan_views, ViewRecord};
 pub use scene::{Scene, SceneObject, CONTAINMENT_TOLERANCE_M, OVERLAP_TOLERANCE_M};
 pub use shape::ObjectShape;
 pub use shelf::{
-    ShelfGeometry, StaticPart, FIRST_OBJECT_LABEL, LABEL_BACK_WALL, LABEL_BOARD, LABEL_GRIPPER,
-    LABEL_LEFT_WALL, LABEL_RIGHT_WALL, LABEL_UPPER_BOARD,
+    ShelfGeometry, StaticPart, FIRST_OBJECT_LABEL, LABEL_BACK_WALL, LABEL_BOARD, LABEL_LEFT_WALL,
+    LABEL_RIGHT_WALL, LABEL_ROBOT, LABEL_UPPER_BOARD,
 };

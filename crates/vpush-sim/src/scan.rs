@@ -6,7 +6,7 @@ use std::time::Instant;
 use serde::{Deserialize, Serialize};
 use vpush_map::{information_gain, DepthImage, OccupancyHeightMap};
 
-use crate::{Renderer, SimError, ToolTipPose};
+use crate::{Renderer, RobotCapsule, SimError, ToolTipPose};
 
 /// What one view did.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -49,10 +49,21 @@ pub fn scan_view(
     pose: &ToolTipPose,
     noise_seed: u64,
 ) -> Result<(ViewRecord, DepthImage), SimError> {
+    scan_view_with_robot(renderer, map, pose, &[], noise_seed)
+}
+
+/// [`scan_view`] with the arm's links in the scene (their pixels masked).
+pub fn scan_view_with_robot(
+    renderer: &Renderer,
+    map: &mut OccupancyHeightMap,
+    pose: &ToolTipPose,
+    robot: &[RobotCapsule],
+    noise_seed: u64,
+) -> Result<(ViewRecord, DepthImage), SimError> {
     let world_from_camera = renderer.camera().world_from_camera(pose)?;
     let unknown_before = map.unknown_cell_count();
     let t0 = Instant::now();
-    let image = renderer.capture(&world_from_camera, noise_seed)?;
+    let image = renderer.capture_with_robot(&world_from_camera, robot, noise_seed)?;
     let render_ms = t0.elapsed().as_secs_f64() * 1e3;
     let t1 = Instant::now();
     let stats = map.integrate(&image, renderer.intrinsics(), &world_from_camera)?;

@@ -15,8 +15,8 @@ pub const LABEL_LEFT_WALL: u16 = 3;
 pub const LABEL_RIGHT_WALL: u16 = 4;
 /// Label of the board above the compartment.
 pub const LABEL_UPPER_BOARD: u16 = 5;
-/// Label of the robot's own gripper in label images; such pixels are masked (depth 0).
-pub const LABEL_GRIPPER: u16 = 6;
+/// Label of the robot itself (gripper and links) in label images; such pixels are masked (depth 0).
+pub const LABEL_ROBOT: u16 = 6;
 /// Label of object 0; object `i` has label `FIRST_OBJECT_LABEL + i`.
 pub const FIRST_OBJECT_LABEL: u16 = 16;
 

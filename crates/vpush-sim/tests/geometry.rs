@@ -277,3 +277,52 @@ fn depth_noise_is_off_by_default_and_reproducible_per_seed_when_on() {
     // sigma = 0.5 mm + 2.5 mm/m^2 d^2 over depths of 0.4 to 0.8 m: about 1 to 2 mm.
     assert!(rms > 0.0008 && rms < 0.003, "{rms}");
 }
+
+#[test]
+fn the_arm_in_front_of_the_camera_is_masked_not_mapped() {
+    let scene = one_box(0.0);
+    for backend in [RenderBackend::Raster, RenderBackend::Raycast] {
+        let renderer = Renderer::new(&scene, &camera(backend, 160, 120)).expect("renderer");
+        let pose = renderer
+            .camera()
+            .world_from_camera(&THREE_P_VIEWS[0])
+            .expect("pose");
+        // A 4 cm link 20 cm in front of the camera, across the image centre.
+        let ahead = glam::Vec3::from(pose.translation) + 0.2 * glam::Vec3::Y;
+        let link = vpush_sim::RobotCapsule {
+            a_m: ahead - 0.05 * glam::Vec3::X,
+            b_m: ahead + 0.05 * glam::Vec3::X,
+            radius_m: 0.02,
+        };
+        let clear = renderer.render(&pose).expect("renders");
+        let masked = renderer.render_with_robot(&pose, &[link]).expect("renders");
+        let centre = 60 * 160 + 80;
+        assert_eq!(
+            masked.labels().expect("labels")[centre],
+            vpush_sim::LABEL_ROBOT,
+            "{backend:?}"
+        );
+        assert_eq!(
+            masked.depth_m()[centre],
+            0.0,
+            "{backend:?}: masked pixels carry no depth"
+        );
+        assert!(clear.depth_m()[centre] > 0.0);
+        let hidden = masked
+            .labels()
+            .expect("labels")
+            .iter()
+            .filter(|l| **l == vpush_sim::LABEL_ROBOT)
+            .count();
+        let gripper_only = clear
+            .labels()
+            .expect("labels")
+            .iter()
+            .filter(|l| **l == vpush_sim::LABEL_ROBOT)
+            .count();
+        assert!(
+            hidden > gripper_only + 100,
+            "{backend:?}: {hidden} vs {gripper_only}"
+        );
+    }
+}

@@ -5,7 +5,10 @@ use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
 use vpush_map::{DepthImage, OccupancyHeightMap};
-use vpush_sim::{sample_scene, scan_views, settle, Renderer, Scene, ViewRecord};
+use vpush_plan::{ArmInScene, MoveOutcome};
+use vpush_sim::{
+    frame_seed, sample_scene, scan_view_with_robot, settle, Renderer, Scene, ViewRecord,
+};
 
 use crate::config::VpushConfig;
 
@@ -57,20 +60,51 @@ pub fn prepare_scene(
     })
 }
 
+/// One initial view: how the arm got there, and what it saw.
+pub struct ThreePView {
+    /// How the move ended.
+    pub outcome: MoveOutcome,
+    /// What the view saw, when the arm got there.
+    pub record: Option<ViewRecord>,
+}
+
 /// A scene mapped from the initial views.
 pub struct ThreePRun {
     /// The map after the last view.
     pub map: OccupancyHeightMap,
-    /// One record per view.
-    pub views: Vec<ViewRecord>,
-    /// The depth image of each view.
+    /// One entry per requested view.
+    pub views: Vec<ThreePView>,
+    /// The depth image of each view taken.
     pub images: Vec<DepthImage>,
 }
 
-/// Maps a scene from the configured initial views; noise (when enabled) is seeded from `seed`.
+/// Maps a scene from the configured initial views, moving the arm there from home (views it cannot reach are
+/// skipped and reported); noise (when enabled) is seeded from `seed`.
 pub fn run_three_p(config: &VpushConfig, scene: &Scene, seed: u64) -> Result<ThreePRun> {
     let renderer = Renderer::new(scene, &config.camera)?;
+    let arm = ArmInScene::new(scene, &config.camera, config.env.motion.clone());
     let mut map = OccupancyHeightMap::new(config.map.clone())?;
-    let (views, images) = scan_views(&renderer, &mut map, &config.three_p.views, seed)?;
+    let (mut views, mut images) = (Vec::new(), Vec::new());
+    for (i, (outcome, joints)) in arm
+        .move_through(&config.three_p.views, seed)?
+        .into_iter()
+        .enumerate()
+    {
+        let pose = config.three_p.views[i];
+        let record = if let MoveOutcome::Reached { .. } = outcome {
+            let (record, image) = scan_view_with_robot(
+                &renderer,
+                &mut map,
+                &pose,
+                &arm.robot_capsules(&joints),
+                frame_seed(seed, i),
+            )?;
+            images.push(image);
+            Some(record)
+        } else {
+            None
+        };
+        views.push(ThreePView { outcome, record });
+    }
     Ok(ThreePRun { map, views, images })
 }

@@ -9,7 +9,44 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use vpush_map::{DepthImage, PinholeIntrinsics};
 
-use crate::{CameraConfig, DepthNoiseConfig, RenderBackend, Scene, SimError, LABEL_GRIPPER};
+use crate::{CameraConfig, DepthNoiseConfig, RenderBackend, Scene, SimError, LABEL_ROBOT};
+
+/// A piece of the robot in the world frame (a link of the arm), drawn with the scene and then masked, like the
+/// gripper: the camera cannot measure the shelf through its own arm.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RobotCapsule {
+    /// One end of the axis, world frame, metres.
+    pub a_m: Vec3,
+    /// The other end.
+    pub b_m: Vec3,
+    /// Radius, metres.
+    pub radius_m: f32,
+}
+
+impl RobotCapsule {
+    /// The capsule as a solid the renderers draw: a cylinder over the axis, extended by the radius at both ends
+    /// (it contains the capsule; masking a few more pixels is the safe side).
+    fn primitive(&self) -> Option<primitives::Primitive> {
+        let axis = self.b_m - self.a_m;
+        let length = axis.length();
+        if !(length.is_finite()
+            && self.radius_m.is_finite()
+            && self.radius_m > 0.0
+            && length > 1e-6)
+        {
+            return None;
+        }
+        Some(primitives::Primitive {
+            shape: crate::ObjectShape::Cylinder {
+                radius_m: self.radius_m,
+                height_m: length + 2.0 * self.radius_m,
+            },
+            position_m: 0.5 * (self.a_m + self.b_m),
+            orientation: glam::Quat::from_rotation_arc(Vec3::Z, axis / length),
+            label: LABEL_ROBOT,
+        })
+    }
+}
 
 /// What a backend draws from.
 enum Geometry {
@@ -26,7 +63,7 @@ enum Geometry {
 ///
 /// Depth is metres along the optical axis; pixels that see nothing nearer than `far_m` read 0 with label
 /// [`vpush_map::LABEL_NONE`]. The label image holds the shelf part or object label of each pixel; pixels that
-/// see the robot's own gripper read 0 with label [`LABEL_GRIPPER`].
+/// see the robot's own gripper read 0 with label [`LABEL_ROBOT`].
 pub struct Renderer {
     camera: CameraConfig,
     intrinsics: PinholeIntrinsics,
@@ -76,6 +113,15 @@ impl Renderer {
 
     /// The exact (noise-free) depth and label image from `world_from_camera`.
     pub fn render(&self, world_from_camera: &Affine3A) -> Result<DepthImage, SimError> {
+        self.render_with_robot(world_from_camera, &[])
+    }
+
+    /// [`Self::render`] with the arm's links in the scene; their pixels are masked like the gripper's.
+    pub fn render_with_robot(
+        &self,
+        world_from_camera: &Affine3A,
+        robot: &[RobotCapsule],
+    ) -> Result<DepthImage, SimError> {
         if !world_from_camera.is_finite() {
             return Err(SimError::InvalidPose(
                 "world_from_camera has non-finite entries".into(),
@@ -85,25 +131,46 @@ impl Renderer {
         let n = k.pixel_count();
         let (mut depth, mut labels) = (vec![0.0f32; n], vec![0u16; n]);
         let (near, far) = (self.camera.near_m, self.camera.far_m);
+        let robot: Vec<primitives::Primitive> =
+            robot.iter().filter_map(RobotCapsule::primitive).collect();
         match &self.geometry {
-            Geometry::Triangles { world, camera } => raster::rasterise(
-                [world, camera],
-                k,
-                near,
-                far,
-                world_from_camera,
-                &mut depth,
-                &mut labels,
-            ),
+            Geometry::Triangles { world, camera } => {
+                // The links move with the arm: triangulated per frame, in the camera frame with the gripper.
+                let mut moving = Vec::new();
+                let moving_triangles: &[([Vec3; 3], u16)] = if robot.is_empty() {
+                    camera
+                } else {
+                    moving.extend_from_slice(camera);
+                    let camera_from_world = world_from_camera.inverse();
+                    for p in &robot {
+                        primitives::triangulate(
+                            &p.transformed(&camera_from_world),
+                            16,
+                            &mut moving,
+                        );
+                    }
+                    &moving
+                };
+                raster::rasterise(
+                    [world, moving_triangles],
+                    k,
+                    near,
+                    far,
+                    world_from_camera,
+                    &mut depth,
+                    &mut labels,
+                )
+            }
             Geometry::Shapes(shapes) => {
-                let gripper: Vec<_> = self
+                let mut moving: Vec<_> = self
                     .gripper_in_camera
                     .iter()
                     .map(|p| p.transformed(world_from_camera))
                     .collect();
-                let gripper = raycast::placed_shapes(&gripper);
+                moving.extend(robot);
+                let moving = raycast::placed_shapes(&moving);
                 raycast::raycast(
-                    [shapes, &gripper],
+                    [shapes, &moving],
                     k,
                     near,
                     far,
@@ -113,9 +180,9 @@ impl Renderer {
                 )
             }
         }
-        // The robot cannot measure the scene through its own gripper.
+        // The robot cannot measure the scene through its own gripper and arm.
         for (d, l) in depth.iter_mut().zip(&labels) {
-            if *l == LABEL_GRIPPER {
+            if *l == LABEL_ROBOT {
                 *d = 0.0;
             }
         }
@@ -129,7 +196,17 @@ impl Renderer {
         world_from_camera: &Affine3A,
         frame_seed: u64,
     ) -> Result<DepthImage, SimError> {
-        let mut image = self.render(world_from_camera)?;
+        self.capture_with_robot(world_from_camera, &[], frame_seed)
+    }
+
+    /// [`Self::capture`] with the arm's links in the scene.
+    pub fn capture_with_robot(
+        &self,
+        world_from_camera: &Affine3A,
+        robot: &[RobotCapsule],
+        frame_seed: u64,
+    ) -> Result<DepthImage, SimError> {
+        let mut image = self.render_with_robot(world_from_camera, robot)?;
         if self.camera.noise.enabled {
             apply_noise(&mut image, &self.camera.noise, frame_seed);
         }

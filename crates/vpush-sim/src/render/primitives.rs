@@ -2,7 +2,7 @@
 
 use glam::{Affine3A, Quat, Vec3};
 
-use crate::{CameraConfig, ObjectShape, Scene, LABEL_GRIPPER};
+use crate::{CameraConfig, ObjectShape, Scene, LABEL_ROBOT};
 
 /// A labelled solid: the shelf's static boxes and every object.
 #[derive(Clone, Copy, Debug)]
@@ -46,7 +46,7 @@ pub(crate) fn gripper_primitives(camera: &CameraConfig) -> Vec<Primitive> {
                 },
                 position_m: Vec3::from(part.centre_m),
                 orientation: Quat::IDENTITY,
-                label: LABEL_GRIPPER,
+                label: LABEL_ROBOT,
             }
             .transformed(&camera_from_tool)
         })

@@ -6,13 +6,13 @@ use std::time::Instant;
 use anyhow::{Context, Result};
 use clap::Args;
 use serde::Serialize;
-use vpush_arm::{Joints, HOME_JOINTS};
+use vpush_arm::Joints;
 use vpush_map::{export, StateCounts, UnknownRegion};
-use vpush_plan::{ArmInScene, MoveOutcome};
+use vpush_plan::MoveOutcome;
 use vpush_sim::ViewRecord;
 
 use crate::config::VpushConfig;
-use crate::pipeline::{prepare_scene, run_three_p};
+use crate::pipeline::{prepare_scene, run_three_p, ThreePRun};
 use crate::GIT_REV;
 
 /// Arguments of `vpush map`.
@@ -52,44 +52,37 @@ struct MapReport<'a> {
     total_ms: f64,
 }
 
-/// A view as the report gives it: what it saw, and how the arm got there.
+/// A view as the report gives it: how the arm got there, and what it saw.
 #[derive(Serialize)]
 struct ViewReport<'a> {
-    #[serde(flatten)]
-    record: &'a ViewRecord,
     /// The arm reached the pose from the previous view without a collision.
     reachable: bool,
     /// The joint solution, radians, when reachable.
     joints: Option<Joints>,
     /// Why not, otherwise.
     unreachable_because: Option<String>,
+    #[serde(flatten)]
+    record: Option<&'a ViewRecord>,
 }
 
-/// Moves the arm through the views in order from home, recording each joint solution.
-fn arm_through_views<'a>(
-    config: &VpushConfig,
-    scene: &vpush_sim::Scene,
-    views: &'a [ViewRecord],
-) -> Result<Vec<ViewReport<'a>>> {
-    let arm = ArmInScene::new(scene, &config.camera, config.env.motion.clone());
-    let mut joints = HOME_JOINTS;
-    let mut out = Vec::with_capacity(views.len());
-    for (i, record) in views.iter().enumerate() {
-        let (reachable, solution, why) = match arm.move_to(&joints, &record.pose, i as u64)? {
-            MoveOutcome::Reached { joints: q, .. } => {
-                joints = q;
-                (true, Some(q), None)
+fn view_reports(run: &ThreePRun) -> Vec<ViewReport<'_>> {
+    run.views
+        .iter()
+        .map(|v| {
+            let (reachable, joints, why) = match &v.outcome {
+                MoveOutcome::Reached { joints, .. } => (true, Some(*joints), None),
+                MoveOutcome::Unreachable(why) | MoveOutcome::Collision(why) => {
+                    (false, None, Some(why.clone()))
+                }
+            };
+            ViewReport {
+                reachable,
+                joints,
+                unreachable_because: why,
+                record: v.record.as_ref(),
             }
-            MoveOutcome::Unreachable(why) | MoveOutcome::Collision(why) => (false, None, Some(why)),
-        };
-        out.push(ViewReport {
-            record,
-            reachable,
-            joints: solution,
-            unreachable_because: why,
-        });
-    }
-    Ok(out)
+        })
+        .collect()
 }
 
 /// Runs the main job.
@@ -114,7 +107,7 @@ pub fn run(args: &MapArgs) -> Result<()> {
         entropy: map.entropy(),
         state_counts: map.state_counts(),
         largest_unknown_region: map.largest_unknown_region(),
-        views: arm_through_views(&config, &prepared.scene, &run.views)?,
+        views: view_reports(&run),
         scene_ms: prepared.prepare_ms,
         total_ms,
     };
@@ -144,15 +137,18 @@ pub fn run(args: &MapArgs) -> Result<()> {
         run.views.len(),
         GIT_REV
     );
-    for (i, v) in run.views.iter().enumerate() {
-        println!(
-            "  view {i}: h(M) {:.4}  coverage {:5.1} %  IG {:.4}  render {:6.2} ms  integrate {:6.2} ms",
-            v.entropy,
-            100.0 * v.coverage,
-            v.ig,
-            v.render_ms,
-            v.integrate_ms
-        );
+    for (i, view) in run.views.iter().enumerate() {
+        match &view.record {
+            Some(v) => println!(
+                "  view {i}: h(M) {:.4}  coverage {:5.1} %  IG {:.4}  render {:6.2} ms  integrate {:6.2} ms",
+                v.entropy,
+                100.0 * v.coverage,
+                v.ig,
+                v.render_ms,
+                v.integrate_ms
+            ),
+            None => println!("  view {i}: not taken, the arm cannot get there ({:?})", view.outcome),
+        }
     }
     let target = map.unknown_target_m();
     println!(
