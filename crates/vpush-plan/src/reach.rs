@@ -1,7 +1,7 @@
 //! The arm in a scene: whether a tool-tip pose is a viewpoint the UR5 can take (inverse kinematics within the
 //! limits, no collision at the goal), and the collision-free motion there.
 
-use glam::{DAffine3, DQuat, DVec3, Vec3};
+use glam::{DAffine3, DVec3, Vec3};
 use parry3d::math::Pose;
 use parry3d::shape::SharedShape;
 use serde::{Deserialize, Serialize};
@@ -19,13 +19,8 @@ const CAMERA_HOUSING_M: [f32; 3] = [0.042, 0.042, 0.023];
 /// `world_from_tip` of a tool-tip pose in f64 (the orientation convention of [`ToolTipPose::rotation`]).
 pub fn world_from_tip(pose: &ToolTipPose) -> Result<DAffine3, PlanError> {
     pose.world_from_tool()?;
-    let rotation =
-        DQuat::from_rotation_z(std::f64::consts::PI + f64::from(pose.yaw_deg).to_radians())
-            * DQuat::from_rotation_x(
-                std::f64::consts::FRAC_PI_2 + f64::from(pose.pitch_deg).to_radians(),
-            );
     Ok(DAffine3::from_rotation_translation(
-        rotation,
+        pose.rotation_f64(),
         DVec3::new(
             f64::from(pose.x_m),
             f64::from(pose.y_m),

@@ -1,6 +1,6 @@
 //! The wrist camera: tool-tip poses, the camera mounting, and the camera's configuration.
 
-use std::f32::consts::{FRAC_PI_2, PI};
+use std::f32::consts::PI;
 
 use glam::{Affine3A, Quat, Vec3};
 use serde::{Deserialize, Serialize};
@@ -41,10 +41,18 @@ impl ToolTipPose {
 
     /// World rotation of the tool frame.
     pub fn rotation(&self) -> Quat {
+        // The same as `rotation_f64`, in the f32 the renderer uses.
+        Quat::from_rotation_z(PI + self.yaw_deg.to_radians())
+            * Quat::from_rotation_x(std::f32::consts::FRAC_PI_2 + self.pitch_deg.to_radians())
+    }
+
+    /// World rotation of the tool frame in double precision (for inverse kinematics).
+    pub fn rotation_f64(&self) -> glam::DQuat {
+        use std::f64::consts::{FRAC_PI_2, PI};
         // PyBullet's euler (roll, pitch, yaw) = init_ori + (pitch, 0, yaw) with init_ori = (pi/2, 0, pi),
         // applied as Rz(yaw) * Ry * Rx(roll).
-        Quat::from_rotation_z(PI + self.yaw_deg.to_radians())
-            * Quat::from_rotation_x(FRAC_PI_2 + self.pitch_deg.to_radians())
+        glam::DQuat::from_rotation_z(PI + f64::from(self.yaw_deg).to_radians())
+            * glam::DQuat::from_rotation_x(FRAC_PI_2 + f64::from(self.pitch_deg).to_radians())
     }
 
     /// `world_from_tool`, or an error for non-finite values.

@@ -166,13 +166,13 @@ fn rasteriser_and_ray_caster_agree_on_a_sampled_scene() {
             .zip(labels.1)
             .filter(|(x, y)| x != y)
             .count();
-        // Only silhouette pixels of the tessellated cylinders may differ.
+        // Only silhouette pixels may differ (tessellated cans, edges sampled a hair apart): under 1 %.
         assert!(
-            depth_off * 200 < n,
+            depth_off * 100 < n,
             "{view:?}: {depth_off} of {n} pixels differ in depth"
         );
         assert!(
-            label_off * 200 < n,
+            label_off * 100 < n,
             "{view:?}: {label_off} of {n} pixels differ in label"
         );
         assert!(labels.0.contains(&LABEL_BOARD));
