@@ -202,7 +202,7 @@ impl Scene {
             let [y0, y1] = self.shelf.interior_y_m;
             if min.x < x0 - t || max.x > x1 + t || min.y < y0 - t || max.y > y1 + t {
                 return Err(SimError::InvalidScene(format!(
-                    "{} at ({:.3}, {:.3}) reaches outside the shelf interior x [{x0}, {x1}], y [{y0}, {y1}]",
+                    "{} at ({:.3}, {:.3}) reaches outside the shelf interior x [{x0:.3}, {x1:.3}], y [{y0:.3}, {y1:.3}]",
                     describe(i),
                     object.position_m[0],
                     object.position_m[1]
@@ -210,7 +210,7 @@ impl Scene {
             }
             if min.z < self.shelf.board_top_z_m - t || max.z > self.shelf.ceiling_z_m() + t {
                 return Err(SimError::InvalidScene(format!(
-                    "{} spans z [{:.3}, {:.3}], outside the compartment z [{}, {}] (below the board or through the board above)",
+                    "{} spans z [{:.3}, {:.3}], outside the compartment z [{:.3}, {:.3}] (below the board or through the board above)",
                     describe(i),
                     min.z,
                     max.z,
