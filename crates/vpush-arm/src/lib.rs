@@ -6,6 +6,8 @@
 //! with shortcutting). The reference code teleports joints after an unchecked IK; here a camera pose is a
 //! viewpoint only if the arm reaches it without hitting the shelf or the objects.
 
+#![warn(missing_docs)]
+
 mod collision;
 mod error;
 mod kinematics;

@@ -24,6 +24,8 @@
 //! # Ok::<(), vpush_map::MapError>(())
 //! ```
 
+#![warn(missing_docs)]
+
 mod canvas;
 mod config;
 mod depth_image;

@@ -6,6 +6,8 @@
 //! ([`ViewpointPlanner`]: [`RandomPlanner`], [`Rse`], [`Gmc`]) and the paired evaluation harness
 //! ([`evaluate`]) with standard errors and paired t-tests ([`stats`]).
 
+#![warn(missing_docs)]
+
 mod action;
 mod env;
 mod error;

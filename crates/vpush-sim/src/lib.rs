@@ -19,6 +19,8 @@
 //! # Ok::<(), vpush_sim::SimError>(())
 //! ```
 
+#![warn(missing_docs)]
+
 mod camera;
 mod catalogue;
 mod error;
