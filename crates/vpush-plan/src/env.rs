@@ -264,7 +264,6 @@ impl ViewEnv {
         let arm = ArmInScene::new(scene, &self.camera, self.config.motion.clone());
         let mut map = OccupancyHeightMap::new(self.map_config.clone())?;
         // 3P with the arm: each view is taken where the arm got to, with its links masked.
-        let mut joints = HOME_JOINTS;
         for (i, (outcome, q)) in arm
             .move_through(&self.views_3p, seed)?
             .into_iter()
@@ -278,10 +277,11 @@ impl ViewEnv {
                     &arm.robot_capsules(&q),
                     frame_seed(seed, i),
                 )?;
-                joints = q;
             }
         }
         let entropy_3p = map.entropy();
+        // As in the reference, the arm goes back home after 3P, and the episode starts there.
+        let joints = HOME_JOINTS;
         self.episode = Some(Episode {
             renderer,
             arm,
