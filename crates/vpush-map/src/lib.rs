@@ -28,6 +28,7 @@
 
 mod canvas;
 mod config;
+mod dataset;
 mod depth_image;
 mod error;
 pub mod export;
@@ -40,6 +41,7 @@ mod region;
 
 pub use canvas::{ramp, Canvas, Colour, TURBO, VIRIDIS};
 pub use config::{HeightUpdate, MapConfig};
+pub use dataset::{DatasetHeader, DatasetReader, DatasetWriter, MapSnapshot, DATASET_MAGIC};
 pub use depth_image::{DepthImage, LABEL_NONE};
 pub use error::MapError;
 pub use grid::{CellRect, GridGeometry};

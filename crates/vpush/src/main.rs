@@ -25,6 +25,8 @@ enum Command {
     Scene(commands::scene::SceneArgs),
     /// 3P coverage over many scenes, optionally at several resolutions, as JSON.
     Survey(commands::survey::SurveyArgs),
+    /// Record training data: maps from episodes, sharded by seed range.
+    Dataset(commands::dataset::DatasetArgs),
     /// The UR5: reachability of the action space, collision checks, timings.
     Arm(commands::arm::ArmArgs),
     /// Compare viewpoint planners on the same scenes: entropy reduction, views, planning time, t-tests.
@@ -39,6 +41,7 @@ fn main() {
         Command::Survey(args) => commands::survey::run(args),
         Command::Eval(args) => commands::eval::run(args),
         Command::Arm(args) => commands::arm::run(args),
+        Command::Dataset(args) => commands::dataset::run(args),
     };
     if let Err(error) = result {
         eprintln!("vpush: error: {error:#}");

@@ -189,3 +189,46 @@ fn scene_prints_a_scene_that_loads_back() {
     let n = value["objects"].as_array().map_or(0, Vec::len);
     assert!((8..=10).contains(&n), "{n}");
 }
+
+#[test]
+fn dataset_maps_writes_a_readable_deterministic_shard() {
+    let dir = temp_dir("dataset");
+    let config = small_config(&dir);
+    let mut bytes = Vec::new();
+    for run in ["a", "b"] {
+        let out = dir.join(run);
+        let output = vpush(&[
+            "dataset",
+            "maps",
+            "--episodes",
+            "4",
+            "--steps",
+            "2",
+            "--shard",
+            "1/2",
+            "--planners",
+            "random,rse",
+            "--config",
+            config.to_str().expect("utf-8"),
+            "--out",
+            out.to_str().expect("utf-8"),
+        ]);
+        assert!(
+            output.status.success(),
+            "{}",
+            String::from_utf8_lossy(&output.stderr)
+        );
+        bytes.push(std::fs::read(out.join("maps-001-of-002.vpmaps")).expect("shard written"));
+    }
+    assert!(bytes[0] == bytes[1], "the same seeds give the same file");
+    let mut reader = vpush_map::DatasetReader::new(bytes[0].as_slice()).expect("opens");
+    assert_eq!(reader.header().seeds, [2, 4]);
+    let mut records = Vec::new();
+    while let Some(r) = reader.next_record().expect("reads") {
+        records.push((r.seed, r.step));
+    }
+    assert_eq!(
+        records,
+        vec![(2, 0), (2, 1), (2, 2), (3, 0), (3, 1), (3, 2)]
+    );
+}

@@ -1,6 +1,7 @@
 //! One module per subcommand.
 
 pub mod arm;
+pub mod dataset;
 pub mod eval;
 pub mod map;
 pub mod scene;

@@ -1,0 +1,337 @@
+//! A compact on-disk format for map snapshots, the training data of learned map encoders.
+//!
+//! A file is the magic `VPMAPDS1`, a little-endian `u32` header length, the header as JSON ([`DatasetHeader`]:
+//! the grid of the stored crop, the layers, the seeds, the producer's configuration and git revision), then
+//! records. A record is the episode seed (`u64`), the step (`u16`) and two layers over the crop, row-major:
+//! occupancy as `u8` (0 = never observed, else 1 + round(254 p)) and height above the board as `u16`
+//! millimetres (`u16::MAX` = never observed). One 390 x 195 board interior takes 228 kB.
+
+use std::io::{Read, Write};
+
+use serde::{Deserialize, Serialize};
+
+use crate::{CellRect, MapError, OccupancyHeightMap};
+
+/// The file's magic bytes.
+pub const DATASET_MAGIC: &[u8; 8] = b"VPMAPDS1";
+
+/// Everything a reader needs to interpret the records, and where they came from.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct DatasetHeader {
+    /// Format name and version.
+    pub format: String,
+    /// Rows of the stored crop (along world y).
+    pub rows: usize,
+    /// Columns of the stored crop (along world x).
+    pub cols: usize,
+    /// Cell edge, metres.
+    pub cell_size_m: f32,
+    /// World x of the crop's left edge, metres.
+    pub x_min_m: f32,
+    /// World y of the crop's front edge, metres.
+    pub y_min_m: f32,
+    /// The layers of each record, in order.
+    pub layers: Vec<String>,
+    /// Episode seeds covered, `[start, end)`.
+    pub seeds: [u64; 2],
+    /// What produced the maps (planner names, steps per episode, ...), free-form.
+    pub source: serde_json::Value,
+    /// The producer's git revision.
+    pub git_rev: String,
+}
+
+impl DatasetHeader {
+    /// The header for crops of a map's evaluation region.
+    pub fn for_region(
+        map: &OccupancyHeightMap,
+        seeds: [u64; 2],
+        source: serde_json::Value,
+        git_rev: &str,
+    ) -> Self {
+        let r = map.evaluation_region();
+        let g = map.grid();
+        Self {
+            format: "vpush-maps/1".into(),
+            rows: r.row_end - r.row_begin,
+            cols: r.col_end - r.col_begin,
+            cell_size_m: g.cell_size_m,
+            x_min_m: g.x_min_m + r.col_begin as f32 * g.cell_size_m,
+            y_min_m: g.y_min_m + r.row_begin as f32 * g.cell_size_m,
+            layers: vec!["occupancy_u8".into(), "height_mm_u16".into()],
+            seeds,
+            source,
+            git_rev: git_rev.into(),
+        }
+    }
+
+    fn cells(&self) -> usize {
+        self.rows * self.cols
+    }
+}
+
+/// One stored map.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct MapSnapshot {
+    /// The episode's seed.
+    pub seed: u64,
+    /// The step within the episode (0 = after 3P).
+    pub step: u16,
+    /// Occupancy per cell: 0 never observed, else 1 + round(254 p).
+    pub occupancy: Vec<u8>,
+    /// Height above the board per cell, millimetres; `u16::MAX` never observed.
+    pub height_mm: Vec<u16>,
+}
+
+impl MapSnapshot {
+    /// The evaluation region of a map.
+    pub fn of_region(map: &OccupancyHeightMap, seed: u64, step: u16) -> Self {
+        let r: CellRect = map.evaluation_region();
+        let n = r.cell_count();
+        let (mut occupancy, mut height_mm) = (Vec::with_capacity(n), Vec::with_capacity(n));
+        for row in r.row_begin..r.row_end {
+            for col in r.col_begin..r.col_end {
+                let i = map.grid().index(row, col);
+                if map.observation_counts()[i] == 0 {
+                    occupancy.push(0);
+                    height_mm.push(u16::MAX);
+                } else {
+                    occupancy
+                        .push(1 + (254.0 * map.probability_at(i)).round().clamp(0.0, 254.0) as u8);
+                    let h = map.height_m()[i];
+                    height_mm.push(if h.is_finite() {
+                        (h * 1000.0).round().clamp(0.0, 65534.0) as u16
+                    } else {
+                        u16::MAX
+                    });
+                }
+            }
+        }
+        Self {
+            seed,
+            step,
+            occupancy,
+            height_mm,
+        }
+    }
+
+    /// The occupancy probability of a cell, or `None` where never observed.
+    pub fn probability(&self, index: usize) -> Option<f32> {
+        match self.occupancy.get(index).copied() {
+            None | Some(0) => None,
+            Some(v) => Some(f32::from(v - 1) / 254.0),
+        }
+    }
+}
+
+fn io(e: std::io::Error) -> MapError {
+    MapError::Io {
+        path: "dataset".into(),
+        message: e.to_string(),
+    }
+}
+
+/// Writes a dataset file.
+pub struct DatasetWriter<W: Write> {
+    out: W,
+    header: DatasetHeader,
+    records: usize,
+}
+
+impl<W: Write> DatasetWriter<W> {
+    /// Starts a file with its header.
+    pub fn new(mut out: W, header: DatasetHeader) -> Result<Self, MapError> {
+        let json =
+            serde_json::to_vec(&header).map_err(|e| MapError::InvalidConfig(e.to_string()))?;
+        let len = u32::try_from(json.len())
+            .map_err(|_| MapError::InvalidConfig("header too large".into()))?;
+        out.write_all(DATASET_MAGIC).map_err(io)?;
+        out.write_all(&len.to_le_bytes()).map_err(io)?;
+        out.write_all(&json).map_err(io)?;
+        Ok(Self {
+            out,
+            header,
+            records: 0,
+        })
+    }
+
+    /// Appends a snapshot; its layers must match the header's crop.
+    pub fn write(&mut self, snapshot: &MapSnapshot) -> Result<(), MapError> {
+        let n = self.header.cells();
+        if snapshot.occupancy.len() != n || snapshot.height_mm.len() != n {
+            return Err(MapError::InvalidConfig(format!(
+                "snapshot has {} and {} cells, the header's crop {n}",
+                snapshot.occupancy.len(),
+                snapshot.height_mm.len()
+            )));
+        }
+        self.out
+            .write_all(&snapshot.seed.to_le_bytes())
+            .map_err(io)?;
+        self.out
+            .write_all(&snapshot.step.to_le_bytes())
+            .map_err(io)?;
+        self.out.write_all(&snapshot.occupancy).map_err(io)?;
+        let heights: Vec<u8> = snapshot
+            .height_mm
+            .iter()
+            .flat_map(|h| h.to_le_bytes())
+            .collect();
+        self.out.write_all(&heights).map_err(io)?;
+        self.records += 1;
+        Ok(())
+    }
+
+    /// Flushes and returns the number of records written.
+    pub fn finish(mut self) -> Result<usize, MapError> {
+        self.out.flush().map_err(io)?;
+        Ok(self.records)
+    }
+}
+
+/// Reads a dataset file record by record.
+pub struct DatasetReader<R: Read> {
+    input: R,
+    header: DatasetHeader,
+}
+
+impl<R: Read> DatasetReader<R> {
+    /// Opens a file: checks the magic and parses the header.
+    pub fn new(mut input: R) -> Result<Self, MapError> {
+        let mut magic = [0u8; 8];
+        input.read_exact(&mut magic).map_err(io)?;
+        if &magic != DATASET_MAGIC {
+            return Err(MapError::InvalidConfig(
+                "not a vpush map dataset (bad magic)".into(),
+            ));
+        }
+        let mut len = [0u8; 4];
+        input.read_exact(&mut len).map_err(io)?;
+        let len = u32::from_le_bytes(len) as usize;
+        if len > 16 << 20 {
+            return Err(MapError::InvalidConfig(format!(
+                "header of {len} bytes is not plausible"
+            )));
+        }
+        let mut json = vec![0u8; len];
+        input.read_exact(&mut json).map_err(io)?;
+        let header: DatasetHeader = serde_json::from_slice(&json)
+            .map_err(|e| MapError::InvalidConfig(format!("dataset header: {e}")))?;
+        if header.rows == 0 || header.cols == 0 || header.cells() > 1 << 26 {
+            return Err(MapError::InvalidConfig(
+                "dataset header has an empty or implausible crop".into(),
+            ));
+        }
+        Ok(Self { input, header })
+    }
+
+    /// The header.
+    pub fn header(&self) -> &DatasetHeader {
+        &self.header
+    }
+
+    /// The next record, `None` at a clean end of file; a truncated record is an error.
+    pub fn next_record(&mut self) -> Result<Option<MapSnapshot>, MapError> {
+        let mut head = [0u8; 10];
+        let mut got = 0;
+        while got < head.len() {
+            let k = self.input.read(&mut head[got..]).map_err(io)?;
+            if k == 0 {
+                return if got == 0 {
+                    Ok(None)
+                } else {
+                    Err(MapError::InvalidConfig("truncated record".into()))
+                };
+            }
+            got += k;
+        }
+        let seed = u64::from_le_bytes([
+            head[0], head[1], head[2], head[3], head[4], head[5], head[6], head[7],
+        ]);
+        let step = u16::from_le_bytes([head[8], head[9]]);
+        let n = self.header.cells();
+        let mut occupancy = vec![0u8; n];
+        let mut heights = vec![0u8; 2 * n];
+        let truncated = |_| MapError::InvalidConfig("truncated record".into());
+        self.input.read_exact(&mut occupancy).map_err(truncated)?;
+        self.input.read_exact(&mut heights).map_err(truncated)?;
+        let height_mm = heights
+            .chunks_exact(2)
+            .map(|b| u16::from_le_bytes([b[0], b[1]]))
+            .collect();
+        Ok(Some(MapSnapshot {
+            seed,
+            step,
+            occupancy,
+            height_mm,
+        }))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::MapConfig;
+
+    fn sample_map() -> OccupancyHeightMap {
+        let mut map = OccupancyHeightMap::new(MapConfig::default()).expect("map");
+        let r = map.evaluation_region();
+        for col in r.col_begin..r.col_begin + 50 {
+            let i = map.grid().index(r.row_begin + 3, col);
+            map.observe_cell(i, 0.123, 17);
+            let j = map.grid().index(r.row_begin + 4, col);
+            map.observe_cell(j, 0.0, 1);
+        }
+        map
+    }
+
+    #[test]
+    fn snapshots_round_trip_through_a_file() {
+        let map = sample_map();
+        let header = DatasetHeader::for_region(
+            &map,
+            [10, 12],
+            serde_json::json!({"planner": "random"}),
+            "abc",
+        );
+        let a = MapSnapshot::of_region(&map, 10, 0);
+        let b = MapSnapshot::of_region(
+            &OccupancyHeightMap::new(MapConfig::default()).expect("map"),
+            11,
+            3,
+        );
+        let mut writer = DatasetWriter::new(Vec::new(), header.clone()).expect("header");
+        writer.write(&a).expect("a");
+        writer.write(&b).expect("b");
+        let bytes = {
+            let DatasetWriter { out, .. } = writer;
+            out
+        };
+        let mut reader = DatasetReader::new(bytes.as_slice()).expect("opens");
+        assert_eq!(reader.header(), &header);
+        assert_eq!(reader.next_record().expect("reads"), Some(a.clone()));
+        assert_eq!(reader.next_record().expect("reads"), Some(b));
+        assert_eq!(reader.next_record().expect("clean end"), None);
+        // A hit is p = 0.70, a miss 0.40; heights to the millimetre.
+        let i = 3 * header.cols;
+        assert!((a.probability(i).expect("observed") - 0.7006).abs() < 0.004);
+        assert_eq!(a.height_mm[i], 123);
+        assert!((a.probability(i + header.cols).expect("observed") - 0.401).abs() < 0.004);
+        assert_eq!(a.probability(0), None);
+        assert_eq!(a.height_mm[0], u16::MAX);
+    }
+
+    #[test]
+    fn bad_magic_and_truncated_records_are_errors() {
+        assert!(DatasetReader::new(&b"NOTMAPS1\0\0\0\0"[..]).is_err());
+        let map = sample_map();
+        let header = DatasetHeader::for_region(&map, [0, 1], serde_json::Value::Null, "abc");
+        let mut writer = DatasetWriter::new(Vec::new(), header).expect("header");
+        writer
+            .write(&MapSnapshot::of_region(&map, 0, 0))
+            .expect("write");
+        let DatasetWriter { out: mut bytes, .. } = writer;
+        bytes.truncate(bytes.len() - 100);
+        let mut reader = DatasetReader::new(bytes.as_slice()).expect("header is intact");
+        assert!(reader.next_record().is_err());
+    }
+}

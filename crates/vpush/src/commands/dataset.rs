@@ -1,0 +1,224 @@
+//! `vpush dataset maps`: maps recorded from episodes (random actions, and other planners for variety), sharded by
+//! seed range, in the compact `vpush-maps/1` format.
+
+use std::io::BufWriter;
+use std::path::PathBuf;
+
+use anyhow::{bail, Context, Result};
+use clap::{Args, Subcommand};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+use serde_json::json;
+use vpush_map::{DatasetHeader, DatasetWriter, MapSnapshot, OccupancyHeightMap};
+use vpush_plan::{make_planner, sample_candidates, ArmInScene, PlanContext, ViewEnv};
+use vpush_sim::sample_scene;
+
+use crate::config::VpushConfig;
+use crate::GIT_REV;
+
+/// `vpush dataset ...`.
+#[derive(Debug, Args)]
+pub struct DatasetArgs {
+    #[command(subcommand)]
+    command: DatasetCommand,
+}
+
+#[derive(Debug, Subcommand)]
+enum DatasetCommand {
+    /// Record maps from episodes into a shard file.
+    Maps(MapsArgs),
+}
+
+/// Arguments of `vpush dataset maps`.
+#[derive(Debug, Args)]
+pub struct MapsArgs {
+    /// Episodes in the whole dataset (over all shards).
+    #[arg(long, default_value_t = 100)]
+    pub episodes: u64,
+    /// Seed of the first episode. Keep training seeds apart from the evaluation's (which start at 1000000).
+    #[arg(long, default_value_t = 0)]
+    pub seed_start: u64,
+    /// This process's shard, as i/n: it records the i-th of n contiguous seed ranges.
+    #[arg(long, default_value = "0/1")]
+    pub shard: String,
+    /// Steps per episode after 3P (a map is recorded after 3P and after every step).
+    #[arg(long, default_value_t = 10)]
+    pub steps: usize,
+    /// Who acts, cycled over episodes: `random` (uniform random actions), `rse`, `gmc`.
+    #[arg(long, value_delimiter = ',', default_value = "random")]
+    pub planners: Vec<String>,
+    /// TOML configuration over the embedded defaults.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Output directory.
+    #[arg(long, default_value = "out/dataset")]
+    pub out: PathBuf,
+}
+
+/// The seed range `[start, end)` of shard `index` of `count` over `episodes` seeds from `seed_start`.
+pub fn shard_range(seed_start: u64, episodes: u64, index: u64, count: u64) -> [u64; 2] {
+    let lo = seed_start + episodes * index / count;
+    let hi = seed_start + episodes * (index + 1) / count;
+    [lo, hi]
+}
+
+fn parse_shard(text: &str) -> Result<(u64, u64)> {
+    let (i, n) = text
+        .split_once('/')
+        .with_context(|| format!("--shard '{text}' is not i/n"))?;
+    let (i, n): (u64, u64) = (i.trim().parse()?, n.trim().parse()?);
+    if n == 0 || i >= n {
+        bail!("--shard {i}/{n}: need 0 <= i < n");
+    }
+    Ok((i, n))
+}
+
+/// Runs `vpush dataset ...`.
+pub fn run(args: &DatasetArgs) -> Result<()> {
+    match &args.command {
+        DatasetCommand::Maps(maps) => run_maps(maps),
+    }
+}
+
+fn run_maps(args: &MapsArgs) -> Result<()> {
+    let config = VpushConfig::load(args.config.as_deref())?;
+    let (index, count) = parse_shard(&args.shard)?;
+    if args.planners.is_empty() || args.steps > u16::MAX as usize {
+        bail!("need at least one planner and fewer than 65536 steps");
+    }
+    for name in args.planners.iter().filter(|n| n.as_str() != "random") {
+        make_planner(name, &config.eval.gain)?;
+    }
+    let seeds = shard_range(args.seed_start, args.episodes, index, count);
+    let mut env_config = config.env.clone();
+    env_config.termination.min_steps = usize::MAX;
+    env_config.termination.max_steps = args.steps.max(1);
+    let map_for_header = OccupancyHeightMap::new(config.map.clone())?;
+    let source = json!({"planners": args.planners, "steps": args.steps, "shard": [index, count], "episodes": args.episodes, "config": config});
+    let header = DatasetHeader::for_region(&map_for_header, seeds, source, GIT_REV);
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("cannot create {}", args.out.display()))?;
+    let path = args
+        .out
+        .join(format!("maps-{index:03}-of-{count:03}.vpmaps"));
+    let partial = path.with_extension("partial");
+    let file = std::fs::File::create(&partial)
+        .with_context(|| format!("cannot create {}", partial.display()))?;
+    let mut writer = DatasetWriter::new(BufWriter::new(file), header)?;
+    let t0 = std::time::Instant::now();
+    let all: Vec<u64> = (seeds[0]..seeds[1]).collect();
+    // Episodes in parallel, written in seed order, a batch at a time to bound memory.
+    for batch in all.chunks(8) {
+        let episodes = batch
+            .par_iter()
+            .map(|&seed| -> Result<Vec<MapSnapshot>> {
+                let planner =
+                    &args.planners[((seed - args.seed_start) as usize) % args.planners.len()];
+                record_episode(&config, &env_config, seed, planner, args.steps)
+            })
+            .collect::<Result<Vec<_>>>()?;
+        for snapshot in episodes.iter().flatten() {
+            writer.write(snapshot)?;
+        }
+    }
+    let records = writer.finish()?;
+    std::fs::rename(&partial, &path).with_context(|| format!("cannot write {}", path.display()))?;
+    println!(
+        "{}",
+        serde_json::to_string_pretty(&json!({
+            "file": path.display().to_string(),
+            "seeds": seeds,
+            "records": records,
+            "bytes": std::fs::metadata(&path).map(|m| m.len()).unwrap_or(0),
+            "wall_s": t0.elapsed().as_secs_f64(),
+            "git_rev": GIT_REV,
+        }))?
+    );
+    Ok(())
+}
+
+fn record_episode(
+    config: &VpushConfig,
+    env_config: &vpush_plan::EnvConfig,
+    seed: u64,
+    planner_name: &str,
+    steps: usize,
+) -> Result<Vec<MapSnapshot>> {
+    let scene = sample_scene(seed, &config.shelf, &config.scene, &config.physics)?;
+    let mut env = ViewEnv::new(
+        env_config.clone(),
+        config.camera.clone(),
+        config.map.clone(),
+        config.three_p.views.clone(),
+    )?;
+    env.reset(&scene, seed)?;
+    let snapshot = |env: &ViewEnv, step: usize| -> Result<MapSnapshot> {
+        let map = env.map().context("environment lost its map")?;
+        Ok(MapSnapshot::of_region(map, seed, step as u16))
+    };
+    let mut out = vec![snapshot(&env, 0)?];
+    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x0DA7_A5E7);
+    let (mut planner, candidates) = if planner_name == "random" {
+        (None, Vec::new())
+    } else {
+        let arm = ArmInScene::new(&scene, &config.camera, env_config.motion.clone());
+        let candidates = sample_candidates(
+            config.eval.candidates,
+            seed,
+            &env_config.action_space,
+            &config.camera,
+            &config.eval.gain,
+            &arm,
+        )?;
+        let mut p = make_planner(planner_name, &config.eval.gain)?;
+        p.reset(seed);
+        (Some(p), candidates)
+    };
+    let mut visited = vec![false; candidates.len()];
+    for step in 1..=steps {
+        let action: [f32; 5] = match planner.as_mut() {
+            None => std::array::from_fn(|_| rng.random_range(-1.0f32..=1.0)),
+            Some(p) => {
+                let (map, current) = (env.map().context("no map")?, env.pose().context("no pose")?);
+                let context = PlanContext {
+                    map,
+                    current: &current,
+                    camera: env.camera(),
+                    candidates: &candidates,
+                    visited: &visited,
+                    step,
+                };
+                let planned = p.plan(&context)?;
+                if let Some(i) = planned.candidate {
+                    visited[i] = true;
+                }
+                env.config().action_space.to_action(&planned.pose)
+            }
+        };
+        let result = env.step(&action)?;
+        out.push(snapshot(&env, step)?);
+        if result.terminated || result.truncated {
+            break;
+        }
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn shards_cover_the_seed_range_once() {
+        let mut covered = Vec::new();
+        for i in 0..7 {
+            let [lo, hi] = shard_range(100, 50, i, 7);
+            covered.extend(lo..hi);
+        }
+        assert_eq!(covered, (100..150).collect::<Vec<_>>());
+        assert!(parse_shard("3/2").is_err());
+        assert!(parse_shard("1/0").is_err());
+        assert_eq!(parse_shard("1/4").expect("valid"), (1, 4));
+    }
+}
