@@ -81,6 +81,37 @@ impl EpisodeOutcome {
     }
 }
 
+/// Asks a planner for the next view of the environment's episode and marks the chosen candidate visited.
+pub fn plan_next(
+    env: &ViewEnv,
+    planner: &mut dyn ViewpointPlanner,
+    candidates: &[Candidate],
+    visited: &mut [bool],
+    step: usize,
+) -> Result<crate::PlannedView, PlanError> {
+    let (map, current) = match (env.map(), env.pose()) {
+        (Some(m), Some(p)) => (m, p),
+        _ => {
+            return Err(PlanError::State(
+                "the environment has no episode; call reset".into(),
+            ))
+        }
+    };
+    let context = PlanContext {
+        map,
+        current: &current,
+        camera: env.camera(),
+        candidates,
+        visited,
+        step,
+    };
+    let planned = planner.plan(&context)?;
+    if let Some(v) = planned.candidate.and_then(|i| visited.get_mut(i)) {
+        *v = true;
+    }
+    Ok(planned)
+}
+
 /// Runs one planner for `views` views on a scene.
 pub fn run_episode(
     env: &mut ViewEnv,
@@ -104,26 +135,9 @@ pub fn run_episode(
         poses: Vec::new(),
     };
     for step in 0..views {
-        let (map, current) = match (env.map(), env.pose()) {
-            (Some(m), Some(p)) => (m, p),
-            _ => return Err(PlanError::State("environment lost its episode".into())),
-        };
-        let context = PlanContext {
-            map,
-            current: &current,
-            camera: env.camera(),
-            candidates,
-            visited: &visited,
-            step,
-        };
         let t0 = Instant::now();
-        let planned = planner.plan(&context)?;
+        let planned = plan_next(env, planner, candidates, &mut visited, step)?;
         outcome.plan_ms.push(t0.elapsed().as_secs_f64() * 1e3);
-        if let Some(i) = planned.candidate {
-            if let Some(v) = visited.get_mut(i) {
-                *v = true;
-            }
-        }
         let action = env.config().action_space.to_action(&planned.pose);
         let result = env.step(&action)?;
         outcome.views += 1;

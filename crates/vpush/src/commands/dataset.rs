@@ -11,7 +11,7 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde_json::json;
 use vpush_map::{DatasetHeader, DatasetWriter, MapSnapshot, OccupancyHeightMap};
-use vpush_plan::{make_planner, sample_candidates, ArmInScene, PlanContext, ViewEnv};
+use vpush_plan::{make_planner, plan_next, sample_candidates, ArmInScene, ViewEnv};
 use vpush_sim::sample_scene;
 
 use crate::config::VpushConfig;
@@ -180,19 +180,7 @@ fn record_episode(
         let action: [f32; 5] = match planner.as_mut() {
             None => std::array::from_fn(|_| rng.random_range(-1.0f32..=1.0)),
             Some(p) => {
-                let (map, current) = (env.map().context("no map")?, env.pose().context("no pose")?);
-                let context = PlanContext {
-                    map,
-                    current: &current,
-                    camera: env.camera(),
-                    candidates: &candidates,
-                    visited: &visited,
-                    step,
-                };
-                let planned = p.plan(&context)?;
-                if let Some(i) = planned.candidate {
-                    visited[i] = true;
-                }
+                let planned = plan_next(&env, p.as_mut(), &candidates, &mut visited, step)?;
                 env.config().action_space.to_action(&planned.pose)
             }
         };
