@@ -46,16 +46,34 @@ impl FrameScratch {
         }
     }
 
-    #[inline]
-    fn touch(&mut self, index: usize, z: f32, label: u16) {
-        let top = &mut self.top_z[index];
-        if *top == f32::NEG_INFINITY {
-            self.touched.push(index as u32);
-        }
-        if z > *top {
-            *top = z;
-            self.top_label[index] = label;
-        }
+    /// Applies touches: the two halves of the grid in parallel, each scanning every list in order.
+    fn apply_touches(&mut self, lists: &[&[CellTouch]]) {
+        let mid = self.top_z.len() / 2;
+        let (z_lo, z_hi) = self.top_z.split_at_mut(mid);
+        let (l_lo, l_hi) = self.top_label.split_at_mut(mid);
+        let apply = |top_z: &mut [f32], top_label: &mut [u16], begin: usize| {
+            let end = begin + top_z.len();
+            let mut touched = Vec::new();
+            for touch in lists.iter().flat_map(|l| l.iter()) {
+                let index = touch.index as usize;
+                if index < begin || index >= end {
+                    continue;
+                }
+                let top = &mut top_z[index - begin];
+                if *top == f32::NEG_INFINITY {
+                    touched.push(touch.index);
+                }
+                if touch.z > *top {
+                    *top = touch.z;
+                    top_label[index - begin] = touch.label;
+                }
+            }
+            touched
+        };
+        let (a, b) = rayon::join(|| apply(z_lo, l_lo, 0), || apply(z_hi, l_hi, mid));
+        self.touched.clear();
+        self.touched.extend(a);
+        self.touched.extend(b);
     }
 }
 
@@ -169,14 +187,29 @@ impl OccupancyHeightMap {
         stats.invalid_pixels = w * h - stats.valid_pixels;
 
         // 2. Each point touches the cell it falls in (this is what marks vertical faces, whose footprints have
-        //    no area seen from above).
-        for i in 0..w * h {
-            let p = scratch.points[i];
-            if let Some((row, col)) = self.grid.cell_of(p.x, p.y) {
-                stats.points_in_map += 1;
-                scratch.touch(self.grid.index(row, col), p.z, label_of(i));
-            }
-        }
+        //    no area seen from above); collected per band of rows in parallel, applied in step 4.
+        let grid = self.grid;
+        let point_bands: Vec<Vec<CellTouch>> = scratch
+            .points
+            .par_chunks(FOOTPRINT_BAND_ROWS * w)
+            .enumerate()
+            .map(|(band, chunk)| {
+                let first = band * FOOTPRINT_BAND_ROWS * w;
+                let mut out = Vec::with_capacity(chunk.len());
+                for (k, p) in chunk.iter().enumerate() {
+                    if let Some((row, col)) = grid.cell_of(p.x, p.y) {
+                        out.push(CellTouch {
+                            index: grid.index(row, col) as u32,
+                            z: p.z,
+                            label: label_of(first + k),
+                        });
+                    }
+                }
+                out
+            })
+            .collect();
+        stats.points_in_map = point_bands.iter().map(Vec::len).sum();
+        let mut footprint_bands: Vec<Vec<CellTouch>> = Vec::new();
 
         // 3. Pixel footprints, in parallel bands of rows; the cells they cover are merged afterwards.
         if self.config.surface_fill {
@@ -220,7 +253,7 @@ impl OccupancyHeightMap {
                     0.0,
                 )),
             };
-            let bands: Vec<Vec<CellTouch>> = (0..h.div_ceil(FOOTPRINT_BAND_ROWS))
+            footprint_bands = (0..h.div_ceil(FOOTPRINT_BAND_ROWS))
                 .into_par_iter()
                 .map(|band| {
                     let rows =
@@ -234,10 +267,15 @@ impl OccupancyHeightMap {
                     out
                 })
                 .collect();
-            for touch in bands.iter().flatten() {
-                scratch.touch(touch.index as usize, touch.z, touch.label);
-            }
         }
+        // Every touch of this frame, in a fixed order (points, then footprints, band by band): the highest z of a
+        // cell wins, the first on a tie, whichever thread applies it.
+        let lists: Vec<&[CellTouch]> = point_bands
+            .iter()
+            .chain(&footprint_bands)
+            .map(Vec::as_slice)
+            .collect();
+        scratch.apply_touches(&lists);
 
         // 4. One update per observed cell.
         let board = self.config.board_top_z_m;
