@@ -24,14 +24,14 @@ fn planners(c: &mut Criterion) {
     let mut map = OccupancyHeightMap::new(MapConfig::default()).expect("map");
     scan_views(&renderer, &mut map, &THREE_P_VIEWS, 7).expect("3P");
     let eval = EvalConfig::default();
-    let proxy = vpush_plan::ArmInScene::new(&scene, &camera, Default::default());
+    let arm = vpush_plan::ArmInScene::new(&scene, &camera, Default::default());
     let candidates = sample_candidates(
         eval.candidates,
         7,
         &ActionSpace::default(),
         &camera,
         &eval.gain,
-        &proxy,
+        &arm,
     )
     .expect("candidates");
     let visited = vec![false; candidates.len()];

@@ -60,14 +60,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let renderer = Renderer::new(&scene, &camera)?;
         let mut map = OccupancyHeightMap::new(MapConfig::default())?;
         scan_views(&renderer, &mut map, &THREE_P_VIEWS, seed)?;
-        let proxy = vpush_plan::ArmInScene::new(&scene, &camera, Default::default());
+        let arm = vpush_plan::ArmInScene::new(&scene, &camera, Default::default());
         let candidates = sample_candidates(
             eval.candidates,
             seed,
             &ActionSpace::default(),
             &camera,
             &eval.gain,
-            &proxy,
+            &arm,
         )?;
         let rays: Vec<_> = candidates.iter().map(|c| &c.rays).collect();
         let scores = score_views(&map, &rays, &eval.gain, false);

@@ -237,14 +237,14 @@ pub fn evaluate(
         .par_iter()
         .map(|&seed| -> Result<Vec<EpisodeOutcome>, PlanError> {
             let scene = (setup.scene_for)(seed)?;
-            let proxy = crate::ArmInScene::new(&scene, &setup.camera, env_config.motion.clone());
+            let arm = crate::ArmInScene::new(&scene, &setup.camera, env_config.motion.clone());
             let candidates = sample_candidates(
                 setup.eval.candidates,
                 seed,
                 &env_config.action_space,
                 &setup.camera,
                 &setup.eval.gain,
-                &proxy,
+                &arm,
             )?;
             let mut env = ViewEnv::new(
                 env_config.clone(),

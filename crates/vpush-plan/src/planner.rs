@@ -92,24 +92,24 @@ pub(crate) fn open_candidates(context: &PlanContext<'_>) -> Vec<usize> {
         .collect()
 }
 
-/// Distance from the current camera to a candidate's camera: the motion cost, used to break ties.
-pub(crate) fn motion_cost(context: &PlanContext<'_>, candidate: &Candidate) -> f32 {
-    let here = context
-        .camera
-        .world_from_camera(context.current)
-        .map(|p| glam::Vec3::from(p.translation));
-    here.map_or(f32::INFINITY, |h| h.distance(candidate.rays.origin))
-}
-
 /// The best open candidate by a score (higher is better; ties to the lower motion cost, then the lower index).
 pub(crate) fn best_by(
     context: &PlanContext<'_>,
     open: &[usize],
     scores: &[f32],
 ) -> Result<PlannedView, PlanError> {
+    // Ties go to the smaller motion cost: the distance from the current camera to the candidate's.
+    let here = context
+        .camera
+        .world_from_camera(context.current)
+        .map(|p| glam::Vec3::from(p.translation));
+    let motion_cost = |c: &Candidate| {
+        here.as_ref()
+            .map_or(f32::INFINITY, |h| h.distance(c.rays.origin))
+    };
     let mut best: Option<(usize, f32, f32)> = None;
     for (k, &i) in open.iter().enumerate() {
-        let (s, c) = (scores[k], motion_cost(context, &context.candidates[i]));
+        let (s, c) = (scores[k], motion_cost(&context.candidates[i]));
         let better = match best {
             None => true,
             Some((_, bs, bc)) => s > bs || (s == bs && c < bc),

@@ -65,8 +65,11 @@ impl ViewpointPlanner for Gmc {
     fn plan(&mut self, context: &PlanContext<'_>) -> Result<PlannedView, PlanError> {
         let open = open_candidates(context);
         let rays: Vec<_> = open.iter().map(|&i| &context.candidates[i].rays).collect();
-        let scores = score_views(context.map, &rays, &self.gain, true);
-        let sets: Vec<Vec<u32>> = scores.iter().map(|s| s.covered.clone()).collect();
+        let mut scores = score_views(context.map, &rays, &self.gain, true);
+        let sets: Vec<Vec<u32>> = scores
+            .iter_mut()
+            .map(|s| std::mem::take(&mut s.covered))
+            .collect();
         let cover = greedy_max_coverage(&sets, context.map.grid().cell_count());
         let local_sum: f32 = scores.iter().map(|s| s.revealed).sum();
         let cover_sum: usize = cover.iter().sum();
