@@ -42,6 +42,7 @@ fn planners(c: &mut Criterion) {
         candidates: &candidates,
         visited: &visited,
         step: 0,
+        observation: None,
     };
     let mut group = c.benchmark_group("plan_step");
     let mut boxed: Vec<Box<dyn ViewpointPlanner>> = vec![

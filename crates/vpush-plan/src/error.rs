@@ -17,6 +17,9 @@ pub enum PlanError {
     /// From the simulator.
     #[error(transparent)]
     Sim(#[from] vpush_sim::SimError),
+    /// A planner failed (a learned planner's network, for example).
+    #[error("planner: {0}")]
+    Planner(String),
     /// From the map.
     #[error(transparent)]
     Map(#[from] vpush_map::MapError),

@@ -104,6 +104,7 @@ pub fn plan_next(
         candidates,
         visited,
         step,
+        observation: env.observation().ok(),
     };
     let planned = planner.plan(&context)?;
     if let Some(v) = planned.candidate.and_then(|i| visited.get_mut(i)) {
@@ -202,7 +203,8 @@ pub struct EvalReport {
 
 /// What the harness needs besides the planners.
 pub struct EvalSetup<'a> {
-    /// The environment's configuration (its termination is overridden to run exactly `views` views).
+    /// The environment's configuration (its termination applies to a planner that stops by itself; the others
+    /// run a fixed number of views).
     pub env: EnvConfig,
     /// The camera.
     pub camera: CameraConfig,
@@ -216,58 +218,88 @@ pub struct EvalSetup<'a> {
     pub scene_for: &'a (dyn Fn(u64) -> Result<Scene, PlanError> + Sync),
     /// Called after each scene (for a progress bar).
     pub on_scene_done: &'a (dyn Fn() + Sync),
+    /// Planners by name; `None` is [`make_planner`] (the baselines).
+    pub make_planner: Option<&'a PlannerFactory<'a>>,
 }
 
+/// The factory of planners by name: the baselines of [`make_planner`]; a binary with learned planners passes its
+/// own through [`EvalSetup::make_planner`].
+pub type PlannerFactory<'a> =
+    dyn Fn(&str) -> Result<Box<dyn ViewpointPlanner>, PlanError> + Sync + 'a;
+
 /// Runs every planner on every scene (scenes in parallel) and summarises.
+///
+/// A planner that [stops by itself](ViewpointPlanner::stops_itself) runs first on each scene under the
+/// environment's termination rule (at most `termination.max_steps` views); every other planner then takes as
+/// many views as it did on that scene. Without one, every planner takes `eval.views` views.
 pub fn evaluate(
     setup: &EvalSetup<'_>,
     planners: &[&str],
     seeds: &[u64],
 ) -> Result<EvalReport, PlanError> {
-    for name in planners {
-        make_planner(name, &setup.eval.gain)?;
+    let baselines = |name: &str| make_planner(name, &setup.eval.gain);
+    let factory: &PlannerFactory<'_> = setup.make_planner.unwrap_or(&baselines);
+    let mut leader = None;
+    for (k, name) in planners.iter().enumerate() {
+        if factory(name)?.stops_itself() && leader.is_none() {
+            leader = Some(k);
+        }
     }
     if setup.eval.views == 0 {
         return Err(PlanError::InvalidConfig("views must be at least 1".into()));
     }
-    let mut env_config = setup.env.clone();
-    env_config.termination.min_steps = usize::MAX;
-    env_config.termination.max_steps = setup.eval.views;
+    let mut fixed_views = setup.env.clone();
+    fixed_views.termination.min_steps = usize::MAX;
     let per_scene: Vec<Vec<EpisodeOutcome>> = seeds
         .par_iter()
         .map(|&seed| -> Result<Vec<EpisodeOutcome>, PlanError> {
             let scene = (setup.scene_for)(seed)?;
-            let arm = crate::ArmInScene::new(&scene, &setup.camera, env_config.motion.clone());
+            let arm = crate::ArmInScene::new(&scene, &setup.camera, setup.env.motion.clone());
             let candidates = sample_candidates(
                 setup.eval.candidates,
                 seed,
-                &env_config.action_space,
+                &setup.env.action_space,
                 &setup.camera,
                 &setup.eval.gain,
                 &arm,
             )?;
-            let mut env = ViewEnv::new(
-                env_config.clone(),
-                setup.camera.clone(),
-                setup.map.clone(),
-                setup.views_3p.clone(),
-            )?;
-            let outcomes = planners
-                .iter()
-                .map(|name| {
-                    let mut planner = make_planner(name, &setup.eval.gain)?;
-                    run_episode(
+            let env_with = |config: EnvConfig| {
+                ViewEnv::new(
+                    config,
+                    setup.camera.clone(),
+                    setup.map.clone(),
+                    setup.views_3p.clone(),
+                )
+            };
+            let mut outcomes: Vec<Option<EpisodeOutcome>> = vec![None; planners.len()];
+            let mut views = setup.eval.views;
+            if let Some(k) = leader {
+                let mut env = env_with(setup.env.clone())?;
+                let mut planner = factory(planners[k])?;
+                let max = setup.env.termination.max_steps;
+                let outcome =
+                    run_episode(&mut env, &scene, seed, planner.as_mut(), &candidates, max)?;
+                views = outcome.views.max(1);
+                outcomes[k] = Some(outcome);
+            }
+            let mut config = fixed_views.clone();
+            config.termination.max_steps = views;
+            let mut env = env_with(config)?;
+            for (k, name) in planners.iter().enumerate() {
+                if outcomes[k].is_none() {
+                    let mut planner = factory(name)?;
+                    outcomes[k] = Some(run_episode(
                         &mut env,
                         &scene,
                         seed,
                         planner.as_mut(),
                         &candidates,
-                        setup.eval.views,
-                    )
-                })
-                .collect::<Result<Vec<_>, PlanError>>()?;
+                        views,
+                    )?);
+                }
+            }
             (setup.on_scene_done)();
-            Ok(outcomes)
+            Ok(outcomes.into_iter().flatten().collect())
         })
         .collect::<Result<_, _>>()?;
     let methods: Vec<MethodSummary> = planners

@@ -26,7 +26,7 @@ pub use env::{
 pub use error::PlanError;
 pub use eval::{
     evaluate, make_planner, plan_next, run_episode, EpisodeOutcome, EvalConfig, EvalReport,
-    EvalSetup, MethodSummary, PairComparison, PLANNER_NAMES,
+    EvalSetup, MethodSummary, PairComparison, PlannerFactory, PLANNER_NAMES,
 };
 pub use gain::{score_view, score_views, GainConfig, ViewRays, ViewScore};
 pub use planner::{sample_candidates, Candidate, PlanContext, PlannedView, ViewpointPlanner};

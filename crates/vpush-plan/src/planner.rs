@@ -63,6 +63,8 @@ pub struct PlanContext<'a> {
     pub visited: &'a [bool],
     /// Views planned so far in this episode.
     pub step: usize,
+    /// The environment's observation (what a learned policy acts on), when an environment runs the episode.
+    pub observation: Option<[f32; crate::OBSERVATION_LEN]>,
 }
 
 /// A planner's choice.
@@ -81,6 +83,12 @@ pub trait ViewpointPlanner: Send {
     /// Called before each episode with the episode's seed; planners with randomness reseed here, so an episode
     /// is reproducible on its own.
     fn reset(&mut self, _seed: u64) {}
+    /// Whether the planner's episodes end by the environment's termination rule rather than after a fixed
+    /// number of views. The evaluation runs such a planner first on each scene and gives every other planner
+    /// its number of views there (the paper's protocol for its agent).
+    fn stops_itself(&self) -> bool {
+        false
+    }
     /// The next view.
     fn plan(&mut self, context: &PlanContext<'_>) -> Result<PlannedView, PlanError>;
 }

@@ -146,6 +146,7 @@ fn evaluation_is_deterministic_per_seed() {
         },
         scene_for: &scene_for,
         on_scene_done: &on_done,
+        make_planner: None,
     };
     let run = || evaluate(&setup, &["random", "rse", "gmc"], &[5, 6]).expect("evaluates");
     let (a, b) = (run(), run());

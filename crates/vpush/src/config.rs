@@ -46,6 +46,8 @@ pub struct VpushConfig {
     pub env: EnvConfig,
     /// Planner evaluation: views per episode, candidate views, probe rays.
     pub eval: EvalConfig,
+    /// Training of the learned viewpoint planner (TQC and its schedule).
+    pub train: vpush_learn::AgentTrainConfig,
 }
 
 impl VpushConfig {
@@ -78,6 +80,7 @@ impl VpushConfig {
             );
         }
         self.env.action_space.validate()?;
+        self.train.validate()?;
         if self.eval.views == 0 || self.eval.candidates == 0 {
             bail!("eval.views and eval.candidates must be at least 1");
         }

@@ -31,6 +31,8 @@ enum Command {
     Arm(commands::arm::ArmArgs),
     /// Compare viewpoint planners on the same scenes: entropy reduction, views, planning time, t-tests.
     Eval(commands::eval::EvalArgs),
+    /// Train the learned planner: the VAE map encoder, then the TQC agent.
+    Train(commands::train::TrainArgs),
 }
 
 fn main() {
@@ -42,6 +44,7 @@ fn main() {
         Command::Eval(args) => commands::eval::run(args),
         Command::Arm(args) => commands::arm::run(args),
         Command::Dataset(args) => commands::dataset::run(args),
+        Command::Train(args) => commands::train::run(args),
     };
     if let Err(error) = result {
         eprintln!("vpush: error: {error:#}");

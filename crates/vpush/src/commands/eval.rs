@@ -7,8 +7,9 @@ use anyhow::{bail, Context, Result};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
+use vpush_learn::Learned;
 use vpush_map::Canvas;
-use vpush_plan::{evaluate, EvalReport, EvalSetup, PlanError};
+use vpush_plan::{evaluate, make_planner, EvalReport, EvalSetup, PlanError, ViewpointPlanner};
 use vpush_sim::sample_scene;
 
 use crate::commands::map::write_atomically;
@@ -18,7 +19,8 @@ use crate::GIT_REV;
 /// Arguments of `vpush eval`.
 #[derive(Debug, Args)]
 pub struct EvalArgs {
-    /// Planners, comma-separated (random, rse, gmc).
+    /// Planners, comma-separated (learned, random, rse, gmc). With `learned`, it runs first on each scene until
+    /// the environment's termination rule stops it, and every other planner takes as many views there.
     #[arg(long, value_delimiter = ',', default_value = "random,rse,gmc")]
     pub planners: Vec<String>,
     /// Number of scenes.
@@ -33,6 +35,9 @@ pub struct EvalArgs {
     /// TOML configuration over the embedded defaults.
     #[arg(long)]
     pub config: Option<PathBuf>,
+    /// The learned planner's model directory (`learned.json`, `actor.safetensors`, `vae.safetensors`).
+    #[arg(long, default_value = "models/learned")]
+    pub model: PathBuf,
     /// Output directory.
     #[arg(long, default_value = "out/eval")]
     pub out: PathBuf,
@@ -73,6 +78,24 @@ pub fn run(args: &EvalArgs) -> Result<()> {
         )?)
     };
     let on_scene_done = || bar.inc(1);
+    let learned = if args.planners.iter().any(|p| p == "learned") {
+        Some(
+            Learned::load(&args.model, config.env.action_space.clone()).with_context(|| {
+                format!(
+                    "cannot load the learned planner from {} (train one with `vpush train agent`)",
+                    args.model.display()
+                )
+            })?,
+        )
+    } else {
+        None
+    };
+    let factory = |name: &str| -> Result<Box<dyn ViewpointPlanner>, PlanError> {
+        match (name, &learned) {
+            ("learned", Some(model)) => Ok(Box::new(model.clone())),
+            _ => make_planner(name, &config.eval.gain),
+        }
+    };
     let setup = EvalSetup {
         env: config.env.clone(),
         camera: config.camera.clone(),
@@ -81,6 +104,7 @@ pub fn run(args: &EvalArgs) -> Result<()> {
         eval: config.eval.clone(),
         scene_for: &scene_for,
         on_scene_done: &on_scene_done,
+        make_planner: Some(&factory),
     };
     let names: Vec<&str> = args.planners.iter().map(String::as_str).collect();
     let t0 = std::time::Instant::now();

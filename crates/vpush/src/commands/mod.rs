@@ -6,3 +6,5 @@ pub mod eval;
 pub mod map;
 pub mod scene;
 pub mod survey;
+pub mod train;
+pub mod train_agent;

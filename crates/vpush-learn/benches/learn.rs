@@ -1,0 +1,92 @@
+//! Hot paths of the learned planner: one TQC update, the actor's action, the VAE's encoding of a map.
+//!
+//! `cargo bench -p vpush-learn --bench learn` (set RAYON_NUM_THREADS=1 to measure the MLP update single-threaded,
+//! as training runs it).
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use vpush_learn::{ReplayBuffer, Tqc, TqcConfig};
+
+const OBS: usize = 43;
+const ACT: usize = 5;
+
+fn filled_buffer() -> ReplayBuffer {
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let mut buffer = ReplayBuffer::new(10_000, OBS, ACT).expect("buffer");
+    for _ in 0..10_000 {
+        let o: Vec<f32> = (0..OBS).map(|_| rng.random_range(-1.0..1.0)).collect();
+        let n: Vec<f32> = (0..OBS).map(|_| rng.random_range(-1.0..1.0)).collect();
+        let a: Vec<f32> = (0..ACT).map(|_| rng.random_range(-1.0..1.0)).collect();
+        buffer
+            .push(
+                &o,
+                &a,
+                rng.random_range(-1.0..1.0),
+                &n,
+                rng.random_bool(0.1),
+            )
+            .expect("push");
+    }
+    buffer
+}
+
+fn tqc(c: &mut Criterion) {
+    let buffer = filled_buffer();
+    let mut agent = Tqc::new(TqcConfig::default(), OBS, ACT, 1).expect("agent");
+    let mut rng = ChaCha8Rng::seed_from_u64(2);
+    let batch = buffer.sample(256, &mut rng).expect("batch");
+    let mut group = c.benchmark_group("tqc");
+    group.sample_size(20);
+    group.bench_function("update_batch256_2x25", |b| {
+        b.iter(|| agent.update(&batch).expect("update"))
+    });
+    let obs: Vec<f32> = batch.obs[..OBS].to_vec();
+    group.bench_function("actor_deterministic_batch1", |b| {
+        b.iter(|| agent.actor().act_deterministic(&obs).expect("act"))
+    });
+    group.finish();
+}
+
+fn learned_planner(c: &mut Criterion) {
+    use std::sync::Arc;
+    use vpush_learn::{map_input::input_from_map, Actor, Learned, Vae, VaeConfig};
+    use vpush_sim::{
+        sample_scene, scan_views, CameraConfig, PhysicsConfig, Renderer, SceneSamplerConfig,
+        ShelfGeometry, THREE_P_VIEWS,
+    };
+    let scene = sample_scene(
+        1,
+        &ShelfGeometry::default(),
+        &SceneSamplerConfig::default(),
+        &PhysicsConfig::default(),
+    )
+    .expect("scene");
+    let renderer = Renderer::new(&scene, &CameraConfig::default()).expect("renderer");
+    let mut map = vpush_map::OccupancyHeightMap::new(vpush_map::MapConfig::default()).expect("map");
+    scan_views(&renderer, &mut map, &THREE_P_VIEWS, 1).expect("3P");
+    let vae = Arc::new(Vae::new(VaeConfig::default(), 1).expect("vae"));
+    let actor = Actor::new(
+        OBS,
+        ACT,
+        &[256, 256, 256],
+        &mut ChaCha8Rng::seed_from_u64(1),
+    )
+    .expect("actor");
+    let learned =
+        Learned::new(actor, vae.clone(), vpush_plan::ActionSpace::default()).expect("planner");
+    let obs = [0.0f32; OBS];
+    let mut group = c.benchmark_group("learned");
+    group.bench_function("map_input", |b| b.iter(|| input_from_map(&map)));
+    let input = input_from_map(&map);
+    group.bench_function("vae_encode_one_map", |b| {
+        b.iter(|| vae.encode_mean(&input).expect("encode"))
+    });
+    group.bench_function("plan_step_encode_and_act", |b| {
+        b.iter(|| learned.action(&map, &obs).expect("act"))
+    });
+    group.finish();
+}
+
+criterion_group!(benches, tqc, learned_planner);
+criterion_main!(benches);

@@ -1,0 +1,105 @@
+//! TQC's distributional target and loss, computed in plain loops.
+//!
+//! The quantile Huber loss over batch x critics x quantiles x target atoms dominates a TQC update when written as
+//! tensor operations (rust-stack-notes: 363-405 ms against 99 ms for 5 critics). Its gradient with respect to the
+//! current quantiles is a single loop, so the update backpropagates `sum(current * gradient)` instead.
+
+/// The pooled target atoms of each sample: the `nets x quantiles` target quantiles sorted ascending with the
+/// `dropped` largest removed (truncation, Kuznetsov et al. 2020). `pooled` is (batch, nets x quantiles)
+/// row-major; the result is (batch, nets x quantiles - dropped).
+pub fn truncated_targets(pooled: &[f32], batch: usize, dropped: usize) -> Vec<f32> {
+    if batch == 0 {
+        return Vec::new();
+    }
+    let width = pooled.len() / batch;
+    let kept = width.saturating_sub(dropped);
+    let mut out = Vec::with_capacity(batch * kept);
+    let mut row = Vec::with_capacity(width);
+    for b in 0..batch {
+        row.clear();
+        row.extend_from_slice(&pooled[b * width..(b + 1) * width]);
+        row.sort_by(f32::total_cmp);
+        out.extend_from_slice(&row[..kept]);
+    }
+    out
+}
+
+/// The quantile Huber loss (kappa = 1) of current quantiles (batch, nets, quantiles) against target atoms
+/// (batch, atoms), averaged over every (sample, net, quantile, atom) as in sb3-contrib, and its gradient with
+/// respect to the current quantiles. Quantile q sits at tau = (q + 0.5) / quantiles.
+pub fn quantile_huber(
+    current: &[f32],
+    targets: &[f32],
+    batch: usize,
+    quantiles: usize,
+) -> (f32, Vec<f32>) {
+    let mut grad = vec![0.0f32; current.len()];
+    if batch == 0 || quantiles == 0 || current.is_empty() || targets.is_empty() {
+        return (0.0, grad);
+    }
+    let per_sample = current.len() / batch;
+    let atoms = targets.len() / batch;
+    let norm = 1.0 / (current.len() * atoms) as f64;
+    let mut loss = 0.0f64;
+    for b in 0..batch {
+        let target = &targets[b * atoms..(b + 1) * atoms];
+        for j in 0..per_sample {
+            let i = b * per_sample + j;
+            let tau = ((j % quantiles) as f32 + 0.5) / quantiles as f32;
+            let c = current[i];
+            let (mut l, mut g) = (0.0f32, 0.0f32);
+            for &t in target {
+                let d = t - c;
+                let weight = if d < 0.0 { 1.0 - tau } else { tau };
+                let a = d.abs();
+                l += weight * if a <= 1.0 { 0.5 * d * d } else { a - 0.5 };
+                g -= weight * d.clamp(-1.0, 1.0);
+            }
+            loss += f64::from(l);
+            grad[i] = (f64::from(g) * norm) as f32;
+        }
+    }
+    ((loss * norm) as f32, grad)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn truncation_drops_the_largest_pooled_atoms_of_each_sample() {
+        // Two samples, two nets of two quantiles pooled: [n0q0, n0q1, n1q0, n1q1].
+        let pooled = [3.0, 1.0, 4.0, 2.0, -1.0, 5.0, 0.0, 9.0];
+        assert_eq!(truncated_targets(&pooled, 2, 2), vec![1.0, 2.0, -1.0, 0.0]);
+    }
+
+    #[test]
+    fn quantile_huber_matches_a_hand_computed_example() {
+        // One sample, one net, two quantiles (tau 0.25 and 0.75), current [0, 2], targets [0.5, 3].
+        // q0 = 0: d = 0.5 (weight 0.25, huber 0.125), d = 3 (weight 0.25, huber 2.5) -> 0.65625
+        // q1 = 2: d = -1.5 (weight 0.25, huber 1.0), d = 1 (weight 0.75, huber 0.5) -> 0.625
+        // mean over 2 x 2 = (0.65625 + 0.625) / 4 = 0.3203125
+        let (loss, grad) = quantile_huber(&[0.0, 2.0], &[0.5, 3.0], 1, 2);
+        assert!((loss - 0.320_312_5).abs() < 1e-6, "{loss}");
+        // dL/dc0 = -(0.25 * 0.5 + 0.25 * 1) / 4 = -0.09375; dL/dc1 = -(0.25 * -1 + 0.75 * 1) / 4 = -0.125
+        assert!((grad[0] + 0.093_75).abs() < 1e-6, "{grad:?}");
+        assert!((grad[1] + 0.125).abs() < 1e-6, "{grad:?}");
+    }
+
+    #[test]
+    fn the_hand_written_gradient_agrees_with_finite_differences() {
+        let current = [0.3, -0.7, 1.9, 0.05, 2.5, -3.0];
+        let targets = [0.1, 1.2, -0.4, 2.2, 0.0, -2.0];
+        let (_, grad) = quantile_huber(&current, &targets, 2, 3);
+        for i in 0..current.len() {
+            let h = 1e-3;
+            let (mut up, mut down) = (current, current);
+            up[i] += h;
+            down[i] -= h;
+            let fd = (quantile_huber(&up, &targets, 2, 3).0
+                - quantile_huber(&down, &targets, 2, 3).0)
+                / (2.0 * h);
+            assert!((fd - grad[i]).abs() < 1e-3, "{i}: {fd} vs {}", grad[i]);
+        }
+    }
+}

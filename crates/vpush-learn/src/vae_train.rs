@@ -1,0 +1,251 @@
+//! Training the VAE on recorded maps: loading `vpush-maps/1` files, a split by episode seed, epochs of Adam,
+//! validation, checkpoints that resume exactly, and a picture of inputs against reconstructions.
+
+use std::io::BufReader;
+use std::path::{Path, PathBuf};
+
+use candle_core::{Device, Tensor};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use vpush_map::{Canvas, DatasetReader};
+
+use crate::map_input::{input_from_snapshot, INPUT_COLS, INPUT_LEN, INPUT_ROWS};
+use crate::noise::{rng_from_tensors, rng_tensors, standard_normal};
+use crate::params::{load_tensors, save_tensors};
+use crate::{Adam, LearnError, Vae, VaeConfig, VaeLoss};
+
+/// Network inputs of recorded maps.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct MapInputs {
+    /// The inputs, [`INPUT_LEN`] values each.
+    pub inputs: Vec<f32>,
+    /// The episode seed of each.
+    pub seeds: Vec<u64>,
+}
+
+impl MapInputs {
+    /// Number of maps.
+    pub fn len(&self) -> usize {
+        self.seeds.len()
+    }
+
+    /// Whether there are none.
+    pub fn is_empty(&self) -> bool {
+        self.seeds.is_empty()
+    }
+
+    /// The input of map `i`.
+    pub fn input(&self, i: usize) -> &[f32] {
+        &self.inputs[i * INPUT_LEN..(i + 1) * INPUT_LEN]
+    }
+}
+
+/// Reads every record of the given dataset files (in order) as network inputs.
+pub fn load_map_inputs(paths: &[PathBuf]) -> Result<MapInputs, LearnError> {
+    let mut out = MapInputs::default();
+    let mut input = vec![0.0; INPUT_LEN];
+    for path in paths {
+        let file = std::fs::File::open(path).map_err(|e| LearnError::io(path, e))?;
+        let mut reader = DatasetReader::new(BufReader::new(file))?;
+        let (rows, cols) = (reader.header().rows, reader.header().cols);
+        while let Some(snapshot) = reader.next_record()? {
+            input_from_snapshot(&snapshot, rows, cols, &mut input);
+            out.inputs.extend_from_slice(&input);
+            out.seeds.push(snapshot.seed);
+        }
+    }
+    if out.is_empty() {
+        return Err(LearnError::Data(
+            "no maps in the given dataset files".into(),
+        ));
+    }
+    Ok(out)
+}
+
+/// Whether an episode seed belongs to the validation split (one in ten, by seed, so no episode is in both).
+pub fn is_validation_seed(seed: u64) -> bool {
+    seed % 10 == 9
+}
+
+/// The VAE, its optimiser and its position in training.
+pub struct VaeTrainer {
+    vae: Vae,
+    adam: Adam,
+    rng: ChaCha8Rng,
+    epoch: usize,
+}
+
+impl VaeTrainer {
+    /// A fresh model and optimiser.
+    pub fn new(config: VaeConfig, seed: u64) -> Result<Self, LearnError> {
+        let vae = Vae::new(config, seed)?;
+        let adam = Adam::new(vae.params(), vae.config().learning_rate)?;
+        Ok(Self {
+            vae,
+            adam,
+            rng: ChaCha8Rng::seed_from_u64(seed ^ 0x5EED_0FAE),
+            epoch: 0,
+        })
+    }
+
+    /// The model.
+    pub fn vae(&self) -> &Vae {
+        &self.vae
+    }
+
+    /// Epochs completed.
+    pub fn epoch(&self) -> usize {
+        self.epoch
+    }
+
+    /// One epoch over the training split in a seeded order; `on_batch(done, total, loss)` after each batch.
+    /// Returns the mean loss.
+    pub fn train_epoch(
+        &mut self,
+        data: &MapInputs,
+        on_batch: &mut dyn FnMut(usize, usize, VaeLoss),
+    ) -> Result<VaeLoss, LearnError> {
+        let mut order: Vec<usize> = (0..data.len())
+            .filter(|&i| !is_validation_seed(data.seeds[i]))
+            .collect();
+        if order.is_empty() {
+            return Err(LearnError::Data("no training maps".into()));
+        }
+        for i in (1..order.len()).rev() {
+            order.swap(i, self.rng.random_range(0..=i));
+        }
+        let batch = self.vae.config().batch;
+        let total = order.len().div_ceil(batch);
+        let mut sum = VaeLoss::default();
+        let mut inputs = Vec::with_capacity(batch * INPUT_LEN);
+        for (k, chunk) in order.chunks(batch).enumerate() {
+            inputs.clear();
+            for &i in chunk {
+                inputs.extend_from_slice(data.input(i));
+            }
+            let noise = standard_normal(&mut self.rng, chunk.len() * self.vae.config().latent);
+            let (loss, parts) = self.vae.loss(&inputs, &noise)?;
+            self.adam.step(&loss.backward()?)?;
+            sum.total += parts.total;
+            sum.bce += parts.bce;
+            sum.kl += parts.kl;
+            on_batch(k + 1, total, parts);
+        }
+        self.epoch += 1;
+        let n = total as f32;
+        Ok(VaeLoss {
+            total: sum.total / n,
+            bce: sum.bce / n,
+            kl: sum.kl / n,
+        })
+    }
+
+    /// Mean loss over the validation split, with the latent mean (no sampling noise), so it is deterministic.
+    pub fn validate(&self, data: &MapInputs) -> Result<VaeLoss, LearnError> {
+        Self::validation_loss(&self.vae, data)
+    }
+
+    /// [`Self::validate`] for any model.
+    pub fn validation_loss(vae: &Vae, data: &MapInputs) -> Result<VaeLoss, LearnError> {
+        let idx: Vec<usize> = (0..data.len())
+            .filter(|&i| is_validation_seed(data.seeds[i]))
+            .collect();
+        if idx.is_empty() {
+            return Err(LearnError::Data(
+                "no validation maps (episode seeds ending in 9)".into(),
+            ));
+        }
+        let batch = vae.config().batch;
+        let mut sum = VaeLoss::default();
+        let mut inputs = Vec::new();
+        for chunk in idx.chunks(batch) {
+            inputs.clear();
+            for &i in chunk {
+                inputs.extend_from_slice(data.input(i));
+            }
+            let noise = vec![0.0; chunk.len() * vae.config().latent];
+            let (_, parts) = vae.loss(&inputs, &noise)?;
+            let w = chunk.len() as f32;
+            sum.total += parts.total * w;
+            sum.bce += parts.bce * w;
+            sum.kl += parts.kl * w;
+        }
+        let n = idx.len() as f32;
+        Ok(VaeLoss {
+            total: sum.total / n,
+            bce: sum.bce / n,
+            kl: sum.kl / n,
+        })
+    }
+
+    /// Writes weights, optimiser, generator and epoch to one file.
+    pub fn save_checkpoint(&self, path: &Path) -> Result<(), LearnError> {
+        let mut tensors = self.vae.params().named_tensors("vae.");
+        tensors.extend(self.adam.named_state("adam.")?);
+        tensors.extend(rng_tensors(&self.rng, "rng.")?);
+        tensors.push((
+            "epoch".into(),
+            Tensor::new(&[self.epoch as i64], &Device::Cpu)?,
+        ));
+        save_tensors(tensors, path)
+    }
+
+    /// Continues from a checkpoint of a trainer with the same configuration.
+    pub fn load_checkpoint(&mut self, path: &Path) -> Result<(), LearnError> {
+        let t = load_tensors(path)?;
+        self.vae.params().assign_from(&t, "vae.", path)?;
+        self.adam.restore(&t, "adam.", path)?;
+        self.rng = rng_from_tensors(&t, "rng.", path)?;
+        let epoch = t
+            .get("epoch")
+            .ok_or_else(|| LearnError::checkpoint(path, "no epoch"))?
+            .to_vec1::<i64>()?;
+        self.epoch = epoch.first().copied().unwrap_or(0).max(0) as usize;
+        Ok(())
+    }
+}
+
+/// A PNG of validation inputs (left) against their reconstructions (right), one pair per row, grey = 0.5
+/// (unknown), black = free, white = occupied.
+pub fn reconstruction_png(
+    vae: &Vae,
+    data: &MapInputs,
+    count: usize,
+    path: &Path,
+) -> Result<(), LearnError> {
+    let idx: Vec<usize> = (0..data.len())
+        .filter(|&i| is_validation_seed(data.seeds[i]))
+        .step_by(37)
+        .take(count.max(1))
+        .collect();
+    let mut inputs = Vec::new();
+    for &i in &idx {
+        inputs.extend_from_slice(data.input(i));
+    }
+    let recon = vae.reconstruct(&inputs)?;
+    let (scale, gap) = (3i64, 6i64);
+    let (w, h) = (INPUT_COLS as i64 * scale, INPUT_ROWS as i64 * scale);
+    let mut canvas = Canvas::new(
+        (2 * w + 3 * gap) as u32,
+        (idx.len() as i64 * (h + gap) + gap + 14) as u32,
+        [255, 255, 255],
+    );
+    canvas.text(gap, 3, "input | reconstruction", 1, [0, 0, 0]);
+    for k in 0..idx.len() {
+        for (side, image) in [&inputs, &recon].into_iter().enumerate() {
+            let x0 = gap + side as i64 * (w + gap);
+            let y0 = 14 + gap + k as i64 * (h + gap);
+            for r in 0..INPUT_ROWS {
+                for c in 0..INPUT_COLS {
+                    let v =
+                        (image[k * INPUT_LEN + r * INPUT_COLS + c].clamp(0.0, 1.0) * 255.0) as u8;
+                    // Map rows grow with y (into the shelf): draw the back of the shelf at the top.
+                    let y = y0 + (INPUT_ROWS - 1 - r) as i64 * scale;
+                    canvas.fill_rect(x0 + c as i64 * scale, y, scale, scale, [v, v, v]);
+                }
+            }
+        }
+    }
+    canvas.save_png(path)?;
+    Ok(())
+}

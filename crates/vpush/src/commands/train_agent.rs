@@ -1,0 +1,386 @@
+//! `vpush train agent`: TQC against the viewpoint environment, with a progress bar, a CSV log, learning-curve
+//! pictures, checkpoints (agent, replay buffer, generators, unfinished episodes) and an exact `--resume`.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::time::Instant;
+
+use anyhow::{bail, Context, Result};
+use clap::Args;
+use serde_json::json;
+use vpush_learn::{
+    AgentTrainer, EpisodeSummary, LearnedManifest, UpdateStats, Vae, VaeEncoder, ACTOR_FILE,
+    MANIFEST_FILE, VAE_FILE,
+};
+use vpush_map::Canvas;
+use vpush_plan::ViewEnv;
+
+use crate::commands::map::write_atomically;
+use crate::commands::train::{load_vae, progress_bar, say};
+use crate::config::VpushConfig;
+use crate::GIT_REV;
+
+/// Arguments of `vpush train agent`.
+#[derive(Debug, Args)]
+pub struct AgentArgs {
+    /// Environment steps in total (overrides `train.steps`).
+    #[arg(long)]
+    pub steps: Option<u64>,
+    /// Environment workers (overrides `train.workers`).
+    #[arg(long)]
+    pub workers: Option<usize>,
+    /// Seed of the weights, the exploration and the minibatches (overrides `train.seed`).
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Directory of the trained VAE (`vae.json` and `vae.safetensors`, as `vpush train vae` writes them).
+    #[arg(long, default_value = "out/vae")]
+    pub vae: PathBuf,
+    /// TOML configuration over the embedded defaults (the shipped model used `configs/train-agent.toml`).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Continue the run in `OUT/checkpoint` exactly where it stopped.
+    #[arg(long)]
+    pub resume: bool,
+    /// Environment steps between checkpoints.
+    #[arg(long, default_value_t = 10_000)]
+    pub checkpoint_every: u64,
+    /// Environment steps per log row.
+    #[arg(long, default_value_t = 1_000)]
+    pub log_every: u64,
+    /// Output directory: `checkpoint/`, `log.csv`, `curves.png`, and the model (`learned.json`,
+    /// `actor.safetensors`, `vae.safetensors`).
+    #[arg(long, default_value = "out/agent")]
+    pub out: PathBuf,
+}
+
+const LOG_HEADER: &str = "env_steps,updates,wall_s,env_steps_per_s,updates_per_s,episodes,mean_return,mean_entropy_reduction_pct,mean_final_entropy,mean_episode_steps,collisions_per_episode,critic_loss,actor_loss,entropy_coef\n";
+
+/// What a log row averages over.
+#[derive(Default)]
+struct Window {
+    episodes: Vec<EpisodeSummary>,
+    updates: Vec<UpdateStats>,
+    started: Option<Instant>,
+    updates_at_start: u64,
+    env_steps_at_start: u64,
+}
+
+fn mean(values: impl Iterator<Item = f64>) -> f64 {
+    let (mut sum, mut n) = (0.0, 0usize);
+    for v in values {
+        sum += v;
+        n += 1;
+    }
+    if n == 0 {
+        f64::NAN
+    } else {
+        sum / n as f64
+    }
+}
+
+fn make_envs(config: &VpushConfig, vae: &Arc<Vae>, workers: usize) -> Result<Vec<ViewEnv>> {
+    (0..workers)
+        .map(|_| -> Result<ViewEnv> {
+            let mut env = ViewEnv::new(
+                config.env.clone(),
+                config.camera.clone(),
+                config.map.clone(),
+                config.three_p.views.clone(),
+            )?
+            .with_scene_sampling(
+                config.shelf.clone(),
+                config.scene.clone(),
+                config.physics.clone(),
+            );
+            env.set_encoder(Box::new(VaeEncoder::new(vae.clone())?));
+            Ok(env)
+        })
+        .collect()
+}
+
+/// Runs `vpush train agent`.
+pub fn run(args: &AgentArgs) -> Result<()> {
+    // candle's matmuls read RAYON_NUM_THREADS on every call: 1 keeps the 256-wide MLP updates on one core,
+    // which is faster than two (rust-stack-notes), while rayon's pool, built first with every core, steps the
+    // environment workers beside them.
+    let cores = std::thread::available_parallelism().map_or(2, |n| n.get());
+    let _ = rayon::ThreadPoolBuilder::new()
+        .num_threads(cores)
+        .build_global();
+    std::env::set_var("RAYON_NUM_THREADS", "1");
+    let mut config = VpushConfig::load(args.config.as_deref())?;
+    if let Some(steps) = args.steps {
+        config.train.steps = steps;
+    }
+    if let Some(workers) = args.workers {
+        config.train.workers = workers;
+    }
+    if let Some(seed) = args.seed {
+        config.train.seed = seed;
+    }
+    config.validate()?;
+    if args.checkpoint_every == 0 || args.log_every == 0 {
+        bail!("--checkpoint-every and --log-every must be positive");
+    }
+    let vae = Arc::new(load_vae(&args.vae)?);
+    let checkpoint = args.out.join("checkpoint");
+    let log_path = args.out.join("log.csv");
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("cannot create {}", args.out.display()))?;
+    let t0 = Instant::now();
+    let (mut trainer, mut log, wall_before) = if args.resume {
+        let saved: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(args.out.join("run.json"))
+                .context("resuming needs OUT/run.json from the interrupted run")?,
+        )?;
+        let config_saved: VpushConfig = serde_json::from_value(saved["config"].clone())
+            .context("run.json holds no valid config")?;
+        if config_saved.train.steps != config.train.steps {
+            eprintln!(
+                "continuing to {} steps (the interrupted run aimed at {})",
+                config.train.steps, config_saved.train.steps
+            );
+        }
+        let steps = config.train.steps;
+        config = config_saved;
+        config.train.steps = steps;
+        let mut trainer =
+            AgentTrainer::resume(&checkpoint, make_envs(&config, &vae, config.train.workers)?)?;
+        trainer.set_total_steps(config.train.steps);
+        let text = std::fs::read_to_string(&log_path).unwrap_or_else(|_| LOG_HEADER.into());
+        // Keep the rows up to the checkpoint; later ones are rewritten by the continued run.
+        let mut kept = String::new();
+        for (i, line) in text.lines().enumerate() {
+            let steps: u64 = line
+                .split(',')
+                .next()
+                .and_then(|v| v.parse().ok())
+                .unwrap_or(0);
+            if i == 0 || steps <= trainer.env_steps() {
+                kept.push_str(line);
+                kept.push('\n');
+            }
+        }
+        let wall_before = saved["wall_s_at_checkpoint"].as_f64().unwrap_or(0.0);
+        eprintln!("resumed at {} environment steps", trainer.env_steps());
+        (trainer, kept, wall_before)
+    } else {
+        let envs = make_envs(&config, &vae, config.train.workers)?;
+        (
+            AgentTrainer::new(config.train.clone(), envs)?,
+            LOG_HEADER.to_string(),
+            0.0,
+        )
+    };
+    let command = std::env::args().collect::<Vec<_>>().join(" ");
+    let run_json = |wall_s: f64, steps: u64| {
+        json!({
+            "config": config,
+            "vae": args.vae.display().to_string(),
+            "git_rev": GIT_REV,
+            "command": command,
+            "wall_s_at_checkpoint": wall_s,
+            "env_steps_at_checkpoint": steps,
+        })
+    };
+    let bar = progress_bar(
+        config.train.steps,
+        "{elapsed_precise} [{bar:30}] {pos}/{len} steps, {per_sec}, eta {eta} {msg}",
+    );
+    bar.set_position(trainer.env_steps());
+    let mut window = Window::default();
+    let mut next_log = (trainer.env_steps() / args.log_every + 1) * args.log_every;
+    let mut next_checkpoint =
+        (trainer.env_steps() / args.checkpoint_every + 1) * args.checkpoint_every;
+    while !trainer.finished() {
+        if window.started.is_none() {
+            window.started = Some(Instant::now());
+            window.updates_at_start = trainer.agent().updates();
+            window.env_steps_at_start = trainer.env_steps();
+        }
+        let report = trainer.iterate()?;
+        window.episodes.extend(report.episodes);
+        window.updates.extend(report.updates);
+        bar.set_position(trainer.env_steps());
+        if trainer.env_steps() >= next_log || trainer.finished() {
+            let row = log_row(&trainer, &window, wall_before + t0.elapsed().as_secs_f64());
+            bar.set_message(row.1.clone());
+            log.push_str(&row.0);
+            window = Window::default();
+            next_log += args.log_every;
+        }
+        if trainer.env_steps() >= next_checkpoint || trainer.finished() {
+            let wall = wall_before + t0.elapsed().as_secs_f64();
+            trainer.save_checkpoint(&checkpoint)?;
+            write_atomically(&log_path, &log)?;
+            write_atomically(
+                &args.out.join("run.json"),
+                &serde_json::to_string_pretty(&run_json(wall, trainer.env_steps()))?,
+            )?;
+            curves_png(&log)?.save_png(&args.out.join("curves.png"))?;
+            say(
+                &bar,
+                format!(
+                    "checkpoint at {} steps ({:.0} s)",
+                    trainer.env_steps(),
+                    wall
+                ),
+            );
+            next_checkpoint += args.checkpoint_every;
+        }
+    }
+    bar.finish_and_clear();
+    let wall_s = wall_before + t0.elapsed().as_secs_f64();
+    write_model(
+        &args.out,
+        &trainer,
+        &vae,
+        &args.vae,
+        json!({
+            "command": command,
+            "seed": config.train.seed,
+            "env_steps": trainer.env_steps(),
+            "updates": trainer.agent().updates(),
+            "wall_s": wall_s,
+            "git_rev": GIT_REV,
+            "config": config,
+        }),
+    )?;
+    println!(
+        "trained {} steps ({} updates) in {:.0} s; wrote {}: {MANIFEST_FILE}, {ACTOR_FILE}, {VAE_FILE}, log.csv, curves.png",
+        trainer.env_steps(),
+        trainer.agent().updates(),
+        wall_s,
+        args.out.display()
+    );
+    Ok(())
+}
+
+fn log_row(trainer: &AgentTrainer, window: &Window, wall_s: f64) -> (String, String) {
+    let elapsed = window
+        .started
+        .map_or(f64::NAN, |t| t.elapsed().as_secs_f64());
+    let updates = trainer.agent().updates() - window.updates_at_start;
+    let env_steps = trainer.env_steps() - window.env_steps_at_start;
+    let e = &window.episodes;
+    let u = &window.updates;
+    let ret = mean(e.iter().map(|x| f64::from(x.episode_return)));
+    let red = mean(e.iter().map(|x| f64::from(x.entropy_reduction_pct())));
+    let mut row = String::new();
+    let _ = writeln!(
+        row,
+        "{},{},{:.1},{:.2},{:.2},{},{:.4},{:.3},{:.4},{:.2},{:.3},{:.5},{:.4},{:.5}",
+        trainer.env_steps(),
+        trainer.agent().updates(),
+        wall_s,
+        env_steps as f64 / elapsed,
+        updates as f64 / elapsed,
+        e.len(),
+        ret,
+        red,
+        mean(e.iter().map(|x| f64::from(x.entropy_final))),
+        mean(e.iter().map(|x| x.steps as f64)),
+        mean(e.iter().map(|x| x.collisions as f64)),
+        mean(u.iter().map(|x| f64::from(x.critic_loss))),
+        mean(u.iter().map(|x| f64::from(x.actor_loss))),
+        trainer.agent().entropy_coef(),
+    );
+    let message = format!(
+        "return {ret:.2}, h(M) reduction {red:.1} %, {:.1} updates/s",
+        updates as f64 / elapsed
+    );
+    (row, message)
+}
+
+/// Learning curves from the log: mean episode return and entropy reduction against environment steps.
+fn curves_png(log: &str) -> Result<Canvas> {
+    let rows: Vec<Vec<f64>> = log
+        .lines()
+        .skip(1)
+        .map(|l| {
+            l.split(',')
+                .map(|v| v.parse().unwrap_or(f64::NAN))
+                .collect()
+        })
+        .filter(|r: &Vec<f64>| r.len() >= 8)
+        .collect();
+    let (w, h) = (720i64, 560i64);
+    let mut canvas = Canvas::new(w as u32, h as u32, [255, 255, 255]);
+    let panels = [
+        (6usize, "mean episode return"),
+        (7usize, "entropy reduction relative to 3P [%]"),
+    ];
+    for (p, (column, title)) in panels.iter().enumerate() {
+        let (x0, y0, pw, ph) = (70i64, 40 + p as i64 * 270, 620i64, 200i64);
+        canvas.text(x0, y0 - 24, title, 1, [0, 0, 0]);
+        let points: Vec<(f64, f64)> = rows
+            .iter()
+            .filter(|r| r[*column].is_finite())
+            .map(|r| (r[0], r[*column]))
+            .collect();
+        canvas.outline_rect(x0, y0, pw, ph, [0, 0, 0]);
+        if points.is_empty() {
+            continue;
+        }
+        let (xmax, lo, hi) = points.iter().fold(
+            (1.0f64, f64::INFINITY, f64::NEG_INFINITY),
+            |(m, lo, hi), (x, y)| (m.max(*x), lo.min(*y), hi.max(*y)),
+        );
+        let (lo, hi) = if hi - lo < 1e-9 {
+            (lo - 1.0, hi + 1.0)
+        } else {
+            (lo, hi)
+        };
+        canvas.text(x0 - 62, y0 - 4, &format!("{hi:.1}"), 1, [0, 0, 0]);
+        canvas.text(x0 - 62, y0 + ph - 4, &format!("{lo:.1}"), 1, [0, 0, 0]);
+        canvas.text(
+            x0 + pw - 90,
+            y0 + ph + 8,
+            &format!("{xmax:.0} steps"),
+            1,
+            [0, 0, 0],
+        );
+        let to_px = |x: f64, y: f64| {
+            (
+                x0 + (x / xmax * (pw - 1) as f64) as i64,
+                y0 + ph - 1 - ((y - lo) / (hi - lo) * (ph - 1) as f64) as i64,
+            )
+        };
+        for pair in points.windows(2) {
+            let (a, b) = (to_px(pair[0].0, pair[0].1), to_px(pair[1].0, pair[1].1));
+            let n = (b.0 - a.0).abs().max((b.1 - a.1).abs()).max(1);
+            for k in 0..=n {
+                let x = a.0 + (b.0 - a.0) * k / n;
+                let y = a.1 + (b.1 - a.1) * k / n;
+                canvas.fill_rect(x, y, 2, 2, [0, 110, 200]);
+            }
+        }
+    }
+    Ok(canvas)
+}
+
+/// Writes the deployable model: the actor's weights, the VAE's weights and the manifest.
+fn write_model(
+    out: &Path,
+    trainer: &AgentTrainer,
+    vae: &Vae,
+    vae_dir: &Path,
+    provenance: serde_json::Value,
+) -> Result<()> {
+    trainer.agent().actor().save(&out.join(ACTOR_FILE))?;
+    vae.save(&out.join(VAE_FILE))?;
+    let vae_meta: serde_json::Value = std::fs::read_to_string(vae_dir.join("vae.json"))
+        .ok()
+        .and_then(|t| serde_json::from_str(&t).ok())
+        .unwrap_or(serde_json::Value::Null);
+    let manifest = LearnedManifest {
+        vae: vae.config().clone(),
+        actor_hidden: trainer.agent().config().hidden.clone(),
+        provenance: json!({"agent": provenance, "vae": vae_meta}),
+    };
+    write_atomically(
+        &out.join(MANIFEST_FILE),
+        &serde_json::to_string_pretty(&manifest)?,
+    )
+}
