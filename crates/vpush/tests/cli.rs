@@ -232,3 +232,106 @@ fn dataset_maps_writes_a_readable_deterministic_shard() {
         vec![(2, 0), (2, 1), (2, 2), (3, 0), (3, 1), (3, 2)]
     );
 }
+
+#[test]
+fn the_learned_planner_trains_and_evaluates_end_to_end() {
+    let dir = temp_dir("learned");
+    let config = dir.join("tiny.toml");
+    std::fs::write(
+        &config,
+        "[camera]\nwidth = 160\nheight = 120\n\n[train]\nworkers = 2\nlearning_starts = 8\nsteps_per_update = 1\n\n[train.tqc]\nhidden = [32, 32]\nbatch = 16\nbuffer = 500\n",
+    )
+    .expect("write config");
+    let path = |p: &Path| p.to_str().expect("utf-8").to_string();
+    let (data, vae, agent, eval) = (
+        dir.join("data"),
+        dir.join("vae"),
+        dir.join("agent"),
+        dir.join("eval"),
+    );
+    let runs: [Vec<String>; 4] = [
+        vec![
+            "dataset".into(),
+            "maps".into(),
+            "--episodes".into(),
+            "10".into(),
+            "--steps".into(),
+            "1".into(),
+            "--config".into(),
+            path(&config),
+            "--out".into(),
+            path(&data),
+        ],
+        vec![
+            "train".into(),
+            "vae".into(),
+            "--data".into(),
+            path(&data),
+            "--epochs".into(),
+            "1".into(),
+            "--out".into(),
+            path(&vae),
+        ],
+        vec![
+            "train".into(),
+            "agent".into(),
+            "--steps".into(),
+            "24".into(),
+            "--vae".into(),
+            path(&vae),
+            "--config".into(),
+            path(&config),
+            "--out".into(),
+            path(&agent),
+        ],
+        vec![
+            "eval".into(),
+            "--planners".into(),
+            "learned,random".into(),
+            "--scenes".into(),
+            "2".into(),
+            "--model".into(),
+            path(&agent),
+            "--config".into(),
+            path(&config),
+            "--out".into(),
+            path(&eval),
+        ],
+    ];
+    for args in &runs {
+        let args: Vec<&str> = args.iter().map(String::as_str).collect();
+        let output = vpush(&args);
+        assert!(
+            output.status.success(),
+            "vpush {}: {}",
+            args.join(" "),
+            String::from_utf8_lossy(&output.stderr)
+        );
+    }
+    for file in [
+        "vae.safetensors",
+        "vae.json",
+        "reconstructions.png",
+        "vae-log.csv",
+    ] {
+        assert!(vae.join(file).exists(), "{file}");
+    }
+    for file in [
+        "learned.json",
+        "actor.safetensors",
+        "log.csv",
+        "curves.png",
+        "checkpoint/replay.safetensors",
+    ] {
+        assert!(agent.join(file).exists(), "{file}");
+    }
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(eval.join("eval.json")).expect("eval.json"))
+            .expect("JSON");
+    // Per scene, random takes exactly as many views as the learned planner took.
+    for scene in report["episodes"].as_array().expect("episodes") {
+        let (learned, random) = (&scene[0], &scene[1]);
+        assert!(learned["views"].as_u64().expect("views") >= 1);
+        assert_eq!(learned["views"], random["views"]);
+    }
+}

@@ -125,6 +125,8 @@ fn run_vae(args: &VaeArgs) -> Result<()> {
             .with_context(|| format!("resuming needs {}", log_path.display()))?;
         eprintln!("resumed at epoch {}", trainer.epoch());
     }
+    // The best validation loss so far (the log rounds it, which is close enough for a resumed run).
+    let mut best = best_val(&log);
     let bar = progress_bar(
         (config.epochs.saturating_sub(trainer.epoch())) as u64,
         "{elapsed_precise} [{bar:30}] epoch {pos}/{len} {msg}",
@@ -151,7 +153,8 @@ fn run_vae(args: &VaeArgs) -> Result<()> {
         );
         trainer.save_checkpoint(&checkpoint)?;
         // The deployable weights are those of the best validation loss so far (later epochs may overfit).
-        if val.total < best_val(&log) + 1e-6 {
+        if val.total < best {
+            best = val.total;
             trainer.vae().save(&args.out.join("vae.safetensors"))?;
         }
         write_atomically(&log_path, &log)?;
@@ -165,11 +168,11 @@ fn run_vae(args: &VaeArgs) -> Result<()> {
         bar.inc(1);
     }
     bar.finish_and_clear();
-    let best = vpush_learn::Vae::new(config.clone(), 0)?;
-    best.load_weights(&args.out.join("vae.safetensors"))?;
-    reconstruction_png(&best, &data, 8, &args.out.join("reconstructions.png"))?;
+    let best_vae = vpush_learn::Vae::new(config.clone(), 0)?;
+    best_vae.load_weights(&args.out.join("vae.safetensors"))?;
+    reconstruction_png(&best_vae, &data, 8, &args.out.join("reconstructions.png"))?;
     let best_epoch = best_epoch(&log);
-    let val = VaeTrainer::validation_loss(&best, &data)?;
+    let val = VaeTrainer::validation_loss(&best_vae, &data)?;
     let meta = json!({
         "model": "vae",
         "config": config,
