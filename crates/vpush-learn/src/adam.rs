@@ -1,11 +1,14 @@
-//! Adam with its moments kept in tensors that a checkpoint can save, so a resumed run continues exactly
+//! Adam with its moments kept where a checkpoint can save them, so a resumed run continues exactly
 //! (candle-nn's optimisers keep their state private).
+//!
+//! The update runs as one plain loop per parameter tensor: as a chain of tensor operations it took about a fifth
+//! of a TQC update (eight temporaries per tensor per step).
 
 use std::collections::HashMap;
 use std::path::Path;
 
 use candle_core::backprop::GradStore;
-use candle_core::Tensor;
+use candle_core::{Device, Tensor};
 
 use crate::{LearnError, ParamSet};
 
@@ -13,8 +16,8 @@ use crate::{LearnError, ParamSet};
 #[derive(Clone, Debug)]
 pub struct Adam {
     params: ParamSet,
-    first: Vec<Tensor>,
-    second: Vec<Tensor>,
+    first: Vec<Vec<f32>>,
+    second: Vec<Vec<f32>>,
     /// Learning rate.
     pub learning_rate: f64,
     beta1: f64,
@@ -26,19 +29,14 @@ pub struct Adam {
 impl Adam {
     /// Adam with betas (0.9, 0.999) and eps 1e-8 (the PyTorch defaults the reference used).
     pub fn new(params: &ParamSet, learning_rate: f64) -> Result<Self, LearnError> {
-        let zeros = |v: &candle_core::Var| v.as_tensor().zeros_like();
-        let first = params
+        let zeros: Vec<Vec<f32>> = params
             .iter()
-            .map(|(_, v)| zeros(v))
-            .collect::<Result<_, _>>()?;
-        let second = params
-            .iter()
-            .map(|(_, v)| zeros(v))
-            .collect::<Result<_, _>>()?;
+            .map(|(_, v)| vec![0.0; v.elem_count()])
+            .collect();
         Ok(Self {
             params: params.clone(),
-            first,
-            second,
+            second: zeros.clone(),
+            first: zeros,
             learning_rate,
             beta1: 0.9,
             beta2: 0.999,
@@ -58,34 +56,42 @@ impl Adam {
         let t = self.steps as i32;
         let correction1 = 1.0 - self.beta1.powi(t);
         let correction2 = 1.0 - self.beta2.powi(t);
-        let step_size = self.learning_rate / correction1;
+        let step_size = (self.learning_rate / correction1) as f32;
+        let (b1, b2) = (self.beta1 as f32, self.beta2 as f32);
+        let (inv_c2, eps) = ((1.0 / correction2) as f32, self.eps as f32);
         for (k, (_, var)) in self.params.iter().enumerate() {
             let Some(g) = grads.get(var.as_tensor()) else {
                 continue;
             };
-            // Gradients carry the history of the backward pass; detached, the moments do not chain one step's
-            // graph to the next (which kept every graph alive: memory grew without bound).
-            let g = g.detach();
-            let m = ((&self.first[k] * self.beta1)? + (&g * (1.0 - self.beta1))?)?.detach();
-            let v = ((&self.second[k] * self.beta2)? + (g.sqr()? * (1.0 - self.beta2))?)?.detach();
-            let denom = ((&v / correction2)?.sqrt()? + self.eps)?;
-            let update = ((&m / &denom)? * step_size)?;
-            var.set(&(var.as_tensor().detach() - update)?)?;
-            self.first[k] = m;
-            self.second[k] = v;
+            let g: Vec<f32> = g.flatten_all()?.to_vec1()?;
+            let mut w: Vec<f32> = var.as_tensor().flatten_all()?.to_vec1()?;
+            let (m, v) = (&mut self.first[k], &mut self.second[k]);
+            for i in 0..w.len() {
+                m[i] = b1 * m[i] + (1.0 - b1) * g[i];
+                v[i] = b2 * v[i] + (1.0 - b2) * g[i] * g[i];
+                w[i] -= step_size * m[i] / ((v[i] * inv_c2).sqrt() + eps);
+            }
+            var.set(&Tensor::from_vec(w, var.shape(), &Device::Cpu)?)?;
         }
         Ok(())
     }
 
     /// The state under names with a prefix, for a checkpoint.
     pub fn named_state(&self, prefix: &str) -> Result<Vec<(String, Tensor)>, LearnError> {
+        let dev = &Device::Cpu;
         let mut out = vec![(
             format!("{prefix}steps"),
-            Tensor::new(&[self.steps as f64], &candle_core::Device::Cpu)?,
+            Tensor::new(&[self.steps as f64], dev)?,
         )];
-        for (k, (name, _)) in self.params.iter().enumerate() {
-            out.push((format!("{prefix}m.{name}"), self.first[k].clone()));
-            out.push((format!("{prefix}v.{name}"), self.second[k].clone()));
+        for (k, (name, var)) in self.params.iter().enumerate() {
+            out.push((
+                format!("{prefix}m.{name}"),
+                Tensor::from_slice(&self.first[k], var.shape(), dev)?,
+            ));
+            out.push((
+                format!("{prefix}v.{name}"),
+                Tensor::from_slice(&self.second[k], var.shape(), dev)?,
+            ));
         }
         Ok(out)
     }
@@ -116,9 +122,35 @@ impl Adam {
                     format!("optimiser state of '{name}' has the wrong shape"),
                 ));
             }
-            self.first[k] = m;
-            self.second[k] = v;
+            self.first[k] = m.flatten_all()?.to_vec1()?;
+            self.second[k] = v.flatten_all()?.to_vec1()?;
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+
+    #[test]
+    fn adam_minimises_a_quadratic() {
+        let mut params = ParamSet::new();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
+        let x = params.uniform("x", &[3], 1.0, &mut rng).expect("param");
+        let mut adam = Adam::new(&params, 0.05).expect("adam");
+        for _ in 0..400 {
+            let loss = (x.as_tensor() - 2.0)
+                .expect("sub")
+                .sqr()
+                .expect("sqr")
+                .sum_all()
+                .expect("sum");
+            adam.step(&loss.backward().expect("backward"))
+                .expect("step");
+        }
+        let v: Vec<f32> = x.as_tensor().to_vec1().expect("values");
+        assert!(v.iter().all(|x| (x - 2.0).abs() < 1e-2), "{v:?}");
     }
 }
