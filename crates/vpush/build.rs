@@ -22,5 +22,9 @@ fn main() {
         println!("cargo:rerun-if-changed={dir}/index");
         println!("cargo:rerun-if-changed={dir}/refs");
     }
+    // Edits anywhere in the workspace change the "-dirty" flag: without these, a binary built from edited but
+    // uncommitted sources kept the clean revision of the last commit.
+    println!("cargo:rerun-if-changed=../../crates");
+    println!("cargo:rerun-if-changed=../../Cargo.toml");
     println!("cargo:rerun-if-changed=build.rs");
 }

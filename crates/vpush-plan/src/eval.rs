@@ -199,6 +199,8 @@ pub struct EvalReport {
     pub paired_t: Vec<PairComparison>,
     /// Every episode.
     pub episodes: Vec<Vec<EpisodeOutcome>>,
+    /// The planner that stopped by itself and set every other planner's number of views per scene, if any.
+    pub views_set_by: Option<String>,
 }
 
 /// What the harness needs besides the planners.
@@ -347,5 +349,6 @@ pub fn evaluate(
         methods,
         paired_t,
         episodes: per_scene,
+        views_set_by: leader.map(|k| planners[k].to_string()),
     })
 }

@@ -15,6 +15,7 @@ mod eval;
 mod gain;
 mod planner;
 mod planners;
+mod push;
 mod reach;
 pub mod stats;
 
@@ -31,4 +32,8 @@ pub use eval::{
 pub use gain::{score_view, score_views, GainConfig, ViewRays, ViewScore};
 pub use planner::{sample_candidates, Candidate, PlanContext, PlannedView, ViewpointPlanner};
 pub use planners::{Gmc, RandomPlanner, Rse};
+pub use push::{
+    propose_pushes, push_map, PushMap, PushMapConfig, PushProposal, PushProposalConfig,
+    PUSH_MAP_CHANNELS,
+};
 pub use reach::{scene_obstacles, tool_boxes, world_from_tip, ArmInScene, MoveOutcome};

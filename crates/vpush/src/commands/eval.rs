@@ -149,6 +149,13 @@ fn markdown_table(report: &EvalReport, seeds: &[u64], wall_s: f64) -> String {
         "Entropy reduction relative to 3P (mean h(M) after 3P: {:.3}), mean ± standard error.\n",
         report.entropy_3p_mean
     );
+    if let Some(leader) = &report.views_set_by {
+        let _ = writeln!(
+            s,
+            "`{leader}` stops by the environment's termination rule; on each scene every other planner takes as \
+             many views as it did.\n"
+        );
+    }
     let _ = write!(s, "| | 3P |");
     for m in &report.methods {
         let _ = write!(s, " {} |", m.method);

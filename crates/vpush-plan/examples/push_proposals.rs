@@ -1,0 +1,52 @@
+//! Push proposals on sampled scenes after 3P: how many, and how long proposing and cropping take.
+//!
+//! `cargo run --release -p vpush-plan --example push_proposals -- 20`
+
+use std::time::Instant;
+
+use vpush_map::{MapConfig, OccupancyHeightMap};
+use vpush_plan::{propose_pushes, push_map, PushMapConfig, PushProposalConfig};
+use vpush_sim::{
+    sample_scene, scan_views, CameraConfig, PhysicsConfig, Renderer, SceneSamplerConfig,
+    ShelfGeometry, THREE_P_VIEWS,
+};
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let scenes: u64 = std::env::args()
+        .nth(1)
+        .and_then(|a| a.parse().ok())
+        .unwrap_or(10);
+    let (proposal_config, map_config) = (PushProposalConfig::default(), PushMapConfig::default());
+    let (mut counts, mut propose_ms, mut crop_ms) = (Vec::new(), Vec::new(), Vec::new());
+    for seed in 1_000_000..1_000_000 + scenes {
+        let scene = sample_scene(
+            seed,
+            &ShelfGeometry::default(),
+            &SceneSamplerConfig::default(),
+            &PhysicsConfig::default(),
+        )?;
+        let renderer = Renderer::new(&scene, &CameraConfig::default())?;
+        let mut map = OccupancyHeightMap::new(MapConfig::default())?;
+        scan_views(&renderer, &mut map, &THREE_P_VIEWS, seed)?;
+        let t = Instant::now();
+        let proposals = propose_pushes(&map, &proposal_config)?;
+        propose_ms.push(t.elapsed().as_secs_f64() * 1e3);
+        let t = Instant::now();
+        for p in &proposals {
+            push_map(&map, p, &map_config)?;
+        }
+        crop_ms.push(t.elapsed().as_secs_f64() * 1e3);
+        counts.push(proposals.len());
+    }
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
+    let c: Vec<f64> = counts.iter().map(|&c| c as f64).collect();
+    println!(
+        "{scenes} scenes: proposals mean {:.1} (min {}, max {}), propose {:.2} ms, push maps {:.2} ms",
+        mean(&c),
+        counts.iter().min().unwrap_or(&0),
+        counts.iter().max().unwrap_or(&0),
+        mean(&propose_ms),
+        mean(&crop_ms)
+    );
+    Ok(())
+}

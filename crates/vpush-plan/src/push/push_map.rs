@@ -1,0 +1,108 @@
+//! Push maps: the map around a push start, rotated so that every push points the same way (+x of the crop,
+//! to the right), as the push scorer's input. One function serves training data and inference, so the two can
+//! never differ (the reference code preprocessed them differently).
+
+use serde::{Deserialize, Serialize};
+use vpush_map::OccupancyHeightMap;
+
+use crate::{PlanError, PushProposal};
+
+/// Channels of a push map: height above the board (normalised), occupancy probability.
+pub const PUSH_MAP_CHANNELS: usize = 2;
+
+/// The crop's size and scale.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PushMapConfig {
+    /// Pixels per side (square).
+    pub size: usize,
+    /// Side of a pixel, metres.
+    pub pixel_m: f32,
+    /// Heights are divided by this (the clear height of the shelf) into [0, 1].
+    pub height_scale_m: f32,
+}
+
+impl Default for PushMapConfig {
+    fn default() -> Self {
+        // 64 pixels of 5 mm: 32 cm around the start, the push (up to 10 cm) and the objects it may disturb.
+        Self {
+            size: 64,
+            pixel_m: 0.005,
+            height_scale_m: 0.38,
+        }
+    }
+}
+
+/// One push map: `PUSH_MAP_CHANNELS x size x size`, channel-major, rows from the crop's -y to +y.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PushMap {
+    /// Pixels per side.
+    pub size: usize,
+    /// The values.
+    pub values: Vec<f32>,
+}
+
+impl PushMap {
+    /// The value of a channel at (row, col).
+    pub fn at(&self, channel: usize, row: usize, col: usize) -> f32 {
+        self.values[(channel * self.size + row) * self.size + col]
+    }
+}
+
+/// The push map of a proposal. Pixel (r, c) samples the map at the start plus (c - centre) pixels along the
+/// push direction and (r - centre) pixels to its left, nearest cell; outside the map it reads as unknown
+/// (height 0, probability 0.5), unknown cells as height 0 and probability 0.5.
+pub fn push_map(
+    map: &OccupancyHeightMap,
+    proposal: &PushProposal,
+    config: &PushMapConfig,
+) -> Result<PushMap, PlanError> {
+    let positive = |v: f32| v > 0.0 && v.is_finite();
+    let valid = config.size > 0
+        && positive(config.pixel_m)
+        && positive(config.height_scale_m)
+        && proposal.direction_rad.is_finite()
+        && proposal.start_m.iter().all(|v| v.is_finite());
+    if !valid {
+        return Err(PlanError::InvalidConfig(format!(
+            "push map needs a positive size and scales and a finite proposal: {config:?}, {proposal:?}"
+        )));
+    }
+    let n = config.size;
+    let mut values = vec![0.0f32; PUSH_MAP_CHANNELS * n * n];
+    let (forward, left) = {
+        let [dx, dy] = proposal.direction();
+        ([dx, dy], [-dy, dx])
+    };
+    let centre = (n as f32 - 1.0) / 2.0;
+    let grid = map.grid();
+    for r in 0..n {
+        for c in 0..n {
+            let (u, v) = (
+                (c as f32 - centre) * config.pixel_m,
+                (r as f32 - centre) * config.pixel_m,
+            );
+            let x = proposal.start_m[0] + u * forward[0] + v * left[0];
+            let y = proposal.start_m[1] + u * forward[1] + v * left[1];
+            let (height, probability) = match grid.cell_of(x, y) {
+                Some((row, col)) => {
+                    let i = grid.index(row, col);
+                    if map.observation_counts()[i] == 0 {
+                        (0.0, 0.5)
+                    } else {
+                        let h = map.height_m()[i];
+                        let h = if h.is_finite() { h } else { 0.0 };
+                        (
+                            (h / config.height_scale_m).clamp(0.0, 1.0),
+                            map.probability_at(i),
+                        )
+                    }
+                }
+                None => (0.0, 0.5),
+            };
+            values[r * n + c] = height;
+            values[(n + r) * n + c] = probability;
+        }
+    }
+    Ok(PushMap { size: n, values })
+}

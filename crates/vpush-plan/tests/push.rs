@@ -1,0 +1,121 @@
+//! Push proposals and push maps on hand-made maps whose answer is known.
+
+use vpush_map::{MapConfig, OccupancyHeightMap};
+use vpush_plan::{propose_pushes, push_map, PushMapConfig, PushProposal, PushProposalConfig};
+use vpush_sim::{FIRST_OBJECT_LABEL, LABEL_LEFT_WALL};
+
+/// A fully observed, free board.
+fn free_board() -> OccupancyHeightMap {
+    let mut map = OccupancyHeightMap::new(MapConfig::default()).expect("map");
+    for i in 0..map.grid().cell_count() {
+        map.observe_cell(i, 0.0, 0);
+        map.observe_cell(i, 0.0, 0);
+    }
+    map
+}
+
+/// Marks the cells with centres in an axis-aligned box occupied (twice, well past tau_unknown).
+fn put_box(map: &mut OccupancyHeightMap, x: [f32; 2], y: [f32; 2], height_m: f32, label: u16) {
+    let rect = map.grid().cells_with_centres_in(x, y);
+    for row in rect.row_begin..rect.row_end {
+        for col in rect.col_begin..rect.col_end {
+            let i = map.grid().index(row, col);
+            for _ in 0..3 {
+                map.observe_cell(i, height_m, label);
+            }
+        }
+    }
+}
+
+#[test]
+fn an_empty_board_has_no_proposals() {
+    let proposals =
+        propose_pushes(&free_board(), &PushProposalConfig::default()).expect("proposals");
+    assert!(proposals.is_empty());
+}
+
+#[test]
+fn proposals_start_on_the_front_of_objects_and_never_on_a_wall() {
+    let mut map = free_board();
+    // A wall mapped a little into the board interior, along the left edge, and one box in the middle.
+    put_box(&mut map, [-0.39, -0.37], [0.70, 1.09], 0.3, LABEL_LEFT_WALL);
+    put_box(
+        &mut map,
+        [-0.05, 0.05],
+        [0.85, 0.91],
+        0.2,
+        FIRST_OBJECT_LABEL,
+    );
+    let proposals = propose_pushes(&map, &PushProposalConfig::default()).expect("proposals");
+    assert!(!proposals.is_empty());
+    for p in &proposals {
+        assert_eq!(p.object_label, FIRST_OBJECT_LABEL, "{p:?}");
+        let [x, y] = p.start_m;
+        assert!(
+            (-0.06..=0.06).contains(&x) && (0.845..=0.915).contains(&y),
+            "{p:?}"
+        );
+        // Every kept direction engages the box: 2 cm along it lies inside the box.
+        let [dx, dy] = p.direction();
+        let (ax, ay) = (x + 0.02 * dx, y + 0.02 * dy);
+        assert!(
+            (-0.052..=0.052).contains(&ax) && (0.848..=0.912).contains(&ay),
+            "{p:?}"
+        );
+    }
+    // Rays come from the front: the front face (y near 0.85) is where most pushes start.
+    let front = proposals.iter().filter(|p| p.start_m[1] < 0.86).count();
+    assert!(
+        front * 2 > proposals.len(),
+        "{front} of {}",
+        proposals.len()
+    );
+}
+
+#[test]
+fn the_push_map_turns_every_push_to_point_right() {
+    let config = PushMapConfig::default();
+    for k in 0..8 {
+        let angle = std::f32::consts::TAU * k as f32 / 8.0;
+        let start = [0.0f32, 0.9f32];
+        // A 2 cm block 5 cm ahead of the start, along the push.
+        let ahead = [start[0] + 0.05 * angle.cos(), start[1] + 0.05 * angle.sin()];
+        let mut map = free_board();
+        put_box(
+            &mut map,
+            [ahead[0] - 0.01, ahead[0] + 0.01],
+            [ahead[1] - 0.01, ahead[1] + 0.01],
+            0.19,
+            FIRST_OBJECT_LABEL,
+        );
+        let proposal = PushProposal {
+            start_m: start,
+            start_cell: [0, 0],
+            direction_rad: angle,
+            length_m: 0.05,
+            object_label: FIRST_OBJECT_LABEL,
+        };
+        let crop = push_map(&map, &proposal, &config).expect("push map");
+        let centre = (config.size as f32 - 1.0) / 2.0;
+        // 5 cm is 10 pixels of 5 mm to the right of the centre, on the centre rows.
+        let (row, col) = (centre.round() as usize, (centre + 10.0).round() as usize);
+        assert!(
+            crop.at(0, row, col) > 0.45,
+            "direction {k}: block not ahead"
+        );
+        assert!(crop.at(1, row, col) > 0.7);
+        // Nothing behind the start or to either side.
+        let behind = (centre - 10.0).round() as usize;
+        assert_eq!(crop.at(0, row, behind), 0.0, "direction {k}");
+        assert_eq!(crop.at(0, row + 10, (centre + 10.0).round() as usize), 0.0);
+    }
+}
+
+#[test]
+fn bad_proposal_settings_are_errors() {
+    let config = PushProposalConfig {
+        length_m: f32::NAN,
+        ..PushProposalConfig::default()
+    };
+    assert!(propose_pushes(&free_board(), &config).is_err());
+}
