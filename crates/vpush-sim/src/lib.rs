@@ -25,6 +25,7 @@ mod camera;
 mod catalogue;
 mod error;
 mod physics;
+mod push;
 mod render;
 mod sampling;
 mod scan;
@@ -39,6 +40,7 @@ pub use camera::{
 pub use catalogue::{catalogue_item, CatalogueItem, YCB_CATALOGUE};
 pub use error::SimError;
 pub use physics::{dropped_objects, settle, PhysicsConfig, SceneWorld, SettleReport};
+pub use push::{execute_push, PushCommand, PushConfig, PushOutcome};
 pub use render::{apply_noise, Renderer, RobotCapsule};
 pub use sampling::{sample_scene, SceneSamplerConfig};
 pub use scan::{frame_seed, scan_view, scan_view_with_robot, scan_views, ViewRecord};

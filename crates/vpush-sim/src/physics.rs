@@ -125,6 +125,42 @@ impl SceneWorld {
         self.world.step();
     }
 
+    /// Adds a kinematic (position-driven) box, the pusher: `half_extents_m` in its frame, placed at `centre_m`
+    /// turned by `yaw_rad` about z.
+    pub fn add_kinematic_box(
+        &mut self,
+        half_extents_m: Vec3,
+        centre_m: Vec3,
+        yaw_rad: f32,
+    ) -> RigidBodyHandle {
+        let body = RigidBodyBuilder::kinematic_position_based()
+            .pose(Pose::from_parts(centre_m, Quat::from_rotation_z(yaw_rad)));
+        let collider =
+            ColliderBuilder::cuboid(half_extents_m.x, half_extents_m.y, half_extents_m.z)
+                .friction(self.config.friction)
+                .restitution(self.config.restitution);
+        self.world.insert(body, collider).0
+    }
+
+    /// Drives a kinematic body to `centre_m` over the next step, and wakes every object: rapier lets a kinematic
+    /// body pass through sleeping ones (rust-stack-notes).
+    pub fn move_kinematic(&mut self, handle: RigidBodyHandle, centre_m: Vec3) {
+        if let Some(body) = self.world.bodies.get_mut(handle) {
+            body.set_next_kinematic_translation(centre_m);
+        }
+        self.world.wake_up_all(true);
+    }
+
+    /// Removes a body added with [`Self::add_kinematic_box`].
+    pub fn remove_body(&mut self, handle: RigidBodyHandle) {
+        let _ = self.world.remove_body(handle);
+    }
+
+    /// The physics settings.
+    pub fn config(&self) -> &PhysicsConfig {
+        &self.config
+    }
+
     /// Whether every object is slower than the rest thresholds (or asleep).
     pub fn all_at_rest(&self) -> bool {
         self.bodies.iter().all(|h| {

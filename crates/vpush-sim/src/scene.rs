@@ -219,6 +219,24 @@ impl Scene {
                 )));
             }
         }
+        if let Some((i, j, depth_m)) = self.deepest_overlap()? {
+            if depth_m > OVERLAP_TOLERANCE_M {
+                return Err(SimError::InvalidScene(format!(
+                    "{} and {} overlap by {:.1} mm",
+                    describe(i),
+                    describe(j),
+                    1000.0 * depth_m
+                )));
+            }
+        }
+        Ok(())
+    }
+}
+
+impl Scene {
+    /// The most deeply interpenetrating pair of objects and its depth in metres (positive: overlapping), or
+    /// `None` when no two objects touch. Physics checks a scene with it after every push.
+    pub fn deepest_overlap(&self) -> Result<Option<(usize, usize, f32)>, SimError> {
         let shapes: Vec<_> = self
             .objects
             .iter()
@@ -229,6 +247,7 @@ impl Scene {
                 )
             })
             .collect();
+        let mut deepest: Option<(usize, usize, f32)> = None;
         for i in 0..shapes.len() {
             for j in i + 1..shapes.len() {
                 let contact = parry3d::query::contact(
@@ -240,18 +259,13 @@ impl Scene {
                 )
                 .map_err(|_| SimError::InvalidScene("unsupported shape pair".into()))?;
                 if let Some(c) = contact {
-                    if c.dist < -OVERLAP_TOLERANCE_M {
-                        return Err(SimError::InvalidScene(format!(
-                            "{} and {} overlap by {:.1} mm",
-                            describe(i),
-                            describe(j),
-                            -1000.0 * c.dist
-                        )));
+                    if deepest.is_none_or(|(_, _, d)| -c.dist > d) {
+                        deepest = Some((i, j, -c.dist));
                     }
                 }
             }
         }
-        Ok(())
+        Ok(deepest)
     }
 }
 

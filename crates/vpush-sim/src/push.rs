@@ -1,0 +1,183 @@
+//! Executing a push in physics: a kinematic box standing in for the gripper's closed fingers approaches behind
+//! the start just above the board, pushes the given length along the direction, retreats, and the objects
+//! settle. What it did is measured per object: displacement of the centre, drops, and the deepest
+//! interpenetration left behind (a physics sanity check).
+
+use glam::Vec3;
+use serde::{Deserialize, Serialize};
+
+use crate::{dropped_objects, PhysicsConfig, Scene, SceneWorld, SimError};
+
+/// The pusher and how it moves.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PushConfig {
+    /// Full size of the pusher box: along the push, across it, and up, metres (the closed 2F-85 fingers).
+    pub pusher_size_m: [f32; 3],
+    /// Gap between the board and the pusher's bottom, metres.
+    pub clearance_m: f32,
+    /// How far behind the start the pusher's front face begins, metres.
+    pub approach_m: f32,
+    /// Pusher speed, metres per second.
+    pub speed_mps: f32,
+    /// An object whose centre moved more than this counts as moved, metres.
+    pub moved_threshold_m: f32,
+}
+
+impl Default for PushConfig {
+    fn default() -> Self {
+        Self {
+            pusher_size_m: [0.02, 0.05, 0.04],
+            clearance_m: 0.005,
+            approach_m: 0.03,
+            speed_mps: 0.1,
+            moved_threshold_m: 0.005,
+        }
+    }
+}
+
+/// A push to execute.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PushCommand {
+    /// Where the pusher's front face first touches the object, world (x, y), metres.
+    pub start_m: [f32; 2],
+    /// Direction in the world xy plane, radians from +x.
+    pub direction_rad: f32,
+    /// Length past the start, metres.
+    pub length_m: f32,
+}
+
+/// What a push did.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PushOutcome {
+    /// Euclidean distance each object's centre moved, metres.
+    pub displacement_m: Vec<f32>,
+    /// Sum of the displacements, metres.
+    pub total_displacement_m: f32,
+    /// Objects that moved more than the threshold.
+    pub moved: Vec<usize>,
+    /// Objects that dropped (tilted past the limit or left the board) in this push.
+    pub dropped: Vec<usize>,
+    /// The pusher's start pose overlapped an object: nothing was executed.
+    pub blocked: bool,
+    /// Deepest interpenetration of two objects after the push, metres (0 when none touch).
+    pub deepest_overlap_m: f32,
+    /// Lowest point of any object below the board top after the push, metres (0 when none is below).
+    pub below_board_m: f32,
+    /// Simulation steps.
+    pub steps: usize,
+}
+
+/// Executes a push on a copy of the scene: returns the scene after the push, settled, and what happened.
+pub fn execute_push(
+    scene: &Scene,
+    command: &PushCommand,
+    push: &PushConfig,
+    physics: &PhysicsConfig,
+) -> Result<(Scene, PushOutcome), SimError> {
+    let finite = command.start_m.iter().all(|v| v.is_finite())
+        && command.direction_rad.is_finite()
+        && command.length_m.is_finite()
+        && command.length_m >= 0.0;
+    let sane = push.pusher_size_m.iter().all(|v| v.is_finite() && *v > 0.0)
+        && push.speed_mps > 0.0
+        && push.approach_m >= 0.0
+        && push.clearance_m >= 0.0;
+    if !(finite && sane) {
+        return Err(SimError::InvalidConfig(format!(
+            "push needs a finite start, direction and non-negative length, and a positive pusher: {command:?}, {push:?}"
+        )));
+    }
+    let d = Vec3::new(
+        command.direction_rad.cos(),
+        command.direction_rad.sin(),
+        0.0,
+    );
+    let half = 0.5 * Vec3::from(push.pusher_size_m);
+    let z = scene.shelf.board_top_z_m + push.clearance_m + half.z;
+    let start = Vec3::new(command.start_m[0], command.start_m[1], z);
+    // The pusher's centre sits half its thickness behind its front face.
+    let from = start - d * (push.approach_m + half.x);
+    let to = start + d * (command.length_m - half.x);
+    let before: Vec<Vec3> = scene.objects.iter().map(|o| o.position()).collect();
+    let dropped_before = dropped_objects(scene, physics);
+
+    let mut world = SceneWorld::new(scene, physics)?;
+    // Blocked when the pusher would start inside an object: the gripper cannot stand there.
+    let mut probe = scene.clone();
+    probe.objects.push(crate::SceneObject {
+        name: "pusher".into(),
+        shape: crate::ObjectShape::Box {
+            size_m: push.pusher_size_m,
+        },
+        mass_kg: 1.0,
+        position_m: from.to_array(),
+        orientation_xyzw: glam::Quat::from_rotation_z(command.direction_rad).to_array(),
+    });
+    let pusher_index = probe.objects.len() - 1;
+    if let Some((i, j, depth)) = probe.deepest_overlap()? {
+        if depth > 0.0 && (i == pusher_index || j == pusher_index) {
+            return Ok((scene.clone(), PushOutcome::nothing(scene, true)));
+        }
+    }
+    let pusher = world.add_kinematic_box(half, from, command.direction_rad);
+    let dt = physics.timestep_s;
+    let step_m = push.speed_mps * dt;
+    let mut steps = 0usize;
+    for (a, b) in [(from, to), (to, from)] {
+        let n = ((b - a).length() / step_m).ceil().max(1.0) as usize;
+        for k in 1..=n {
+            world.move_kinematic(pusher, a.lerp(b, k as f32 / n as f32));
+            world.step();
+            steps += 1;
+        }
+    }
+    world.remove_body(pusher);
+    let (settle_steps, _) = world.settle();
+    steps += settle_steps;
+    let mut after = scene.clone();
+    world.write_poses(&mut after);
+    let displacement_m: Vec<f32> = after
+        .objects
+        .iter()
+        .zip(&before)
+        .map(|(o, b)| o.position().distance(*b))
+        .collect();
+    let dropped = dropped_objects(&after, physics)
+        .into_iter()
+        .filter(|i| !dropped_before.contains(i))
+        .collect();
+    let below_board_m = after
+        .objects
+        .iter()
+        .map(|o| scene.shelf.board_top_z_m - o.shape.world_aabb(o.position(), o.orientation()).0.z)
+        .fold(0.0f32, f32::max);
+    let outcome = PushOutcome {
+        total_displacement_m: displacement_m.iter().sum(),
+        moved: (0..displacement_m.len())
+            .filter(|&i| displacement_m[i] > push.moved_threshold_m)
+            .collect(),
+        displacement_m,
+        dropped,
+        blocked: false,
+        deepest_overlap_m: after.deepest_overlap()?.map_or(0.0, |(_, _, d)| d.max(0.0)),
+        below_board_m,
+        steps,
+    };
+    Ok((after, outcome))
+}
+
+impl PushOutcome {
+    fn nothing(scene: &Scene, blocked: bool) -> Self {
+        Self {
+            displacement_m: vec![0.0; scene.objects.len()],
+            total_displacement_m: 0.0,
+            moved: Vec::new(),
+            dropped: Vec::new(),
+            blocked,
+            deepest_overlap_m: 0.0,
+            below_board_m: 0.0,
+            steps: 0,
+        }
+    }
+}
