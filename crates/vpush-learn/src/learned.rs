@@ -36,6 +36,7 @@ pub struct Learned {
     actor: Actor,
     encoder: VaeEncoder,
     action_space: ActionSpace,
+    blind: bool,
 }
 
 impl Learned {
@@ -52,7 +53,15 @@ impl Learned {
             actor,
             encoder: VaeEncoder::new(vae)?,
             action_space,
+            blind: false,
         })
+    }
+
+    /// The same actor with the map latent held at zero: an ablation that measures how much the policy uses
+    /// the map (reported as "learned-blind").
+    pub fn blind(mut self) -> Self {
+        self.blind = true;
+        self
     }
 
     /// Loads `learned.json`, `vae.safetensors` and `actor.safetensors` from a model directory.
@@ -83,7 +92,11 @@ impl Learned {
         observation: &[f32; OBSERVATION_LEN],
     ) -> Result<[f32; ACTION_LEN], LearnError> {
         let mut obs = *observation;
-        self.encoder.encode(map, &mut obs[..LATENT_LEN]);
+        if self.blind {
+            obs[..LATENT_LEN].fill(0.0);
+        } else {
+            self.encoder.encode(map, &mut obs[..LATENT_LEN]);
+        }
         let a = self.actor.act_deterministic(&obs)?;
         Ok(std::array::from_fn(|i| a[i].clamp(-1.0, 1.0)))
     }
@@ -98,7 +111,11 @@ pub fn read_manifest(dir: &Path) -> Result<LearnedManifest, LearnError> {
 
 impl ViewpointPlanner for Learned {
     fn name(&self) -> &str {
-        "learned"
+        if self.blind {
+            "learned-blind"
+        } else {
+            "learned"
+        }
     }
 
     fn stops_itself(&self) -> bool {

@@ -19,8 +19,9 @@ use crate::GIT_REV;
 /// Arguments of `vpush eval`.
 #[derive(Debug, Args)]
 pub struct EvalArgs {
-    /// Planners, comma-separated (learned, random, rse, gmc). With `learned`, it runs first on each scene until
-    /// the environment's termination rule stops it, and every other planner takes as many views there.
+    /// Planners, comma-separated (learned, random, rse, gmc; learned-blind is the learned actor with the map
+    /// latent held at zero). The first learned one runs first on each scene until the environment's
+    /// termination rule stops it, and every other planner takes as many views there.
     #[arg(long, value_delimiter = ',', default_value = "random,rse,gmc")]
     pub planners: Vec<String>,
     /// Number of scenes.
@@ -78,7 +79,7 @@ pub fn run(args: &EvalArgs) -> Result<()> {
         )?)
     };
     let on_scene_done = || bar.inc(1);
-    let learned = if args.planners.iter().any(|p| p == "learned") {
+    let learned = if args.planners.iter().any(|p| p.starts_with("learned")) {
         Some(
             Learned::load(&args.model, config.env.action_space.clone()).with_context(|| {
                 format!(
@@ -93,6 +94,7 @@ pub fn run(args: &EvalArgs) -> Result<()> {
     let factory = |name: &str| -> Result<Box<dyn ViewpointPlanner>, PlanError> {
         match (name, &learned) {
             ("learned", Some(model)) => Ok(Box::new(model.clone())),
+            ("learned-blind", Some(model)) => Ok(Box::new(model.clone().blind())),
             _ => make_planner(name, &config.eval.gain),
         }
     };
