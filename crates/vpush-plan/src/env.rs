@@ -7,8 +7,9 @@ use glam::Vec3;
 use serde::{Deserialize, Serialize};
 use vpush_map::{information_gain, MapConfig, OccupancyHeightMap};
 use vpush_sim::{
-    frame_seed, sample_scene, scan_view_with_robot, CameraConfig, PhysicsConfig, Renderer, Scene,
-    SceneSamplerConfig, ShelfGeometry, ToolTipPose, THREE_P_VIEWS,
+    execute_push, frame_seed, sample_scene, scan_view_with_robot, CameraConfig, PhysicsConfig,
+    PushCommand, PushConfig, PushOutcome, Renderer, Scene, SceneSamplerConfig, ShelfGeometry,
+    ToolTipPose, THREE_P_VIEWS,
 };
 
 use vpush_arm::{Joints, MotionConfig, HOME_JOINTS};
@@ -159,6 +160,7 @@ pub struct StepResult {
 pub const HOME_POSE: ToolTipPose = THREE_P_VIEWS[0];
 
 struct Episode {
+    scene: Scene,
     renderer: Renderer,
     arm: ArmInScene,
     joints: Joints,
@@ -283,6 +285,7 @@ impl ViewEnv {
         // As in the reference, the arm goes back home after 3P, and the episode starts there.
         let joints = HOME_JOINTS;
         self.episode = Some(Episode {
+            scene: scene.clone(),
             renderer,
             arm,
             joints,
@@ -299,6 +302,48 @@ impl ViewEnv {
             done: false,
         });
         self.observation()
+    }
+
+    /// The scene as it is now (after any pushes).
+    pub fn scene(&self) -> Option<&Scene> {
+        self.episode.as_ref().map(|e| &e.scene)
+    }
+
+    /// Executes a push in physics on the current scene. Afterwards the renderer and the arm's obstacles are
+    /// those of the pushed scene; the map is kept as it is (what moved is seen again by later views), and the
+    /// viewpoint phase may start again ([`Self::resume_viewing`]).
+    pub fn push(
+        &mut self,
+        command: &PushCommand,
+        push: &PushConfig,
+        physics: &PhysicsConfig,
+    ) -> Result<PushOutcome, PlanError> {
+        let camera = self.camera.clone();
+        let motion = self.config.motion.clone();
+        let episode = self
+            .episode
+            .as_mut()
+            .ok_or_else(|| PlanError::State("push before reset".into()))?;
+        let (after, outcome) = execute_push(&episode.scene, command, push, physics)?;
+        if !outcome.blocked {
+            episode.renderer = Renderer::new(&after, &camera)?;
+            episode.arm = ArmInScene::new(&after, &camera, motion);
+            episode.scene = after;
+        }
+        Ok(outcome)
+    }
+
+    /// Lets `step` run again after the episode's viewpoint phase ended (the pipeline's views after a push):
+    /// clears the end flag, the termination history and the step count; map, pose and arm stay.
+    pub fn resume_viewing(&mut self) -> Result<(), PlanError> {
+        let episode = self
+            .episode
+            .as_mut()
+            .ok_or_else(|| PlanError::State("no episode; call reset".into()))?;
+        episode.done = false;
+        episode.steps = 0;
+        episode.entropy_changes.clear();
+        Ok(())
     }
 
     /// The current map.

@@ -125,7 +125,6 @@ pub fn run_episode(
     env.reset(scene, seed)?;
     planner.reset(seed);
     let entropy_3p = env.entropy_3p().unwrap_or(1.0);
-    let mut visited = vec![false; candidates.len()];
     let mut outcome = EpisodeOutcome {
         seed,
         entropy_3p,
@@ -135,6 +134,20 @@ pub fn run_episode(
         collisions: 0,
         poses: Vec::new(),
     };
+    run_views(env, planner, candidates, views, &mut outcome)?;
+    Ok(outcome)
+}
+
+/// Lets a planner take up to `views` views of the environment's running episode (until the environment ends
+/// the phase), adding them to `outcome`. The push pipeline calls it again after every push.
+pub fn run_views(
+    env: &mut ViewEnv,
+    planner: &mut dyn ViewpointPlanner,
+    candidates: &[Candidate],
+    views: usize,
+    outcome: &mut EpisodeOutcome,
+) -> Result<(), PlanError> {
+    let mut visited = vec![false; candidates.len()];
     for step in 0..views {
         let t0 = Instant::now();
         let planned = plan_next(env, planner, candidates, &mut visited, step)?;
@@ -151,7 +164,7 @@ pub fn run_episode(
             break;
         }
     }
-    Ok(outcome)
+    Ok(())
 }
 
 /// Per-method summary.

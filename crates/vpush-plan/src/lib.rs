@@ -26,14 +26,15 @@ pub use env::{
 };
 pub use error::PlanError;
 pub use eval::{
-    evaluate, make_planner, plan_next, run_episode, EpisodeOutcome, EvalConfig, EvalReport,
-    EvalSetup, MethodSummary, PairComparison, PlannerFactory, PLANNER_NAMES,
+    evaluate, make_planner, plan_next, run_episode, run_views, EpisodeOutcome, EvalConfig,
+    EvalReport, EvalSetup, MethodSummary, PairComparison, PlannerFactory, PLANNER_NAMES,
 };
 pub use gain::{score_view, score_views, GainConfig, ViewRays, ViewScore};
 pub use planner::{sample_candidates, Candidate, PlanContext, PlannedView, ViewpointPlanner};
 pub use planners::{Gmc, RandomPlanner, Rse};
 pub use push::{
-    propose_pushes, push_map, PushMap, PushMapConfig, PushProposal, PushProposalConfig,
+    propose_pushes, push_map, run_pipeline, PipelineConfig, PipelineOutcome, PushMap,
+    PushMapConfig, PushProposal, PushProposalConfig, PushRecord, PushScorer, RandomPushScorer,
     PUSH_MAP_CHANNELS,
 };
 pub use reach::{scene_obstacles, tool_boxes, world_from_tip, ArmInScene, MoveOutcome};

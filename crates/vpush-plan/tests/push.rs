@@ -119,3 +119,64 @@ fn bad_proposal_settings_are_errors() {
     };
     assert!(propose_pushes(&free_board(), &config).is_err());
 }
+
+fn pipeline_env() -> vpush_plan::ViewEnv {
+    vpush_plan::ViewEnv::new(
+        vpush_plan::EnvConfig::default(),
+        vpush_sim::CameraConfig {
+            width: 160,
+            height: 120,
+            ..vpush_sim::CameraConfig::default()
+        },
+        MapConfig::default(),
+        vpush_sim::THREE_P_VIEWS.to_vec(),
+    )
+    .expect("env")
+}
+
+#[test]
+fn the_pipeline_pushes_after_viewing_and_is_deterministic() {
+    use vpush_plan::{run_pipeline, GainConfig, PipelineConfig, RandomPlanner, RandomPushScorer};
+    let config = PipelineConfig {
+        views: 2,
+        candidates: 16,
+        max_pushes: 2,
+        tau_push: -1.0,
+        ..PipelineConfig::default()
+    };
+    let run = || {
+        let mut env = pipeline_env();
+        run_pipeline(
+            &mut env,
+            1_000_003,
+            &mut RandomPlanner::new(0),
+            &mut RandomPushScorer::new(0),
+            &config,
+            &GainConfig::default(),
+            &vpush_sim::PhysicsConfig::default(),
+        )
+        .expect("pipeline runs")
+    };
+    let (mut a, mut b) = (run(), run());
+    // Wall times differ run to run; everything else must not.
+    a.views.plan_ms.clear();
+    b.views.plan_ms.clear();
+    assert_eq!(a, b, "the same seed gives the same pipeline");
+    assert!(!a.pushes.is_empty(), "a cluttered shelf has push proposals");
+    assert!(a.pushes.len() <= 2);
+    // Two views before the first push, two after each push that did not drop anything.
+    let phases = 1 + a
+        .pushes
+        .iter()
+        .filter(|p| p.outcome.dropped.is_empty())
+        .count();
+    assert_eq!(a.views.views, 2 * phases, "{a:?}");
+    let scene_objects = a.pushes[0].outcome.displacement_m.len();
+    assert_eq!(a.displacement_m.len(), scene_objects);
+    for p in &a.pushes {
+        assert!(
+            p.proposals >= 1 && p.outcome.deepest_overlap_m < 0.003,
+            "{p:?}"
+        );
+    }
+}

@@ -1,0 +1,190 @@
+//! The paper's action selection: viewpoint planning until the planner stops; then, while the last push reduced
+//! h(M) by more than tau_push, push (the scorer's choice among the proposals) and plan views again; stop at
+//! once when an object drops.
+
+use serde::{Deserialize, Serialize};
+use vpush_sim::{PhysicsConfig, PushCommand, PushConfig, PushOutcome};
+
+use crate::{
+    propose_pushes, run_views, sample_candidates, EpisodeOutcome, GainConfig, PlanError,
+    PushProposal, PushProposalConfig, PushScorer, ViewEnv, ViewpointPlanner,
+};
+
+/// How the pipeline runs.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PipelineConfig {
+    /// Keep pushing while the last push (with the views after it) reduced h(M) by more than this.
+    pub tau_push: f32,
+    /// Pushes at most.
+    pub max_pushes: usize,
+    /// Views per viewpoint phase for planners that do not stop by themselves.
+    pub views: usize,
+    /// Candidate views sampled per phase.
+    pub candidates: usize,
+    /// Push proposals.
+    pub proposals: PushProposalConfig,
+    /// The pusher.
+    pub push: PushConfig,
+}
+
+impl Default for PipelineConfig {
+    fn default() -> Self {
+        Self {
+            tau_push: 0.01,
+            max_pushes: 10,
+            views: 5,
+            candidates: 128,
+            proposals: PushProposalConfig::default(),
+            push: PushConfig::default(),
+        }
+    }
+}
+
+/// One executed push.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PushRecord {
+    /// The chosen proposal.
+    pub proposal: PushProposal,
+    /// Proposals it was chosen from.
+    pub proposals: usize,
+    /// What physics did.
+    pub outcome: PushOutcome,
+    /// h(M) before the push.
+    pub entropy_before: f32,
+    /// h(M) after the push and the views that followed it.
+    pub entropy_after: f32,
+}
+
+/// One scene through the pipeline.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PipelineOutcome {
+    /// The viewpoint phases (the first, then one after each push).
+    pub views: EpisodeOutcome,
+    /// h(M) after the first viewpoint phase (what push reductions are measured from).
+    pub entropy_after_views: f32,
+    /// Every push, in order.
+    pub pushes: Vec<PushRecord>,
+    /// The pipeline stopped because an object dropped.
+    pub dropped: bool,
+    /// Euclidean distance of each object's centre between the start and the end of the pipeline, metres.
+    pub displacement_m: Vec<f32>,
+}
+
+impl PipelineOutcome {
+    /// Entropy reduction by pushing, relative to the map after viewpoint planning, percent.
+    pub fn push_entropy_reduction_pct(&self) -> f64 {
+        if self.entropy_after_views <= 0.0 {
+            return 0.0;
+        }
+        100.0 * f64::from(self.entropy_after_views - self.views.entropy_final)
+            / f64::from(self.entropy_after_views)
+    }
+}
+
+/// Runs the pipeline on the scene of `seed` (the environment samples it).
+pub fn run_pipeline(
+    env: &mut ViewEnv,
+    seed: u64,
+    planner: &mut dyn ViewpointPlanner,
+    scorer: &mut dyn PushScorer,
+    config: &PipelineConfig,
+    gain: &GainConfig,
+    physics: &PhysicsConfig,
+) -> Result<PipelineOutcome, PlanError> {
+    env.reset_seed(seed)?;
+    planner.reset(seed);
+    scorer.reset(seed);
+    let initial = env
+        .scene()
+        .ok_or_else(|| PlanError::State("no scene after reset".into()))?
+        .clone();
+    let entropy_3p = env.entropy_3p().unwrap_or(1.0);
+    let mut views = EpisodeOutcome {
+        seed,
+        entropy_3p,
+        entropy_final: entropy_3p,
+        views: 0,
+        plan_ms: Vec::new(),
+        collisions: 0,
+        poses: Vec::new(),
+    };
+    let view_phase = |env: &mut ViewEnv,
+                      planner: &mut dyn ViewpointPlanner,
+                      views: &mut EpisodeOutcome,
+                      phase: u64|
+     -> Result<(), PlanError> {
+        let arm = env
+            .arm()
+            .ok_or_else(|| PlanError::State("no arm after reset".into()))?;
+        let candidates = sample_candidates(
+            config.candidates,
+            seed.wrapping_add(phase << 32),
+            &env.config().action_space,
+            env.camera(),
+            gain,
+            arm,
+        )?;
+        let count = if planner.stops_itself() {
+            env.config().termination.max_steps
+        } else {
+            config.views
+        };
+        run_views(env, planner, &candidates, count, views)
+    };
+    view_phase(env, planner, &mut views, 0)?;
+    let entropy_after_views = views.entropy_final;
+    let mut pushes = Vec::new();
+    let mut dropped = false;
+    while pushes.len() < config.max_pushes {
+        let map = env.map().ok_or_else(|| PlanError::State("no map".into()))?;
+        let proposals = propose_pushes(map, &config.proposals)?;
+        if proposals.is_empty() {
+            break;
+        }
+        let chosen = proposals[scorer.choose(map, &proposals)?];
+        let entropy_before = map.entropy();
+        let command = PushCommand {
+            start_m: chosen.start_m,
+            direction_rad: chosen.direction_rad,
+            length_m: chosen.length_m,
+        };
+        let outcome = env.push(&command, &config.push, physics)?;
+        dropped = !outcome.dropped.is_empty();
+        let mut record = PushRecord {
+            proposal: chosen,
+            proposals: proposals.len(),
+            outcome,
+            entropy_before,
+            entropy_after: entropy_before,
+        };
+        if dropped {
+            pushes.push(record);
+            break;
+        }
+        env.resume_viewing()?;
+        view_phase(env, planner, &mut views, pushes.len() as u64 + 1)?;
+        record.entropy_after = views.entropy_final;
+        let gain = record.entropy_before - record.entropy_after;
+        pushes.push(record);
+        if gain <= config.tau_push {
+            break;
+        }
+    }
+    let last = env
+        .scene()
+        .ok_or_else(|| PlanError::State("no scene".into()))?;
+    let displacement_m = initial
+        .objects
+        .iter()
+        .zip(&last.objects)
+        .map(|(a, b)| a.position().distance(b.position()))
+        .collect();
+    Ok(PipelineOutcome {
+        views,
+        entropy_after_views,
+        pushes,
+        dropped,
+        displacement_m,
+    })
+}
