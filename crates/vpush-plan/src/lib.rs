@@ -33,8 +33,8 @@ pub use gain::{score_view, score_views, GainConfig, ViewRays, ViewScore};
 pub use planner::{sample_candidates, Candidate, PlanContext, PlannedView, ViewpointPlanner};
 pub use planners::{Gmc, RandomPlanner, Rse};
 pub use push::{
-    propose_pushes, push_map, run_pipeline, PipelineConfig, PipelineOutcome, PushMap,
-    PushMapConfig, PushProposal, PushProposalConfig, PushRecord, PushScorer, RandomPushScorer,
-    PUSH_MAP_CHANNELS,
+    evaluate_pushes, propose_pushes, push_map, run_pipeline, PipelineConfig, PipelineOutcome,
+    PushEvalReport, PushEvalSetup, PushMap, PushMapConfig, PushMethodSummary, PushProposal,
+    PushProposalConfig, PushRecord, PushScorer, RandomPushScorer, PUSH_MAP_CHANNELS,
 };
 pub use reach::{scene_obstacles, tool_boxes, world_from_tip, ArmInScene, MoveOutcome};

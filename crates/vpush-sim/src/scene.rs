@@ -163,9 +163,9 @@ impl Scene {
             .collect()
     }
 
-    /// Checks that the scene is physically possible: valid numbers, every object inside the compartment, no two
-    /// objects intersecting. The message names the offending objects.
-    pub fn validate(&self) -> Result<(), SimError> {
+    /// Checks the numbers only (shapes, masses, finite poses), not where the objects are: what a scene that
+    /// physics produced (after a push an object may overhang the board's edge) must satisfy to be rendered.
+    pub fn validate_values(&self) -> Result<(), SimError> {
         self.shelf.validate()?;
         if self.objects.len() > 200 {
             return Err(SimError::InvalidScene(format!(
@@ -194,6 +194,16 @@ impl Scene {
                     describe(i)
                 )));
             }
+        }
+        Ok(())
+    }
+
+    /// Checks that the scene is physically possible: valid numbers, every object inside the compartment, no two
+    /// objects intersecting. The message names the offending objects.
+    pub fn validate(&self) -> Result<(), SimError> {
+        self.validate_values()?;
+        let describe = |i: usize| format!("object {i} ('{}')", self.objects[i].name);
+        for (i, object) in self.objects.iter().enumerate() {
             let (min, max) = object
                 .shape
                 .world_aabb(object.position(), object.orientation());

@@ -73,10 +73,11 @@ pub struct Renderer {
 }
 
 impl Renderer {
-    /// Prepares a scene for rendering with a camera (the scene is validated first).
+    /// Prepares a scene for rendering with a camera. Its numbers are validated; where the objects stand is
+    /// not (loading and sampling check that, and after a push an object may overhang the board's edge).
     pub fn new(scene: &Scene, camera: &CameraConfig) -> Result<Self, SimError> {
         camera.validate()?;
-        scene.validate()?;
+        scene.validate_values()?;
         let primitives = primitives::scene_primitives(scene);
         let gripper_in_camera = primitives::gripper_primitives(camera);
         let triangles_of = |list: &[primitives::Primitive]| {

@@ -39,6 +39,19 @@ pub struct EvalArgs {
     /// The learned planner's model directory (`learned.json`, `actor.safetensors`, `vae.safetensors`).
     #[arg(long, default_value = "models/learned")]
     pub model: PathBuf,
+    /// What to evaluate: `views` (viewpoint planners, Table I) or `push` (push scorers after a viewpoint
+    /// planner, Table II).
+    #[arg(long, default_value = "views")]
+    pub pipeline: String,
+    /// With `--pipeline push`: the push scorers, comma-separated (random).
+    #[arg(long, value_delimiter = ',', default_value = "random")]
+    pub pushers: Vec<String>,
+    /// With `--pipeline push`: push lengths in centimetres, comma-separated (2,5,7,10 gives the ablation).
+    #[arg(long, value_delimiter = ',', default_value = "5")]
+    pub push_length_cm: Vec<f32>,
+    /// With `--pipeline push`: the viewpoint planner before and between the pushes.
+    #[arg(long, default_value = "gmc")]
+    pub planner: String,
     /// Output directory.
     #[arg(long, default_value = "out/eval")]
     pub out: PathBuf,
@@ -63,6 +76,11 @@ pub fn run(args: &EvalArgs) -> Result<()> {
     config.validate()?;
     if args.scenes == 0 || args.planners.is_empty() {
         bail!("need at least one scene and one planner");
+    }
+    match args.pipeline.as_str() {
+        "views" => {}
+        "push" => return crate::commands::push_eval::run(args, &config),
+        other => bail!("--pipeline {other}: expected views or push"),
     }
     let seeds: Vec<u64> = (args.seed_start..args.seed_start + args.scenes).collect();
     let bar = ProgressBar::new(args.scenes);

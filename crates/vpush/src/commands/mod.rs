@@ -4,6 +4,7 @@ pub mod arm;
 pub mod dataset;
 pub mod eval;
 pub mod map;
+pub mod push_eval;
 pub mod scene;
 pub mod survey;
 pub mod train;
