@@ -58,14 +58,22 @@ pub struct PushEvalReport {
     pub runs: Vec<Vec<PipelineOutcome>>,
 }
 
+/// Makes a push scorer by name.
+pub type ScorerFactory<'a> = dyn Fn(&str) -> Result<Box<dyn PushScorer>, PlanError> + Sync + 'a;
+/// Makes the viewpoint planner.
+pub type ViewPlannerFactory<'a> =
+    dyn Fn() -> Result<Box<dyn ViewpointPlanner>, PlanError> + Sync + 'a;
+/// Makes an environment.
+pub type EnvFactory<'a> = dyn Fn() -> Result<ViewEnv, PlanError> + Sync + 'a;
+
 /// What the push evaluation needs.
 pub struct PushEvalSetup<'a> {
     /// A fresh environment (it samples the scenes by seed).
-    pub make_env: &'a (dyn Fn() -> Result<ViewEnv, PlanError> + Sync),
+    pub make_env: &'a EnvFactory<'a>,
     /// The viewpoint planner by name.
-    pub make_planner: &'a (dyn Fn() -> Result<Box<dyn ViewpointPlanner>, PlanError> + Sync),
+    pub make_planner: &'a ViewPlannerFactory<'a>,
     /// Push scorers by name.
-    pub make_scorer: &'a (dyn Fn(&str) -> Result<Box<dyn PushScorer>, PlanError> + Sync),
+    pub make_scorer: &'a ScorerFactory<'a>,
     /// The pipeline (its push length is replaced by each of `lengths_m`).
     pub pipeline: PipelineConfig,
     /// Probe rays of the baselines' candidate views.
