@@ -335,3 +335,57 @@ fn the_learned_planner_trains_and_evaluates_end_to_end() {
         assert_eq!(learned["views"], random["views"]);
     }
 }
+
+#[test]
+fn the_push_evaluation_writes_table_two_for_the_random_scorer() {
+    let dir = temp_dir("push-eval");
+    let config = dir.join("tiny.toml");
+    std::fs::write(
+        &config,
+        "[camera]\nwidth = 160\nheight = 120\n\n[eval]\nviews = 1\ncandidates = 8\n",
+    )
+    .expect("write config");
+    let out = dir.join("eval");
+    let output = vpush(&[
+        "eval",
+        "--pipeline",
+        "push",
+        "--pushers",
+        "random",
+        "--push-length-cm",
+        "2,5",
+        "--planner",
+        "random",
+        "--scenes",
+        "2",
+        "--config",
+        config.to_str().expect("utf-8"),
+        "--out",
+        out.to_str().expect("utf-8"),
+    ]);
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let report: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(out.join("push-eval.json")).expect("push-eval.json"),
+    )
+    .expect("JSON");
+    let methods = report["methods"].as_array().expect("methods");
+    assert_eq!(methods.len(), 2, "one row per push length");
+    assert!(report["git_rev"].is_string() && report["config"].is_object());
+    let markdown = std::fs::read_to_string(out.join("push-eval.md")).expect("push-eval.md");
+    assert!(markdown.contains("| random | 5 |"), "{markdown}");
+    let unknown = vpush(&[
+        "eval",
+        "--pipeline",
+        "push",
+        "--pushers",
+        "oracle",
+        "--scenes",
+        "1",
+    ]);
+    assert!(!unknown.status.success());
+    assert!(String::from_utf8_lossy(&unknown.stderr).contains("oracle"));
+}
