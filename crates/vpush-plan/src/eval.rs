@@ -72,6 +72,19 @@ pub struct EpisodeOutcome {
 }
 
 impl EpisodeOutcome {
+    /// The outcome of an episode that has only run 3P so far.
+    pub fn after_3p(seed: u64, entropy_3p: f32) -> Self {
+        Self {
+            seed,
+            entropy_3p,
+            entropy_final: entropy_3p,
+            views: 0,
+            plan_ms: Vec::new(),
+            collisions: 0,
+            poses: Vec::new(),
+        }
+    }
+
     /// Entropy reduction relative to 3P, percent.
     pub fn entropy_reduction_pct(&self) -> f64 {
         if self.entropy_3p <= 0.0 {
@@ -125,15 +138,7 @@ pub fn run_episode(
     env.reset(scene, seed)?;
     planner.reset(seed);
     let entropy_3p = env.entropy_3p().unwrap_or(1.0);
-    let mut outcome = EpisodeOutcome {
-        seed,
-        entropy_3p,
-        entropy_final: entropy_3p,
-        views: 0,
-        plan_ms: Vec::new(),
-        collisions: 0,
-        poses: Vec::new(),
-    };
+    let mut outcome = EpisodeOutcome::after_3p(seed, entropy_3p);
     run_views(env, planner, candidates, views, &mut outcome)?;
     Ok(outcome)
 }

@@ -93,6 +93,17 @@ impl VpushConfig {
         Ok(())
     }
 
+    /// A viewpoint environment of this configuration that samples its scenes by seed.
+    pub fn sampling_env(&self) -> Result<vpush_plan::ViewEnv, vpush_plan::PlanError> {
+        Ok(vpush_plan::ViewEnv::new(
+            self.env.clone(),
+            self.camera.clone(),
+            self.map.clone(),
+            self.three_p.views.clone(),
+        )?
+        .with_scene_sampling(self.shelf.clone(), self.scene.clone(), self.physics.clone()))
+    }
+
     /// The effective configuration as TOML.
     pub fn to_toml(&self) -> Result<String> {
         Ok(toml::to_string(self)?)

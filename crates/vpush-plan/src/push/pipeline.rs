@@ -100,15 +100,7 @@ pub fn run_pipeline(
         .ok_or_else(|| PlanError::State("no scene after reset".into()))?
         .clone();
     let entropy_3p = env.entropy_3p().unwrap_or(1.0);
-    let mut views = EpisodeOutcome {
-        seed,
-        entropy_3p,
-        entropy_final: entropy_3p,
-        views: 0,
-        plan_ms: Vec::new(),
-        collisions: 0,
-        poses: Vec::new(),
-    };
+    let mut views = EpisodeOutcome::after_3p(seed, entropy_3p);
     let view_phase = |env: &mut ViewEnv,
                       planner: &mut dyn ViewpointPlanner,
                       views: &mut EpisodeOutcome,

@@ -8,7 +8,7 @@ use serde::Serialize;
 use vpush_learn::Learned;
 use vpush_plan::{
     evaluate_pushes, make_planner, PipelineConfig, PlanError, PushEvalReport, PushEvalSetup,
-    PushScorer, RandomPushScorer, ViewEnv, ViewpointPlanner,
+    PushScorer, RandomPushScorer, ViewpointPlanner,
 };
 
 use crate::commands::eval::EvalArgs;
@@ -54,19 +54,7 @@ pub fn run(args: &EvalArgs, config: &VpushConfig) -> Result<()> {
         make_planner(&args.planner, &config.eval.gain)?;
         None
     };
-    let make_env = || -> Result<ViewEnv, PlanError> {
-        Ok(ViewEnv::new(
-            config.env.clone(),
-            config.camera.clone(),
-            config.map.clone(),
-            config.three_p.views.clone(),
-        )?
-        .with_scene_sampling(
-            config.shelf.clone(),
-            config.scene.clone(),
-            config.physics.clone(),
-        ))
-    };
+    let make_env = || config.sampling_env();
     let make_view_planner = || -> Result<Box<dyn ViewpointPlanner>, PlanError> {
         match &learned {
             Some(model) => Ok(Box::new(model.clone())),

@@ -82,17 +82,7 @@ fn mean(values: impl Iterator<Item = f64>) -> f64 {
 fn make_envs(config: &VpushConfig, vae: &Arc<Vae>, workers: usize) -> Result<Vec<ViewEnv>> {
     (0..workers)
         .map(|_| -> Result<ViewEnv> {
-            let mut env = ViewEnv::new(
-                config.env.clone(),
-                config.camera.clone(),
-                config.map.clone(),
-                config.three_p.views.clone(),
-            )?
-            .with_scene_sampling(
-                config.shelf.clone(),
-                config.scene.clone(),
-                config.physics.clone(),
-            );
+            let mut env = config.sampling_env()?;
             env.set_encoder(Box::new(VaeEncoder::new(vae.clone())?));
             Ok(env)
         })
