@@ -8,6 +8,7 @@
 
 use std::io::{Read, Write};
 
+use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 
 use crate::{CellRect, MapError, OccupancyHeightMap};
@@ -123,6 +124,66 @@ impl MapSnapshot {
     }
 }
 
+/// Writes the framing every vpush dataset file starts with: 8 magic bytes, a little-endian `u32` length and the
+/// header as JSON.
+pub fn write_framed_header<W: Write, H: Serialize>(
+    out: &mut W,
+    magic: &[u8; 8],
+    header: &H,
+) -> Result<(), MapError> {
+    let json = serde_json::to_vec(header).map_err(|e| MapError::InvalidConfig(e.to_string()))?;
+    let len = u32::try_from(json.len())
+        .map_err(|_| MapError::InvalidConfig("header too large".into()))?;
+    out.write_all(magic).map_err(io)?;
+    out.write_all(&len.to_le_bytes()).map_err(io)?;
+    out.write_all(&json).map_err(io)
+}
+
+/// Reads what [`write_framed_header`] wrote; `what` names the format in errors.
+pub fn read_framed_header<R: Read, H: DeserializeOwned>(
+    input: &mut R,
+    magic: &[u8; 8],
+    what: &str,
+) -> Result<H, MapError> {
+    let mut found = [0u8; 8];
+    input.read_exact(&mut found).map_err(io)?;
+    if &found != magic {
+        return Err(MapError::InvalidConfig(format!(
+            "not a vpush {what} (bad magic)"
+        )));
+    }
+    let mut len = [0u8; 4];
+    input.read_exact(&mut len).map_err(io)?;
+    let len = u32::from_le_bytes(len) as usize;
+    if len > 16 << 20 {
+        return Err(MapError::InvalidConfig(format!(
+            "{what} header of {len} bytes is not plausible"
+        )));
+    }
+    let mut json = vec![0u8; len];
+    input.read_exact(&mut json).map_err(io)?;
+    serde_json::from_slice(&json)
+        .map_err(|e| MapError::InvalidConfig(format!("{what} header: {e}")))
+}
+
+/// Fills `head` with the start of the next record: `false` at a clean end of file, an error when the file
+/// ends inside it.
+pub fn read_record_start<R: Read>(input: &mut R, head: &mut [u8]) -> Result<bool, MapError> {
+    let mut got = 0;
+    while got < head.len() {
+        let k = input.read(&mut head[got..]).map_err(io)?;
+        if k == 0 {
+            return if got == 0 {
+                Ok(false)
+            } else {
+                Err(MapError::InvalidConfig("truncated record".into()))
+            };
+        }
+        got += k;
+    }
+    Ok(true)
+}
+
 fn io(e: std::io::Error) -> MapError {
     MapError::Io {
         path: "dataset".into(),
@@ -140,13 +201,7 @@ pub struct DatasetWriter<W: Write> {
 impl<W: Write> DatasetWriter<W> {
     /// Starts a file with its header.
     pub fn new(mut out: W, header: DatasetHeader) -> Result<Self, MapError> {
-        let json =
-            serde_json::to_vec(&header).map_err(|e| MapError::InvalidConfig(e.to_string()))?;
-        let len = u32::try_from(json.len())
-            .map_err(|_| MapError::InvalidConfig("header too large".into()))?;
-        out.write_all(DATASET_MAGIC).map_err(io)?;
-        out.write_all(&len.to_le_bytes()).map_err(io)?;
-        out.write_all(&json).map_err(io)?;
+        write_framed_header(&mut out, DATASET_MAGIC, &header)?;
         Ok(Self {
             out,
             header,
@@ -197,25 +252,7 @@ pub struct DatasetReader<R: Read> {
 impl<R: Read> DatasetReader<R> {
     /// Opens a file: checks the magic and parses the header.
     pub fn new(mut input: R) -> Result<Self, MapError> {
-        let mut magic = [0u8; 8];
-        input.read_exact(&mut magic).map_err(io)?;
-        if &magic != DATASET_MAGIC {
-            return Err(MapError::InvalidConfig(
-                "not a vpush map dataset (bad magic)".into(),
-            ));
-        }
-        let mut len = [0u8; 4];
-        input.read_exact(&mut len).map_err(io)?;
-        let len = u32::from_le_bytes(len) as usize;
-        if len > 16 << 20 {
-            return Err(MapError::InvalidConfig(format!(
-                "header of {len} bytes is not plausible"
-            )));
-        }
-        let mut json = vec![0u8; len];
-        input.read_exact(&mut json).map_err(io)?;
-        let header: DatasetHeader = serde_json::from_slice(&json)
-            .map_err(|e| MapError::InvalidConfig(format!("dataset header: {e}")))?;
+        let header: DatasetHeader = read_framed_header(&mut input, DATASET_MAGIC, "map dataset")?;
         if header.rows == 0 || header.cols == 0 || header.cells() > 1 << 26 {
             return Err(MapError::InvalidConfig(
                 "dataset header has an empty or implausible crop".into(),
@@ -232,17 +269,8 @@ impl<R: Read> DatasetReader<R> {
     /// The next record, `None` at a clean end of file; a truncated record is an error.
     pub fn next_record(&mut self) -> Result<Option<MapSnapshot>, MapError> {
         let mut head = [0u8; 10];
-        let mut got = 0;
-        while got < head.len() {
-            let k = self.input.read(&mut head[got..]).map_err(io)?;
-            if k == 0 {
-                return if got == 0 {
-                    Ok(None)
-                } else {
-                    Err(MapError::InvalidConfig("truncated record".into()))
-                };
-            }
-            got += k;
+        if !read_record_start(&mut self.input, &mut head)? {
+            return Ok(None);
         }
         let seed = u64::from_le_bytes([
             head[0], head[1], head[2], head[3], head[4], head[5], head[6], head[7],

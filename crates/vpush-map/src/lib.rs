@@ -41,7 +41,10 @@ mod region;
 
 pub use canvas::{ramp, Canvas, Colour, TURBO, VIRIDIS};
 pub use config::{HeightUpdate, MapConfig};
-pub use dataset::{DatasetHeader, DatasetReader, DatasetWriter, MapSnapshot, DATASET_MAGIC};
+pub use dataset::{
+    read_framed_header, read_record_start, write_framed_header, DatasetHeader, DatasetReader,
+    DatasetWriter, MapSnapshot, DATASET_MAGIC,
+};
 pub use depth_image::{DepthImage, LABEL_NONE};
 pub use error::MapError;
 pub use grid::{CellRect, GridGeometry};

@@ -254,6 +254,11 @@ impl ViewEnv {
         &self.config
     }
 
+    /// The initial views every episode starts with.
+    pub fn views_3p(&self) -> &[ToolTipPose] {
+        &self.views_3p
+    }
+
     /// The camera.
     pub fn camera(&self) -> &CameraConfig {
         &self.camera

@@ -33,8 +33,10 @@ pub use gain::{score_view, score_views, GainConfig, ViewRays, ViewScore};
 pub use planner::{sample_candidates, Candidate, PlanContext, PlannedView, ViewpointPlanner};
 pub use planners::{Gmc, RandomPlanner, Rse};
 pub use push::{
-    evaluate_pushes, propose_pushes, push_map, run_pipeline, PipelineConfig, PipelineOutcome,
-    PushEvalReport, PushEvalSetup, PushMap, PushMapConfig, PushMethodSummary, PushProposal,
-    PushProposalConfig, PushRecord, PushScorer, RandomPushScorer, PUSH_MAP_CHANNELS,
+    evaluate_pushes, measure_scene_pushes, propose_pushes, push_map, run_pipeline, run_view_phase,
+    LabelRule, PipelineConfig, PipelineOutcome, PushDatasetHeader, PushDatasetReader,
+    PushDatasetWriter, PushEvalReport, PushEvalSetup, PushMap, PushMapConfig, PushMeasurement,
+    PushMethodSummary, PushProposal, PushProposalConfig, PushRecord, PushSample, PushScorer,
+    PushTrial, RandomPushScorer, PUSH_DATASET_MAGIC, PUSH_MAP_CHANNELS,
 };
 pub use reach::{scene_obstacles, tool_boxes, world_from_tip, ArmInScene, MoveOutcome};

@@ -97,17 +97,18 @@ fn the_push_map_turns_every_push_to_point_right() {
         };
         let crop = push_map(&map, &proposal, &config).expect("push map");
         let centre = (config.size as f32 - 1.0) / 2.0;
-        // 5 cm is 10 pixels of 5 mm to the right of the centre, on the centre rows.
-        let (row, col) = (centre.round() as usize, (centre + 10.0).round() as usize);
+        // 5 cm to the right of the centre, on the centre rows.
+        let px = 0.05 / config.pixel_m;
+        let (row, col) = (centre.round() as usize, (centre + px).round() as usize);
         assert!(
             crop.at(0, row, col) > 0.45,
             "direction {k}: block not ahead"
         );
         assert!(crop.at(1, row, col) > 0.7);
         // Nothing behind the start or to either side.
-        let behind = (centre - 10.0).round() as usize;
+        let behind = (centre - px).round() as usize;
         assert_eq!(crop.at(0, row, behind), 0.0, "direction {k}");
-        assert_eq!(crop.at(0, row + 10, (centre + 10.0).round() as usize), 0.0);
+        assert_eq!(crop.at(0, row + px.round() as usize, col), 0.0);
     }
 }
 

@@ -48,6 +48,20 @@ pub struct VpushConfig {
     pub eval: EvalConfig,
     /// Training of the learned viewpoint planner (TQC and its schedule).
     pub train: vpush_learn::AgentTrainConfig,
+    /// Pushing: the pipeline, the push maps, the label rule of measured pushes.
+    pub push: PushSection,
+}
+
+/// The push stage's settings.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PushSection {
+    /// The viewpoint-push pipeline: tau_push, pushes at most, views per phase, proposals, the pusher.
+    pub pipeline: vpush_plan::PipelineConfig,
+    /// The push maps push scorers see.
+    pub push_map: vpush_plan::PushMapConfig,
+    /// Which measured pushes are good ones (applied when the data is read: change it without simulating).
+    pub label: vpush_plan::LabelRule,
 }
 
 impl VpushConfig {
@@ -83,6 +97,11 @@ impl VpushConfig {
         self.train.validate()?;
         if self.eval.views == 0 || self.eval.candidates == 0 {
             bail!("eval.views and eval.candidates must be at least 1");
+        }
+        self.push.pipeline.proposals.validate()?;
+        self.push.label.validate()?;
+        if self.push.pipeline.views == 0 || self.push.pipeline.candidates == 0 {
+            bail!("push.pipeline.views and push.pipeline.candidates must be at least 1");
         }
         if self.three_p.views.is_empty() {
             bail!("three_p.views is empty: at least one initial view is needed");

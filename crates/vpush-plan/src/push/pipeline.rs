@@ -82,6 +82,36 @@ impl PipelineOutcome {
     }
 }
 
+/// One viewpoint phase of the pipeline from where the environment is: candidates sampled anew (seeded by the
+/// episode's seed and `phase`), then the planner until it stops (or `config.views` views for a planner that does
+/// not stop by itself). The views are appended to `views`.
+pub fn run_view_phase(
+    env: &mut ViewEnv,
+    planner: &mut dyn ViewpointPlanner,
+    views: &mut EpisodeOutcome,
+    phase: u64,
+    config: &PipelineConfig,
+    gain: &GainConfig,
+) -> Result<(), PlanError> {
+    let arm = env
+        .arm()
+        .ok_or_else(|| PlanError::State("no arm after reset".into()))?;
+    let candidates = sample_candidates(
+        config.candidates,
+        views.seed.wrapping_add(phase << 32),
+        &env.config().action_space,
+        env.camera(),
+        gain,
+        arm,
+    )?;
+    let count = if planner.stops_itself() {
+        env.config().termination.max_steps
+    } else {
+        config.views
+    };
+    run_views(env, planner, &candidates, count, views)
+}
+
 /// Runs the pipeline on the scene of `seed` (the environment samples it).
 pub fn run_pipeline(
     env: &mut ViewEnv,
@@ -101,30 +131,7 @@ pub fn run_pipeline(
         .clone();
     let entropy_3p = env.entropy_3p().unwrap_or(1.0);
     let mut views = EpisodeOutcome::after_3p(seed, entropy_3p);
-    let view_phase = |env: &mut ViewEnv,
-                      planner: &mut dyn ViewpointPlanner,
-                      views: &mut EpisodeOutcome,
-                      phase: u64|
-     -> Result<(), PlanError> {
-        let arm = env
-            .arm()
-            .ok_or_else(|| PlanError::State("no arm after reset".into()))?;
-        let candidates = sample_candidates(
-            config.candidates,
-            seed.wrapping_add(phase << 32),
-            &env.config().action_space,
-            env.camera(),
-            gain,
-            arm,
-        )?;
-        let count = if planner.stops_itself() {
-            env.config().termination.max_steps
-        } else {
-            config.views
-        };
-        run_views(env, planner, &candidates, count, views)
-    };
-    view_phase(env, planner, &mut views, 0)?;
+    run_view_phase(env, planner, &mut views, 0, config, gain)?;
     let entropy_after_views = views.entropy_final;
     let mut pushes = Vec::new();
     let mut dropped = false;
@@ -155,7 +162,14 @@ pub fn run_pipeline(
             break;
         }
         env.resume_viewing()?;
-        view_phase(env, planner, &mut views, pushes.len() as u64 + 1)?;
+        run_view_phase(
+            env,
+            planner,
+            &mut views,
+            pushes.len() as u64 + 1,
+            config,
+            gain,
+        )?;
         record.entropy_after = views.entropy_final;
         let gain = record.entropy_before - record.entropy_after;
         pushes.push(record);

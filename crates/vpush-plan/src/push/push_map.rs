@@ -24,10 +24,11 @@ pub struct PushMapConfig {
 
 impl Default for PushMapConfig {
     fn default() -> Self {
-        // 64 pixels of 5 mm: 32 cm around the start, the push (up to 10 cm) and the objects it may disturb.
+        // 32 pixels of 1 cm: 32 cm around the start, the push (up to 10 cm) and the objects it may disturb. A
+        // quarter of the pixels of 64 x 5 mm, so building the crops and scoring them fits the 20 ms decision.
         Self {
-            size: 64,
-            pixel_m: 0.005,
+            size: 32,
+            pixel_m: 0.01,
             height_scale_m: 0.38,
         }
     }
@@ -42,10 +43,45 @@ pub struct PushMap {
     pub values: Vec<f32>,
 }
 
+fn value_of_byte(b: u8) -> f32 {
+    f32::from(b) / 255.0
+}
+
 impl PushMap {
     /// The value of a channel at (row, col).
     pub fn at(&self, channel: usize, row: usize, col: usize) -> f32 {
         self.values[(channel * self.size + row) * self.size + col]
+    }
+
+    /// The values as stored in a push dataset: each in [0, 1] rounded to one of 256 steps.
+    pub fn to_bytes(&self) -> Vec<u8> {
+        self.values
+            .iter()
+            .map(|v| (v.clamp(0.0, 1.0) * 255.0).round() as u8)
+            .collect()
+    }
+
+    /// A push map read back from [`Self::to_bytes`]; `bytes` must hold `PUSH_MAP_CHANNELS x size x size` values.
+    pub fn from_bytes(size: usize, bytes: &[u8]) -> Result<Self, PlanError> {
+        if bytes.len() != PUSH_MAP_CHANNELS * size * size {
+            return Err(PlanError::InvalidConfig(format!(
+                "{} bytes is not a {PUSH_MAP_CHANNELS} x {size} x {size} push map",
+                bytes.len()
+            )));
+        }
+        Ok(Self {
+            size,
+            values: bytes.iter().map(|&b| value_of_byte(b)).collect(),
+        })
+    }
+
+    /// The map as a scorer sees it: quantised exactly as the training data was stored, so inference and
+    /// training inputs cannot differ (the reference code's did).
+    pub fn quantised(&self) -> Self {
+        Self {
+            size: self.size,
+            values: self.to_bytes().into_iter().map(value_of_byte).collect(),
+        }
     }
 }
 

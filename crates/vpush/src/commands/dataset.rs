@@ -1,5 +1,6 @@
 //! `vpush dataset maps`: maps recorded from episodes (random actions, and other planners for variety), sharded by
-//! seed range, in the compact `vpush-maps/1` format.
+//! seed range, in the compact `vpush-maps/1` format. `vpush dataset pushes`: every push proposal of a scene
+//! simulated after viewpoint planning and measured, in the `vpush-pushes/1` format.
 
 use std::io::BufWriter;
 use std::path::PathBuf;
@@ -11,9 +12,13 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde_json::json;
 use vpush_map::{DatasetHeader, DatasetWriter, MapSnapshot, OccupancyHeightMap};
-use vpush_plan::{make_planner, plan_next, sample_candidates, ArmInScene, ViewEnv};
+use vpush_plan::{
+    make_planner, measure_scene_pushes, plan_next, sample_candidates, ArmInScene,
+    PushDatasetHeader, PushDatasetWriter, PushSample, ViewEnv,
+};
 use vpush_sim::sample_scene;
 
+use crate::commands::train::progress_bar;
 use crate::config::VpushConfig;
 use crate::GIT_REV;
 
@@ -28,6 +33,31 @@ pub struct DatasetArgs {
 enum DatasetCommand {
     /// Record maps from episodes into a shard file.
     Maps(MapsArgs),
+    /// Simulate and measure every push proposal of scenes after viewpoint planning, into a shard file.
+    Pushes(PushesArgs),
+}
+
+/// Arguments of `vpush dataset pushes`.
+#[derive(Debug, Args)]
+pub struct PushesArgs {
+    /// Scenes in the whole dataset (over all shards).
+    #[arg(long, default_value_t = 20)]
+    pub scenes: u64,
+    /// Seed of the first scene. Keep training seeds apart from the evaluation's (which start at 1000000).
+    #[arg(long, default_value_t = 0)]
+    pub seed_start: u64,
+    /// This process's shard, as i/n: it measures the i-th of n contiguous seed ranges.
+    #[arg(long, default_value = "0/1")]
+    pub shard: String,
+    /// The viewpoint planner that maps each scene before the pushes are measured.
+    #[arg(long, default_value = "gmc")]
+    pub planner: String,
+    /// TOML configuration over the embedded defaults.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Output directory.
+    #[arg(long, default_value = "out/pushes")]
+    pub out: PathBuf,
 }
 
 /// Arguments of `vpush dataset maps`.
@@ -78,7 +108,77 @@ fn parse_shard(text: &str) -> Result<(u64, u64)> {
 pub fn run(args: &DatasetArgs) -> Result<()> {
     match &args.command {
         DatasetCommand::Maps(maps) => run_maps(maps),
+        DatasetCommand::Pushes(pushes) => run_pushes(pushes),
     }
+}
+
+fn run_pushes(args: &PushesArgs) -> Result<()> {
+    let config = VpushConfig::load(args.config.as_deref())?;
+    let (index, count) = parse_shard(&args.shard)?;
+    make_planner(&args.planner, &config.eval.gain)?;
+    let seeds = shard_range(args.seed_start, args.scenes, index, count);
+    let source = json!({"planner": args.planner, "shard": [index, count], "scenes": args.scenes, "config": config});
+    let header = PushDatasetHeader::new(config.push.push_map.clone(), seeds, source, GIT_REV);
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("cannot create {}", args.out.display()))?;
+    let path = args
+        .out
+        .join(format!("pushes-{index:03}-of-{count:03}.vppush"));
+    let partial = path.with_extension("partial");
+    let file = std::fs::File::create(&partial)
+        .with_context(|| format!("cannot create {}", partial.display()))?;
+    let mut writer = PushDatasetWriter::new(BufWriter::new(file), header)?;
+    let t0 = std::time::Instant::now();
+    let all: Vec<u64> = (seeds[0]..seeds[1]).collect();
+    let bar = progress_bar(
+        all.len() as u64,
+        "{elapsed_precise} [{bar:40}] {pos}/{len} scenes, eta {eta}",
+    );
+    let (mut labelled, mut positive) = (0usize, 0usize);
+    // Scenes in parallel, written in seed order, a batch at a time to bound memory.
+    for batch in all.chunks(8) {
+        let scenes = batch
+            .par_iter()
+            .map(|&seed| -> Result<Vec<PushSample>> {
+                let mut env = config.sampling_env()?;
+                let mut planner = make_planner(&args.planner, &config.eval.gain)?;
+                let samples = measure_scene_pushes(
+                    &mut env,
+                    seed,
+                    planner.as_mut(),
+                    &config.push.pipeline,
+                    &config.eval.gain,
+                    &config.physics,
+                    &config.push.push_map,
+                )
+                .with_context(|| format!("measuring the pushes of scene {seed}"))?;
+                bar.inc(1);
+                Ok(samples)
+            })
+            .collect::<Result<Vec<_>>>()?;
+        for sample in scenes.iter().flatten() {
+            writer.write(sample)?;
+            labelled += 1;
+            positive += usize::from(config.push.label.label(&sample.measurement));
+        }
+    }
+    bar.finish_and_clear();
+    let records = writer.finish()?;
+    std::fs::rename(&partial, &path).with_context(|| format!("cannot write {}", path.display()))?;
+    println!(
+        "{}",
+        serde_json::to_string_pretty(&json!({
+            "file": path.display().to_string(),
+            "seeds": seeds,
+            "records": records,
+            "positive_under_config_rule": positive,
+            "positive_share": positive as f64 / labelled.max(1) as f64,
+            "bytes": std::fs::metadata(&path).map(|m| m.len()).unwrap_or(0),
+            "wall_s": t0.elapsed().as_secs_f64(),
+            "git_rev": GIT_REV,
+        }))?
+    );
+    Ok(())
 }
 
 fn run_maps(args: &MapsArgs) -> Result<()> {

@@ -69,11 +69,7 @@ pub fn run(args: &EvalArgs, config: &VpushConfig) -> Result<()> {
         "{elapsed_precise} [{bar:40}] {pos}/{len} scenes, eta {eta}",
     );
     let on_scene_done = || bar.inc(1);
-    let pipeline = PipelineConfig {
-        views: config.eval.views,
-        candidates: config.eval.candidates,
-        ..PipelineConfig::default()
-    };
+    let pipeline = config.push.pipeline.clone();
     let setup = PushEvalSetup {
         make_env: &make_env,
         make_planner: &make_view_planner,

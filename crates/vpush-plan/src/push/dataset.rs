@@ -1,0 +1,184 @@
+//! The on-disk format of measured pushes (`vpush-pushes/1`), the training data of the push scorer.
+//!
+//! A file is the magic `VPPUSHS1`, a little-endian `u32` header length and the header as JSON
+//! ([`PushDatasetHeader`]: the push-map geometry, the seeds, the producer's configuration and git revision), then
+//! records. A record is a little-endian `u32` length, the [`PushMeasurement`] as JSON (human-readable, and the
+//! label rule is applied to it when the data is read, so it can change without simulating again), then the push
+//! map as `PUSH_MAP_CHANNELS x size x size` bytes ([`PushMap::to_bytes`]).
+
+use std::io::{Read, Write};
+
+use serde::{Deserialize, Serialize};
+use vpush_map::{read_framed_header, read_record_start, write_framed_header, MapError};
+
+use crate::{PlanError, PushMap, PushMapConfig, PushMeasurement, PUSH_MAP_CHANNELS};
+
+/// The file's magic bytes.
+pub const PUSH_DATASET_MAGIC: &[u8; 8] = b"VPPUSHS1";
+
+/// Everything a reader needs, and where the data came from.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PushDatasetHeader {
+    /// Format name and version.
+    pub format: String,
+    /// Geometry of the stored push maps.
+    pub push_map: PushMapConfig,
+    /// Channels per push map.
+    pub channels: usize,
+    /// Scene seeds covered, `[start, end)`.
+    pub seeds: [u64; 2],
+    /// What produced the data (planner, views, configuration), free-form.
+    pub source: serde_json::Value,
+    /// The producer's git revision.
+    pub git_rev: String,
+}
+
+impl PushDatasetHeader {
+    /// A header for push maps of `push_map`'s geometry.
+    pub fn new(
+        push_map: PushMapConfig,
+        seeds: [u64; 2],
+        source: serde_json::Value,
+        git_rev: &str,
+    ) -> Self {
+        Self {
+            format: "vpush-pushes/1".into(),
+            push_map,
+            channels: PUSH_MAP_CHANNELS,
+            seeds,
+            source,
+            git_rev: git_rev.into(),
+        }
+    }
+
+    fn map_bytes(&self) -> usize {
+        self.channels * self.push_map.size * self.push_map.size
+    }
+}
+
+/// One measured push and the push map of its proposal.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PushSample {
+    /// What the push did.
+    pub measurement: PushMeasurement,
+    /// The push map, as stored.
+    pub push_map: PushMap,
+}
+
+fn map_error(e: MapError) -> PlanError {
+    PlanError::Map(e)
+}
+
+fn data_error(message: String) -> PlanError {
+    PlanError::InvalidConfig(format!("push dataset: {message}"))
+}
+
+/// Writes a push dataset file.
+pub struct PushDatasetWriter<W: Write> {
+    out: W,
+    header: PushDatasetHeader,
+    records: usize,
+}
+
+impl<W: Write> PushDatasetWriter<W> {
+    /// Starts a file with its header.
+    pub fn new(mut out: W, header: PushDatasetHeader) -> Result<Self, PlanError> {
+        write_framed_header(&mut out, PUSH_DATASET_MAGIC, &header).map_err(map_error)?;
+        Ok(Self {
+            out,
+            header,
+            records: 0,
+        })
+    }
+
+    /// Appends a sample; its push map must have the header's size.
+    pub fn write(&mut self, sample: &PushSample) -> Result<(), PlanError> {
+        let bytes = sample.push_map.to_bytes();
+        if bytes.len() != self.header.map_bytes() {
+            return Err(data_error(format!(
+                "a push map of {} values, the header's {}",
+                bytes.len(),
+                self.header.map_bytes()
+            )));
+        }
+        let json =
+            serde_json::to_vec(&sample.measurement).map_err(|e| data_error(e.to_string()))?;
+        let len = u32::try_from(json.len()).map_err(|_| data_error("record too large".into()))?;
+        let io = |e: std::io::Error| data_error(e.to_string());
+        self.out.write_all(&len.to_le_bytes()).map_err(io)?;
+        self.out.write_all(&json).map_err(io)?;
+        self.out.write_all(&bytes).map_err(io)?;
+        self.records += 1;
+        Ok(())
+    }
+
+    /// Flushes and returns the number of records written.
+    pub fn finish(mut self) -> Result<usize, PlanError> {
+        self.out.flush().map_err(|e| data_error(e.to_string()))?;
+        Ok(self.records)
+    }
+}
+
+/// Reads a push dataset file sample by sample.
+pub struct PushDatasetReader<R: Read> {
+    input: R,
+    header: PushDatasetHeader,
+}
+
+impl<R: Read> PushDatasetReader<R> {
+    /// Opens a file: checks the magic and the header.
+    pub fn new(mut input: R) -> Result<Self, PlanError> {
+        let header: PushDatasetHeader =
+            read_framed_header(&mut input, PUSH_DATASET_MAGIC, "push dataset")
+                .map_err(map_error)?;
+        if header.channels != PUSH_MAP_CHANNELS
+            || header.push_map.size == 0
+            || header.push_map.size > 1024
+        {
+            return Err(data_error(format!(
+                "header has {} channels of {} pixels; this build reads {PUSH_MAP_CHANNELS} channels",
+                header.channels, header.push_map.size
+            )));
+        }
+        Ok(Self { input, header })
+    }
+
+    /// The header.
+    pub fn header(&self) -> &PushDatasetHeader {
+        &self.header
+    }
+
+    /// The next sample, `None` at a clean end of file; a truncated or malformed record is an error.
+    pub fn next_sample(&mut self) -> Result<Option<PushSample>, PlanError> {
+        let mut len = [0u8; 4];
+        if !read_record_start(&mut self.input, &mut len).map_err(map_error)? {
+            return Ok(None);
+        }
+        let len = u32::from_le_bytes(len) as usize;
+        if len > 1 << 20 {
+            return Err(data_error(format!(
+                "a record of {len} bytes is not plausible"
+            )));
+        }
+        let truncated = |_| data_error("truncated record".into());
+        let mut json = vec![0u8; len];
+        self.input.read_exact(&mut json).map_err(truncated)?;
+        let measurement: PushMeasurement =
+            serde_json::from_slice(&json).map_err(|e| data_error(format!("record: {e}")))?;
+        let mut bytes = vec![0u8; self.header.map_bytes()];
+        self.input.read_exact(&mut bytes).map_err(truncated)?;
+        Ok(Some(PushSample {
+            measurement,
+            push_map: PushMap::from_bytes(self.header.push_map.size, &bytes)?,
+        }))
+    }
+
+    /// Every remaining sample.
+    pub fn read_all(mut self) -> Result<Vec<PushSample>, PlanError> {
+        let mut out = Vec::new();
+        while let Some(sample) = self.next_sample()? {
+            out.push(sample);
+        }
+        Ok(out)
+    }
+}

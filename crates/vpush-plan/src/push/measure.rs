@@ -1,0 +1,293 @@
+//! Measuring a push without committing to it: simulate it on a copy of the scene, look again from the views
+//! the episode already took, and record what it uncovered and what it disturbed. These raw measurements are
+//! the self-supervised training data of the push scorer; [`LabelRule`] turns them into labels, so the rule can
+//! change without simulating again.
+//!
+//! Uncovering is measured against a *baseline*: the same views taken again of the unpushed scene, so what the
+//! second look alone reveals (the arm was masked in the first look, sensor noise) is not credited to the push.
+
+use serde::{Deserialize, Serialize};
+use vpush_map::OccupancyHeightMap;
+use vpush_sim::{
+    execute_push, frame_seed, scan_view, CameraConfig, PhysicsConfig, PushCommand, PushConfig,
+    Renderer, Scene, ToolTipPose,
+};
+
+use crate::{
+    propose_pushes, push_map, run_view_phase, EpisodeOutcome, GainConfig, PipelineConfig,
+    PlanError, PushMapConfig, PushProposal, PushSample, ViewEnv, ViewpointPlanner,
+};
+
+/// What one simulated push did.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PushMeasurement {
+    /// Seed of the scene.
+    pub seed: u64,
+    /// Index of the proposal among the scene's proposals.
+    pub index: usize,
+    /// The push.
+    pub proposal: PushProposal,
+    /// h(M) after the views were taken again of the unpushed scene (the baseline).
+    pub entropy_before: f32,
+    /// h(M) after the same views were taken of the pushed scene.
+    pub entropy_after: f32,
+    /// Sum over objects of the distance each centre moved, metres.
+    pub total_displacement_m: f32,
+    /// The largest distance one centre moved, metres.
+    pub max_displacement_m: f32,
+    /// Objects whose centre moved more than the pusher's threshold.
+    pub moved: usize,
+    /// Objects that dropped (tilted past the limit or left the board).
+    pub dropped: usize,
+    /// The pusher could not stand at the start (it overlapped an object): nothing happened.
+    pub blocked: bool,
+    /// Deepest interpenetration of two objects after the push, metres (physics sanity).
+    pub deepest_overlap_m: f32,
+    /// Lowest point of any object below the board top after the push, metres (physics sanity).
+    pub below_board_m: f32,
+}
+
+impl PushMeasurement {
+    /// How much the push reduced h(M) (fraction of the evaluation region; negative when it hid space).
+    pub fn entropy_gain(&self) -> f32 {
+        self.entropy_before - self.entropy_after
+    }
+}
+
+/// When a measured push counts as a good one: it uncovers enough, disturbs little, drops nothing. The paper's
+/// experts judged the same three things by eye (sec. III-D).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct LabelRule {
+    /// The push must reduce h(M) by at least this (fraction of the evaluation region).
+    pub min_entropy_gain: f32,
+    /// Summed displacement of all object centres at most this, metres.
+    pub max_total_displacement_m: f32,
+    /// At most this many objects may move.
+    pub max_moved: usize,
+}
+
+impl Default for LabelRule {
+    fn default() -> Self {
+        // One object moved about the push length, and at least the pipeline's tau_push uncovered.
+        Self {
+            min_entropy_gain: 0.01,
+            max_total_displacement_m: 0.08,
+            max_moved: 1,
+        }
+    }
+}
+
+impl LabelRule {
+    /// Checks the ranges.
+    pub fn validate(&self) -> Result<(), PlanError> {
+        if !(self.min_entropy_gain.is_finite()
+            && self.max_total_displacement_m.is_finite()
+            && self.max_total_displacement_m >= 0.0)
+        {
+            return Err(PlanError::InvalidConfig(format!(
+                "label rule needs a finite gain and a finite non-negative displacement: {self:?}"
+            )));
+        }
+        Ok(())
+    }
+
+    /// 1 for a good push, 0 otherwise. A blocked push or one that drops anything is never good.
+    pub fn label(&self, m: &PushMeasurement) -> bool {
+        !m.blocked
+            && m.dropped == 0
+            && m.entropy_gain() >= self.min_entropy_gain
+            && m.total_displacement_m <= self.max_total_displacement_m
+            && m.moved <= self.max_moved
+    }
+}
+
+/// The scene and map a set of pushes is measured on, with the views to look again from.
+pub struct PushTrial<'a> {
+    /// The scene before any push.
+    pub scene: &'a Scene,
+    /// The map after viewpoint planning.
+    pub map: &'a OccupancyHeightMap,
+    /// The views to take again after each push (the episode's: 3P and the planner's).
+    pub views: &'a [ToolTipPose],
+    /// The camera.
+    pub camera: &'a CameraConfig,
+    /// Seeds the sensor noise of the second look (the same for the baseline and every push).
+    pub seed: u64,
+    baseline_entropy: f32,
+}
+
+/// Noise seeds of the second look start here, apart from the episode's own views.
+const SECOND_LOOK_FRAME: usize = 1 << 16;
+
+fn look_again(
+    scene: &Scene,
+    map: &OccupancyHeightMap,
+    views: &[ToolTipPose],
+    camera: &CameraConfig,
+    seed: u64,
+) -> Result<f32, PlanError> {
+    let renderer = Renderer::new(scene, camera)?;
+    let mut map = map.clone();
+    for (i, pose) in views.iter().enumerate() {
+        scan_view(
+            &renderer,
+            &mut map,
+            pose,
+            frame_seed(seed, SECOND_LOOK_FRAME + i),
+        )?;
+    }
+    Ok(map.entropy())
+}
+
+impl<'a> PushTrial<'a> {
+    /// Prepares the trial: takes the baseline second look of the unpushed scene.
+    pub fn new(
+        scene: &'a Scene,
+        map: &'a OccupancyHeightMap,
+        views: &'a [ToolTipPose],
+        camera: &'a CameraConfig,
+        seed: u64,
+    ) -> Result<Self, PlanError> {
+        let baseline_entropy = look_again(scene, map, views, camera, seed)?;
+        Ok(Self {
+            scene,
+            map,
+            views,
+            camera,
+            seed,
+            baseline_entropy,
+        })
+    }
+
+    /// h(M) of the baseline second look.
+    pub fn baseline_entropy(&self) -> f32 {
+        self.baseline_entropy
+    }
+
+    /// Simulates `proposal` on a copy of the scene and measures it. Nothing of the trial changes.
+    pub fn measure(
+        &self,
+        index: usize,
+        proposal: &PushProposal,
+        push: &PushConfig,
+        physics: &PhysicsConfig,
+    ) -> Result<PushMeasurement, PlanError> {
+        let command = PushCommand {
+            start_m: proposal.start_m,
+            direction_rad: proposal.direction_rad,
+            length_m: proposal.length_m,
+        };
+        let (after, outcome) = execute_push(self.scene, &command, push, physics)?;
+        let entropy_after = if outcome.blocked {
+            self.baseline_entropy
+        } else {
+            look_again(&after, self.map, self.views, self.camera, self.seed)?
+        };
+        Ok(PushMeasurement {
+            seed: self.seed,
+            index,
+            proposal: *proposal,
+            entropy_before: self.baseline_entropy,
+            entropy_after,
+            total_displacement_m: outcome.total_displacement_m,
+            max_displacement_m: outcome.displacement_m.iter().copied().fold(0.0, f32::max),
+            moved: outcome.moved.len(),
+            dropped: outcome.dropped.len(),
+            blocked: outcome.blocked,
+            deepest_overlap_m: outcome.deepest_overlap_m,
+            below_board_m: outcome.below_board_m,
+        })
+    }
+}
+
+/// Measures every proposal on the scene of `seed` after the first viewpoint phase of the pipeline: the data
+/// `vpush dataset pushes` stores. Each push is simulated on its own copy of the scene, in proposal order, so the
+/// result depends only on the seed and the configuration.
+pub fn measure_scene_pushes(
+    env: &mut ViewEnv,
+    seed: u64,
+    planner: &mut dyn ViewpointPlanner,
+    config: &PipelineConfig,
+    gain: &GainConfig,
+    physics: &PhysicsConfig,
+    push_map_config: &PushMapConfig,
+) -> Result<Vec<PushSample>, PlanError> {
+    env.reset_seed(seed)?;
+    planner.reset(seed);
+    let entropy_3p = env.entropy_3p().unwrap_or(1.0);
+    let mut views = EpisodeOutcome::after_3p(seed, entropy_3p);
+    run_view_phase(env, planner, &mut views, 0, config, gain)?;
+    let (scene, map) = match (env.scene(), env.map()) {
+        (Some(scene), Some(map)) => (scene, map),
+        _ => return Err(PlanError::State("no scene or map after reset".into())),
+    };
+    let poses: Vec<ToolTipPose> = env.views_3p().iter().chain(&views.poses).copied().collect();
+    let proposals = propose_pushes(map, &config.proposals)?;
+    let trial = PushTrial::new(scene, map, &poses, env.camera(), seed)?;
+    proposals
+        .iter()
+        .enumerate()
+        .map(|(index, proposal)| {
+            Ok(PushSample {
+                measurement: trial.measure(index, proposal, &config.push, physics)?,
+                push_map: push_map(map, proposal, push_map_config)?,
+            })
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn measured(gain: f32, displacement: f32, moved: usize, dropped: usize) -> PushMeasurement {
+        PushMeasurement {
+            seed: 0,
+            index: 0,
+            proposal: PushProposal {
+                start_m: [0.0, 0.9],
+                start_cell: [0, 0],
+                direction_rad: 0.0,
+                length_m: 0.05,
+                object_label: 3,
+            },
+            entropy_before: 0.5,
+            entropy_after: 0.5 - gain,
+            total_displacement_m: displacement,
+            max_displacement_m: displacement,
+            moved,
+            dropped,
+            blocked: false,
+            deepest_overlap_m: 0.0,
+            below_board_m: 0.0,
+        }
+    }
+
+    #[test]
+    fn the_label_rule_wants_gain_little_disturbance_and_no_drop() {
+        let rule = LabelRule::default();
+        assert!(rule.label(&measured(0.02, 0.05, 1, 0)));
+        // Each condition alone makes it a bad push.
+        assert!(!rule.label(&measured(0.005, 0.05, 1, 0)), "too little gain");
+        assert!(!rule.label(&measured(0.02, 0.2, 1, 0)), "moved too far");
+        assert!(!rule.label(&measured(0.02, 0.05, 3, 0)), "moved too many");
+        assert!(!rule.label(&measured(0.05, 0.05, 1, 1)), "dropped one");
+        let mut blocked = measured(0.02, 0.0, 0, 0);
+        blocked.blocked = true;
+        assert!(!rule.label(&blocked));
+        // The threshold is inclusive and the rule is only a function of the measurement.
+        let strict = LabelRule {
+            min_entropy_gain: 0.25,
+            ..LabelRule::default()
+        };
+        assert!(!strict.label(&measured(0.125, 0.05, 1, 0)));
+        assert!(strict.label(&measured(0.25, 0.05, 1, 0)));
+        assert!(LabelRule {
+            max_total_displacement_m: f32::NAN,
+            ..LabelRule::default()
+        }
+        .validate()
+        .is_err());
+    }
+}
