@@ -88,5 +88,61 @@ fn learned_planner(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, tqc, learned_planner);
+/// The push decision of the pipeline on a 3P map: proposals, their push maps, the network's logits, argmax.
+fn push_decision(c: &mut Criterion) {
+    use vpush_learn::{LearnedPushScorer, PushNet, PushNetConfig};
+    use vpush_plan::{propose_pushes, push_map, PushMapConfig, PushProposalConfig, PushScorer};
+    use vpush_sim::{
+        sample_scene, scan_views, CameraConfig, PhysicsConfig, Renderer, SceneSamplerConfig,
+        ShelfGeometry, THREE_P_VIEWS,
+    };
+    let scene = sample_scene(
+        1,
+        &ShelfGeometry::default(),
+        &SceneSamplerConfig::default(),
+        &PhysicsConfig::default(),
+    )
+    .expect("scene");
+    let renderer = Renderer::new(&scene, &CameraConfig::default()).expect("renderer");
+    let mut map = vpush_map::OccupancyHeightMap::new(vpush_map::MapConfig::default()).expect("map");
+    scan_views(&renderer, &mut map, &THREE_P_VIEWS, 1).expect("3P");
+    let proposal_config = PushProposalConfig::default();
+    let proposals = propose_pushes(&map, &proposal_config).expect("proposals");
+    let push_maps = PushMapConfig::default();
+    let net = PushNet::new(PushNetConfig::default(), push_maps.size, 1).expect("net");
+    let mut scorer = LearnedPushScorer::new(net.clone(), push_maps.clone()).expect("scorer");
+    let inputs: Vec<f32> = proposals
+        .iter()
+        .flat_map(|p| push_map(&map, p, &push_maps).expect("push map").values)
+        .collect();
+    let mut group = c.benchmark_group(format!("push_{}_proposals", proposals.len()));
+    group.sample_size(20);
+    group.bench_function("propose", |b| {
+        b.iter(|| propose_pushes(&map, &proposal_config).expect("proposals"))
+    });
+    group.bench_function("push_maps", |b| {
+        b.iter(|| {
+            proposals
+                .iter()
+                .map(|p| push_map(&map, p, &push_maps).expect("push map"))
+                .count()
+        })
+    });
+    group.bench_function("network_logits_candle", |b| {
+        b.iter(|| net.logits(&inputs).expect("logits"))
+    });
+    let plain = vpush_learn::PushNetWeights::of(&net).expect("weights");
+    group.bench_function("network_logits_plain", |b| {
+        b.iter(|| plain.logits(&inputs).expect("logits"))
+    });
+    group.bench_function("decision_propose_maps_score", |b| {
+        b.iter(|| {
+            let proposals = propose_pushes(&map, &proposal_config).expect("proposals");
+            scorer.choose(&map, &proposals).expect("choice")
+        })
+    });
+    group.finish();
+}
+
+criterion_group!(benches, tqc, learned_planner, push_decision);
 criterion_main!(benches);

@@ -2,7 +2,9 @@
 //!
 //! The VAE that encodes a map into the observation's 32 latent values ([`Vae`], [`VaeEncoder`]), the TQC agent
 //! ([`Tqc`]: actor, truncated quantile critics, replay buffer), the training loop against the viewpoint
-//! environment ([`AgentTrainer`]) and the planner that uses the trained actor ([`Learned`]). Parameters are
+//! environment ([`AgentTrainer`]) and the planner that uses the trained actor ([`Learned`]); the push network
+//! ([`PushNet`]), its training on measured pushes ([`PushTrainer`]) and the push scorer that uses it
+//! ([`LearnedPushScorer`]). Parameters are
 //! created from seeded generators and saved as safetensors, so training is reproducible and resumable.
 
 #![warn(missing_docs)]
@@ -17,9 +19,13 @@ pub mod map_input;
 mod mlp;
 pub mod noise;
 mod params;
+mod push_net;
+mod push_scorer;
+mod push_train;
 pub mod quantile;
 mod replay;
 mod tqc;
+mod training;
 mod vae;
 mod vae_train;
 
@@ -34,6 +40,13 @@ pub use error::LearnError;
 pub use learned::{read_manifest, Learned, LearnedManifest, ACTOR_FILE, MANIFEST_FILE, VAE_FILE};
 pub use mlp::Mlp;
 pub use params::{load_tensors, save_tensors, ParamSet};
+pub use push_net::{bce_with_logits, PushNet, PushNetConfig, PushNetWeights, PUSH_NET_BLOCKS};
+pub use push_scorer::{
+    read_push_manifest, LearnedPushScorer, PushManifest, PUSH_MANIFEST_FILE, PUSH_NET_FILE,
+};
+pub use push_train::{
+    load_push_examples, roc_auc, validate_push_net, PushExamples, PushTrainer, PushValidation,
+};
 pub use replay::{Batch, ReplayBuffer};
 pub use tqc::{Tqc, TqcConfig, UpdateStats};
 pub use vae::{Vae, VaeConfig, VaeLoss};

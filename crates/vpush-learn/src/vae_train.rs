@@ -4,14 +4,13 @@
 use std::io::BufReader;
 use std::path::{Path, PathBuf};
 
-use candle_core::{Device, Tensor};
-use rand::{Rng, SeedableRng};
+use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use vpush_map::{Canvas, DatasetReader};
 
 use crate::map_input::{input_from_snapshot, INPUT_COLS, INPUT_LEN, INPUT_ROWS};
-use crate::noise::{rng_from_tensors, rng_tensors, standard_normal};
-use crate::params::{load_tensors, save_tensors};
+use crate::noise::standard_normal;
+use crate::training::{load_checkpoint, save_checkpoint, shuffle};
 use crate::{Adam, LearnError, Vae, VaeConfig, VaeLoss};
 
 /// Network inputs of recorded maps.
@@ -111,9 +110,7 @@ impl VaeTrainer {
         if order.is_empty() {
             return Err(LearnError::Data("no training maps".into()));
         }
-        for i in (1..order.len()).rev() {
-            order.swap(i, self.rng.random_range(0..=i));
-        }
+        shuffle(&mut self.rng, &mut order);
         let batch = self.vae.config().batch;
         let total = order.len().div_ceil(batch);
         let mut sum = VaeLoss::default();
@@ -180,27 +177,20 @@ impl VaeTrainer {
 
     /// Writes weights, optimiser, generator and epoch to one file.
     pub fn save_checkpoint(&self, path: &Path) -> Result<(), LearnError> {
-        let mut tensors = self.vae.params().named_tensors("vae.");
-        tensors.extend(self.adam.named_state("adam.")?);
-        tensors.extend(rng_tensors(&self.rng, "rng.")?);
-        tensors.push((
-            "epoch".into(),
-            Tensor::new(&[self.epoch as i64], &Device::Cpu)?,
-        ));
-        save_tensors(tensors, path)
+        save_checkpoint(
+            self.vae.params().named_tensors("vae."),
+            &self.adam,
+            &self.rng,
+            self.epoch,
+            path,
+        )
     }
 
     /// Continues from a checkpoint of a trainer with the same configuration.
     pub fn load_checkpoint(&mut self, path: &Path) -> Result<(), LearnError> {
-        let t = load_tensors(path)?;
+        let (t, epoch) = load_checkpoint(path, &mut self.adam, &mut self.rng)?;
         self.vae.params().assign_from(&t, "vae.", path)?;
-        self.adam.restore(&t, "adam.", path)?;
-        self.rng = rng_from_tensors(&t, "rng.", path)?;
-        let epoch = t
-            .get("epoch")
-            .ok_or_else(|| LearnError::checkpoint(path, "no epoch"))?
-            .to_vec1::<i64>()?;
-        self.epoch = epoch.first().copied().unwrap_or(0).max(0) as usize;
+        self.epoch = epoch;
         Ok(())
     }
 }

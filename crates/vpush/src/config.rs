@@ -62,6 +62,8 @@ pub struct PushSection {
     pub push_map: vpush_plan::PushMapConfig,
     /// Which measured pushes are good ones (applied when the data is read: change it without simulating).
     pub label: vpush_plan::LabelRule,
+    /// The push network and its training schedule.
+    pub net: vpush_learn::PushNetConfig,
 }
 
 impl VpushConfig {
@@ -100,6 +102,7 @@ impl VpushConfig {
         }
         self.push.pipeline.proposals.validate()?;
         self.push.label.validate()?;
+        self.push.net.validate()?;
         if self.push.pipeline.views == 0 || self.push.pipeline.candidates == 0 {
             bail!("push.pipeline.views and push.pipeline.candidates must be at least 1");
         }

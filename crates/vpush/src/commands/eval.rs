@@ -43,9 +43,12 @@ pub struct EvalArgs {
     /// planner, Table II).
     #[arg(long, default_value = "views")]
     pub pipeline: String,
-    /// With `--pipeline push`: the push scorers, comma-separated (random).
+    /// With `--pipeline push`: the push scorers, comma-separated (random, learned).
     #[arg(long, value_delimiter = ',', default_value = "random")]
     pub pushers: Vec<String>,
+    /// With `--pushers learned`: the push model directory (`push.json`, `push.safetensors`).
+    #[arg(long, default_value = "models/push")]
+    pub push_model: PathBuf,
     /// With `--pipeline push`: push lengths in centimetres, comma-separated (2,5,7,10 gives the ablation).
     #[arg(long, value_delimiter = ',', default_value = "5")]
     pub push_length_cm: Vec<f32>,

@@ -9,3 +9,4 @@ pub mod scene;
 pub mod survey;
 pub mod train;
 pub mod train_agent;
+pub mod train_push;

@@ -5,7 +5,7 @@ use std::fmt::Write as _;
 
 use anyhow::{bail, Context, Result};
 use serde::Serialize;
-use vpush_learn::Learned;
+use vpush_learn::{Learned, LearnedPushScorer};
 use vpush_plan::{
     evaluate_pushes, make_planner, PipelineConfig, PlanError, PushEvalReport, PushEvalSetup,
     PushScorer, RandomPushScorer, ViewpointPlanner,
@@ -33,10 +33,20 @@ pub fn run(args: &EvalArgs, config: &VpushConfig) -> Result<()> {
         bail!("need at least one push scorer and one push length");
     }
     for name in &args.pushers {
-        if name != "random" {
-            bail!("push scorer '{name}' is not available yet; known: random");
+        if name != "random" && name != "learned" {
+            bail!("unknown push scorer '{name}'; known: random, learned");
         }
     }
+    let learned_scorer = if args.pushers.iter().any(|n| n == "learned") {
+        Some(LearnedPushScorer::load(&args.push_model).with_context(|| {
+            format!(
+                "cannot load the push model from {} (train one with `vpush train push`)",
+                args.push_model.display()
+            )
+        })?)
+    } else {
+        None
+    };
     let lengths_m: Vec<f32> = args.push_length_cm.iter().map(|c| c / 100.0).collect();
     if lengths_m.iter().any(|l| !(l.is_finite() && *l > 0.0)) {
         bail!("push lengths must be positive: {:?}", args.push_length_cm);
@@ -61,8 +71,14 @@ pub fn run(args: &EvalArgs, config: &VpushConfig) -> Result<()> {
             None => make_planner(&args.planner, &config.eval.gain),
         }
     };
-    let make_scorer = |_: &str| -> Result<Box<dyn PushScorer>, PlanError> {
-        Ok(Box::new(RandomPushScorer::new(0)))
+    let make_scorer = |name: &str| -> Result<Box<dyn PushScorer>, PlanError> {
+        match (name, &learned_scorer) {
+            ("learned", Some(scorer)) => Ok(Box::new(scorer.clone())),
+            ("random", _) => Ok(Box::new(RandomPushScorer::new(0))),
+            _ => Err(PlanError::InvalidConfig(format!(
+                "push scorer '{name}' is not loaded"
+            ))),
+        }
     };
     let bar = progress_bar(
         args.scenes,

@@ -1,4 +1,5 @@
-//! `vpush train ...`: the VAE map encoder and the TQC agent, with progress bars, logs, checkpoints and resume.
+//! `vpush train ...`: the VAE map encoder, the TQC agent and the push network, with progress bars, logs,
+//! checkpoints and resume.
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -25,6 +26,8 @@ enum TrainCommand {
     Vae(VaeArgs),
     /// Train the TQC viewpoint agent against the environment.
     Agent(crate::commands::train_agent::AgentArgs),
+    /// Train the push network on pushes measured by `vpush dataset pushes`.
+    Push(crate::commands::train_push::PushArgs),
 }
 
 /// Arguments of `vpush train vae`.
@@ -53,18 +56,19 @@ pub fn run(args: &TrainArgs) -> Result<()> {
     match &args.command {
         TrainCommand::Vae(vae) => run_vae(vae),
         TrainCommand::Agent(agent) => crate::commands::train_agent::run(agent),
+        TrainCommand::Push(push) => crate::commands::train_push::run(push),
     }
 }
 
-/// Expands directories into their `*.vpmaps` files, sorted.
-pub fn dataset_files(inputs: &[PathBuf]) -> Result<Vec<PathBuf>> {
+/// Expands directories into their files with extension `ext` (`vpmaps`, `vppush`), sorted.
+pub fn dataset_files(inputs: &[PathBuf], ext: &str) -> Result<Vec<PathBuf>> {
     let mut files = Vec::new();
     for input in inputs {
         if input.is_dir() {
             let mut found: Vec<PathBuf> = std::fs::read_dir(input)
                 .with_context(|| format!("cannot read {}", input.display()))?
                 .filter_map(|e| e.ok().map(|e| e.path()))
-                .filter(|p| p.extension().is_some_and(|x| x == "vpmaps"))
+                .filter(|p| p.extension().is_some_and(|x| x == ext))
                 .collect();
             found.sort();
             files.extend(found);
@@ -75,7 +79,7 @@ pub fn dataset_files(inputs: &[PathBuf]) -> Result<Vec<PathBuf>> {
         }
     }
     if files.is_empty() {
-        bail!("no .vpmaps files in {inputs:?}; record some with `vpush dataset maps`");
+        bail!("no .{ext} files in {inputs:?}; record some with `vpush dataset`");
     }
     Ok(files)
 }
@@ -99,7 +103,7 @@ pub fn progress_bar(len: u64, template: &str) -> ProgressBar {
 }
 
 fn run_vae(args: &VaeArgs) -> Result<()> {
-    let files = dataset_files(&args.data)?;
+    let files = dataset_files(&args.data, "vpmaps")?;
     let t0 = std::time::Instant::now();
     let data = load_map_inputs(&files)?;
     eprintln!(

@@ -1,0 +1,126 @@
+//! The learned push scorer: the push network's logit for every proposal's push map, and the best one is pushed
+//! (the paper's argmax). The push maps are quantised exactly as the training data was stored.
+
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+use vpush_map::OccupancyHeightMap;
+use vpush_plan::{push_map, LabelRule, PlanError, PushMapConfig, PushProposal, PushScorer};
+
+use crate::{LearnError, PushNet, PushNetConfig, PushNetWeights, PushValidation};
+
+/// File name of the push network's weights in a model directory.
+pub const PUSH_NET_FILE: &str = "push.safetensors";
+/// File name of the push model's manifest.
+pub const PUSH_MANIFEST_FILE: &str = "push.json";
+
+/// What a push model directory says about itself.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PushManifest {
+    /// The architecture and schedule.
+    pub net: PushNetConfig,
+    /// The push maps it takes.
+    pub push_map: PushMapConfig,
+    /// The rule its training labels came from.
+    pub label: LabelRule,
+    /// Its validation figures.
+    pub validation: PushValidation,
+    /// How it was made: command, seed, data, epochs, wall time, git revision.
+    pub provenance: serde_json::Value,
+}
+
+/// Reads `push.json` of a model directory.
+pub fn read_push_manifest(dir: &Path) -> Result<PushManifest, LearnError> {
+    let path = dir.join(PUSH_MANIFEST_FILE);
+    let text = std::fs::read_to_string(&path).map_err(|e| LearnError::io(&path, e))?;
+    serde_json::from_str(&text).map_err(|e| LearnError::checkpoint(&path, e))
+}
+
+/// Scores proposals with a trained push network.
+#[derive(Clone, Debug)]
+pub struct LearnedPushScorer {
+    net: PushNetWeights,
+    push_map: PushMapConfig,
+    /// The last call's logits, one per proposal (for reports and pictures).
+    last_logits: Vec<f32>,
+}
+
+impl LearnedPushScorer {
+    /// A scorer of a network (its weights as they are now) and the push-map geometry it was trained on.
+    pub fn new(net: PushNet, push_map: PushMapConfig) -> Result<Self, LearnError> {
+        if push_map.size != net.input_size() {
+            return Err(LearnError::InvalidConfig(format!(
+                "push maps of {} pixels for a network of {}",
+                push_map.size,
+                net.input_size()
+            )));
+        }
+        Ok(Self {
+            net: PushNetWeights::of(&net)?,
+            push_map,
+            last_logits: Vec::new(),
+        })
+    }
+
+    /// Loads a model directory written by `vpush train push` (`push.json`, `push.safetensors`).
+    pub fn load(dir: &Path) -> Result<Self, LearnError> {
+        let manifest = read_push_manifest(dir)?;
+        let net = PushNet::new(manifest.net, manifest.push_map.size, 0)?;
+        let weights: PathBuf = dir.join(PUSH_NET_FILE);
+        net.load_weights(&weights)?;
+        Self::new(net, manifest.push_map)
+    }
+
+    /// The push-map geometry.
+    pub fn push_map_config(&self) -> &PushMapConfig {
+        &self.push_map
+    }
+
+    /// Logits of every proposal on a map, in proposal order.
+    pub fn logits(
+        &self,
+        map: &OccupancyHeightMap,
+        proposals: &[PushProposal],
+    ) -> Result<Vec<f32>, LearnError> {
+        if proposals.is_empty() {
+            return Ok(Vec::new());
+        }
+        let mut inputs = Vec::with_capacity(proposals.len() * self.net.input_len());
+        for p in proposals {
+            inputs.extend(push_map(map, p, &self.push_map)?.quantised().values);
+        }
+        self.net.logits(&inputs)
+    }
+
+    /// The last call's logits.
+    pub fn last_logits(&self) -> &[f32] {
+        &self.last_logits
+    }
+}
+
+impl PushScorer for LearnedPushScorer {
+    fn name(&self) -> &str {
+        "learned"
+    }
+
+    fn choose(
+        &mut self,
+        map: &OccupancyHeightMap,
+        proposals: &[PushProposal],
+    ) -> Result<usize, PlanError> {
+        if proposals.is_empty() {
+            return Err(PlanError::State("no push proposals to choose from".into()));
+        }
+        self.last_logits = self
+            .logits(map, proposals)
+            .map_err(|e| PlanError::State(format!("push network: {e}")))?;
+        // The first of equal maxima, so the choice is deterministic.
+        let mut best = 0;
+        for (i, &l) in self.last_logits.iter().enumerate() {
+            if l > self.last_logits[best] {
+                best = i;
+            }
+        }
+        Ok(best)
+    }
+}
