@@ -92,6 +92,10 @@ impl SceneWorld {
         let mut world = PhysicsWorld::new();
         world.gravity = Vec3::new(0.0, 0.0, -9.81);
         world.integration_parameters.dt = config.timestep_s;
+        // rapier 0.36 reuses a contact pair's manifold while the pair's relative pose drifts less than 5 cm
+        // (0.05 x length_unit): far more than our 7 cm cans, so a can tipping against a box sank 2.3 cm into
+        // it without a contact being generated. Every pair is updated every step instead.
+        world.integration_parameters.contact_recycling = false;
         for part in scene.shelf.static_parts() {
             let h = part.half_extents_m;
             let collider = ColliderBuilder::cuboid(h.x, h.y, h.z)
@@ -149,6 +153,17 @@ impl SceneWorld {
             body.set_next_kinematic_translation(centre_m);
         }
         self.world.wake_up_all(true);
+    }
+
+    /// The deepest penetration of any touching pair right now (objects, shelf parts and kinematic bodies),
+    /// metres; 0 when nothing penetrates. Cheap: it reads the narrow phase's contacts of the last step.
+    pub fn deepest_contact_m(&self) -> f32 {
+        self.world
+            .narrow_phase
+            .contact_pairs()
+            .filter_map(|pair| pair.find_deepest_contact())
+            .map(|(_, contact)| -contact.dist)
+            .fold(0.0, f32::max)
     }
 
     /// Removes a body added with [`Self::add_kinematic_box`].

@@ -1,6 +1,6 @@
 //! Executing a push in physics: a kinematic box standing in for the gripper's closed fingers approaches behind
-//! the start just above the board, pushes the given length along the direction, retreats, and the objects
-//! settle. What it did is measured per object: displacement of the centre, drops, and the deepest
+//! the start just above the board, pushes the given length along the direction (or until it stalls at its
+//! stand-in for a force limit), retreats, and the objects settle. What it did is measured per object: displacement of the centre, drops, and the deepest
 //! interpenetration left behind (a physics sanity check).
 
 use glam::Vec3;
@@ -22,6 +22,11 @@ pub struct PushConfig {
     pub speed_mps: f32,
     /// An object whose centre moved more than this counts as moved, metres.
     pub moved_threshold_m: f32,
+    /// The pusher stops advancing (and retreats) once any contact penetrates deeper than this, metres: the
+    /// stand-in for the arm's force limit. A position-driven body has infinite mass, and without a limit it
+    /// drives an object jammed against a wall or a neighbour into it (0.3 % of 17,886 measured pushes left
+    /// objects more than 1 cm inside each other).
+    pub stall_penetration_m: f32,
 }
 
 impl Default for PushConfig {
@@ -32,6 +37,7 @@ impl Default for PushConfig {
             approach_m: 0.03,
             speed_mps: 0.1,
             moved_threshold_m: 0.005,
+            stall_penetration_m: 0.003,
         }
     }
 }
@@ -60,6 +66,8 @@ pub struct PushOutcome {
     pub dropped: Vec<usize>,
     /// The pusher's start pose overlapped an object: nothing was executed.
     pub blocked: bool,
+    /// The pusher stopped short of the full length because a contact penetrated past the stall limit.
+    pub stalled: bool,
     /// Deepest interpenetration of two objects after the push, metres (0 when none touch).
     pub deepest_overlap_m: f32,
     /// Lowest point of any object below the board top after the push, metres (0 when none is below).
@@ -82,7 +90,8 @@ pub fn execute_push(
     let sane = push.pusher_size_m.iter().all(|v| v.is_finite() && *v > 0.0)
         && push.speed_mps > 0.0
         && push.approach_m >= 0.0
-        && push.clearance_m >= 0.0;
+        && push.clearance_m >= 0.0
+        && push.stall_penetration_m > 0.0;
     if !(finite && sane) {
         return Err(SimError::InvalidConfig(format!(
             "push needs a finite start, direction and non-negative length, and a positive pusher: {command:?}, {push:?}"
@@ -124,13 +133,25 @@ pub fn execute_push(
     let dt = physics.timestep_s;
     let step_m = push.speed_mps * dt;
     let mut steps = 0usize;
-    for (a, b) in [(from, to), (to, from)] {
-        let n = ((b - a).length() / step_m).ceil().max(1.0) as usize;
-        for k in 1..=n {
-            world.move_kinematic(pusher, a.lerp(b, k as f32 / n as f32));
-            world.step();
-            steps += 1;
+    // Forward until the full length or a stall, then back to where it started.
+    let n = ((to - from).length() / step_m).ceil().max(1.0) as usize;
+    let mut reached = from;
+    let mut stalled = false;
+    for k in 1..=n {
+        reached = from.lerp(to, k as f32 / n as f32);
+        world.move_kinematic(pusher, reached);
+        world.step();
+        steps += 1;
+        if world.deepest_contact_m() > push.stall_penetration_m {
+            stalled = true;
+            break;
         }
+    }
+    let n = ((reached - from).length() / step_m).ceil().max(1.0) as usize;
+    for k in 1..=n {
+        world.move_kinematic(pusher, reached.lerp(from, k as f32 / n as f32));
+        world.step();
+        steps += 1;
     }
     world.remove_body(pusher);
     let (settle_steps, _) = world.settle();
@@ -160,6 +181,7 @@ pub fn execute_push(
         displacement_m,
         dropped,
         blocked: false,
+        stalled,
         deepest_overlap_m: after.deepest_overlap()?.map_or(0.0, |(_, _, d)| d.max(0.0)),
         below_board_m,
         steps,
@@ -175,6 +197,7 @@ impl PushOutcome {
             moved: Vec::new(),
             dropped: Vec::new(),
             blocked,
+            stalled: false,
             deepest_overlap_m: 0.0,
             below_board_m: 0.0,
             steps: 0,

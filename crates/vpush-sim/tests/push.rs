@@ -115,3 +115,33 @@ fn a_nan_push_is_an_error() {
     )
     .is_err());
 }
+
+#[test]
+fn a_can_tipping_against_a_box_does_not_sink_into_it() {
+    // Seed 12's chips can, pushed diagonally into the cracker box behind it: with rapier's contact recycling
+    // (5 cm of drift before a pair is updated) the tipping can sank 2.3 cm into the box.
+    let physics = PhysicsConfig::default();
+    let scene = sample_scene(
+        12,
+        &ShelfGeometry::default(),
+        &SceneSamplerConfig::default(),
+        &physics,
+    )
+    .expect("scene");
+    let command = PushCommand {
+        start_m: [0.039, 0.785],
+        direction_rad: std::f32::consts::FRAC_PI_4,
+        length_m: 0.05,
+    };
+    let (after, outcome) =
+        execute_push(&scene, &command, &PushConfig::default(), &physics).expect("push runs");
+    assert!(
+        !outcome.moved.is_empty(),
+        "the push reaches the can: {outcome:?}"
+    );
+    let overlap = after
+        .deepest_overlap()
+        .expect("shapes")
+        .map_or(0.0, |(_, _, d)| d);
+    assert!(overlap < 0.003, "objects {overlap} m inside each other");
+}

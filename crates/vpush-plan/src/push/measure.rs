@@ -41,6 +41,9 @@ pub struct PushMeasurement {
     pub dropped: usize,
     /// The pusher could not stand at the start (it overlapped an object): nothing happened.
     pub blocked: bool,
+    /// The pusher stopped short of the full length at its force-limit stand-in.
+    #[serde(default)]
+    pub stalled: bool,
     /// Deepest interpenetration of two objects after the push, metres (physics sanity).
     pub deepest_overlap_m: f32,
     /// Lowest point of any object below the board top after the push, metres (physics sanity).
@@ -195,6 +198,7 @@ impl<'a> PushTrial<'a> {
             moved: outcome.moved.len(),
             dropped: outcome.dropped.len(),
             blocked: outcome.blocked,
+            stalled: outcome.stalled,
             deepest_overlap_m: outcome.deepest_overlap_m,
             below_board_m: outcome.below_board_m,
         })
@@ -259,6 +263,7 @@ mod tests {
             moved,
             dropped,
             blocked: false,
+            stalled: false,
             deepest_overlap_m: 0.0,
             below_board_m: 0.0,
         }
