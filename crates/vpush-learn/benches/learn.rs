@@ -125,7 +125,7 @@ fn push_decision(c: &mut Criterion) {
             proposals
                 .iter()
                 .map(|p| push_map(&map, p, &push_maps).expect("push map"))
-                .count()
+                .collect::<Vec<_>>()
         })
     });
     group.bench_function("network_logits_candle", |b| {
@@ -135,10 +135,29 @@ fn push_decision(c: &mut Criterion) {
     group.bench_function("network_logits_plain", |b| {
         b.iter(|| plain.logits(&inputs).expect("logits"))
     });
-    group.bench_function("decision_propose_maps_score", |b| {
+    // As the pipeline decides: proposals, the arm check (from home), push maps and logits of the executable.
+    let arm = vpush_plan::ArmInScene::new(
+        &scene,
+        &CameraConfig::default(),
+        vpush_arm::MotionConfig::default(),
+    );
+    let (push, arm_config) = (
+        vpush_sim::PushConfig::default(),
+        vpush_plan::PushArmConfig::default(),
+    );
+    group.bench_function("decision_propose_check_maps_score", |b| {
         b.iter(|| {
             let proposals = propose_pushes(&map, &proposal_config).expect("proposals");
-            scorer.choose(&map, &proposals).expect("choice")
+            let executable = vpush_plan::executable_pushes(
+                &arm,
+                &vpush_arm::HOME_JOINTS,
+                proposals,
+                &push,
+                &arm_config,
+                map.config().board_top_z_m,
+            )
+            .expect("arm check");
+            scorer.choose(&map, &executable).expect("choice")
         })
     });
     group.finish();

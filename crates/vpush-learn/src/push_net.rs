@@ -10,6 +10,7 @@ use std::path::Path;
 use candle_core::{Device, Tensor, Var, D};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use vpush_plan::PUSH_MAP_CHANNELS;
 
@@ -282,6 +283,18 @@ impl PushNet {
     }
 }
 
+/// One block of [`PushNetWeights`].
+#[derive(Clone, Debug)]
+struct PlainBlock {
+    c_in: usize,
+    c_out: usize,
+    /// (out, in, 3, 3).
+    weights: Vec<f32>,
+    /// Per output channel, applied after the convolution: BatchNorm (or 1) and bias folded in.
+    scale: Vec<f32>,
+    shift: Vec<f32>,
+}
+
 /// A snapshot of a [`PushNet`]'s weights as plain arrays, with BatchNorm folded into the convolutions, for
 /// inference without candle: candle's CPU convolution and pooling ran at about 0.5 GMAC/s on these small maps
 /// (182 ms for a scene's 141 push maps), a direct 3 x 3 loop many times faster. The same arithmetic as
@@ -289,8 +302,7 @@ impl PushNet {
 #[derive(Clone, Debug)]
 pub struct PushNetWeights {
     input_size: usize,
-    /// Per block: (input channels, output channels, weights (out, in, 3, 3), per-output scale and shift).
-    blocks: Vec<(usize, usize, Vec<f32>, Vec<f32>, Vec<f32>)>,
+    blocks: Vec<PlainBlock>,
     head_weight: Vec<f32>,
     head_bias: f32,
 }
@@ -322,7 +334,13 @@ impl PushNetWeights {
                 }
                 None => (vec![1.0; c_out], bias),
             };
-            blocks.push((c_in, c_out, weights, scale, shift));
+            blocks.push(PlainBlock {
+                c_in,
+                c_out,
+                weights,
+                scale,
+                shift,
+            });
             c_in = c_out;
         }
         Ok(Self {
@@ -354,67 +372,107 @@ impl PushNetWeights {
                 maps.len()
             )));
         }
-        Ok(maps.chunks_exact(len).map(|m| self.logit(m)).collect())
+        let mut out = Vec::with_capacity(maps.len() / len);
+        for chunk in maps.chunks(BATCH_CHUNK * len) {
+            out.extend(self.forward_batch(chunk, chunk.len() / len));
+        }
+        Ok(out)
     }
 
-    fn logit(&self, map: &[f32]) -> f32 {
+    /// The forward pass of `batch` maps at once, stored `[channel][row][col][sample]`: the sample index is
+    /// innermost, so every inner loop runs over `pixels x batch` contiguous values and vectorises even on the
+    /// last blocks' 2 x 2 maps. Output channels run in parallel.
+    fn forward_batch(&self, maps: &[f32], batch: usize) -> Vec<f32> {
+        let len = self.input_len();
         let mut n = self.input_size;
-        let mut x = map.to_vec();
-        let mut padded = Vec::new();
-        let mut acc = Vec::new();
-        for (c_in, c_out, w, scale, shift) in &self.blocks {
+        let mut x = vec![0.0f32; len * batch];
+        for (s, map) in maps.chunks_exact(len).enumerate() {
+            for (i, v) in map.iter().enumerate() {
+                x[i * batch + s] = *v;
+            }
+        }
+        for block in &self.blocks {
+            let PlainBlock {
+                c_in,
+                c_out,
+                weights: w,
+                scale,
+                shift,
+            } = block;
+            let (c_in, c_out) = (*c_in, *c_out);
             let p = n + 2;
-            padded.clear();
-            padded.resize(c_in * p * p, 0.0);
-            for c in 0..*c_in {
+            let mut padded = vec![0.0f32; c_in * p * p * batch];
+            for c in 0..c_in {
                 for r in 0..n {
-                    let from = (c * n + r) * n;
-                    let to = (c * p + r + 1) * p + 1;
-                    padded[to..to + n].copy_from_slice(&x[from..from + n]);
+                    let from = (c * n + r) * n * batch;
+                    let to = ((c * p + r + 1) * p + 1) * batch;
+                    padded[to..to + n * batch].copy_from_slice(&x[from..from + n * batch]);
                 }
             }
             let half = n / 2;
-            let mut out = vec![0.0f32; c_out * half * half];
-            acc.resize(n * n, 0.0);
-            for o in 0..*c_out {
-                acc.fill(0.0);
-                for c in 0..*c_in {
-                    let plane = &padded[c * p * p..(c + 1) * p * p];
-                    for ky in 0..3 {
-                        for kx in 0..3 {
-                            let wv = w[((o * c_in + c) * 3 + ky) * 3 + kx];
-                            for r in 0..n {
-                                let src = &plane[(r + ky) * p + kx..(r + ky) * p + kx + n];
-                                let dst = &mut acc[r * n..(r + 1) * n];
-                                for (d, s) in dst.iter_mut().zip(src) {
-                                    *d += wv * s;
+            let planes: Vec<Vec<f32>> = (0..c_out)
+                .into_par_iter()
+                .map(|o| {
+                    let mut acc = vec![0.0f32; n * n * batch];
+                    for c in 0..c_in {
+                        for ky in 0..3 {
+                            for kx in 0..3 {
+                                let wv = w[((o * c_in + c) * 3 + ky) * 3 + kx];
+                                for r in 0..n {
+                                    let from = ((c * p + r + ky) * p + kx) * batch;
+                                    let src = &padded[from..from + n * batch];
+                                    let dst = &mut acc[r * n * batch..(r + 1) * n * batch];
+                                    for (d, s) in dst.iter_mut().zip(src) {
+                                        *d += wv * s;
+                                    }
                                 }
                             }
                         }
                     }
-                }
-                let (s, t) = (scale[o], shift[o]);
-                for r in 0..half {
-                    for c in 0..half {
-                        let at = |rr: usize, cc: usize| acc[rr * n + cc] * s + t;
-                        let m = at(2 * r, 2 * c)
-                            .max(at(2 * r, 2 * c + 1))
-                            .max(at(2 * r + 1, 2 * c))
-                            .max(at(2 * r + 1, 2 * c + 1));
-                        out[(o * half + r) * half + c] = m.max(0.0);
+                    let (sc, sh) = (scale[o], shift[o]);
+                    let mut plane = vec![0.0f32; half * half * batch];
+                    for r in 0..half {
+                        for c in 0..half {
+                            let at = |rr: usize, cc: usize| (rr * n + cc) * batch;
+                            let (a, b, d, e) = (
+                                at(2 * r, 2 * c),
+                                at(2 * r, 2 * c + 1),
+                                at(2 * r + 1, 2 * c),
+                                at(2 * r + 1, 2 * c + 1),
+                            );
+                            let dst =
+                                &mut plane[(r * half + c) * batch..(r * half + c + 1) * batch];
+                            for (s, v) in dst.iter_mut().enumerate() {
+                                let m = (acc[a + s] * sc + sh)
+                                    .max(acc[b + s] * sc + sh)
+                                    .max(acc[d + s] * sc + sh)
+                                    .max(acc[e + s] * sc + sh);
+                                *v = m.max(0.0);
+                            }
+                        }
                     }
-                }
-            }
-            x = out;
+                    plane
+                })
+                .collect();
+            x = planes.concat();
             n = half;
         }
-        self.head_bias
-            + x.iter()
-                .zip(&self.head_weight)
-                .map(|(a, b)| a * b)
-                .sum::<f32>()
+        (0..batch)
+            .map(|s| {
+                self.head_bias
+                    + self
+                        .head_weight
+                        .iter()
+                        .enumerate()
+                        .map(|(k, w)| w * x[k * batch + s])
+                        .sum::<f32>()
+            })
+            .collect()
     }
 }
+
+/// Push maps per pass of the plain forward (bounds the working set to a few MB).
+const BATCH_CHUNK: usize = 64;
 
 fn batch_norm(
     h: &Tensor,

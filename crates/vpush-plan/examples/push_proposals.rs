@@ -1,11 +1,17 @@
-//! Push proposals on sampled scenes after 3P: how many, and how long proposing and cropping take.
+//! Push proposals on sampled scenes after 3P: how many, how many the arm can execute from home, and how long
+//! proposing, checking against the arm and cropping take.
 //!
 //! `cargo run --release -p vpush-plan --example push_proposals -- 20`
 
 use std::time::Instant;
 
+use vpush_arm::{MotionConfig, HOME_JOINTS};
 use vpush_map::{MapConfig, OccupancyHeightMap};
-use vpush_plan::{propose_pushes, push_map, PushMapConfig, PushProposalConfig};
+use vpush_plan::{
+    executable_pushes, propose_pushes, push_map, ArmInScene, PushArmConfig, PushMapConfig,
+    PushProposalConfig,
+};
+use vpush_sim::PushConfig;
 use vpush_sim::{
     sample_scene, scan_views, CameraConfig, PhysicsConfig, Renderer, SceneSamplerConfig,
     ShelfGeometry, THREE_P_VIEWS,
@@ -18,6 +24,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .unwrap_or(10);
     let (proposal_config, map_config) = (PushProposalConfig::default(), PushMapConfig::default());
     let (mut counts, mut propose_ms, mut crop_ms) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut executable, mut arm_ms) = (Vec::new(), Vec::new());
+    let camera = CameraConfig::default();
+    // Optional: tool-tip height above the board (m) and pitch (deg) of the push.
+    let mut arm_config = PushArmConfig::default();
+    if let (Some(h), Some(p)) = (std::env::args().nth(2), std::env::args().nth(3)) {
+        arm_config.tip_height_m = h.parse()?;
+        arm_config.pitch_deg = p.parse()?;
+    }
     for seed in 1_000_000..1_000_000 + scenes {
         let scene = sample_scene(
             seed,
@@ -25,7 +39,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             &SceneSamplerConfig::default(),
             &PhysicsConfig::default(),
         )?;
-        let renderer = Renderer::new(&scene, &CameraConfig::default())?;
+        let renderer = Renderer::new(&scene, &camera)?;
         let mut map = OccupancyHeightMap::new(MapConfig::default())?;
         scan_views(&renderer, &mut map, &THREE_P_VIEWS, seed)?;
         let t = Instant::now();
@@ -37,6 +51,18 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         }
         crop_ms.push(t.elapsed().as_secs_f64() * 1e3);
         counts.push(proposals.len());
+        let arm = ArmInScene::new(&scene, &camera, MotionConfig::default());
+        let t = Instant::now();
+        let ok = executable_pushes(
+            &arm,
+            &HOME_JOINTS,
+            proposals,
+            &PushConfig::default(),
+            &arm_config,
+            map.config().board_top_z_m,
+        )?;
+        arm_ms.push(t.elapsed().as_secs_f64() * 1e3);
+        executable.push(ok.len() as f64);
     }
     let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
     let c: Vec<f64> = counts.iter().map(|&c| c as f64).collect();
@@ -47,6 +73,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         counts.iter().max().unwrap_or(&0),
         mean(&propose_ms),
         mean(&crop_ms)
+    );
+    println!(
+        "executable by the arm from home: mean {:.1}, checked in {:.2} ms",
+        mean(&executable),
+        mean(&arm_ms)
     );
     Ok(())
 }

@@ -33,8 +33,9 @@ pub use gain::{score_view, score_views, GainConfig, ViewRays, ViewScore};
 pub use planner::{sample_candidates, Candidate, PlanContext, PlannedView, ViewpointPlanner};
 pub use planners::{Gmc, RandomPlanner, Rse};
 pub use push::{
-    evaluate_pushes, measure_scene_pushes, propose_pushes, push_map, run_pipeline, run_view_phase,
-    LabelRule, PipelineConfig, PipelineOutcome, PushDatasetHeader, PushDatasetReader,
+    arm_can_push, evaluate_pushes, executable_pushes, measure_scene_pushes, plan_push_approach,
+    propose_pushes, push_map, push_tool_poses, run_pipeline, run_view_phase, LabelRule,
+    PipelineConfig, PipelineOutcome, PushArmConfig, PushDatasetHeader, PushDatasetReader,
     PushDatasetWriter, PushEvalReport, PushEvalSetup, PushMap, PushMapConfig, PushMeasurement,
     PushMethodSummary, PushProposal, PushProposalConfig, PushRecord, PushSample, PushScorer,
     PushTrial, RandomPushScorer, PUSH_DATASET_MAGIC, PUSH_MAP_CHANNELS,

@@ -162,6 +162,9 @@ fn the_pipeline_pushes_after_viewing_and_is_deterministic() {
     // Wall times differ run to run; everything else must not.
     a.views.plan_ms.clear();
     b.views.plan_ms.clear();
+    for p in a.pushes.iter_mut().chain(b.pushes.iter_mut()) {
+        p.decision_ms = 0.0;
+    }
     assert_eq!(a, b, "the same seed gives the same pipeline");
     assert!(!a.pushes.is_empty(), "a cluttered shelf has push proposals");
     assert!(a.pushes.len() <= 2);
@@ -179,5 +182,8 @@ fn the_pipeline_pushes_after_viewing_and_is_deterministic() {
             p.proposals >= 1 && p.outcome.deepest_overlap_m < 0.003,
             "{p:?}"
         );
+        // Only pushes the arm can execute are chosen, and the arm planned its approach.
+        assert!(p.executable >= 1 && p.executable <= p.proposals, "{p:?}");
+        assert!(p.approach_rad.is_some_and(|r| r.is_finite()), "{p:?}");
     }
 }

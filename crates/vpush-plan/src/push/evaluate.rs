@@ -6,10 +6,10 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use vpush_sim::PhysicsConfig;
 
-use crate::stats::{mean, paired_t_test, standard_error};
+use crate::stats::{mean, paired_t_test, percentile, standard_error};
 use crate::{
     run_pipeline, GainConfig, PairComparison, PipelineConfig, PipelineOutcome, PlanError,
-    PushScorer, ViewEnv, ViewpointPlanner,
+    PushRecord, PushScorer, ViewEnv, ViewpointPlanner,
 };
 
 /// Per-scorer summary.
@@ -31,6 +31,23 @@ pub struct PushMethodSummary {
     pub pushes_mean: f64,
     /// Share of scenes in which an object dropped.
     pub drop_rate: f64,
+    /// Mean proposals per push decision.
+    pub proposals_mean: f64,
+    /// Mean proposals the arm could execute per push decision.
+    pub executable_mean: f64,
+    /// Median wall time of a push decision (proposals, arm check, scorer), milliseconds.
+    pub decision_ms_median: f64,
+    /// Its 95th percentile, milliseconds.
+    pub decision_ms_p95: f64,
+    /// Executed pushes (all scenes).
+    pub executed_pushes: usize,
+    /// Pushes the pusher stopped short at its penetration limit.
+    pub stalled_pushes: usize,
+    /// Deepest interpenetration of two objects after any push, metres (physics sanity).
+    pub max_overlap_m: f64,
+    /// Deepest point of any object below the board top after any push, metres, over pushes that dropped
+    /// nothing (physics sanity: a dropped object may fall off the board).
+    pub max_below_board_m: f64,
     /// Per scene: entropy reduction, percent.
     pub entropy_reduction: Vec<f64>,
     /// Per scene: summed displacement, metres.
@@ -162,6 +179,8 @@ pub fn evaluate_pushes(
                 .iter()
                 .map(|r| f64::from(u8::from(r.dropped)))
                 .collect();
+            let pushes: Vec<&PushRecord> = scene_runs.iter().flat_map(|r| &r.pushes).collect();
+            let decisions: Vec<f64> = pushes.iter().map(|p| p.decision_ms).collect();
             PushMethodSummary {
                 method: name.to_string(),
                 length_m: *length,
@@ -176,6 +195,31 @@ pub fn evaluate_pushes(
                         .collect::<Vec<_>>(),
                 ),
                 drop_rate: mean(&drops),
+                proposals_mean: mean(
+                    &pushes
+                        .iter()
+                        .map(|p| p.proposals as f64)
+                        .collect::<Vec<_>>(),
+                ),
+                executable_mean: mean(
+                    &pushes
+                        .iter()
+                        .map(|p| p.executable as f64)
+                        .collect::<Vec<_>>(),
+                ),
+                decision_ms_median: percentile(&decisions, 50.0),
+                decision_ms_p95: percentile(&decisions, 95.0),
+                executed_pushes: pushes.iter().filter(|p| !p.outcome.blocked).count(),
+                stalled_pushes: pushes.iter().filter(|p| p.outcome.stalled).count(),
+                max_overlap_m: pushes
+                    .iter()
+                    .map(|p| f64::from(p.outcome.deepest_overlap_m))
+                    .fold(0.0, f64::max),
+                max_below_board_m: pushes
+                    .iter()
+                    .filter(|p| p.outcome.dropped.is_empty())
+                    .map(|p| f64::from(p.outcome.below_board_m))
+                    .fold(0.0, f64::max),
                 entropy_reduction: reduction,
                 displacement_m: displacement,
                 drops,

@@ -2,6 +2,7 @@
 //! scorer sees ([`push_map`]), what a push does when simulated ([`PushTrial`], [`LabelRule`]) and its storage
 //! ([`PushDatasetWriter`]), the scorers ([`PushScorer`]) and the viewpoint-push pipeline ([`run_pipeline`]).
 
+pub(crate) mod arm_path;
 mod dataset;
 mod evaluate;
 mod measure;
@@ -10,6 +11,9 @@ mod proposal;
 mod push_map;
 mod scorer;
 
+pub use arm_path::{
+    arm_can_push, executable_pushes, plan_push_approach, push_tool_poses, PushArmConfig,
+};
 pub use dataset::{
     PushDatasetHeader, PushDatasetReader, PushDatasetWriter, PushSample, PUSH_DATASET_MAGIC,
 };

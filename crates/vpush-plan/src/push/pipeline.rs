@@ -5,9 +5,12 @@
 use serde::{Deserialize, Serialize};
 use vpush_sim::{PhysicsConfig, PushCommand, PushConfig, PushOutcome};
 
+use std::time::Instant;
+
+use crate::push::arm_path::{executable_pushes, plan_push_approach, PushArmConfig};
 use crate::{
-    propose_pushes, run_views, sample_candidates, EpisodeOutcome, GainConfig, PlanError,
-    PushProposal, PushProposalConfig, PushScorer, ViewEnv, ViewpointPlanner,
+    propose_pushes, run_views, sample_candidates, EpisodeOutcome, GainConfig, MoveOutcome,
+    PlanError, PushProposal, PushProposalConfig, PushScorer, ViewEnv, ViewpointPlanner,
 };
 
 /// How the pipeline runs.
@@ -26,6 +29,8 @@ pub struct PipelineConfig {
     pub proposals: PushProposalConfig,
     /// The pusher.
     pub push: PushConfig,
+    /// How the arm holds the gripper for a push, and whether proposals are checked against the arm.
+    pub arm: PushArmConfig,
 }
 
 impl Default for PipelineConfig {
@@ -37,6 +42,7 @@ impl Default for PipelineConfig {
             candidates: 128,
             proposals: PushProposalConfig::default(),
             push: PushConfig::default(),
+            arm: PushArmConfig::default(),
         }
     }
 }
@@ -54,6 +60,13 @@ pub struct PushRecord {
     pub entropy_before: f32,
     /// h(M) after the push and the views that followed it.
     pub entropy_after: f32,
+    /// Proposals the arm could execute (what the scorer chose from).
+    pub executable: usize,
+    /// Joint-space length of the arm's approach to the push, radians (None with the arm check off).
+    pub approach_rad: Option<f64>,
+    /// Wall time of the decision: proposals, the arm check, the scorer's choice (not the arm's motion
+    /// planning), milliseconds.
+    pub decision_ms: f64,
 }
 
 /// One scene through the pipeline.
@@ -136,12 +149,55 @@ pub fn run_pipeline(
     let mut pushes = Vec::new();
     let mut dropped = false;
     while pushes.len() < config.max_pushes {
+        let t0 = Instant::now();
         let map = env.map().ok_or_else(|| PlanError::State("no map".into()))?;
+        let (arm, joints) = match (env.arm(), env.joints()) {
+            (Some(arm), Some(joints)) => (arm, joints),
+            _ => return Err(PlanError::State("no arm after reset".into())),
+        };
+        let board_z = map.config().board_top_z_m;
         let proposals = propose_pushes(map, &config.proposals)?;
-        if proposals.is_empty() {
-            break;
+        let count = proposals.len();
+        let mut executable =
+            executable_pushes(arm, &joints, proposals, &config.push, &config.arm, board_z)?;
+        let executable_count = executable.len();
+        // The scorer's choice, unless the arm finds no path to it: then the next choice among the rest.
+        let mut chosen = None;
+        let mut planning = std::time::Duration::ZERO;
+        while !executable.is_empty() {
+            let pick = scorer.choose(map, &executable)?;
+            if !config.arm.enabled {
+                chosen = Some((executable[pick], None));
+                break;
+            }
+            let planning_start = Instant::now();
+            let approach = plan_push_approach(
+                arm,
+                &joints,
+                &executable[pick],
+                &config.push,
+                &config.arm,
+                board_z,
+                seed.wrapping_add(pushes.len() as u64),
+            )?;
+            planning += planning_start.elapsed();
+            match approach {
+                MoveOutcome::Reached {
+                    path_length_rad, ..
+                } => {
+                    chosen = Some((executable[pick], Some(path_length_rad)));
+                    break;
+                }
+                _ => {
+                    executable.remove(pick);
+                }
+            }
         }
-        let chosen = proposals[scorer.choose(map, &proposals)?];
+        // The decision proper: proposals, the arm check and the scorer; the arm's motion planning is apart.
+        let decision_ms = (t0.elapsed() - planning).as_secs_f64() * 1e3;
+        let Some((chosen, approach_rad)) = chosen else {
+            break;
+        };
         let entropy_before = map.entropy();
         let command = PushCommand {
             start_m: chosen.start_m,
@@ -152,10 +208,13 @@ pub fn run_pipeline(
         dropped = !outcome.dropped.is_empty();
         let mut record = PushRecord {
             proposal: chosen,
-            proposals: proposals.len(),
+            proposals: count,
             outcome,
             entropy_before,
             entropy_after: entropy_before,
+            executable: executable_count,
+            approach_rad,
+            decision_ms,
         };
         if dropped {
             pushes.push(record);

@@ -5,7 +5,8 @@ use std::fmt::Write as _;
 
 use anyhow::{bail, Context, Result};
 use serde::Serialize;
-use vpush_learn::{Learned, LearnedPushScorer};
+use vpush_learn::{read_push_manifest, Learned, LearnedPushScorer, PushManifest};
+use vpush_map::Canvas;
 use vpush_plan::{
     evaluate_pushes, make_planner, PipelineConfig, PlanError, PushEvalReport, PushEvalSetup,
     PushScorer, RandomPushScorer, ViewpointPlanner,
@@ -22,6 +23,7 @@ struct PushEvalFile<'a> {
     git_rev: &'static str,
     config: &'a VpushConfig,
     pipeline: &'a PipelineConfig,
+    push_model: Option<PushManifest>,
     wall_s: f64,
     #[serde(flatten)]
     report: &'a PushEvalReport,
@@ -107,6 +109,11 @@ pub fn run(args: &EvalArgs, config: &VpushConfig) -> Result<()> {
         git_rev: GIT_REV,
         config,
         pipeline: &pipeline,
+        push_model: if learned_scorer.is_some() {
+            Some(read_push_manifest(&args.push_model)?)
+        } else {
+            None
+        },
         wall_s,
         report: &report,
     };
@@ -114,10 +121,14 @@ pub fn run(args: &EvalArgs, config: &VpushConfig) -> Result<()> {
         &args.out.join("push-eval.json"),
         &serde_json::to_string_pretty(&file)?,
     )?;
+    trade_off_png(&report).save_png(&args.out.join("push-eval.png"))?;
     let markdown = markdown(&report, wall_s);
     write_atomically(&args.out.join("push-eval.md"), &markdown)?;
     print!("{markdown}");
-    println!("wrote {}: push-eval.json, push-eval.md", args.out.display());
+    println!(
+        "wrote {}: push-eval.json, push-eval.md, push-eval.png",
+        args.out.display()
+    );
     Ok(())
 }
 
@@ -151,6 +162,26 @@ fn markdown(report: &PushEvalReport, wall_s: f64) -> String {
             m.drop_rate
         );
     }
+    let _ = writeln!(
+        s,
+        "\n| scorer | push [cm] | proposals | executable by the arm | decision median (p95) [ms] | pushes executed | stalled | deepest overlap [mm] | deepest below board [mm] |\n|---|---|---|---|---|---|---|---|---|"
+    );
+    for m in &report.methods {
+        let _ = writeln!(
+            s,
+            "| {} | {:.0} | {:.1} | {:.1} | {:.1} ({:.1}) | {} | {} | {:.2} | {:.2} |",
+            m.method,
+            100.0 * m.length_m,
+            m.proposals_mean,
+            m.executable_mean,
+            m.decision_ms_median,
+            m.decision_ms_p95,
+            m.executed_pushes,
+            m.stalled_pushes,
+            1e3 * m.max_overlap_m,
+            1e3 * m.max_below_board_m
+        );
+    }
     for (title, tests) in [
         ("entropy reduction", &report.entropy_t),
         ("displacement", &report.displacement_t),
@@ -180,4 +211,74 @@ fn markdown(report: &PushEvalReport, wall_s: f64) -> String {
     }
     let _ = writeln!(s, "\nWall time: {wall_s:.1} s.");
     s
+}
+
+/// Entropy reduction against displacement, one point per scorer and push length with standard-error whiskers
+/// on both axes: the trade-off between uncovering and disturbing.
+fn trade_off_png(report: &PushEvalReport) -> Canvas {
+    let (w, h) = (640i64, 480i64);
+    let mut canvas = Canvas::new(w as u32, h as u32, [255, 255, 255]);
+    canvas.text(
+        16,
+        10,
+        "entropy reduction [%] against displacement [m], mean +- SE",
+        1,
+        [0, 0, 0],
+    );
+    let nice_max = |v: f64, step: f64| ((v / step).ceil() * step).max(step);
+    let x_max = nice_max(
+        report
+            .methods
+            .iter()
+            .map(|m| m.displacement_mean_m + m.displacement_se_m)
+            .fold(0.0, f64::max),
+        0.05,
+    );
+    let y_max = nice_max(
+        report
+            .methods
+            .iter()
+            .map(|m| m.entropy_reduction_mean + m.entropy_reduction_se)
+            .fold(0.0, f64::max),
+        10.0,
+    );
+    let (x0, y0, plot_w, plot_h) = (70i64, 420i64, 520i64, 370i64);
+    let px = |v: f64| x0 + (v / x_max * plot_w as f64).round() as i64;
+    let py = |v: f64| y0 - (v / y_max * plot_h as f64).round() as i64;
+    canvas.fill_rect(x0, y0 - plot_h, 1, plot_h + 1, [0, 0, 0]);
+    canvas.fill_rect(x0, y0, plot_w + 1, 1, [0, 0, 0]);
+    for k in 0..=5 {
+        let (vx, vy) = (x_max * k as f64 / 5.0, y_max * k as f64 / 5.0);
+        canvas.fill_rect(px(vx), y0, 1, 5, [0, 0, 0]);
+        canvas.text(px(vx) - 12, y0 + 10, &format!("{vx:.2}"), 1, [0, 0, 0]);
+        canvas.fill_rect(x0 - 5, py(vy), 5, 1, [0, 0, 0]);
+        canvas.text(x0 - 40, py(vy) - 4, &format!("{vy:.0}"), 1, [0, 0, 0]);
+    }
+    for m in &report.methods {
+        let colour = if m.method == "learned" {
+            [0, 130, 200]
+        } else {
+            [245, 130, 48]
+        };
+        let (x, y) = (px(m.displacement_mean_m), py(m.entropy_reduction_mean));
+        let (x_lo, x_hi) = (
+            px(m.displacement_mean_m - m.displacement_se_m),
+            px(m.displacement_mean_m + m.displacement_se_m),
+        );
+        let (y_hi, y_lo) = (
+            py(m.entropy_reduction_mean + m.entropy_reduction_se),
+            py(m.entropy_reduction_mean - m.entropy_reduction_se),
+        );
+        canvas.fill_rect(x_lo, y, x_hi - x_lo + 1, 1, colour);
+        canvas.fill_rect(x, y_hi, 1, y_lo - y_hi + 1, colour);
+        canvas.fill_rect(x - 3, y - 3, 7, 7, colour);
+        canvas.text(
+            x + 6,
+            y - 14,
+            &format!("{} {:.0} cm", m.method, 100.0 * m.length_m),
+            1,
+            colour,
+        );
+    }
+    canvas
 }
