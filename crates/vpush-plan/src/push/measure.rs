@@ -72,10 +72,12 @@ pub struct LabelRule {
 
 impl Default for LabelRule {
     fn default() -> Self {
-        // One object moved about the push length, and at least the pipeline's tau_push uncovered.
+        // At least twice the pipeline's tau_push uncovered, and one object moved about the push length. On the
+        // 200 scenes of seeds 0..200 a perfect scorer by this rule uncovers 1.7 x what a random choice does per
+        // push, for 1.1 x its displacement; 10 % of the proposals qualify.
         Self {
-            min_entropy_gain: 0.01,
-            max_total_displacement_m: 0.08,
+            min_entropy_gain: 0.02,
+            max_total_displacement_m: 0.06,
             max_moved: 1,
         }
     }
@@ -272,13 +274,13 @@ mod tests {
     #[test]
     fn the_label_rule_wants_gain_little_disturbance_and_no_drop() {
         let rule = LabelRule::default();
-        assert!(rule.label(&measured(0.02, 0.05, 1, 0)));
+        assert!(rule.label(&measured(0.03, 0.05, 1, 0)));
         // Each condition alone makes it a bad push.
         assert!(!rule.label(&measured(0.005, 0.05, 1, 0)), "too little gain");
-        assert!(!rule.label(&measured(0.02, 0.2, 1, 0)), "moved too far");
-        assert!(!rule.label(&measured(0.02, 0.05, 3, 0)), "moved too many");
+        assert!(!rule.label(&measured(0.03, 0.2, 1, 0)), "moved too far");
+        assert!(!rule.label(&measured(0.03, 0.05, 3, 0)), "moved too many");
         assert!(!rule.label(&measured(0.05, 0.05, 1, 1)), "dropped one");
-        let mut blocked = measured(0.02, 0.0, 0, 0);
+        let mut blocked = measured(0.03, 0.0, 0, 0);
         blocked.blocked = true;
         assert!(!rule.label(&blocked));
         // The threshold is inclusive and the rule is only a function of the measurement.
