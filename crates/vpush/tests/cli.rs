@@ -342,7 +342,7 @@ fn the_push_evaluation_writes_table_two_for_the_random_scorer() {
     let config = dir.join("tiny.toml");
     std::fs::write(
         &config,
-        "[camera]\nwidth = 160\nheight = 120\n\n[eval]\nviews = 1\ncandidates = 8\n",
+        "[camera]\nwidth = 160\nheight = 120\n\n[push.pipeline]\nviews = 1\ncandidates = 8\n",
     )
     .expect("write config");
     let out = dir.join("eval");
@@ -388,4 +388,97 @@ fn the_push_evaluation_writes_table_two_for_the_random_scorer() {
     ]);
     assert!(!unknown.status.success());
     assert!(String::from_utf8_lossy(&unknown.stderr).contains("oracle"));
+}
+
+#[test]
+fn push_labels_train_the_push_network_which_then_scores_pushes() {
+    let dir = temp_dir("push-learned");
+    let config = dir.join("tiny.toml");
+    std::fs::write(
+        &config,
+        "[camera]\nwidth = 160\nheight = 120\n\n[push.pipeline]\nviews = 1\ncandidates = 8\n",
+    )
+    .expect("write config");
+    let config = config.to_str().expect("utf-8");
+    // Seeds 8 and 9: the scene of seed 9 is in the validation split.
+    let record = |out: &Path| {
+        let output = vpush(&[
+            "dataset",
+            "pushes",
+            "--scenes",
+            "2",
+            "--seed-start",
+            "8",
+            "--planner",
+            "random",
+            "--config",
+            config,
+            "--out",
+            out.to_str().expect("utf-8"),
+        ]);
+        assert!(
+            output.status.success(),
+            "{}",
+            String::from_utf8_lossy(&output.stderr)
+        );
+        std::fs::read(out.join("pushes-000-of-001.vppush")).expect("shard written")
+    };
+    let (a, b) = (record(&dir.join("a")), record(&dir.join("b")));
+    assert!(a.len() > 10_000, "two scenes of measured pushes");
+    assert_eq!(
+        a, b,
+        "the same seeds give the same measured pushes, byte for byte"
+    );
+    let model = dir.join("model");
+    let output = vpush(&[
+        "train",
+        "push",
+        "--data",
+        dir.join("a").to_str().expect("utf-8"),
+        "--epochs",
+        "2",
+        "--config",
+        config,
+        "--out",
+        model.to_str().expect("utf-8"),
+    ]);
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let manifest: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(model.join("push.json")).expect("push.json"))
+            .expect("JSON");
+    let auc = manifest["validation"]["roc_auc"].as_f64().expect("AUC");
+    assert!((0.0..=1.0).contains(&auc), "{manifest}");
+    assert!(manifest["provenance"]["git_rev"].is_string());
+    let log = std::fs::read_to_string(model.join("push-log.csv")).expect("log");
+    assert_eq!(log.lines().count(), 3, "a header and two epochs: {log}");
+    let out = dir.join("eval");
+    let output = vpush(&[
+        "eval",
+        "--pipeline",
+        "push",
+        "--pushers",
+        "random,learned",
+        "--push-model",
+        model.to_str().expect("utf-8"),
+        "--planner",
+        "random",
+        "--scenes",
+        "1",
+        "--config",
+        config,
+        "--out",
+        out.to_str().expect("utf-8"),
+    ]);
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let markdown = std::fs::read_to_string(out.join("push-eval.md")).expect("push-eval.md");
+    assert!(markdown.contains("| learned | 5 |"), "{markdown}");
+    assert!(out.join("push-eval.png").exists());
 }

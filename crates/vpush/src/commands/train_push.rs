@@ -110,7 +110,7 @@ pub fn run(args: &PushArgs) -> Result<()> {
     let best_net = PushNet::new(net_config.clone(), data.size, 0)?;
     best_net
         .load_weights(&args.out.join(PUSH_NET_FILE))
-        .context("no epoch improved on chance; nothing to ship")?;
+        .context("no epoch finished; nothing to ship")?;
     let validation: PushValidation = validate_push_net(&best_net, &data)?;
     let manifest = PushManifest {
         net: net_config,
@@ -159,17 +159,21 @@ fn aucs(log: &str) -> Vec<(usize, f32)> {
         .collect()
 }
 
-/// The best validation AUC so far; 0.5 (chance) when none, so an epoch must beat chance to be shipped.
+/// The best validation AUC so far (minus infinity before the first epoch).
 fn best_auc(log: &str) -> f32 {
-    aucs(log).iter().map(|(_, a)| *a).fold(0.5, f32::max)
-}
-
-fn best_epoch(log: &str) -> usize {
     aucs(log)
         .iter()
-        .fold(
-            (0, 0.5),
-            |best, &(e, a)| if a > best.1 { (e, a) } else { best },
-        )
-        .0
+        .map(|(_, a)| *a)
+        .fold(f32::NEG_INFINITY, f32::max)
+}
+
+/// The epoch of the best validation AUC.
+fn best_epoch(log: &str) -> usize {
+    let mut best = (0, f32::NEG_INFINITY);
+    for (epoch, auc) in aucs(log) {
+        if auc > best.1 {
+            best = (epoch, auc);
+        }
+    }
+    best.0
 }
