@@ -112,6 +112,35 @@ pub fn run(args: &DatasetArgs) -> Result<()> {
     }
 }
 
+/// What the simulated pushes of a shard say about the physics: no object may end inside another or the board.
+#[derive(Debug, Default, serde::Serialize)]
+struct PhysicsSanity {
+    executed: usize,
+    blocked: usize,
+    stalled: usize,
+    with_drop: usize,
+    /// Deepest interpenetration of two objects after any push, metres.
+    max_overlap_m: f32,
+    /// Deepest point below the board top after any push that dropped nothing, metres.
+    max_below_board_m: f32,
+}
+
+impl PhysicsSanity {
+    fn add(&mut self, m: &vpush_plan::PushMeasurement) {
+        if m.blocked {
+            self.blocked += 1;
+            return;
+        }
+        self.executed += 1;
+        self.stalled += usize::from(m.stalled);
+        self.with_drop += usize::from(m.dropped > 0);
+        self.max_overlap_m = self.max_overlap_m.max(m.deepest_overlap_m);
+        if m.dropped == 0 {
+            self.max_below_board_m = self.max_below_board_m.max(m.below_board_m);
+        }
+    }
+}
+
 fn run_pushes(args: &PushesArgs) -> Result<()> {
     let config = VpushConfig::load(args.config.as_deref())?;
     let (index, count) = parse_shard(&args.shard)?;
@@ -135,6 +164,7 @@ fn run_pushes(args: &PushesArgs) -> Result<()> {
         "{elapsed_precise} [{bar:40}] {pos}/{len} scenes, eta {eta}",
     );
     let (mut labelled, mut positive) = (0usize, 0usize);
+    let mut sanity = PhysicsSanity::default();
     // Scenes in parallel, written in seed order, a batch at a time to bound memory.
     for batch in all.chunks(8) {
         let scenes = batch
@@ -160,6 +190,7 @@ fn run_pushes(args: &PushesArgs) -> Result<()> {
             writer.write(sample)?;
             labelled += 1;
             positive += usize::from(config.push.label.label(&sample.measurement));
+            sanity.add(&sample.measurement);
         }
     }
     bar.finish_and_clear();
@@ -173,6 +204,7 @@ fn run_pushes(args: &PushesArgs) -> Result<()> {
             "records": records,
             "positive_under_config_rule": positive,
             "positive_share": positive as f64 / labelled.max(1) as f64,
+            "physics": sanity,
             "bytes": std::fs::metadata(&path).map(|m| m.len()).unwrap_or(0),
             "wall_s": t0.elapsed().as_secs_f64(),
             "git_rev": GIT_REV,
