@@ -23,6 +23,9 @@ pub struct PushMethodSummary {
     pub entropy_reduction_mean: f64,
     /// Its standard error.
     pub entropy_reduction_se: f64,
+    /// Two-sided p-value of a one-sample t-test of the entropy reduction against zero: whether pushing
+    /// reduced h(M) beyond viewpoint planning alone (None when undefined, e.g. every scene equal).
+    pub entropy_reduction_p_vs_zero: Option<f64>,
     /// Mean summed displacement of all object centres over the pipeline, metres.
     pub displacement_mean_m: f64,
     /// Its standard error.
@@ -186,6 +189,8 @@ pub fn evaluate_pushes(
                 length_m: *length,
                 entropy_reduction_mean: mean(&reduction),
                 entropy_reduction_se: standard_error(&reduction),
+                entropy_reduction_p_vs_zero: paired_t_test(&reduction, &vec![0.0; reduction.len()])
+                    .map(|t| t.p_value),
                 displacement_mean_m: mean(&displacement),
                 displacement_se_m: standard_error(&displacement),
                 pushes_mean: mean(

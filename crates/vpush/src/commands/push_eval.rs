@@ -146,16 +146,18 @@ fn markdown(report: &PushEvalReport, wall_s: f64) -> String {
     );
     let _ = writeln!(
         s,
-        "| scorer | push [cm] | entropy reduction after viewpoint planning [%] | displacement [m] | pushes | drop rate |\n|---|---|---|---|---|---|"
+        "| scorer | push [cm] | entropy reduction after viewpoint planning [%] | p (reduction > 0) | displacement [m] | pushes | drop rate |\n|---|---|---|---|---|---|---|"
     );
     for m in &report.methods {
         let _ = writeln!(
             s,
-            "| {} | {:.0} | {:.1} ± {:.1} | {:.3} ± {:.3} | {:.2} | {:.2} |",
+            "| {} | {:.0} | {:.1} ± {:.1} | {} | {:.3} ± {:.3} | {:.2} | {:.2} |",
             m.method,
             100.0 * m.length_m,
             m.entropy_reduction_mean,
             m.entropy_reduction_se,
+            m.entropy_reduction_p_vs_zero
+                .map_or("–".to_string(), |p| format!("{p:.1e}")),
             m.displacement_mean_m,
             m.displacement_se_m,
             m.pushes_mean,
