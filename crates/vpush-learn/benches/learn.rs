@@ -48,9 +48,8 @@ fn tqc(c: &mut Criterion) {
     group.finish();
 }
 
-fn learned_planner(c: &mut Criterion) {
-    use std::sync::Arc;
-    use vpush_learn::{map_input::input_from_map, Actor, Learned, Vae, VaeConfig};
+/// The scene of seed 1 and its map after 3P at 640 x 480.
+fn scene_after_3p() -> (vpush_sim::Scene, vpush_map::OccupancyHeightMap) {
     use vpush_sim::{
         sample_scene, scan_views, CameraConfig, PhysicsConfig, Renderer, SceneSamplerConfig,
         ShelfGeometry, THREE_P_VIEWS,
@@ -65,6 +64,13 @@ fn learned_planner(c: &mut Criterion) {
     let renderer = Renderer::new(&scene, &CameraConfig::default()).expect("renderer");
     let mut map = vpush_map::OccupancyHeightMap::new(vpush_map::MapConfig::default()).expect("map");
     scan_views(&renderer, &mut map, &THREE_P_VIEWS, 1).expect("3P");
+    (scene, map)
+}
+
+fn learned_planner(c: &mut Criterion) {
+    use std::sync::Arc;
+    use vpush_learn::{map_input::input_from_map, Actor, Learned, Vae, VaeConfig};
+    let (_, map) = scene_after_3p();
     let vae = Arc::new(Vae::new(VaeConfig::default(), 1).expect("vae"));
     let actor = Actor::new(
         OBS,
@@ -92,20 +98,7 @@ fn learned_planner(c: &mut Criterion) {
 fn push_decision(c: &mut Criterion) {
     use vpush_learn::{LearnedPushScorer, PushNet, PushNetConfig};
     use vpush_plan::{propose_pushes, push_map, PushMapConfig, PushProposalConfig, PushScorer};
-    use vpush_sim::{
-        sample_scene, scan_views, CameraConfig, PhysicsConfig, Renderer, SceneSamplerConfig,
-        ShelfGeometry, THREE_P_VIEWS,
-    };
-    let scene = sample_scene(
-        1,
-        &ShelfGeometry::default(),
-        &SceneSamplerConfig::default(),
-        &PhysicsConfig::default(),
-    )
-    .expect("scene");
-    let renderer = Renderer::new(&scene, &CameraConfig::default()).expect("renderer");
-    let mut map = vpush_map::OccupancyHeightMap::new(vpush_map::MapConfig::default()).expect("map");
-    scan_views(&renderer, &mut map, &THREE_P_VIEWS, 1).expect("3P");
+    let (scene, map) = scene_after_3p();
     let proposal_config = PushProposalConfig::default();
     let proposals = propose_pushes(&map, &proposal_config).expect("proposals");
     let push_maps = PushMapConfig::default();
@@ -138,7 +131,7 @@ fn push_decision(c: &mut Criterion) {
     // As the pipeline decides: proposals, the arm check (from home), push maps and logits of the executable.
     let arm = vpush_plan::ArmInScene::new(
         &scene,
-        &CameraConfig::default(),
+        &vpush_sim::CameraConfig::default(),
         vpush_arm::MotionConfig::default(),
     );
     let (push, arm_config) = (

@@ -10,6 +10,17 @@ fn vpush(args: &[&str]) -> Output {
         .expect("the vpush binary runs")
 }
 
+/// Runs vpush and fails the test with its stderr unless it succeeded.
+fn vpush_ok(args: &[&str]) -> Output {
+    let output = vpush(args);
+    assert!(
+        output.status.success(),
+        "vpush {args:?}: {}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    output
+}
+
 fn temp_dir(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("vpush-cli-{}-{name}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
@@ -402,7 +413,7 @@ fn push_labels_train_the_push_network_which_then_scores_pushes() {
     let config = config.to_str().expect("utf-8");
     // Seeds 8 and 9: the scene of seed 9 is in the validation split.
     let record = |out: &Path| {
-        let output = vpush(&[
+        vpush_ok(&[
             "dataset",
             "pushes",
             "--scenes",
@@ -416,11 +427,6 @@ fn push_labels_train_the_push_network_which_then_scores_pushes() {
             "--out",
             out.to_str().expect("utf-8"),
         ]);
-        assert!(
-            output.status.success(),
-            "{}",
-            String::from_utf8_lossy(&output.stderr)
-        );
         std::fs::read(out.join("pushes-000-of-001.vppush")).expect("shard written")
     };
     let (a, b) = (record(&dir.join("a")), record(&dir.join("b")));
@@ -430,7 +436,7 @@ fn push_labels_train_the_push_network_which_then_scores_pushes() {
         "the same seeds give the same measured pushes, byte for byte"
     );
     let model = dir.join("model");
-    let output = vpush(&[
+    vpush_ok(&[
         "train",
         "push",
         "--data",
@@ -442,11 +448,6 @@ fn push_labels_train_the_push_network_which_then_scores_pushes() {
         "--out",
         model.to_str().expect("utf-8"),
     ]);
-    assert!(
-        output.status.success(),
-        "{}",
-        String::from_utf8_lossy(&output.stderr)
-    );
     let manifest: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(model.join("push.json")).expect("push.json"))
             .expect("JSON");
@@ -456,7 +457,7 @@ fn push_labels_train_the_push_network_which_then_scores_pushes() {
     let log = std::fs::read_to_string(model.join("push-log.csv")).expect("log");
     assert_eq!(log.lines().count(), 3, "a header and two epochs: {log}");
     let out = dir.join("eval");
-    let output = vpush(&[
+    vpush_ok(&[
         "eval",
         "--pipeline",
         "push",
@@ -473,11 +474,6 @@ fn push_labels_train_the_push_network_which_then_scores_pushes() {
         "--out",
         out.to_str().expect("utf-8"),
     ]);
-    assert!(
-        output.status.success(),
-        "{}",
-        String::from_utf8_lossy(&output.stderr)
-    );
     let markdown = std::fs::read_to_string(out.join("push-eval.md")).expect("push-eval.md");
     assert!(markdown.contains("| learned | 5 |"), "{markdown}");
     assert!(out.join("push-eval.png").exists());

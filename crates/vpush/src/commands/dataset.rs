@@ -3,7 +3,7 @@
 //! simulated after viewpoint planning and measured, in the `vpush-pushes/1` format.
 
 use std::io::BufWriter;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
 use clap::{Args, Subcommand};
@@ -104,6 +104,23 @@ fn parse_shard(text: &str) -> Result<(u64, u64)> {
     Ok((i, n))
 }
 
+/// Opens the shard file `OUT/{stem}-i-of-n.{ext}` as `.partial`, renamed into place only once it is complete
+/// (a killed run never leaves a file that looks whole): the final path, the partial path and the writer.
+fn create_shard(
+    out: &Path,
+    stem: &str,
+    index: u64,
+    count: u64,
+    ext: &str,
+) -> Result<(PathBuf, PathBuf, BufWriter<std::fs::File>)> {
+    std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
+    let path = out.join(format!("{stem}-{index:03}-of-{count:03}.{ext}"));
+    let partial = path.with_extension("partial");
+    let file = std::fs::File::create(&partial)
+        .with_context(|| format!("cannot create {}", partial.display()))?;
+    Ok((path, partial, BufWriter::new(file)))
+}
+
 /// Runs `vpush dataset ...`.
 pub fn run(args: &DatasetArgs) -> Result<()> {
     match &args.command {
@@ -148,15 +165,8 @@ fn run_pushes(args: &PushesArgs) -> Result<()> {
     let seeds = shard_range(args.seed_start, args.scenes, index, count);
     let source = json!({"planner": args.planner, "shard": [index, count], "scenes": args.scenes, "config": config});
     let header = PushDatasetHeader::new(config.push.push_map.clone(), seeds, source, GIT_REV);
-    std::fs::create_dir_all(&args.out)
-        .with_context(|| format!("cannot create {}", args.out.display()))?;
-    let path = args
-        .out
-        .join(format!("pushes-{index:03}-of-{count:03}.vppush"));
-    let partial = path.with_extension("partial");
-    let file = std::fs::File::create(&partial)
-        .with_context(|| format!("cannot create {}", partial.display()))?;
-    let mut writer = PushDatasetWriter::new(BufWriter::new(file), header)?;
+    let (path, partial, file) = create_shard(&args.out, "pushes", index, count, "vppush")?;
+    let mut writer = PushDatasetWriter::new(file, header)?;
     let t0 = std::time::Instant::now();
     let all: Vec<u64> = (seeds[0]..seeds[1]).collect();
     let bar = progress_bar(
@@ -229,15 +239,8 @@ fn run_maps(args: &MapsArgs) -> Result<()> {
     let map_for_header = OccupancyHeightMap::new(config.map.clone())?;
     let source = json!({"planners": args.planners, "steps": args.steps, "shard": [index, count], "episodes": args.episodes, "config": config});
     let header = DatasetHeader::for_region(&map_for_header, seeds, source, GIT_REV);
-    std::fs::create_dir_all(&args.out)
-        .with_context(|| format!("cannot create {}", args.out.display()))?;
-    let path = args
-        .out
-        .join(format!("maps-{index:03}-of-{count:03}.vpmaps"));
-    let partial = path.with_extension("partial");
-    let file = std::fs::File::create(&partial)
-        .with_context(|| format!("cannot create {}", partial.display()))?;
-    let mut writer = DatasetWriter::new(BufWriter::new(file), header)?;
+    let (path, partial, file) = create_shard(&args.out, "maps", index, count, "vpmaps")?;
+    let mut writer = DatasetWriter::new(file, header)?;
     let t0 = std::time::Instant::now();
     let all: Vec<u64> = (seeds[0]..seeds[1]).collect();
     // Episodes in parallel, written in seed order, a batch at a time to bound memory.

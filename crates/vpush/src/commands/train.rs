@@ -201,32 +201,40 @@ fn run_vae(args: &VaeArgs) -> Result<()> {
     Ok(())
 }
 
-/// Validation losses of the log's rows (column 5), in epoch order.
-fn validation_losses(log: &str) -> Vec<(usize, f32)> {
+/// (epoch, value of column `col`) of a training log's rows (CSV with the epoch first), in epoch order.
+fn log_column(log: &str, col: usize) -> Vec<(usize, f32)> {
     log.lines()
         .skip(1)
         .filter_map(|l| {
             let cols: Vec<&str> = l.split(',').collect();
-            Some((cols.first()?.parse().ok()?, cols.get(4)?.parse().ok()?))
+            Some((cols.first()?.parse().ok()?, cols.get(col)?.parse().ok()?))
         })
         .collect()
 }
 
+/// The epoch and value of the best row of column `col` (`better(a, b)`: a beats b), or `(0, start)` when the
+/// log has no rows.
+pub fn best_in_log(
+    log: &str,
+    col: usize,
+    start: f32,
+    better: fn(f32, f32) -> bool,
+) -> (usize, f32) {
+    let mut best = (0, start);
+    for (epoch, value) in log_column(log, col) {
+        if better(value, best.1) {
+            best = (epoch, value);
+        }
+    }
+    best
+}
+
 fn best_val(log: &str) -> f32 {
-    validation_losses(log)
-        .iter()
-        .map(|(_, v)| *v)
-        .fold(f32::INFINITY, f32::min)
+    best_in_log(log, 4, f32::INFINITY, |a, b| a < b).1
 }
 
 fn best_epoch(log: &str) -> usize {
-    validation_losses(log)
-        .iter()
-        .fold(
-            (0, f32::INFINITY),
-            |best, &(e, v)| if v < best.1 { (e, v) } else { best },
-        )
-        .0
+    best_in_log(log, 4, f32::INFINITY, |a, b| a < b).0
 }
 
 /// Loads the VAE written by `vpush train vae` (its `vae.json` gives the configuration).

@@ -14,7 +14,7 @@ use vpush_learn::{
 };
 
 use crate::commands::map::write_atomically;
-use crate::commands::train::{dataset_files, progress_bar, say};
+use crate::commands::train::{best_in_log, dataset_files, progress_bar, say};
 use crate::config::VpushConfig;
 use crate::GIT_REV;
 
@@ -72,7 +72,7 @@ pub fn run(args: &PushArgs) -> Result<()> {
             .with_context(|| format!("resuming needs {}", log_path.display()))?;
         eprintln!("resumed at epoch {}", trainer.epoch());
     }
-    let mut best = best_auc(&log);
+    let mut best = best_auc(&log).1;
     let bar = progress_bar(
         net_config.epochs.saturating_sub(trainer.epoch()) as u64,
         "{elapsed_precise} [{bar:30}] epoch {pos}/{len} {msg}",
@@ -124,7 +124,7 @@ pub fn run(args: &PushArgs) -> Result<()> {
             "pushes": data.len(),
             "good_pushes": positives,
             "epochs": trainer.epoch(),
-            "best_epoch": best_epoch(&log),
+            "best_epoch": best_auc(&log).0,
             "wall_s": t0.elapsed().as_secs_f64(),
             "git_rev": GIT_REV,
         }),
@@ -148,32 +148,7 @@ pub fn run(args: &PushArgs) -> Result<()> {
     Ok(())
 }
 
-/// (epoch, validation ROC AUC) of the log's rows.
-fn aucs(log: &str) -> Vec<(usize, f32)> {
-    log.lines()
-        .skip(1)
-        .filter_map(|l| {
-            let cols: Vec<&str> = l.split(',').collect();
-            Some((cols.first()?.parse().ok()?, cols.get(4)?.parse().ok()?))
-        })
-        .collect()
-}
-
-/// The best validation AUC so far (minus infinity before the first epoch).
-fn best_auc(log: &str) -> f32 {
-    aucs(log)
-        .iter()
-        .map(|(_, a)| *a)
-        .fold(f32::NEG_INFINITY, f32::max)
-}
-
-/// The epoch of the best validation AUC.
-fn best_epoch(log: &str) -> usize {
-    let mut best = (0, f32::NEG_INFINITY);
-    for (epoch, auc) in aucs(log) {
-        if auc > best.1 {
-            best = (epoch, auc);
-        }
-    }
-    best.0
+/// The epoch and value of the best validation ROC AUC (column 4) so far; minus infinity before the first epoch.
+fn best_auc(log: &str) -> (usize, f32) {
+    best_in_log(log, 4, f32::NEG_INFINITY, |a, b| a > b)
 }
