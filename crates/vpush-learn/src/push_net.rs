@@ -296,9 +296,9 @@ struct PlainBlock {
 }
 
 /// A snapshot of a [`PushNet`]'s weights as plain arrays, with BatchNorm folded into the convolutions, for
-/// inference without candle: candle's CPU convolution and pooling ran at about 0.5 GMAC/s on these small maps
-/// (182 ms for a scene's 141 push maps), a direct 3 x 3 loop many times faster. The same arithmetic as
-/// [`PushNet::forward`] in inference mode; a test holds the two together.
+/// inference without candle: candle's CPU convolution and pooling take 36 ms for a scene's 140 push maps
+/// (about 2.7 GMAC/s on these small maps), this batched direct 3 x 3 loop 8.9 ms (criterion medians). The same
+/// arithmetic as [`PushNet::forward`] in inference mode; a test holds the two together.
 #[derive(Clone, Debug)]
 pub struct PushNetWeights {
     input_size: usize,
