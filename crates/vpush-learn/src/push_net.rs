@@ -45,7 +45,7 @@ impl Default for PushNetConfig {
             batch_norm: false,
             learning_rate: 1e-4,
             batch: 32,
-            epochs: 30,
+            epochs: 12,
             mirror: true,
         }
     }
