@@ -182,3 +182,81 @@ impl<R: Read> PushDatasetReader<R> {
         Ok(out)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::PushProposal;
+
+    fn sample(seed: u64, index: usize, size: usize) -> PushSample {
+        PushSample {
+            measurement: PushMeasurement {
+                seed,
+                index,
+                proposal: PushProposal {
+                    start_m: [0.1, 0.8],
+                    start_cell: [10, 20],
+                    direction_rad: 0.5,
+                    length_m: 0.05,
+                    object_label: 4,
+                },
+                entropy_before: 0.25,
+                entropy_after: 0.2,
+                total_displacement_m: 0.05,
+                max_displacement_m: 0.05,
+                moved: 1,
+                dropped: 0,
+                blocked: false,
+                stalled: false,
+                deepest_overlap_m: 0.0,
+                below_board_m: 0.0,
+            },
+            push_map: PushMap::from_bytes(
+                size,
+                &(0..PUSH_MAP_CHANNELS * size * size)
+                    .map(|i| (i * 7 % 256) as u8)
+                    .collect::<Vec<_>>(),
+            )
+            .expect("push map"),
+        }
+    }
+
+    fn file(samples: &[PushSample]) -> Vec<u8> {
+        let config = PushMapConfig {
+            size: 8,
+            ..PushMapConfig::default()
+        };
+        let header = PushDatasetHeader::new(config, [3, 5], serde_json::json!({}), "abc");
+        let mut writer = PushDatasetWriter::new(Vec::new(), header).expect("writer");
+        for s in samples {
+            writer.write(s).expect("write");
+        }
+        let mut out = Vec::new();
+        std::mem::swap(&mut out, &mut writer.out);
+        out
+    }
+
+    #[test]
+    fn samples_round_trip_and_a_damaged_file_is_an_error() {
+        let samples = vec![sample(3, 0, 8), sample(4, 7, 8)];
+        let bytes = file(&samples);
+        let reader = PushDatasetReader::new(bytes.as_slice()).expect("reader");
+        assert_eq!(reader.header().seeds, [3, 5]);
+        assert_eq!(reader.read_all().expect("read"), samples);
+        // Cut inside the last record: an error, not a short read.
+        let cut = &bytes[..bytes.len() - 5];
+        let reader = PushDatasetReader::new(cut).expect("header is intact");
+        assert!(reader.read_all().is_err());
+        let mut bad = bytes.clone();
+        bad[0] = b'X';
+        assert!(PushDatasetReader::new(bad.as_slice()).is_err());
+        // A push map of another size than the header's is refused when writing.
+        let config = PushMapConfig {
+            size: 8,
+            ..PushMapConfig::default()
+        };
+        let header = PushDatasetHeader::new(config, [0, 1], serde_json::json!({}), "abc");
+        let mut writer = PushDatasetWriter::new(Vec::new(), header).expect("writer");
+        assert!(writer.write(&sample(0, 0, 4)).is_err());
+    }
+}
