@@ -16,14 +16,18 @@ pub const INPUT_LEN: usize = INPUT_ROWS * INPUT_COLS;
 
 /// The input of a snapshot of `rows x cols` cells; `out` gets [`INPUT_LEN`] values in [0, 1].
 pub fn input_from_snapshot(snapshot: &MapSnapshot, rows: usize, cols: usize, out: &mut [f32]) {
+    input_from_occupancy(&snapshot.occupancy, rows, cols, out);
+}
+
+/// The input of a `rows x cols` occupancy layer as stored in a snapshot ([`MapSnapshot::occupancy`]).
+pub fn input_from_occupancy(occupancy: &[u8], rows: usize, cols: usize, out: &mut [f32]) {
+    // The probability of each stored byte, as `MapSnapshot::probability` gives it (never observed: 0.5).
+    let mut of_byte = [0.5f32; 256];
+    for (v, p) in of_byte.iter_mut().enumerate().skip(1) {
+        *p = (v - 1) as f32 / 254.0;
+    }
+    let probability = |i: usize| occupancy.get(i).map_or(0.5, |&v| of_byte[usize::from(v)]);
     let cells = rows * cols;
-    let probability = |i: usize| {
-        if i < cells {
-            snapshot.probability(i).unwrap_or(0.5)
-        } else {
-            0.5
-        }
-    };
     let (sr, sc) = (
         rows as f32 / INPUT_ROWS as f32,
         cols as f32 / INPUT_COLS as f32,
@@ -37,7 +41,8 @@ pub fn input_from_snapshot(snapshot: &MapSnapshot, rows: usize, cols: usize, out
             let (mut sum, mut n) = (0.0f32, 0usize);
             for row in r0..r1 {
                 for col in c0..c1 {
-                    sum += probability(row * cols + col);
+                    let i = row * cols + col;
+                    sum += if i < cells { probability(i) } else { 0.5 };
                     n += 1;
                 }
             }
@@ -46,13 +51,13 @@ pub fn input_from_snapshot(snapshot: &MapSnapshot, rows: usize, cols: usize, out
     }
 }
 
-/// The input of a live map's evaluation region.
+/// The input of a live map's evaluation region: the same quantisation and filter as a stored snapshot.
 pub fn input_from_map(map: &OccupancyHeightMap) -> Vec<f32> {
     let region = map.evaluation_region();
-    let snapshot = MapSnapshot::of_region(map, 0, 0);
+    let occupancy = MapSnapshot::occupancy_of_region(map);
     let mut out = vec![0.5; INPUT_LEN];
-    input_from_snapshot(
-        &snapshot,
+    input_from_occupancy(
+        &occupancy,
         region.row_end - region.row_begin,
         region.col_end - region.col_begin,
         &mut out,
@@ -76,5 +81,43 @@ mod tests {
         input_from_snapshot(&snapshot, 4, 4, &mut out);
         assert_eq!(out[0], 1.0);
         assert_eq!(out[INPUT_LEN - 1], 0.5);
+    }
+
+    #[test]
+    fn a_live_map_gives_the_input_of_its_stored_snapshot_bit_for_bit() {
+        use vpush_sim::{
+            sample_scene, scan_views, CameraConfig, PhysicsConfig, Renderer, SceneSamplerConfig,
+            ShelfGeometry, THREE_P_VIEWS,
+        };
+        let scene = sample_scene(
+            4,
+            &ShelfGeometry::default(),
+            &SceneSamplerConfig::default(),
+            &PhysicsConfig::default(),
+        )
+        .expect("scene");
+        let camera = CameraConfig {
+            width: 160,
+            height: 120,
+            ..CameraConfig::default()
+        };
+        let renderer = Renderer::new(&scene, &camera).expect("renderer");
+        let mut map = OccupancyHeightMap::new(vpush_map::MapConfig::default()).expect("map");
+        scan_views(&renderer, &mut map, &THREE_P_VIEWS, 4).expect("3P");
+        let region = map.evaluation_region();
+        let snapshot = MapSnapshot::of_region(&map, 4, 0);
+        let mut stored = vec![0.0; INPUT_LEN];
+        input_from_snapshot(
+            &snapshot,
+            region.row_end - region.row_begin,
+            region.col_end - region.col_begin,
+            &mut stored,
+        );
+        let live = input_from_map(&map);
+        assert!(live
+            .iter()
+            .zip(&stored)
+            .all(|(a, b)| a.to_bits() == b.to_bits()));
+        assert!(live.iter().any(|v| *v != 0.5), "3P observed something");
     }
 }

@@ -87,32 +87,53 @@ impl MapSnapshot {
     /// The evaluation region of a map.
     pub fn of_region(map: &OccupancyHeightMap, seed: u64, step: u16) -> Self {
         let r: CellRect = map.evaluation_region();
-        let n = r.cell_count();
-        let (mut occupancy, mut height_mm) = (Vec::with_capacity(n), Vec::with_capacity(n));
+        let mut height_mm = Vec::with_capacity(r.cell_count());
         for row in r.row_begin..r.row_end {
             for col in r.col_begin..r.col_end {
                 let i = map.grid().index(row, col);
-                if map.observation_counts()[i] == 0 {
-                    occupancy.push(0);
-                    height_mm.push(u16::MAX);
+                let h = map.height_m()[i];
+                height_mm.push(if map.observation_counts()[i] == 0 || !h.is_finite() {
+                    u16::MAX
                 } else {
-                    occupancy
-                        .push(1 + (254.0 * map.probability_at(i)).round().clamp(0.0, 254.0) as u8);
-                    let h = map.height_m()[i];
-                    height_mm.push(if h.is_finite() {
-                        (h * 1000.0).round().clamp(0.0, 65534.0) as u16
-                    } else {
-                        u16::MAX
-                    });
-                }
+                    (h * 1000.0).round().clamp(0.0, 65534.0) as u16
+                });
             }
         }
         Self {
             seed,
             step,
-            occupancy,
+            occupancy: Self::occupancy_of_region(map),
             height_mm,
         }
+    }
+
+    /// The occupancy layer of [`Self::of_region`] alone (what a learned encoder reads of a live map): 0 for a
+    /// never-observed cell, else 1 + round(254 p). Runs of equal log-odds (free board, clamped objects) reuse the
+    /// last value instead of another exponential, with the same result.
+    pub fn occupancy_of_region(map: &OccupancyHeightMap) -> Vec<u8> {
+        let r: CellRect = map.evaluation_region();
+        let mut occupancy = Vec::with_capacity(r.cell_count());
+        let mut last: Option<(u32, u8)> = None;
+        for row in r.row_begin..r.row_end {
+            for col in r.col_begin..r.col_end {
+                let i = map.grid().index(row, col);
+                if map.observation_counts()[i] == 0 {
+                    occupancy.push(0);
+                    continue;
+                }
+                let bits = map.log_odds()[i].to_bits();
+                let byte = match last {
+                    Some((b, v)) if b == bits => v,
+                    _ => {
+                        let v = 1 + (254.0 * map.probability_at(i)).round().clamp(0.0, 254.0) as u8;
+                        last = Some((bits, v));
+                        v
+                    }
+                };
+                occupancy.push(byte);
+            }
+        }
+        occupancy
     }
 
     /// The occupancy probability of a cell, or `None` where never observed.
