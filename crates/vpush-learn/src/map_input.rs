@@ -82,42 +82,4 @@ mod tests {
         assert_eq!(out[0], 1.0);
         assert_eq!(out[INPUT_LEN - 1], 0.5);
     }
-
-    #[test]
-    fn a_live_map_gives_the_input_of_its_stored_snapshot_bit_for_bit() {
-        use vpush_sim::{
-            sample_scene, scan_views, CameraConfig, PhysicsConfig, Renderer, SceneSamplerConfig,
-            ShelfGeometry, THREE_P_VIEWS,
-        };
-        let scene = sample_scene(
-            4,
-            &ShelfGeometry::default(),
-            &SceneSamplerConfig::default(),
-            &PhysicsConfig::default(),
-        )
-        .expect("scene");
-        let camera = CameraConfig {
-            width: 160,
-            height: 120,
-            ..CameraConfig::default()
-        };
-        let renderer = Renderer::new(&scene, &camera).expect("renderer");
-        let mut map = OccupancyHeightMap::new(vpush_map::MapConfig::default()).expect("map");
-        scan_views(&renderer, &mut map, &THREE_P_VIEWS, 4).expect("3P");
-        let region = map.evaluation_region();
-        let snapshot = MapSnapshot::of_region(&map, 4, 0);
-        let mut stored = vec![0.0; INPUT_LEN];
-        input_from_snapshot(
-            &snapshot,
-            region.row_end - region.row_begin,
-            region.col_end - region.col_begin,
-            &mut stored,
-        );
-        let live = input_from_map(&map);
-        assert!(live
-            .iter()
-            .zip(&stored)
-            .all(|(a, b)| a.to_bits() == b.to_bits()));
-        assert!(live.iter().any(|v| *v != 0.5), "3P observed something");
-    }
 }

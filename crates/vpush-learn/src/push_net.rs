@@ -83,6 +83,8 @@ pub struct PushNet {
     config: PushNetConfig,
     input_size: usize,
     params: ParamSet,
+    /// BatchNorm's running statistics: saved and loaded with the weights, never given to the optimiser.
+    buffers: ParamSet,
     convs: Vec<(Var, Var)>,
     norms: Vec<(Var, Var, RunningStats)>,
     head: (Var, Var),
@@ -99,7 +101,7 @@ impl PushNet {
             )));
         }
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let mut params = ParamSet::new();
+        let (mut params, mut buffers) = (ParamSet::new(), ParamSet::new());
         let (mut convs, mut norms) = (Vec::new(), Vec::new());
         let mut c_in = PUSH_MAP_CHANNELS;
         let dev = &Device::Cpu;
@@ -123,8 +125,14 @@ impl PushNet {
                     Tensor::zeros(c, candle_core::DType::F32, dev)?,
                 )?;
                 let stats = RunningStats {
-                    mean: Var::zeros(c, candle_core::DType::F32, dev)?,
-                    var: Var::ones(c, candle_core::DType::F32, dev)?,
+                    mean: buffers.push(
+                        &format!("bn{k}.running_mean"),
+                        Tensor::zeros(c, candle_core::DType::F32, dev)?,
+                    )?,
+                    var: buffers.push(
+                        &format!("bn{k}.running_var"),
+                        Tensor::ones(c, candle_core::DType::F32, dev)?,
+                    )?,
                 };
                 norms.push((gamma, beta, stats));
             }
@@ -141,6 +149,7 @@ impl PushNet {
             config,
             input_size,
             params,
+            buffers,
             convs,
             norms,
             head,
@@ -233,16 +242,7 @@ impl PushNet {
     /// Weights and BatchNorm statistics under names with a prefix.
     pub fn named_tensors(&self, prefix: &str) -> Vec<(String, Tensor)> {
         let mut out = self.params.named_tensors(prefix);
-        for (k, (_, _, stats)) in self.norms.iter().enumerate() {
-            out.push((
-                format!("{prefix}bn{k}.running_mean"),
-                stats.mean.as_tensor().clone(),
-            ));
-            out.push((
-                format!("{prefix}bn{k}.running_var"),
-                stats.var.as_tensor().clone(),
-            ));
-        }
+        out.extend(self.buffers.named_tensors(prefix));
         out
     }
 
@@ -254,22 +254,7 @@ impl PushNet {
         path: &Path,
     ) -> Result<(), LearnError> {
         self.params.assign_from(tensors, prefix, path)?;
-        for (k, (_, _, stats)) in self.norms.iter().enumerate() {
-            for (name, var) in [("running_mean", &stats.mean), ("running_var", &stats.var)] {
-                let key = format!("{prefix}bn{k}.{name}");
-                let t = tensors
-                    .get(&key)
-                    .ok_or_else(|| LearnError::checkpoint(path, format!("no tensor '{key}'")))?;
-                if t.dims() != var.dims() {
-                    return Err(LearnError::checkpoint(
-                        path,
-                        format!("'{key}' has the wrong shape"),
-                    ));
-                }
-                var.set(t)?;
-            }
-        }
-        Ok(())
+        self.buffers.assign_from(tensors, prefix, path)
     }
 
     /// Saves the weights to a safetensors file.

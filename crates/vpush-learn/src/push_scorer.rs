@@ -41,8 +41,6 @@ pub fn read_push_manifest(dir: &Path) -> Result<PushManifest, LearnError> {
 pub struct LearnedPushScorer {
     net: PushNetWeights,
     push_map: PushMapConfig,
-    /// The last call's logits, one per proposal (for reports and pictures).
-    last_logits: Vec<f32>,
 }
 
 impl LearnedPushScorer {
@@ -58,7 +56,6 @@ impl LearnedPushScorer {
         Ok(Self {
             net: PushNetWeights::of(&net)?,
             push_map,
-            last_logits: Vec::new(),
         })
     }
 
@@ -91,11 +88,6 @@ impl LearnedPushScorer {
         }
         self.net.logits(&inputs)
     }
-
-    /// The last call's logits.
-    pub fn last_logits(&self) -> &[f32] {
-        &self.last_logits
-    }
 }
 
 impl PushScorer for LearnedPushScorer {
@@ -111,13 +103,13 @@ impl PushScorer for LearnedPushScorer {
         if proposals.is_empty() {
             return Err(PlanError::State("no push proposals to choose from".into()));
         }
-        self.last_logits = self
+        let logits = self
             .logits(map, proposals)
             .map_err(|e| PlanError::State(format!("push network: {e}")))?;
         // The first of equal maxima, so the choice is deterministic.
         let mut best = 0;
-        for (i, &l) in self.last_logits.iter().enumerate() {
-            if l > self.last_logits[best] {
+        for (i, &l) in logits.iter().enumerate() {
+            if l > logits[best] {
                 best = i;
             }
         }

@@ -5,13 +5,14 @@
 use std::io::BufReader;
 use std::path::{Path, PathBuf};
 
+use candle_core::{Device, Tensor};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use vpush_plan::{LabelRule, PushDatasetReader, PushMapConfig, PushMeasurement, PUSH_MAP_CHANNELS};
 
 use crate::training::{load_checkpoint, save_checkpoint, shuffle};
-use crate::{is_validation_seed, Adam, LearnError, PushNet, PushNetConfig};
+use crate::{bce_with_logits, is_validation_seed, Adam, LearnError, PushNet, PushNetConfig};
 
 /// Labelled push maps.
 #[derive(Clone, Debug, Default)]
@@ -251,17 +252,22 @@ pub fn validate_push_net(net: &PushNet, data: &PushExamples) -> Result<PushValid
         scores.extend(net.logits(&inputs)?);
     }
     let labels: Vec<u8> = idx.iter().map(|&i| data.labels[i]).collect();
-    let (mut loss, mut correct) = (0.0f64, 0usize);
-    for (&l, &t) in scores.iter().zip(&labels) {
-        let (l, t) = (f64::from(l), f64::from(t));
-        loss += l.max(0.0) - l * t + (-l.abs()).exp().ln_1p();
-        correct += usize::from((l > 0.0) == (t > 0.5));
-    }
+    let correct = scores
+        .iter()
+        .zip(&labels)
+        .filter(|&(&l, &t)| (l > 0.0) == (t != 0))
+        .count();
     let n = idx.len();
+    let targets: Vec<f32> = labels.iter().map(|&t| f32::from(t)).collect();
+    let loss = bce_with_logits(
+        &Tensor::from_slice(&scores, n, &Device::Cpu)?,
+        &Tensor::from_slice(&targets, n, &Device::Cpu)?,
+    )?
+    .to_scalar::<f32>()?;
     Ok(PushValidation {
         count: n,
         positives: labels.iter().filter(|&&t| t != 0).count(),
-        loss: (loss / n as f64) as f32,
+        loss,
         accuracy: correct as f32 / n as f32,
         roc_auc: roc_auc(&scores, &labels).unwrap_or(0.5),
     })

@@ -30,6 +30,26 @@ fn three_p_map() -> OccupancyHeightMap {
 }
 
 #[test]
+fn a_live_map_gives_the_input_of_its_stored_snapshot_bit_for_bit() {
+    let map = three_p_map();
+    let region = map.evaluation_region();
+    let snapshot = vpush_map::MapSnapshot::of_region(&map, 4, 0);
+    let mut stored = vec![0.0; INPUT_LEN];
+    vpush_learn::map_input::input_from_snapshot(
+        &snapshot,
+        region.row_end - region.row_begin,
+        region.col_end - region.col_begin,
+        &mut stored,
+    );
+    let live = input_from_map(&map);
+    assert!(live
+        .iter()
+        .zip(&stored)
+        .all(|(a, b)| a.to_bits() == b.to_bits()));
+    assert!(live.iter().any(|v| *v != 0.5), "3P observed something");
+}
+
+#[test]
 fn the_vae_round_trip_keeps_the_unknown_space_of_a_map() {
     let map = three_p_map();
     let input = input_from_map(&map);

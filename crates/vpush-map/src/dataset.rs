@@ -334,6 +334,34 @@ mod tests {
     }
 
     #[test]
+    fn the_occupancy_layer_reusing_equal_log_odds_is_the_per_cell_quantisation() {
+        let mut map = sample_map();
+        // Runs of equal values broken by others, so reuse and recomputation both happen.
+        let r = map.evaluation_region();
+        for (k, col) in (r.col_begin..r.col_begin + 40).enumerate() {
+            let i = map.grid().index(r.row_begin + 5, col);
+            for _ in 0..(k % 3) {
+                map.observe_cell(i, 0.2, 9);
+            }
+            map.observe_cell(i, 0.0, 1);
+        }
+        let mut want = Vec::new();
+        for row in r.row_begin..r.row_end {
+            for col in r.col_begin..r.col_end {
+                let i = map.grid().index(row, col);
+                want.push(if map.observation_counts()[i] == 0 {
+                    0
+                } else {
+                    1 + (254.0 * map.probability_at(i)).round().clamp(0.0, 254.0) as u8
+                });
+            }
+        }
+        let got = MapSnapshot::occupancy_of_region(&map);
+        assert_eq!(got, want);
+        assert!(got.iter().collect::<std::collections::HashSet<_>>().len() > 3);
+    }
+
+    #[test]
     fn snapshots_round_trip_through_a_file() {
         let map = sample_map();
         let header = DatasetHeader::for_region(

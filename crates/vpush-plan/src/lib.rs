@@ -37,7 +37,7 @@ pub use push::{
     propose_pushes, push_map, push_tool_poses, run_pipeline, run_view_phase, LabelRule,
     PipelineConfig, PipelineOutcome, PushArmConfig, PushDatasetHeader, PushDatasetReader,
     PushDatasetWriter, PushEvalReport, PushEvalSetup, PushMap, PushMapConfig, PushMeasurement,
-    PushMethodSummary, PushProposal, PushProposalConfig, PushRecord, PushSample, PushScorer,
-    PushTrial, RandomPushScorer, PUSH_DATASET_MAGIC, PUSH_MAP_CHANNELS,
+    PushMethodSummary, PushProposal, PushProposalConfig, PushRecord, PushSample, PushSanity,
+    PushScorer, PushTrial, RandomPushScorer, PUSH_DATASET_MAGIC, PUSH_MAP_CHANNELS,
 };
 pub use reach::{scene_obstacles, tool_boxes, world_from_tip, ArmInScene, MoveOutcome};

@@ -1,7 +1,7 @@
 //! Executing a push in physics: a kinematic box standing in for the gripper's closed fingers approaches behind
 //! the start just above the board, pushes the given length along the direction (or until it stalls at its
-//! stand-in for a force limit), retreats, and the objects settle. What it did is measured per object: displacement of the centre, drops, and the deepest
-//! interpenetration left behind (a physics sanity check).
+//! stand-in for a force limit), retreats, and the objects settle. What it did is measured per object:
+//! displacement of the centre, drops, and the deepest interpenetration left behind (a physics sanity check).
 
 use glam::Vec3;
 use serde::{Deserialize, Serialize};
@@ -24,8 +24,8 @@ pub struct PushConfig {
     pub moved_threshold_m: f32,
     /// The pusher stops advancing (and retreats) once any contact penetrates deeper than this, metres: the
     /// stand-in for the arm's force limit. A position-driven body has infinite mass, and without a limit it
-    /// drives an object jammed against a wall or a neighbour into it (0.3 % of 17,886 measured pushes left
-    /// objects more than 1 cm inside each other).
+    /// would drive an object jammed against a wall or a neighbour on into it (2.6 % of the 54,018 pushes of the
+    /// label data stalled).
     pub stall_penetration_m: f32,
 }
 
@@ -133,26 +133,25 @@ pub fn execute_push(
     let dt = physics.timestep_s;
     let step_m = push.speed_mps * dt;
     let mut steps = 0usize;
-    // Forward until the full length or a stall, then back to where it started.
-    let n = ((to - from).length() / step_m).ceil().max(1.0) as usize;
-    let mut reached = from;
-    let mut stalled = false;
-    for k in 1..=n {
-        reached = from.lerp(to, k as f32 / n as f32);
-        world.move_kinematic(pusher, reached);
-        world.step();
-        steps += 1;
-        if world.deepest_contact_m() > push.stall_penetration_m {
-            stalled = true;
-            break;
+    // Drives the pusher from a to b; with a limit, it stops at the first step whose deepest contact exceeds it.
+    // Returns where the pusher got and whether it stopped short.
+    let mut drive = |world: &mut SceneWorld, a: Vec3, b: Vec3, limit: Option<f32>| {
+        let n = ((b - a).length() / step_m).ceil().max(1.0) as usize;
+        let mut at = a;
+        for k in 1..=n {
+            at = a.lerp(b, k as f32 / n as f32);
+            world.move_kinematic(pusher, at);
+            world.step();
+            steps += 1;
+            if limit.is_some_and(|l| world.deepest_contact_m() > l) {
+                return (at, true);
+            }
         }
-    }
-    let n = ((reached - from).length() / step_m).ceil().max(1.0) as usize;
-    for k in 1..=n {
-        world.move_kinematic(pusher, reached.lerp(from, k as f32 / n as f32));
-        world.step();
-        steps += 1;
-    }
+        (at, false)
+    };
+    // Forward until the full length or a stall, then back to where it started.
+    let (reached, stalled) = drive(&mut world, from, to, Some(push.stall_penetration_m));
+    drive(&mut world, reached, from, None);
     world.remove_body(pusher);
     let (settle_steps, _) = world.settle();
     steps += settle_steps;

@@ -227,12 +227,12 @@ mod tests {
             ..PushMapConfig::default()
         };
         let header = PushDatasetHeader::new(config, [3, 5], serde_json::json!({}), "abc");
-        let mut writer = PushDatasetWriter::new(Vec::new(), header).expect("writer");
+        let mut out = Vec::new();
+        let mut writer = PushDatasetWriter::new(&mut out, header).expect("writer");
         for s in samples {
             writer.write(s).expect("write");
         }
-        let mut out = Vec::new();
-        std::mem::swap(&mut out, &mut writer.out);
+        assert_eq!(writer.finish().expect("flush"), samples.len());
         out
     }
 

@@ -9,7 +9,7 @@ use vpush_sim::PhysicsConfig;
 use crate::stats::{mean, paired_t_test, percentile, standard_error};
 use crate::{
     run_pipeline, GainConfig, PairComparison, PipelineConfig, PipelineOutcome, PlanError,
-    PushRecord, PushScorer, ViewEnv, ViewpointPlanner,
+    PushRecord, PushSanity, PushScorer, ViewEnv, ViewpointPlanner,
 };
 
 /// Per-scorer summary.
@@ -42,15 +42,9 @@ pub struct PushMethodSummary {
     pub decision_ms_median: f64,
     /// Its 95th percentile, milliseconds.
     pub decision_ms_p95: f64,
-    /// Executed pushes (all scenes).
-    pub executed_pushes: usize,
-    /// Pushes the pusher stopped short at its penetration limit.
-    pub stalled_pushes: usize,
-    /// Deepest interpenetration of two objects after any push, metres (physics sanity).
-    pub max_overlap_m: f64,
-    /// Deepest point of any object below the board top after any push, metres, over pushes that dropped
-    /// nothing (physics sanity: a dropped object may fall off the board).
-    pub max_below_board_m: f64,
+    /// Physics sanity over all its pushes.
+    #[serde(flatten)]
+    pub physics: PushSanity,
     /// Per scene: entropy reduction, percent.
     pub entropy_reduction: Vec<f64>,
     /// Per scene: summed displacement, metres.
@@ -214,17 +208,10 @@ pub fn evaluate_pushes(
                 ),
                 decision_ms_median: percentile(&decisions, 50.0),
                 decision_ms_p95: percentile(&decisions, 95.0),
-                executed_pushes: pushes.iter().filter(|p| !p.outcome.blocked).count(),
-                stalled_pushes: pushes.iter().filter(|p| p.outcome.stalled).count(),
-                max_overlap_m: pushes
-                    .iter()
-                    .map(|p| f64::from(p.outcome.deepest_overlap_m))
-                    .fold(0.0, f64::max),
-                max_below_board_m: pushes
-                    .iter()
-                    .filter(|p| p.outcome.dropped.is_empty())
-                    .map(|p| f64::from(p.outcome.below_board_m))
-                    .fold(0.0, f64::max),
+                physics: pushes.iter().fold(PushSanity::default(), |mut s, p| {
+                    s.add(&p.outcome);
+                    s
+                }),
                 entropy_reduction: reduction,
                 displacement_m: displacement,
                 drops,

@@ -9,7 +9,7 @@
 use serde::{Deserialize, Serialize};
 use vpush_map::OccupancyHeightMap;
 use vpush_sim::{
-    execute_push, frame_seed, scan_view, CameraConfig, PhysicsConfig, PushCommand, PushConfig,
+    execute_push, frame_seed, scan_view, CameraConfig, PhysicsConfig, PushConfig, PushOutcome,
     Renderer, Scene, ToolTipPose,
 };
 
@@ -54,6 +54,62 @@ impl PushMeasurement {
     /// How much the push reduced h(M) (fraction of the evaluation region; negative when it hid space).
     pub fn entropy_gain(&self) -> f32 {
         self.entropy_before - self.entropy_after
+    }
+}
+
+/// What a set of simulated pushes says about the physics: no object may end inside another or the board.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct PushSanity {
+    /// Pushes executed.
+    pub executed_pushes: usize,
+    /// Pushes that could not start (the pusher would overlap an object).
+    pub blocked_pushes: usize,
+    /// Pushes the pusher stopped short at its penetration limit.
+    pub stalled_pushes: usize,
+    /// Pushes that dropped an object.
+    pub pushes_with_drop: usize,
+    /// Deepest interpenetration of two objects after any push, metres.
+    pub max_overlap_m: f32,
+    /// Deepest point of any object below the board top after any push that dropped nothing, metres (a
+    /// dropped object may fall off the board).
+    pub max_below_board_m: f32,
+}
+
+impl PushSanity {
+    /// Counts one push in.
+    pub fn add(&mut self, outcome: &PushOutcome) {
+        self.add_parts(
+            outcome.blocked,
+            outcome.stalled,
+            !outcome.dropped.is_empty(),
+            outcome.deepest_overlap_m,
+            outcome.below_board_m,
+        );
+    }
+
+    /// Counts one measured push in.
+    pub fn add_measurement(&mut self, m: &PushMeasurement) {
+        self.add_parts(
+            m.blocked,
+            m.stalled,
+            m.dropped > 0,
+            m.deepest_overlap_m,
+            m.below_board_m,
+        );
+    }
+
+    fn add_parts(&mut self, blocked: bool, stalled: bool, dropped: bool, overlap: f32, below: f32) {
+        if blocked {
+            self.blocked_pushes += 1;
+            return;
+        }
+        self.executed_pushes += 1;
+        self.stalled_pushes += usize::from(stalled);
+        self.pushes_with_drop += usize::from(dropped);
+        self.max_overlap_m = self.max_overlap_m.max(overlap);
+        if !dropped {
+            self.max_below_board_m = self.max_below_board_m.max(below);
+        }
     }
 }
 
@@ -178,12 +234,7 @@ impl<'a> PushTrial<'a> {
         push: &PushConfig,
         physics: &PhysicsConfig,
     ) -> Result<PushMeasurement, PlanError> {
-        let command = PushCommand {
-            start_m: proposal.start_m,
-            direction_rad: proposal.direction_rad,
-            length_m: proposal.length_m,
-        };
-        let (after, outcome) = execute_push(self.scene, &command, push, physics)?;
+        let (after, outcome) = execute_push(self.scene, &proposal.command(), push, physics)?;
         let entropy_after = if outcome.blocked {
             self.baseline_entropy
         } else {

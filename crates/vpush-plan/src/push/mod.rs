@@ -18,7 +18,7 @@ pub use dataset::{
     PushDatasetHeader, PushDatasetReader, PushDatasetWriter, PushSample, PUSH_DATASET_MAGIC,
 };
 pub use evaluate::{evaluate_pushes, PushEvalReport, PushEvalSetup, PushMethodSummary};
-pub use measure::{measure_scene_pushes, LabelRule, PushMeasurement, PushTrial};
+pub use measure::{measure_scene_pushes, LabelRule, PushMeasurement, PushSanity, PushTrial};
 pub use pipeline::{run_pipeline, run_view_phase, PipelineConfig, PipelineOutcome, PushRecord};
 pub use proposal::{propose_pushes, PushProposal, PushProposalConfig};
 pub use push_map::{push_map, PushMap, PushMapConfig, PUSH_MAP_CHANNELS};

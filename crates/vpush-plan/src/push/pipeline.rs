@@ -2,10 +2,10 @@
 //! h(M) by more than tau_push, push (the scorer's choice among the proposals) and plan views again; stop at
 //! once when an object drops.
 
-use serde::{Deserialize, Serialize};
-use vpush_sim::{PhysicsConfig, PushCommand, PushConfig, PushOutcome};
+use std::time::{Duration, Instant};
 
-use std::time::Instant;
+use serde::{Deserialize, Serialize};
+use vpush_sim::{PhysicsConfig, PushConfig, PushOutcome};
 
 use crate::push::arm_path::{executable_pushes, plan_push_approach, PushArmConfig};
 use crate::{
@@ -163,7 +163,7 @@ pub fn run_pipeline(
         let executable_count = executable.len();
         // The scorer's choice, unless the arm finds no path to it: then the next choice among the rest.
         let mut chosen = None;
-        let mut planning = std::time::Duration::ZERO;
+        let mut planning = Duration::ZERO;
         while !executable.is_empty() {
             let pick = scorer.choose(map, &executable)?;
             if !config.arm.enabled {
@@ -199,11 +199,7 @@ pub fn run_pipeline(
             break;
         };
         let entropy_before = map.entropy();
-        let command = PushCommand {
-            start_m: chosen.start_m,
-            direction_rad: chosen.direction_rad,
-            length_m: chosen.length_m,
-        };
+        let command = chosen.command();
         let outcome = env.push(&command, &config.push, physics)?;
         dropped = !outcome.dropped.is_empty();
         let mut record = PushRecord {

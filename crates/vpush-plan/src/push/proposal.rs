@@ -8,7 +8,7 @@
 use glam::Vec3;
 use serde::{Deserialize, Serialize};
 use vpush_map::{CellState, OccupancyHeightMap, RayEnd};
-use vpush_sim::FIRST_OBJECT_LABEL;
+use vpush_sim::{PushCommand, FIRST_OBJECT_LABEL};
 
 use crate::PlanError;
 
@@ -92,6 +92,15 @@ impl PushProposal {
     /// The unit push direction in world (x, y).
     pub fn direction(&self) -> [f32; 2] {
         [self.direction_rad.cos(), self.direction_rad.sin()]
+    }
+
+    /// The push physics executes for this proposal.
+    pub fn command(&self) -> PushCommand {
+        PushCommand {
+            start_m: self.start_m,
+            direction_rad: self.direction_rad,
+            length_m: self.length_m,
+        }
     }
 }
 

@@ -14,7 +14,7 @@ use serde_json::json;
 use vpush_map::{DatasetHeader, DatasetWriter, MapSnapshot, OccupancyHeightMap};
 use vpush_plan::{
     make_planner, measure_scene_pushes, plan_next, sample_candidates, ArmInScene,
-    PushDatasetHeader, PushDatasetWriter, PushSample, ViewEnv,
+    PushDatasetHeader, PushDatasetWriter, PushSample, PushSanity, ViewEnv,
 };
 use vpush_sim::sample_scene;
 
@@ -121,40 +121,21 @@ fn create_shard(
     Ok((path, partial, BufWriter::new(file)))
 }
 
+/// Renames a complete shard into place and prints its summary (with the file, its size and the git revision).
+fn finish_shard(partial: &Path, path: &Path, mut summary: serde_json::Value) -> Result<()> {
+    std::fs::rename(partial, path).with_context(|| format!("cannot write {}", path.display()))?;
+    summary["file"] = json!(path.display().to_string());
+    summary["bytes"] = json!(std::fs::metadata(path).map(|m| m.len()).unwrap_or(0));
+    summary["git_rev"] = json!(GIT_REV);
+    println!("{}", serde_json::to_string_pretty(&summary)?);
+    Ok(())
+}
+
 /// Runs `vpush dataset ...`.
 pub fn run(args: &DatasetArgs) -> Result<()> {
     match &args.command {
         DatasetCommand::Maps(maps) => run_maps(maps),
         DatasetCommand::Pushes(pushes) => run_pushes(pushes),
-    }
-}
-
-/// What the simulated pushes of a shard say about the physics: no object may end inside another or the board.
-#[derive(Debug, Default, serde::Serialize)]
-struct PhysicsSanity {
-    executed: usize,
-    blocked: usize,
-    stalled: usize,
-    with_drop: usize,
-    /// Deepest interpenetration of two objects after any push, metres.
-    max_overlap_m: f32,
-    /// Deepest point below the board top after any push that dropped nothing, metres.
-    max_below_board_m: f32,
-}
-
-impl PhysicsSanity {
-    fn add(&mut self, m: &vpush_plan::PushMeasurement) {
-        if m.blocked {
-            self.blocked += 1;
-            return;
-        }
-        self.executed += 1;
-        self.stalled += usize::from(m.stalled);
-        self.with_drop += usize::from(m.dropped > 0);
-        self.max_overlap_m = self.max_overlap_m.max(m.deepest_overlap_m);
-        if m.dropped == 0 {
-            self.max_below_board_m = self.max_below_board_m.max(m.below_board_m);
-        }
     }
 }
 
@@ -173,8 +154,8 @@ fn run_pushes(args: &PushesArgs) -> Result<()> {
         all.len() as u64,
         "{elapsed_precise} [{bar:40}] {pos}/{len} scenes, eta {eta}",
     );
-    let (mut labelled, mut positive) = (0usize, 0usize);
-    let mut sanity = PhysicsSanity::default();
+    let mut positive = 0usize;
+    let mut sanity = PushSanity::default();
     // Scenes in parallel, written in seed order, a batch at a time to bound memory.
     for batch in all.chunks(8) {
         let scenes = batch
@@ -198,29 +179,24 @@ fn run_pushes(args: &PushesArgs) -> Result<()> {
             .collect::<Result<Vec<_>>>()?;
         for sample in scenes.iter().flatten() {
             writer.write(sample)?;
-            labelled += 1;
             positive += usize::from(config.push.label.label(&sample.measurement));
-            sanity.add(&sample.measurement);
+            sanity.add_measurement(&sample.measurement);
         }
     }
     bar.finish_and_clear();
     let records = writer.finish()?;
-    std::fs::rename(&partial, &path).with_context(|| format!("cannot write {}", path.display()))?;
-    println!(
-        "{}",
-        serde_json::to_string_pretty(&json!({
-            "file": path.display().to_string(),
+    finish_shard(
+        &partial,
+        &path,
+        json!({
             "seeds": seeds,
             "records": records,
             "positive_under_config_rule": positive,
-            "positive_share": positive as f64 / labelled.max(1) as f64,
+            "positive_share": positive as f64 / records.max(1) as f64,
             "physics": sanity,
-            "bytes": std::fs::metadata(&path).map(|m| m.len()).unwrap_or(0),
             "wall_s": t0.elapsed().as_secs_f64(),
-            "git_rev": GIT_REV,
-        }))?
-    );
-    Ok(())
+        }),
+    )
 }
 
 fn run_maps(args: &MapsArgs) -> Result<()> {
@@ -258,19 +234,15 @@ fn run_maps(args: &MapsArgs) -> Result<()> {
         }
     }
     let records = writer.finish()?;
-    std::fs::rename(&partial, &path).with_context(|| format!("cannot write {}", path.display()))?;
-    println!(
-        "{}",
-        serde_json::to_string_pretty(&json!({
-            "file": path.display().to_string(),
+    finish_shard(
+        &partial,
+        &path,
+        json!({
             "seeds": seeds,
             "records": records,
-            "bytes": std::fs::metadata(&path).map(|m| m.len()).unwrap_or(0),
             "wall_s": t0.elapsed().as_secs_f64(),
-            "git_rev": GIT_REV,
-        }))?
-    );
-    Ok(())
+        }),
+    )
 }
 
 fn record_episode(

@@ -178,10 +178,10 @@ fn markdown(report: &PushEvalReport, wall_s: f64) -> String {
             m.executable_mean,
             m.decision_ms_median,
             m.decision_ms_p95,
-            m.executed_pushes,
-            m.stalled_pushes,
-            1e3 * m.max_overlap_m,
-            1e3 * m.max_below_board_m
+            m.physics.executed_pushes,
+            m.physics.stalled_pushes,
+            1e3 * m.physics.max_overlap_m,
+            1e3 * m.physics.max_below_board_m
         );
     }
     for (title, tests) in [
