@@ -69,7 +69,9 @@ fn scene_after_3p() -> (vpush_sim::Scene, vpush_map::OccupancyHeightMap) {
 
 fn learned_planner(c: &mut Criterion) {
     use std::sync::Arc;
-    use vpush_learn::{map_input::input_from_map, Actor, Learned, Vae, VaeConfig};
+    use vpush_learn::{
+        map_input::input_from_map, Actor, Learned, Vae, VaeConfig, VaeEncoderWeights,
+    };
     let (_, map) = scene_after_3p();
     let vae = Arc::new(Vae::new(VaeConfig::default(), 1).expect("vae"));
     let actor = Actor::new(
@@ -85,8 +87,12 @@ fn learned_planner(c: &mut Criterion) {
     let mut group = c.benchmark_group("learned");
     group.bench_function("map_input", |b| b.iter(|| input_from_map(&map)));
     let input = input_from_map(&map);
-    group.bench_function("vae_encode_one_map", |b| {
+    group.bench_function("vae_encode_one_map_candle", |b| {
         b.iter(|| vae.encode_mean(&input).expect("encode"))
+    });
+    let plain = VaeEncoderWeights::of(&vae).expect("weights");
+    group.bench_function("vae_encode_one_map_plain", |b| {
+        b.iter(|| plain.mean(&input).expect("encode"))
     });
     group.bench_function("plan_step_encode_and_act", |b| {
         b.iter(|| learned.action(&map, &obs).expect("act"))

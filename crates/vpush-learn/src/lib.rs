@@ -35,7 +35,7 @@ pub use agent_train::{
     AgentTrainConfig, AgentTrainer, EpisodeSummary, IterationReport, ACTION_LEN,
     EVALUATION_SEED_START,
 };
-pub use encoder::VaeEncoder;
+pub use encoder::{VaeEncoder, VaeEncoderWeights};
 pub use error::LearnError;
 pub use learned::{read_manifest, Learned, LearnedManifest, ACTOR_FILE, MANIFEST_FILE, VAE_FILE};
 pub use mlp::Mlp;

@@ -141,6 +141,18 @@ impl Vae {
         &self.params
     }
 
+    /// Weights (out, in, 4, 4) and biases of the encoder's convolutions, first layer first.
+    pub(crate) fn encoder_weights(&self) -> impl Iterator<Item = (&Tensor, &Tensor)> {
+        self.encoder
+            .iter()
+            .map(|(w, b)| (w.as_tensor(), b.as_tensor()))
+    }
+
+    /// Weight (code, 2 latent) and bias of the layer that gives the latent mean and log-variance.
+    pub(crate) fn to_latent_weights(&self) -> (&Tensor, &Tensor) {
+        (self.to_latent.0.as_tensor(), self.to_latent.1.as_tensor())
+    }
+
     /// Latent mean and log-variance of a (batch, 1, rows, cols) input.
     pub fn encode(&self, x: &Tensor, frozen: bool) -> Result<(Tensor, Tensor), LearnError> {
         let mut h = x.clone();
