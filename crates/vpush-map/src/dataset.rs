@@ -108,30 +108,40 @@ impl MapSnapshot {
     }
 
     /// The occupancy layer of [`Self::of_region`] alone (what a learned encoder reads of a live map): 0 for a
-    /// never-observed cell, else 1 + round(254 p). Runs of equal log-odds (free board, clamped objects) reuse the
-    /// last value instead of another exponential, with the same result.
+    /// never-observed cell, else 1 + round(254 p). Equal log-odds (free board, clamped objects) reuse the byte
+    /// computed before instead of another exponential, with the same result.
     pub fn occupancy_of_region(map: &OccupancyHeightMap) -> Vec<u8> {
         let r: CellRect = map.evaluation_region();
         let mut occupancy = Vec::with_capacity(r.cell_count());
-        let mut last: Option<(u32, u8)> = None;
+        // A direct-mapped memo of log-odds bits to bytes: a map holds few distinct log-odds (sums of the
+        // hit and miss steps, clamped), so almost every cell skips the exponential, with the same result.
+        const MEMO: usize = 256;
+        let byte_of = |l: f32| {
+            let p = crate::map::probability_of_log_odds(l);
+            1 + (254.0 * p).round().clamp(0.0, 254.0) as u8
+        };
+        let mut memo = [(0.0f32.to_bits(), byte_of(0.0)); MEMO];
         for row in r.row_begin..r.row_end {
-            for col in r.col_begin..r.col_end {
-                let i = map.grid().index(row, col);
-                if map.observation_counts()[i] == 0 {
-                    occupancy.push(0);
-                    continue;
+            let cells = map.grid().index(row, r.col_begin)..map.grid().index(row, r.col_end);
+            let (Some(counts), Some(log_odds)) = (
+                map.observation_counts().get(cells.clone()),
+                map.log_odds().get(cells),
+            ) else {
+                // The region lies inside the grid by construction; a row outside would read as unobserved.
+                occupancy.resize(occupancy.len() + (r.col_end - r.col_begin), 0);
+                continue;
+            };
+            occupancy.extend(counts.iter().zip(log_odds).map(|(&count, &l)| {
+                if count == 0 {
+                    return 0;
                 }
-                let bits = map.log_odds()[i].to_bits();
-                let byte = match last {
-                    Some((b, v)) if b == bits => v,
-                    _ => {
-                        let v = 1 + (254.0 * map.probability_at(i)).round().clamp(0.0, 254.0) as u8;
-                        last = Some((bits, v));
-                        v
-                    }
-                };
-                occupancy.push(byte);
-            }
+                let bits = l.to_bits();
+                let slot = &mut memo[((bits ^ (bits >> 13)) as usize) % MEMO];
+                if slot.0 != bits {
+                    *slot = (bits, byte_of(l));
+                }
+                slot.1
+            }));
         }
         occupancy
     }

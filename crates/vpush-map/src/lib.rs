@@ -50,6 +50,8 @@ pub use error::MapError;
 pub use grid::{CellRect, GridGeometry};
 pub use integrate::FrameIntegration;
 pub use intrinsics::PinholeIntrinsics;
-pub use map::{information_gain, CellState, OccupancyHeightMap, StateCounts};
+pub use map::{
+    information_gain, probability_of_log_odds, CellState, OccupancyHeightMap, StateCounts,
+};
 pub use raymarch::{CellVisit, RayEnd};
 pub use region::UnknownRegion;

@@ -135,7 +135,7 @@ impl OccupancyHeightMap {
     /// Occupancy probability of a cell by index: 0.5 where unknown.
     #[inline]
     pub fn probability_at(&self, index: usize) -> f32 {
-        1.0 - 1.0 / (1.0 + self.log_odds[index].exp())
+        probability_of_log_odds(self.log_odds[index])
     }
 
     /// The probability layer, row-major (what the VAE sees).
@@ -252,6 +252,12 @@ pub fn information_gain(unknown_before: usize, unknown_after: usize) -> f32 {
         return 0.0;
     }
     (unknown_before as f32 - unknown_after as f32) / unknown_before as f32
+}
+
+/// The occupancy probability of a log-odds value (one formula for every layer and snapshot).
+#[inline]
+pub fn probability_of_log_odds(log_odds: f32) -> f32 {
+    1.0 - 1.0 / (1.0 + log_odds.exp())
 }
 
 #[cfg(test)]
