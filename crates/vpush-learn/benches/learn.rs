@@ -85,6 +85,9 @@ fn learned_planner(c: &mut Criterion) {
         Learned::new(actor, vae.clone(), vpush_plan::ActionSpace::default()).expect("planner");
     let obs = [0.0f32; OBS];
     let mut group = c.benchmark_group("learned");
+    group.bench_function("observation_unknown_target", |b| {
+        b.iter(|| map.unknown_target_m())
+    });
     group.bench_function("map_input", |b| b.iter(|| input_from_map(&map)));
     let input = input_from_map(&map);
     group.bench_function("vae_encode_one_map_candle", |b| {

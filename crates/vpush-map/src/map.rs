@@ -148,10 +148,15 @@ impl OccupancyHeightMap {
     /// State of a cell by index.
     #[inline]
     pub fn state_at(&self, index: usize) -> CellState {
-        if self.observations[index] == 0 {
+        self.state_of(self.observations[index], self.log_odds[index])
+    }
+
+    /// State of a cell observed `observations` times with log-odds `l` (one rule for every caller).
+    #[inline]
+    pub(crate) fn state_of(&self, observations: u16, l: f32) -> CellState {
+        if observations == 0 {
             return CellState::Unknown;
         }
-        let l = self.log_odds[index];
         if l > self.occupied_above {
             CellState::Occupied
         } else if l < self.free_below {
@@ -169,11 +174,18 @@ impl OccupancyHeightMap {
     /// Whether a cell counts as unknown for h(M), by index (uncertain too when so configured).
     #[inline]
     pub fn counts_as_unknown(&self, index: usize) -> bool {
-        match self.state_at(index) {
-            CellState::Unknown => true,
-            CellState::Uncertain => self.config.unknown_counts_uncertain,
-            CellState::Free | CellState::Occupied => false,
-        }
+        self.counts_as_unknown_of(self.observations[index], self.log_odds[index])
+    }
+
+    /// Whether a cell observed `observations` times with log-odds `l` counts as unknown: [`Self::state_of`]'s
+    /// rule without its branches (never observed, or uncertain when uncertain counts), for scans of the whole
+    /// region where the states change too often to predict.
+    #[inline]
+    pub(crate) fn counts_as_unknown_of(&self, observations: u16, l: f32) -> bool {
+        (observations == 0)
+            | (self.config.unknown_counts_uncertain
+                & (l >= self.free_below)
+                & (l <= self.occupied_above))
     }
 
     /// Cell counts by state in a rectangle.
