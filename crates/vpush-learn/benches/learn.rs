@@ -45,6 +45,10 @@ fn tqc(c: &mut Criterion) {
     group.bench_function("actor_deterministic_batch1", |b| {
         b.iter(|| agent.actor().act_deterministic(&obs).expect("act"))
     });
+    let frozen = agent.actor().frozen().expect("frozen");
+    group.bench_function("actor_frozen_plain_batch1", |b| {
+        b.iter(|| frozen.act(&obs).expect("act"))
+    });
     group.finish();
 }
 

@@ -6,7 +6,7 @@ use candle_core::{Device, Tensor, D};
 use rand_chacha::ChaCha8Rng;
 
 use crate::params::{load_tensors, save_tensors};
-use crate::{LearnError, Mlp, ParamSet};
+use crate::{LearnError, Mlp, MlpWeights, ParamSet};
 
 /// Bounds of the log standard deviation (as in SB3).
 const LOG_STD_RANGE: (f64, f64) = (-20.0, 2.0);
@@ -89,6 +89,15 @@ impl Actor {
         Ok((action, (gaussian - squash)?))
     }
 
+    /// A copy of the current weights that gives [`Self::act_deterministic`] of one observation without candle
+    /// (what the planner runs).
+    pub fn frozen(&self) -> Result<FrozenActor, LearnError> {
+        Ok(FrozenActor {
+            net: MlpWeights::of(&self.net)?,
+            act_dim: self.act_dim,
+        })
+    }
+
     /// The deterministic action (tanh of the mean) of each observation row.
     pub fn act_deterministic(&self, obs: &[f32]) -> Result<Vec<f32>, LearnError> {
         let rows = self.rows(obs)?;
@@ -136,5 +145,55 @@ impl Actor {
     /// Loads weights written by [`Self::save`] into an actor of the same shape.
     pub fn load_weights(&self, path: &Path) -> Result<(), LearnError> {
         self.params.assign_from(&load_tensors(path)?, "", path)
+    }
+}
+
+/// The deterministic policy of an [`Actor`] (tanh of the mean) as a plain forward of one observation.
+#[derive(Clone, Debug)]
+pub struct FrozenActor {
+    net: MlpWeights,
+    act_dim: usize,
+}
+
+impl FrozenActor {
+    /// Observation length.
+    pub fn obs_dim(&self) -> usize {
+        self.net.inputs()
+    }
+
+    /// Action length.
+    pub fn act_dim(&self) -> usize {
+        self.act_dim
+    }
+
+    /// The action of one observation.
+    pub fn act(&self, obs: &[f32]) -> Result<Vec<f32>, LearnError> {
+        if obs.iter().any(|v| !v.is_finite()) {
+            return Err(LearnError::Data("observation holds NaN or infinity".into()));
+        }
+        let out = self.net.forward(obs)?;
+        Ok(out.iter().take(self.act_dim).map(|m| m.tanh()).collect())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+
+    #[test]
+    fn the_frozen_actor_acts_as_the_actor_does() {
+        let actor = Actor::new(43, 5, &[64, 64], &mut ChaCha8Rng::seed_from_u64(9)).expect("actor");
+        let frozen = actor.frozen().expect("frozen");
+        let obs: Vec<f32> = (0..43).map(|i| (i as f32 * 0.37).sin()).collect();
+        let want = actor.act_deterministic(&obs).expect("candle");
+        let got = frozen.act(&obs).expect("plain");
+        assert_eq!(got.len(), 5);
+        for (a, b) in want.iter().zip(&got) {
+            assert!((a - b).abs() < 1e-5, "{a} vs {b}");
+        }
+        let mut bad = obs.clone();
+        bad[3] = f32::NAN;
+        assert!(frozen.act(&bad).is_err());
     }
 }

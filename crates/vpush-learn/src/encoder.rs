@@ -10,6 +10,7 @@ use vpush_map::OccupancyHeightMap;
 use vpush_plan::{MapEncoder, LATENT_LEN};
 
 use crate::map_input::{input_from_map, INPUT_COLS, INPUT_LEN, INPUT_ROWS};
+use crate::simd::with_wide_vectors;
 use crate::{LearnError, Vae};
 
 /// Output channels computed together (two AVX registers); the weights are padded to whole blocks.
@@ -101,20 +102,10 @@ impl VaeEncoderWeights {
                 input.len()
             )));
         }
-        #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: the CPU has just been checked for AVX2, the only feature the function enables.
-            return Ok(unsafe { self.mean_avx2(input) });
-        }
-        Ok(self.forward(input))
-    }
-
-    /// [`Self::forward`] compiled for AVX2. Without FMA (it measured no faster), so every lane rounds as the
-    /// portable build does and the latent is bit-identical on every x86-64 machine.
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
-    unsafe fn mean_avx2(&self, input: &[f32]) -> Vec<f32> {
-        self.forward(input)
+        Ok(with_wide_vectors(
+            #[inline(always)]
+            || self.forward(input),
+        ))
     }
 
     #[inline(always)]
@@ -254,7 +245,7 @@ mod tests {
             for (a, b) in candle.iter().zip(&fast) {
                 assert!((a - b).abs() < 1e-4 * (1.0 + a.abs()), "{a} vs {b}");
             }
-            // The AVX2 build and the portable build round alike.
+            // The wide-vector build and the portable build round alike.
             assert_eq!(plain.forward(&input), fast);
         }
     }

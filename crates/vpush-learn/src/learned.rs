@@ -9,7 +9,7 @@ use vpush_plan::{
     OBSERVATION_LEN,
 };
 
-use crate::{Actor, LearnError, Vae, VaeConfig, VaeEncoder, ACTION_LEN};
+use crate::{Actor, FrozenActor, LearnError, Vae, VaeConfig, VaeEncoder, ACTION_LEN};
 
 /// What `learned.json` beside the weights records: the shapes needed to rebuild the networks, and where the
 /// weights came from.
@@ -33,14 +33,14 @@ pub const ACTOR_FILE: &str = "actor.safetensors";
 /// The trained actor and map encoder, acting deterministically (the actor's mean).
 #[derive(Clone, Debug)]
 pub struct Learned {
-    actor: Actor,
+    actor: FrozenActor,
     encoder: VaeEncoder,
     action_space: ActionSpace,
     blind: bool,
 }
 
 impl Learned {
-    /// A planner from networks in memory.
+    /// A planner from networks in memory (it keeps a copy of their weights).
     pub fn new(actor: Actor, vae: Arc<Vae>, action_space: ActionSpace) -> Result<Self, LearnError> {
         if actor.obs_dim() != OBSERVATION_LEN || actor.act_dim() != ACTION_LEN {
             return Err(LearnError::InvalidConfig(format!(
@@ -50,7 +50,7 @@ impl Learned {
             )));
         }
         Ok(Self {
-            actor,
+            actor: actor.frozen()?,
             encoder: VaeEncoder::new(vae)?,
             action_space,
             blind: false,
@@ -97,7 +97,7 @@ impl Learned {
         } else {
             self.encoder.encode(map, &mut obs[..LATENT_LEN]);
         }
-        let a = self.actor.act_deterministic(&obs)?;
+        let a = self.actor.act(&obs)?;
         Ok(std::array::from_fn(|i| a[i].clamp(-1.0, 1.0)))
     }
 }

@@ -24,12 +24,13 @@ mod push_scorer;
 mod push_train;
 pub mod quantile;
 mod replay;
+mod simd;
 mod tqc;
 mod training;
 mod vae;
 mod vae_train;
 
-pub use actor::Actor;
+pub use actor::{Actor, FrozenActor};
 pub use adam::Adam;
 pub use agent_train::{
     AgentTrainConfig, AgentTrainer, EpisodeSummary, IterationReport, ACTION_LEN,
@@ -38,7 +39,7 @@ pub use agent_train::{
 pub use encoder::{VaeEncoder, VaeEncoderWeights};
 pub use error::LearnError;
 pub use learned::{read_manifest, Learned, LearnedManifest, ACTOR_FILE, MANIFEST_FILE, VAE_FILE};
-pub use mlp::Mlp;
+pub use mlp::{Mlp, MlpWeights};
 pub use params::{load_tensors, save_tensors, ParamSet};
 pub use push_net::{bce_with_logits, PushNet, PushNetConfig, PushNetWeights, PUSH_NET_BLOCKS};
 pub use push_scorer::{

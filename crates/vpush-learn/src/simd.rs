@@ -1,0 +1,24 @@
+//! Wide vector instructions for the plain-Rust inference loops, chosen when the program runs.
+//!
+//! The crate is built for the baseline x86-64 target (SSE2), so the compiler vectorises the inference loops four
+//! lanes wide. [`with_wide_vectors`] runs a loop compiled for AVX2 where the CPU has it. Without FMA: the loops
+//! vectorise across independent outputs, each output keeps its own order of additions, so every build rounds
+//! alike and results are bit-identical on every machine.
+
+/// Runs `f`, compiled for AVX2 when the CPU has it (`f` and what it calls must be `#[inline(always)]` to be
+/// compiled so).
+#[inline(always)]
+pub(crate) fn with_wide_vectors<R>(f: impl FnOnce() -> R) -> R {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has just been checked for AVX2, the only feature the function enables.
+        return unsafe { avx2(f) };
+    }
+    f()
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn avx2<R>(f: impl FnOnce() -> R) -> R {
+    f()
+}
