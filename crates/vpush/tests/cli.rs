@@ -191,6 +191,33 @@ fn print_config_prints_toml_that_loads_back() {
 }
 
 #[test]
+fn every_shipped_config_loads_and_changes_what_it_says() {
+    let configs = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs");
+    let defaults = vpush(&["map", "--print-config"]).stdout;
+    let mut seen = 0;
+    for entry in std::fs::read_dir(&configs).expect("configs/") {
+        let path = entry.expect("entry").path();
+        if path.extension().and_then(|e| e.to_str()) != Some("toml") {
+            continue;
+        }
+        let output = vpush_ok(&[
+            "map",
+            "--print-config",
+            "--config",
+            path.to_str().expect("utf-8"),
+        ]);
+        assert_ne!(
+            output.stdout,
+            defaults,
+            "{} changes nothing",
+            path.display()
+        );
+        seen += 1;
+    }
+    assert!(seen >= 3, "found {seen} configs in {}", configs.display());
+}
+
+#[test]
 fn scene_prints_a_scene_that_loads_back() {
     let output = vpush(&["scene", "--seed", "3"]);
     assert!(output.status.success());
