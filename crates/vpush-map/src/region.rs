@@ -77,12 +77,12 @@ impl OccupancyHeightMap {
         // Per component (by root): cells and exact integer sums of rows and columns. Components are compared in
         // the order of their first run, which is row-major order of their first cell.
         let mut totals: Vec<(usize, usize, usize)> = vec![(0, 0, 0); runs.len()];
-        let mut first_run_of_root: Vec<usize> = vec![usize::MAX; runs.len()];
+        let mut listed = vec![false; runs.len()];
         let mut order = Vec::new();
         for (k, run) in runs.iter().enumerate() {
             let root = find(&mut parent, k);
-            if first_run_of_root[root] == usize::MAX {
-                first_run_of_root[root] = k;
+            if !listed[root] {
+                listed[root] = true;
                 order.push(root);
             }
             let len = run.end - run.begin;
