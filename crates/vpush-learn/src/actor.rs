@@ -131,9 +131,7 @@ impl Actor {
                 self.obs_dim
             )));
         }
-        if obs.iter().any(|v| !v.is_finite()) {
-            return Err(LearnError::Data("observation holds NaN or infinity".into()));
-        }
+        check_finite(obs)?;
         Ok(obs.len() / self.obs_dim)
     }
 
@@ -168,12 +166,18 @@ impl FrozenActor {
 
     /// The action of one observation.
     pub fn act(&self, obs: &[f32]) -> Result<Vec<f32>, LearnError> {
-        if obs.iter().any(|v| !v.is_finite()) {
-            return Err(LearnError::Data("observation holds NaN or infinity".into()));
-        }
+        check_finite(obs)?;
         let out = self.net.forward(obs)?;
         Ok(out.iter().take(self.act_dim).map(|m| m.tanh()).collect())
     }
+}
+
+/// Observations must be finite: a NaN would pass through every layer into the action.
+fn check_finite(obs: &[f32]) -> Result<(), LearnError> {
+    if obs.iter().any(|v| !v.is_finite()) {
+        return Err(LearnError::Data("observation holds NaN or infinity".into()));
+    }
+    Ok(())
 }
 
 #[cfg(test)]

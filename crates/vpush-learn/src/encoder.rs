@@ -1,8 +1,8 @@
 //! The trained VAE as the environment's map encoder, run as a plain-Rust forward of the encoder half.
 //!
 //! The planning step has a 1 ms budget and candle's CPU convolutions spent 1.06 ms on the encoder's 6.3 M
-//! multiply-adds (im2col copies and tensor allocations on a 48 x 96 input). This direct loop keeps a block of
-//! an output pixel's channels in registers and reads the weights in the order it uses them.
+//! multiply-adds of one 48 x 96 input (criterion median). This direct loop, 0.32 ms, keeps a block of an output
+//! pixel's channels in registers and reads the weights in the order it uses them.
 
 use std::sync::Arc;
 

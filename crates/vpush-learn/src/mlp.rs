@@ -58,8 +58,9 @@ impl Mlp {
 }
 
 /// A snapshot of an [`Mlp`]'s weights as plain arrays, for the forward pass of one input without candle:
-/// candle's matmul on one row costs 18 us on one thread and several times that when its threads compete with
-/// the evaluation's; this loop (23 us on one thread; no faster compiled for AVX2) starts no threads. The same arithmetic as [`Mlp::forward`] up to the order of the
+/// this loop (23 us on one thread, no faster compiled for AVX2) is slower than candle's matmul alone (18 us), but
+/// starts no threads: with it, the 100-scene evaluation, whose episodes keep both cores busy, measured the blind
+/// planner's step at 0.23 ms instead of 0.34 ms. The same arithmetic as [`Mlp::forward`] up to the order of the
 /// sums; a test holds the two together.
 #[derive(Clone, Debug)]
 pub struct MlpWeights {

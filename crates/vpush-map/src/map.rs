@@ -179,7 +179,8 @@ impl OccupancyHeightMap {
 
     /// Whether a cell observed `observations` times with log-odds `l` counts as unknown: [`Self::state_of`]'s
     /// rule without its branches (never observed, or uncertain when uncertain counts), for scans of the whole
-    /// region where the states change too often to predict.
+    /// region where the states change too often to predict (the largest-region scan: 0.15 ms with the match on
+    /// the state, 0.08 ms with this). A test holds the two rules together.
     #[inline]
     pub(crate) fn counts_as_unknown_of(&self, observations: u16, l: f32) -> bool {
         (observations == 0)
@@ -275,6 +276,34 @@ pub fn probability_of_log_odds(log_odds: f32) -> f32 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_branch_free_unknown_rule_is_the_state_rule() {
+        for uncertain_counts in [false, true] {
+            let config = MapConfig {
+                unknown_counts_uncertain: uncertain_counts,
+                ..MapConfig::default()
+            };
+            let map = OccupancyHeightMap::new(config).expect("map");
+            // Across the clamp range, through both thresholds and exactly on them.
+            let mut values: Vec<f32> = (-220..=370).map(|k| k as f32 * 0.01).collect();
+            values.extend([map.free_below, map.occupied_above]);
+            for l in values {
+                for observations in [0u16, 1, 7] {
+                    let by_state = match map.state_of(observations, l) {
+                        CellState::Unknown => true,
+                        CellState::Uncertain => uncertain_counts,
+                        CellState::Free | CellState::Occupied => false,
+                    };
+                    assert_eq!(
+                        map.counts_as_unknown_of(observations, l),
+                        by_state,
+                        "l {l}, observed {observations} times, uncertain counts {uncertain_counts}"
+                    );
+                }
+            }
+        }
+    }
 
     #[test]
     fn a_new_map_is_all_unknown() {
