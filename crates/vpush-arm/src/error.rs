@@ -15,3 +15,9 @@ pub enum ArmError {
     #[error("invalid input: {0}")]
     InvalidInput(String),
 }
+
+impl From<vpush_core::SettingError> for ArmError {
+    fn from(e: vpush_core::SettingError) -> Self {
+        Self::InvalidInput(e.to_string())
+    }
+}

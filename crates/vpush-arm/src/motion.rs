@@ -7,6 +7,8 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
+use vpush_core::setting::{check, check_positive};
+
 use crate::{ArmCollisionModel, ArmError, Joints};
 
 /// Motion planning settings.
@@ -28,6 +30,16 @@ impl Default for MotionConfig {
             step_rad: 0.3,
             shortcut_tries: 40,
         }
+    }
+}
+
+impl MotionConfig {
+    /// Checks every value: a positive edge length (zero would never reach anything), a budget that ends.
+    pub fn validate(&self) -> Result<(), ArmError> {
+        check_positive("env.motion.budget_ms", self.budget_ms, 60_000.0)?;
+        check("env.motion.step_rad", self.step_rad, 1e-3, 2.0 * std::f64::consts::PI)?;
+        check("env.motion.shortcut_tries", self.shortcut_tries, 0, 100_000)?;
+        Ok(())
     }
 }
 
@@ -78,6 +90,7 @@ pub fn plan_motion(
     config: &MotionConfig,
     seed: u64,
 ) -> Result<JointPath, ArmError> {
+    config.validate()?;
     if let Some(hit) = model.check(start) {
         return Err(ArmError::NoPath(format!(
             "the start is in collision ({hit})"
@@ -120,7 +133,10 @@ pub fn plan_motion(
         let new_index = trees[a].len() - 1;
         // Connect tree b toward the new node.
         let mut from = nearest(&trees[b], &new);
-        loop {
+        // Each connect step moves `step_rad` closer in the largest joint, so this many reach any node; the
+        // bound only guards against round-off that would keep the loop from meeting `new` exactly.
+        let connect_steps = (a_max(&trees[b][from].0, &new) / config.step_rad).ceil() as usize + 2;
+        for _ in 0..connect_steps {
             let target = steer(&trees[b][from].0, &new, config.step_rad);
             if model.check_path(&trees[b][from].0, &target).is_some() {
                 break;

@@ -7,6 +7,7 @@
 //! and the actions of its unfinished episode; resuming replays those actions on the same scene, which restores
 //! the environment exactly, so a resumed run continues bit for bit.
 
+use vpush_core::setting::check;
 use std::path::Path;
 
 use rand::{Rng, SeedableRng};
@@ -63,10 +64,16 @@ impl AgentTrainConfig {
     /// Checks the ranges.
     pub fn validate(&self) -> Result<(), LearnError> {
         self.tqc.validate()?;
-        if self.workers == 0 || self.steps_per_update == 0 {
-            return Err(LearnError::InvalidConfig(
-                "workers and steps_per_update must be positive".into(),
-            ));
+        check("train.steps", self.steps, 1, 1_000_000_000)?;
+        check("train.workers", self.workers, 1, 256)?;
+        check("train.learning_starts", self.learning_starts, 0, self.steps)?;
+        check("train.steps_per_update", self.steps_per_update, 1, 1_000_000)?;
+        // Every episode's seed is scene_seed_start + k * workers + w: at most `steps` episodes in all.
+        if self.scene_seed_start.checked_add(self.steps.saturating_mul(self.workers as u64)).is_none() {
+            return Err(LearnError::InvalidConfig(format!(
+                "train.scene_seed_start = {} leaves no room for the {} steps' scene seeds below 2^64",
+                self.scene_seed_start, self.steps
+            )));
         }
         Ok(())
     }

@@ -53,3 +53,9 @@ impl LearnError {
         }
     }
 }
+
+impl From<vpush_core::SettingError> for LearnError {
+    fn from(e: vpush_core::SettingError) -> Self {
+        Self::InvalidConfig(e.to_string())
+    }
+}

@@ -11,6 +11,11 @@ pub struct Mlp {
     layers: Vec<(Var, Var)>,
 }
 
+/// Most layers of an MLP.
+pub const MAX_LAYERS: usize = 16;
+/// Widest layer of an MLP.
+pub const MAX_WIDTH: usize = 4096;
+
 impl Mlp {
     /// Creates the layers `sizes[0] -> sizes[1] -> ...` in `params` under `prefix`, initialised as PyTorch does
     /// (uniform in +-1/sqrt(fan_in)).
@@ -20,9 +25,12 @@ impl Mlp {
         sizes: &[usize],
         rng: &mut ChaCha8Rng,
     ) -> Result<Self, LearnError> {
-        if sizes.len() < 2 || sizes.contains(&0) {
+        // Sizes come from configs and model manifests: bound them before allocating (a billion-unit layer
+        // would abort the process, not fail).
+        if sizes.len() < 2 || sizes.len() > MAX_LAYERS + 1 || sizes.iter().any(|s| !(1..=MAX_WIDTH).contains(s)) {
             return Err(LearnError::InvalidConfig(format!(
-                "an MLP needs at least an input and an output size, all positive: {sizes:?}"
+                "{prefix}: an MLP needs 2 to {} sizes, each in [1, {MAX_WIDTH}]: {sizes:?}",
+                MAX_LAYERS + 1
             )));
         }
         let mut layers = Vec::with_capacity(sizes.len() - 1);

@@ -101,7 +101,15 @@ impl ParamSet {
                     ),
                 ));
             }
-            var.set(&t.to_dtype(DType::F32)?)?;
+            let values = t.to_dtype(DType::F32)?;
+            let flat: Vec<f32> = values.flatten_all()?.to_vec1()?;
+            if let Some(bad) = flat.iter().position(|v| !v.is_finite()) {
+                return Err(LearnError::checkpoint(
+                    path,
+                    format!("'{key}' holds {} at index {bad}: every weight must be finite", flat[bad]),
+                ));
+            }
+            var.set(&values)?;
         }
         Ok(())
     }
@@ -133,9 +141,10 @@ impl ParamSet {
 /// Writes named tensors to a safetensors file, atomically (a partial file never replaces a good one).
 pub fn save_tensors(tensors: Vec<(String, Tensor)>, path: &Path) -> Result<(), LearnError> {
     let map: HashMap<String, Tensor> = tensors.into_iter().collect();
-    let partial = path.with_extension("partial");
-    candle_core::safetensors::save(&map, &partial)?;
-    std::fs::rename(&partial, path).map_err(|e| LearnError::io(path, e))
+    vpush_core::write_atomically_with(path, |temp| {
+        candle_core::safetensors::save(&map, temp).map_err(|e| e.to_string())
+    })
+    .map_err(|e| LearnError::checkpoint(path, e))
 }
 
 /// Reads a safetensors file.

@@ -5,6 +5,7 @@
 //! GPU). On 32 x 32 crops and 8 to 32 channels it scores a scene's 130 proposals within the 20 ms decision
 //! budget on a CPU; the channels are configurable.
 
+use vpush_core::setting::{check, check_each, check_positive};
 use std::path::Path;
 
 use candle_core::{Device, Tensor, Var, D};
@@ -54,14 +55,10 @@ impl Default for PushNetConfig {
 impl PushNetConfig {
     /// Checks the ranges.
     pub fn validate(&self) -> Result<(), LearnError> {
-        if self.channels.contains(&0)
-            || self.batch == 0
-            || !(self.learning_rate.is_finite() && self.learning_rate > 0.0)
-        {
-            return Err(LearnError::InvalidConfig(format!(
-                "push net needs positive channels, batch and learning rate: {self:?}"
-            )));
-        }
+        check_each("push.net.channels", &self.channels, 1, 1024)?;
+        check_positive("push.net.learning_rate", self.learning_rate, 1.0)?;
+        check("push.net.batch", self.batch, 1, 16_384)?;
+        check("push.net.epochs", self.epochs, 0, 100_000)?;
         Ok(())
     }
 }

@@ -2,6 +2,7 @@
 //! target built from the pooled target quantiles with the largest dropped, the quantile Huber loss (its gradient
 //! written by hand, see [`crate::quantile`]), automatic entropy tuning and Polyak-averaged targets.
 
+use vpush_core::setting::{check, check_each, check_positive};
 use std::path::Path;
 
 use candle_core::{Device, Tensor};
@@ -63,18 +64,19 @@ impl Default for TqcConfig {
 impl TqcConfig {
     /// Checks the ranges.
     pub fn validate(&self) -> Result<(), LearnError> {
-        let bad = |why: &str| Err(LearnError::InvalidConfig(format!("tqc: {why}")));
-        if self.critics == 0 || self.quantiles == 0 || self.batch == 0 || self.buffer == 0 {
-            return bad("critics, quantiles, batch and buffer must be positive");
-        }
-        if self.dropped_per_critic >= self.quantiles {
-            return bad("dropped_per_critic must be below quantiles");
-        }
-        if !(0.0..1.0).contains(&self.gamma) || !(0.0..=1.0).contains(&self.tau) {
-            return bad("gamma in [0, 1) and tau in [0, 1]");
-        }
-        if !(self.learning_rate > 0.0 && self.initial_entropy_coef > 0.0) {
-            return bad("learning_rate and initial_entropy_coef must be positive");
+        check("train.tqc.hidden", self.hidden.len(), 1, 8)?;
+        check_each("train.tqc.hidden", &self.hidden, 1, 4096)?;
+        check("train.tqc.critics", self.critics, 1, 16)?;
+        check("train.tqc.quantiles", self.quantiles, 1, 256)?;
+        check("train.tqc.dropped_per_critic", self.dropped_per_critic, 0, self.quantiles - 1)?;
+        check("train.tqc.gamma", self.gamma, 0.0, 0.9999)?;
+        check("train.tqc.tau", self.tau, 0.0, 1.0)?;
+        check("train.tqc.batch", self.batch, 1, 16_384)?;
+        check("train.tqc.buffer", self.buffer, 1, 10_000_000)?;
+        check_positive("train.tqc.learning_rate", self.learning_rate, 1.0)?;
+        check_positive("train.tqc.initial_entropy_coef", self.initial_entropy_coef, 1e3)?;
+        if let Some(target) = self.target_entropy {
+            check("train.tqc.target_entropy", target, -1e3, 1e3)?;
         }
         Ok(())
     }

@@ -4,6 +4,7 @@
 //! gives the latent mean and log-variance; the decoder mirrors it with transposed convolutions. The loss is the
 //! per-pixel binary cross-entropy (summed) plus beta times the KL divergence to N(0, I), averaged over the batch.
 
+use vpush_core::setting::{check, check_each, check_positive};
 use std::path::Path;
 
 use candle_core::{Device, Tensor, Var, D};
@@ -46,6 +47,20 @@ impl Default for VaeConfig {
     }
 }
 
+impl VaeConfig {
+    /// Checks the ranges: a model manifest is input too, and a billion-unit layer must be an error, not an
+    /// allocation that aborts.
+    pub fn validate(&self) -> Result<(), LearnError> {
+        check_each("vae.channels", &self.channels, 1, 1024)?;
+        check("vae.latent", self.latent, 1, 4096)?;
+        check("vae.beta", self.beta, 0.0, 1e6)?;
+        check_positive("vae.learning_rate", self.learning_rate, 1.0)?;
+        check("vae.batch", self.batch, 1, 16_384)?;
+        check("vae.epochs", self.epochs, 0, 100_000)?;
+        Ok(())
+    }
+}
+
 /// Rows and columns after the four stride-2 convolutions.
 const CODE_ROWS: usize = INPUT_ROWS / 16;
 const CODE_COLS: usize = INPUT_COLS / 16;
@@ -83,6 +98,7 @@ fn detach_if(v: &Var, frozen: bool) -> Tensor {
 impl Vae {
     /// A fresh model, initialised from `seed`.
     pub fn new(config: VaeConfig, seed: u64) -> Result<Self, LearnError> {
+        config.validate()?;
         if config.latent == 0 || config.channels.contains(&0) || config.batch == 0 {
             return Err(LearnError::InvalidConfig(
                 "vae: latent, channels and batch must be positive".into(),

@@ -114,10 +114,7 @@ impl Canvas {
 
     /// Encodes the canvas as PNG.
     pub fn save_png(&self, path: &std::path::Path) -> Result<(), MapError> {
-        self.image.save(path).map_err(|e| MapError::Io {
-            path: path.display().to_string(),
-            message: e.to_string(),
-        })
+        crate::export::write_png_atomically(&self.image, path)
     }
 
     /// The image drawn so far.

@@ -2,6 +2,8 @@
 
 use serde::{Deserialize, Serialize};
 
+use vpush_core::setting::{check, check_interval, check_positive};
+
 use crate::MapError;
 
 /// How the height layer combines a new measurement with the stored one.
@@ -89,34 +91,29 @@ impl Default for MapConfig {
     }
 }
 
-fn check_range(name: &str, range: [f32; 2]) -> Result<(), MapError> {
-    if !(range[0].is_finite() && range[1].is_finite() && range[0] < range[1]) {
-        return Err(MapError::InvalidConfig(format!(
-            "{name} must be two finite numbers with min < max, got {range:?}"
-        )));
-    }
-    Ok(())
-}
+/// Largest coordinate any map setting may have, metres: a shelf is metres across, not kilometres.
+const MAX_COORDINATE_M: f32 = 10.0;
 
 impl MapConfig {
     /// Checks every value; the map is only built from a configuration that passes.
     pub fn validate(&self) -> Result<(), MapError> {
         let c = self.cell_size_m;
-        if !(c.is_finite() && c > 0.0) {
-            return Err(MapError::InvalidConfig(format!(
-                "cell_size_m must be a positive number of metres, got {c}"
-            )));
+        check_positive("cell_size_m", c, 0.1)?;
+        let (lim, lim_neg) = (MAX_COORDINATE_M, -MAX_COORDINATE_M);
+        for (name, range) in [
+            ("x_range_m", self.x_range_m),
+            ("y_range_m", self.y_range_m),
+            ("z_range_m", self.z_range_m),
+            ("evaluation_x_m", self.evaluation_x_m),
+            ("evaluation_y_m", self.evaluation_y_m),
+        ] {
+            check_interval(name, range, lim_neg, lim, false)?;
         }
-        check_range("x_range_m", self.x_range_m)?;
-        check_range("y_range_m", self.y_range_m)?;
-        check_range("z_range_m", self.z_range_m)?;
-        check_range("evaluation_x_m", self.evaluation_x_m)?;
-        check_range("evaluation_y_m", self.evaluation_y_m)?;
         let cells_x = f64::from(self.x_range_m[1] - self.x_range_m[0]) / f64::from(c);
         let cells_y = f64::from(self.y_range_m[1] - self.y_range_m[0]) / f64::from(c);
-        if cells_x * cells_y > 1.0e8 {
+        if cells_x * cells_y > 2.0e7 {
             return Err(MapError::InvalidConfig(format!(
-                "a {c} m cell over the map extent gives {:.0} cells; more than 1e8 is surely a unit mistake",
+                "a {c} m cell over the map extent gives {:.0} cells; more than 2e7 (about 300 MB of layers) is surely a unit mistake",
                 cells_x * cells_y
             )));
         }
@@ -133,53 +130,16 @@ impl MapConfig {
                 "the evaluation region must lie inside the map extent".into(),
             ));
         }
-        for (name, v) in [
-            ("board_top_z_m", self.board_top_z_m),
-            ("occupied_height_m", self.occupied_height_m),
-            ("log_odds_hit", self.log_odds_hit),
-            ("log_odds_miss", self.log_odds_miss),
-            ("log_odds_min", self.log_odds_min),
-            ("log_odds_max", self.log_odds_max),
-            ("max_incidence_deg", self.max_incidence_deg),
-            ("max_neighbour_gap_m", self.max_neighbour_gap_m),
-        ] {
-            if !v.is_finite() {
-                return Err(MapError::InvalidConfig(format!(
-                    "{name} must be finite, got {v}"
-                )));
-            }
-        }
-        if self.log_odds_hit <= 0.0 || self.log_odds_miss >= 0.0 {
-            return Err(MapError::InvalidConfig(
-                "log_odds_hit must be positive and log_odds_miss negative".into(),
-            ));
-        }
-        if !(self.log_odds_min < 0.0 && self.log_odds_max > 0.0) {
-            return Err(MapError::InvalidConfig(
-                "the log-odds clamp must satisfy log_odds_min < 0 < log_odds_max".into(),
-            ));
-        }
-        if !(self.tau_unknown >= 0.0 && self.tau_unknown < 0.5) {
-            return Err(MapError::InvalidConfig(format!(
-                "tau_unknown must be in [0, 0.5), got {}",
-                self.tau_unknown
-            )));
-        }
-        if self.occupied_height_m < 0.0 {
-            return Err(MapError::InvalidConfig(
-                "occupied_height_m must not be negative".into(),
-            ));
-        }
-        if !(self.max_incidence_deg > 0.0 && self.max_incidence_deg <= 90.0) {
-            return Err(MapError::InvalidConfig(
-                "max_incidence_deg must be in (0, 90]".into(),
-            ));
-        }
-        if self.max_neighbour_gap_m <= 0.0 {
-            return Err(MapError::InvalidConfig(
-                "max_neighbour_gap_m must be positive".into(),
-            ));
-        }
+        check("board_top_z_m", self.board_top_z_m, lim_neg, lim)?;
+        check("occupied_height_m", self.occupied_height_m, 0.0, 1.0)?;
+        check_positive("log_odds_hit", self.log_odds_hit, 20.0)?;
+        check("log_odds_miss", self.log_odds_miss, -20.0, -1e-6)?;
+        check("log_odds_min", self.log_odds_min, -50.0, -1e-6)?;
+        check_positive("log_odds_max", self.log_odds_max, 50.0)?;
+        check("tau_unknown", self.tau_unknown, 0.0, 0.4999)?;
+        check_positive("max_incidence_deg", self.max_incidence_deg, 90.0)?;
+        check_positive("max_neighbour_gap_m", self.max_neighbour_gap_m, 1.0)?;
+        check("min_unknown_region_cells", self.min_unknown_region_cells, 0, 20_000_000)?;
         Ok(())
     }
 }

@@ -28,3 +28,9 @@ pub enum MapError {
         message: String,
     },
 }
+
+impl From<vpush_core::SettingError> for MapError {
+    fn from(e: vpush_core::SettingError) -> Self {
+        Self::InvalidConfig(e.to_string())
+    }
+}

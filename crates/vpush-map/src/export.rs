@@ -236,8 +236,24 @@ pub fn save_depth_png_mm(image: &DepthImage, path: &Path) -> Result<(), MapError
         data,
     )
     .ok_or_else(|| MapError::InvalidDepthImage("buffer size does not match".into()))?;
-    buffer.save(path).map_err(|e| MapError::Io {
+    write_png_atomically(&buffer, path)
+}
+
+/// Encodes an image as PNG in memory, then writes it durably under a unique temporary name and renames it
+/// into place: a killed run never leaves a torn or empty picture under the final name.
+pub fn write_png_atomically<P, C>(image: &image::ImageBuffer<P, C>, path: &Path) -> Result<(), MapError>
+where
+    P: image::PixelWithColorType,
+    [P::Subpixel]: image::EncodableLayout,
+    C: std::ops::Deref<Target = [P::Subpixel]>,
+{
+    let io_error = |message: String| MapError::Io {
         path: path.display().to_string(),
-        message: e.to_string(),
-    })
+        message,
+    };
+    let mut bytes = std::io::Cursor::new(Vec::new());
+    image
+        .write_to(&mut bytes, image::ImageFormat::Png)
+        .map_err(|e| io_error(e.to_string()))?;
+    vpush_core::write_atomically(path, bytes.get_ref()).map_err(|e| io_error(e.to_string()))
 }

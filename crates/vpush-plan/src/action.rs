@@ -1,5 +1,6 @@
 //! The 5D viewpoint action: normalised to [-1, 1], scaled to the tool-tip workspace.
 
+use vpush_core::setting::check_interval;
 use serde::{Deserialize, Serialize};
 use vpush_sim::ToolTipPose;
 
@@ -41,19 +42,14 @@ impl ActionSpace {
         [self.x_m, self.y_m, self.z_m, self.yaw_deg, self.pitch_deg]
     }
 
-    /// Checks that every range is finite with min <= max.
+    /// Checks that every range is finite, of workspace size, with min <= max.
     pub fn validate(&self) -> Result<(), PlanError> {
-        if self
-            .ranges()
-            .iter()
-            .all(|r| r[0].is_finite() && r[1].is_finite() && r[0] <= r[1])
-        {
-            Ok(())
-        } else {
-            Err(PlanError::InvalidConfig(format!(
-                "action space ranges need finite min <= max: {self:?}"
-            )))
-        }
+        check_interval("env.action_space.x_m", self.x_m, -2.0, 2.0, true)?;
+        check_interval("env.action_space.y_m", self.y_m, -2.0, 2.0, true)?;
+        check_interval("env.action_space.z_m", self.z_m, -2.0, 3.0, true)?;
+        check_interval("env.action_space.yaw_deg", self.yaw_deg, -180.0, 180.0, true)?;
+        check_interval("env.action_space.pitch_deg", self.pitch_deg, -90.0, 90.0, true)?;
+        Ok(())
     }
 
     /// The tool-tip pose of a normalised action; NaN, infinite or out-of-range components are errors.

@@ -1,6 +1,7 @@
 //! The gym-style viewpoint environment: `reset` maps a scene from 3P, `step` moves the camera to a 5D action,
 //! renders, integrates, and returns observation, reward, terminated, truncated and info.
 
+use vpush_core::setting::check;
 use std::collections::VecDeque;
 
 use glam::Vec3;
@@ -97,6 +98,25 @@ pub struct EnvConfig {
     pub termination: TerminationConfig,
     /// Arm motion planning.
     pub motion: MotionConfig,
+}
+
+impl EnvConfig {
+    /// Checks every value.
+    pub fn validate(&self) -> Result<(), PlanError> {
+        self.action_space.validate()?;
+        let r = &self.reward;
+        check("env.reward.alpha", r.alpha, 0.0, 1e6)?;
+        check("env.reward.beta", r.beta, 0.0, 1e6)?;
+        check("env.reward.eta", r.eta, 0.0, 1e6)?;
+        let t = &self.termination;
+        check("env.termination.tau_single", t.tau_single, 0.0, 1.0)?;
+        check("env.termination.tau_sum", t.tau_sum, 0.0, 3.0)?;
+        check("env.termination.max_steps", t.max_steps, 1, 10_000)?;
+        check("env.termination.min_steps", t.min_steps, 0, t.max_steps)?;
+        self.motion
+            .validate()
+            .map_err(|e| PlanError::InvalidConfig(e.to_string()))
+    }
 }
 
 /// Maps the map to the observation's 32 latent values. Zeros until the VAE exists.

@@ -24,3 +24,9 @@ pub enum PlanError {
     #[error(transparent)]
     Map(#[from] vpush_map::MapError),
 }
+
+impl From<vpush_core::SettingError> for PlanError {
+    fn from(e: vpush_core::SettingError) -> Self {
+        Self::InvalidConfig(e.to_string())
+    }
+}

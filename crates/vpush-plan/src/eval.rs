@@ -1,6 +1,7 @@
 //! The paired evaluation harness: every planner on the same scenes, from the same 3P map, with the same
 //! candidate views and the same number of views; entropy reduction relative to 3P, planning time, t-tests.
 
+use vpush_core::setting::check;
 use std::time::Instant;
 
 use rayon::prelude::*;
@@ -36,6 +37,15 @@ impl Default for EvalConfig {
             candidates: 128,
             gain: GainConfig::default(),
         }
+    }
+}
+
+impl EvalConfig {
+    /// Checks every value.
+    pub fn validate(&self) -> Result<(), PlanError> {
+        check("eval.views", self.views, 1, 1000)?;
+        check("eval.candidates", self.candidates, 1, 4096)?;
+        self.gain.validate()
     }
 }
 

@@ -1,5 +1,6 @@
 //! The wrist camera: tool-tip poses, the camera mounting, and the camera's configuration.
 
+use vpush_core::setting::{check, check_each, check_positive};
 use std::f32::consts::PI;
 
 use glam::{Affine3A, Quat, Vec3};
@@ -28,6 +29,11 @@ pub struct ToolTipPose {
 }
 
 impl ToolTipPose {
+    /// `[x_m, y_m, z_m, yaw_deg, pitch_deg]`.
+    pub const fn to_array(&self) -> [f32; 5] {
+        [self.x_m, self.y_m, self.z_m, self.yaw_deg, self.pitch_deg]
+    }
+
     /// A pose from `[x, y, z, yaw_deg, pitch_deg]`, the order the reference code writes its views in.
     pub const fn from_array(v: [f32; 5]) -> Self {
         Self {
@@ -207,51 +213,49 @@ impl Default for CameraConfig {
 }
 
 impl CameraConfig {
+    /// Most pixels of one frame: 4096 x 4096. A frame and the buffers that follow it (depth, labels, the
+    /// renderer's z-buffer, the integrator's points) take about 40 bytes a pixel, so this is 640 MB.
+    pub const MAX_PIXELS: u64 = 4096 * 4096;
+
     /// Checks every value.
     pub fn validate(&self) -> Result<(), SimError> {
-        self.intrinsics()?;
-        if !(self.near_m.is_finite()
-            && self.far_m.is_finite()
-            && self.near_m > 0.0
-            && self.near_m < self.far_m)
-        {
+        check("camera.width", self.width, 1, 8192)?;
+        check("camera.height", self.height, 1, 8192)?;
+        let pixels = u64::from(self.width) * u64::from(self.height);
+        if pixels > Self::MAX_PIXELS {
             return Err(SimError::InvalidConfig(format!(
-                "camera needs 0 < near_m < far_m, got {} and {}",
+                "a {} x {} camera has {pixels} pixels, whose frame buffers would need about {}; at most {} pixels",
+                self.width,
+                self.height,
+                vpush_core::memory::human_bytes(pixels * 40),
+                Self::MAX_PIXELS
+            )));
+        }
+        check("camera.vertical_fov_deg", self.vertical_fov_deg, 1.0, 170.0)?;
+        check_positive("camera.near_m", self.near_m, 10.0)?;
+        check_positive("camera.far_m", self.far_m, 20.0)?;
+        if self.near_m >= self.far_m {
+            return Err(SimError::InvalidConfig(format!(
+                "camera needs near_m < far_m, got {} and {}",
                 self.near_m, self.far_m
             )));
         }
-        if !(self.mount_up_m.is_finite() && self.mount_back_m.is_finite()) {
-            return Err(SimError::InvalidConfig(
-                "camera mounting must be finite".into(),
-            ));
-        }
-        if !(3..=4096).contains(&self.cylinder_segments) {
-            return Err(SimError::InvalidConfig(
-                "cylinder_segments must be in [3, 4096]".into(),
-            ));
-        }
+        check("camera.mount_up_m", self.mount_up_m, -1.0, 1.0)?;
+        check("camera.mount_back_m", self.mount_back_m, -1.0, 1.0)?;
+        check("camera.cylinder_segments", self.cylinder_segments, 3, 1024)?;
+        check("camera.gripper.parts", self.gripper.parts.len(), 0, 64)?;
         for part in &self.gripper.parts {
-            let finite = part
-                .centre_m
-                .iter()
-                .chain(&part.size_m)
-                .all(|v| v.is_finite());
-            if !finite || part.size_m.iter().any(|v| *v <= 0.0) {
-                return Err(SimError::InvalidConfig(format!(
-                    "gripper part '{}' needs finite centre and positive size",
-                    part.name
-                )));
+            let name = format!("camera.gripper.parts['{}']", part.name);
+            check_each(&format!("{name}.centre_m"), &part.centre_m, -1.0, 1.0)?;
+            for (i, v) in part.size_m.iter().enumerate() {
+                check_positive(&format!("{name}.size_m[{i}]"), *v, 1.0)?;
             }
         }
         let n = &self.noise;
-        if !(n.sigma_base_m >= 0.0
-            && n.sigma_per_m2 >= 0.0
-            && (0.0..=1.0).contains(&n.dropout_probability))
-        {
-            return Err(SimError::InvalidConfig(
-                "noise: sigmas must be >= 0 and dropout_probability in [0, 1]".into(),
-            ));
-        }
+        check("camera.noise.sigma_base_m", n.sigma_base_m, 0.0, 0.1)?;
+        check("camera.noise.sigma_per_m2", n.sigma_per_m2, 0.0, 1.0)?;
+        check("camera.noise.dropout_probability", n.dropout_probability, 0.0, 1.0)?;
+        self.intrinsics()?;
         Ok(())
     }
 

@@ -4,6 +4,8 @@ use glam::{Quat, Vec3};
 use rapier3d::prelude::{ColliderBuilder, PhysicsWorld, Pose, RigidBodyBuilder, RigidBodyHandle};
 use serde::{Deserialize, Serialize};
 
+use vpush_core::setting::{check, check_positive};
+
 use crate::{Scene, SimError};
 
 /// Physics settings. Gravity is -z.
@@ -44,26 +46,28 @@ impl Default for PhysicsConfig {
 }
 
 impl PhysicsConfig {
+    /// Most simulation steps one settle may take: `max_settle_s / timestep_s` is bounded so that a tiny
+    /// timestep cannot turn settling into an hour of physics.
+    pub const MAX_SETTLE_STEPS: f32 = 50_000.0;
+
     /// Checks every value.
     pub fn validate(&self) -> Result<(), SimError> {
-        let ok = self.timestep_s.is_finite()
-            && self.timestep_s > 0.0
-            && self.timestep_s <= 0.05
-            && self.max_settle_s.is_finite()
-            && self.max_settle_s > 0.0
-            && self.max_settle_s <= 60.0
-            && self.rest_linear_mps > 0.0
-            && self.rest_angular_radps > 0.0
-            && self.friction >= 0.0
-            && self.restitution >= 0.0
-            && self.drop_tilt_deg > 0.0;
-        if ok {
-            Ok(())
-        } else {
-            Err(SimError::InvalidConfig(format!(
-                "physics settings out of range: {self:?}"
-            )))
+        check("physics.timestep_s", self.timestep_s, 1e-4, 0.05)?;
+        check_positive("physics.max_settle_s", self.max_settle_s, 60.0)?;
+        let steps = self.max_settle_s / self.timestep_s;
+        if steps > Self::MAX_SETTLE_STEPS {
+            return Err(SimError::InvalidConfig(format!(
+                "physics.max_settle_s / physics.timestep_s = {steps:.0} steps per settle, more than {}",
+                Self::MAX_SETTLE_STEPS
+            )));
         }
+        check_positive("physics.rest_linear_mps", self.rest_linear_mps, 10.0)?;
+        check_positive("physics.rest_angular_radps", self.rest_angular_radps, 100.0)?;
+        check("physics.rest_steps", self.rest_steps, 1, 10_000)?;
+        check("physics.friction", self.friction, 0.0, 10.0)?;
+        check("physics.restitution", self.restitution, 0.0, 1.0)?;
+        check_positive("physics.drop_tilt_deg", self.drop_tilt_deg, 180.0)?;
+        Ok(())
     }
 }
 

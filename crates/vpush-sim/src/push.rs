@@ -6,6 +6,8 @@
 use glam::Vec3;
 use serde::{Deserialize, Serialize};
 
+use vpush_core::setting::{check, check_each, check_positive};
+
 use crate::{dropped_objects, PhysicsConfig, Scene, SceneWorld, SimError};
 
 /// The pusher and how it moves.
@@ -39,6 +41,25 @@ impl Default for PushConfig {
             moved_threshold_m: 0.005,
             stall_penetration_m: 0.003,
         }
+    }
+}
+
+impl PushConfig {
+    /// Most physics steps the pusher's drive (forward and back) may take.
+    pub const MAX_DRIVE_STEPS: f32 = 200_000.0;
+
+    /// Checks every value: a pusher of gripper size (a huge box sends the collision library out of its
+    /// depth), a speed at which a push ends.
+    pub fn validate(&self) -> Result<(), SimError> {
+        for (i, v) in self.pusher_size_m.iter().enumerate() {
+            check_positive(&format!("push.pusher_size_m[{i}]"), *v, 0.5)?;
+        }
+        check("push.clearance_m", self.clearance_m, 0.0, 0.2)?;
+        check("push.approach_m", self.approach_m, 0.0, 0.5)?;
+        check("push.speed_mps", self.speed_mps, 1e-3, 5.0)?;
+        check_positive("push.moved_threshold_m", self.moved_threshold_m, 1.0)?;
+        check_positive("push.stall_penetration_m", self.stall_penetration_m, 0.1)?;
+        Ok(())
     }
 }
 
@@ -83,18 +104,20 @@ pub fn execute_push(
     push: &PushConfig,
     physics: &PhysicsConfig,
 ) -> Result<(Scene, PushOutcome), SimError> {
-    let finite = command.start_m.iter().all(|v| v.is_finite())
-        && command.direction_rad.is_finite()
-        && command.length_m.is_finite()
-        && command.length_m >= 0.0;
-    let sane = push.pusher_size_m.iter().all(|v| v.is_finite() && *v > 0.0)
-        && push.speed_mps > 0.0
-        && push.approach_m >= 0.0
-        && push.clearance_m >= 0.0
-        && push.stall_penetration_m > 0.0;
-    if !(finite && sane) {
+    push.validate()?;
+    check_each("push start_m", &command.start_m, -10.0, 10.0)?;
+    check("push direction_rad", command.direction_rad, -100.0, 100.0)?;
+    check("push length_m", command.length_m, 0.0, 1.0)?;
+    // The drive below takes one physics step per speed * timestep of travel: bound it before it starts.
+    let travel_m = 2.0 * (push.approach_m + command.length_m + push.pusher_size_m[0]);
+    let drive_steps = travel_m / (push.speed_mps * physics.timestep_s);
+    if drive_steps > PushConfig::MAX_DRIVE_STEPS {
         return Err(SimError::InvalidConfig(format!(
-            "push needs a finite start, direction and non-negative length, and a positive pusher: {command:?}, {push:?}"
+            "a push of {} m at {} m/s with {} s steps takes {drive_steps:.0} physics steps, more than {}",
+            command.length_m,
+            push.speed_mps,
+            physics.timestep_s,
+            PushConfig::MAX_DRIVE_STEPS
         )));
     }
     let d = Vec3::new(

@@ -1,6 +1,7 @@
 //! Seeded sampling of cluttered shelf scenes: 8 to 10 catalogue objects, upright, random yaw, no overlap,
 //! settled by physics. The same seed gives the same scene, bit for bit.
 
+use vpush_core::setting::{check, check_interval};
 use glam::{Quat, Vec3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -52,31 +53,22 @@ impl Default for SceneSamplerConfig {
 }
 
 impl SceneSamplerConfig {
-    /// Checks every value and resolves the item list.
+    /// Checks every value.
+    pub fn validate(&self) -> Result<(), SimError> {
+        check("scene.max_objects", self.max_objects, 1, 40)?;
+        check("scene.min_objects", self.min_objects, 1, self.max_objects)?;
+        check_interval("scene.placement_x_m", self.placement_x_m, -5.0, 5.0, true)?;
+        check_interval("scene.placement_y_m", self.placement_y_m, -5.0, 5.0, true)?;
+        check("scene.board_margin_m", self.board_margin_m, 0.0, 1.0)?;
+        check("scene.min_gap_m", self.min_gap_m, 0.0, 1.0)?;
+        check("scene.placement_tries", self.placement_tries, 1, 10_000)?;
+        check("scene.scene_tries", self.scene_tries, 1, 100)?;
+        check("scene.items", self.items.len(), 0, 1000)?;
+        self.catalogue().map(|_| ())
+    }
+
+    /// Resolves the item list.
     fn catalogue(&self) -> Result<Vec<CatalogueItem>, SimError> {
-        if self.min_objects > self.max_objects || self.max_objects > 40 {
-            return Err(SimError::InvalidConfig(format!(
-                "need min_objects <= max_objects <= 40, got {} and {}",
-                self.min_objects, self.max_objects
-            )));
-        }
-        let ranges = [self.placement_x_m, self.placement_y_m];
-        if !ranges
-            .iter()
-            .all(|r| r[0].is_finite() && r[1].is_finite() && r[0] <= r[1])
-        {
-            return Err(SimError::InvalidConfig(
-                "placement ranges need finite min <= max".into(),
-            ));
-        }
-        if !(self.board_margin_m >= 0.0 && self.min_gap_m >= 0.0)
-            || self.placement_tries == 0
-            || self.scene_tries == 0
-        {
-            return Err(SimError::InvalidConfig(
-                "margins must be non-negative and tries positive".into(),
-            ));
-        }
         if self.items.is_empty() {
             return Ok(YCB_CATALOGUE.to_vec());
         }
@@ -101,6 +93,7 @@ pub fn sample_scene(
 ) -> Result<Scene, SimError> {
     shelf.validate()?;
     physics.validate()?;
+    sampler.validate()?;
     let catalogue = sampler.catalogue()?;
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut last_problem = String::from("no attempt made");

@@ -179,18 +179,18 @@ impl Scene {
                 .shape
                 .validate()
                 .map_err(|e| SimError::InvalidScene(format!("{}: {e}", describe(i))))?;
-            if !(object.mass_kg.is_finite() && object.mass_kg > 0.0) {
+            if !(object.mass_kg.is_finite() && object.mass_kg > 0.0 && object.mass_kg <= 1000.0) {
                 return Err(SimError::InvalidScene(format!(
-                    "{}: mass_kg must be positive",
+                    "{}: mass_kg must be in (0, 1000]",
                     describe(i)
                 )));
             }
             let q = object.orientation_xyzw;
             let norm = q.iter().map(|v| v * v).sum::<f32>().sqrt();
             let unit_quaternion = norm.is_finite() && norm > 0.5 && norm < 2.0;
-            if !(object.position_m.iter().all(|v| v.is_finite()) && unit_quaternion) {
+            if !(object.position_m.iter().all(|v| v.is_finite() && v.abs() <= 10.0) && unit_quaternion) {
                 return Err(SimError::InvalidScene(format!(
-                    "{}: position must be finite and orientation_xyzw a unit quaternion",
+                    "{}: position must be finite, within 10 m of the origin, and orientation_xyzw a unit quaternion",
                     describe(i)
                 )));
             }

@@ -28,17 +28,17 @@ pub enum ObjectShape {
 }
 
 impl ObjectShape {
-    /// Checks that the dimensions are positive, finite and of shelf-object size (under 1 m).
+    /// Checks that the dimensions are finite and of shelf-object size (1 mm to 1 m).
     pub fn validate(&self) -> Result<(), SimError> {
         let dims: Vec<f32> = match self {
             Self::Box { size_m } => size_m.to_vec(),
             Self::Cylinder { radius_m, height_m } => vec![*radius_m, *height_m],
         };
-        if dims.iter().all(|d| d.is_finite() && *d > 0.0 && *d < 1.0) {
+        if dims.iter().all(|d| d.is_finite() && *d >= 1e-3 && *d < 1.0) {
             Ok(())
         } else {
             Err(SimError::InvalidScene(format!(
-                "shape dimensions must be in (0, 1) m, got {self:?}"
+                "shape dimensions must be in [0.001, 1) m, got {self:?}"
             )))
         }
     }

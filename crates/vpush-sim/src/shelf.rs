@@ -3,6 +3,8 @@
 use glam::Vec3;
 use serde::{Deserialize, Serialize};
 
+use vpush_core::setting::{check, check_interval, check_positive};
+
 use crate::SimError;
 
 /// Label of the board in label images and maps.
@@ -68,35 +70,15 @@ pub struct StaticPart {
 }
 
 impl ShelfGeometry {
-    /// Checks that the numbers describe a compartment.
+    /// Checks that the numbers describe a compartment: a shelf of metres, not kilometres, whose geometry
+    /// the collision library can handle.
     pub fn validate(&self) -> Result<(), SimError> {
-        let [x0, x1] = self.interior_x_m;
-        let [y0, y1] = self.interior_y_m;
-        let all = [
-            x0,
-            x1,
-            y0,
-            y1,
-            self.board_top_z_m,
-            self.clear_height_m,
-            self.wall_thickness_m,
-            self.board_thickness_m,
-        ];
-        if !all.iter().all(|v| v.is_finite()) {
-            return Err(SimError::InvalidConfig(
-                "shelf geometry has non-finite values".into(),
-            ));
-        }
-        if x0 >= x1
-            || y0 >= y1
-            || self.clear_height_m <= 0.0
-            || self.wall_thickness_m <= 0.0
-            || self.board_thickness_m <= 0.0
-        {
-            return Err(SimError::InvalidConfig(
-                "shelf interior ranges need min < max and positive height and thicknesses".into(),
-            ));
-        }
+        check_interval("shelf.interior_x_m", self.interior_x_m, -5.0, 5.0, false)?;
+        check_interval("shelf.interior_y_m", self.interior_y_m, -5.0, 5.0, false)?;
+        check("shelf.board_top_z_m", self.board_top_z_m, -5.0, 5.0)?;
+        check_positive("shelf.clear_height_m", self.clear_height_m, 3.0)?;
+        check_positive("shelf.wall_thickness_m", self.wall_thickness_m, 0.5)?;
+        check_positive("shelf.board_thickness_m", self.board_thickness_m, 0.5)?;
         Ok(())
     }
 

@@ -82,12 +82,13 @@ impl VpushConfig {
         Ok(config)
     }
 
-    /// Checks every section and that the sections agree with each other.
+    /// Checks every section and that the sections agree with each other. Each error names the section.
     pub fn validate(&self) -> Result<()> {
-        self.shelf.validate()?;
-        self.physics.validate()?;
-        self.camera.validate()?;
-        self.map.validate()?;
+        self.shelf.validate().context("in [shelf]")?;
+        self.scene.validate().context("in [scene]")?;
+        self.physics.validate().context("in [physics]")?;
+        self.camera.validate().context("in [camera]")?;
+        self.map.validate().context("in [map]")?;
         if (self.map.board_top_z_m - self.shelf.board_top_z_m).abs() > 1e-6 {
             bail!(
                 "map.board_top_z_m = {} but shelf.board_top_z_m = {}: set both to the same board",
@@ -95,22 +96,18 @@ impl VpushConfig {
                 self.shelf.board_top_z_m
             );
         }
-        self.env.action_space.validate()?;
-        self.train.validate()?;
-        if self.eval.views == 0 || self.eval.candidates == 0 {
-            bail!("eval.views and eval.candidates must be at least 1");
-        }
-        self.push.pipeline.proposals.validate()?;
-        self.push.label.validate()?;
-        self.push.net.validate()?;
-        if self.push.pipeline.views == 0 || self.push.pipeline.candidates == 0 {
-            bail!("push.pipeline.views and push.pipeline.candidates must be at least 1");
-        }
-        if self.three_p.views.is_empty() {
-            bail!("three_p.views is empty: at least one initial view is needed");
-        }
-        for view in &self.three_p.views {
-            view.world_from_tool().with_context(|| "in three_p.views")?;
+        self.env.validate().context("in [env]")?;
+        self.eval.validate().context("in [eval]")?;
+        self.train.validate().context("in [train]")?;
+        self.push.pipeline.validate().context("in [push.pipeline]")?;
+        self.push.push_map.validate().context("in [push.push_map]")?;
+        self.push.label.validate().context("in [push.label]")?;
+        self.push.net.validate().context("in [push.net]")?;
+        vpush_core::setting::check("three_p.views", self.three_p.views.len(), 1, 64)?;
+        for (i, view) in self.three_p.views.iter().enumerate() {
+            let name = format!("three_p.views[{i}]");
+            vpush_core::setting::check_each(&name, &view.to_array(), -180.0, 180.0)?;
+            view.world_from_tool().with_context(|| name.clone())?;
         }
         Ok(())
     }

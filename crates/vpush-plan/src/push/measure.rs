@@ -6,6 +6,7 @@
 //! Uncovering is measured against a *baseline*: the same views taken again of the unpushed scene, so what the
 //! second look alone reveals (the arm was masked in the first look, sensor noise) is not credited to the push.
 
+use vpush_core::setting::check;
 use serde::{Deserialize, Serialize};
 use vpush_map::OccupancyHeightMap;
 use vpush_sim::{
@@ -142,14 +143,9 @@ impl Default for LabelRule {
 impl LabelRule {
     /// Checks the ranges.
     pub fn validate(&self) -> Result<(), PlanError> {
-        if !(self.min_entropy_gain.is_finite()
-            && self.max_total_displacement_m.is_finite()
-            && self.max_total_displacement_m >= 0.0)
-        {
-            return Err(PlanError::InvalidConfig(format!(
-                "label rule needs a finite gain and a finite non-negative displacement: {self:?}"
-            )));
-        }
+        check("push.label.min_entropy_gain", self.min_entropy_gain, -1.0, 1.0)?;
+        check("push.label.max_total_displacement_m", self.max_total_displacement_m, 0.0, 100.0)?;
+        check("push.label.max_moved", self.max_moved, 0, 1000)?;
         Ok(())
     }
 

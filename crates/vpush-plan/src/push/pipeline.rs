@@ -2,6 +2,7 @@
 //! h(M) by more than tau_push, push (the scorer's choice among the proposals) and plan views again; stop at
 //! once when an object drops.
 
+use vpush_core::setting::check;
 use std::time::{Duration, Instant};
 
 use serde::{Deserialize, Serialize};
@@ -44,6 +45,21 @@ impl Default for PipelineConfig {
             push: PushConfig::default(),
             arm: PushArmConfig::default(),
         }
+    }
+}
+
+impl PipelineConfig {
+    /// Checks every value.
+    pub fn validate(&self) -> Result<(), PlanError> {
+        check("push.pipeline.tau_push", self.tau_push, 0.0, 1.0)?;
+        check("push.pipeline.max_pushes", self.max_pushes, 0, 1000)?;
+        check("push.pipeline.views", self.views, 1, 1000)?;
+        check("push.pipeline.candidates", self.candidates, 1, 4096)?;
+        self.proposals.validate()?;
+        self.push.validate()?;
+        check("push.pipeline.arm.tip_height_m", self.arm.tip_height_m, 0.0, 0.5)?;
+        check("push.pipeline.arm.pitch_deg", self.arm.pitch_deg, -90.0, 90.0)?;
+        Ok(())
     }
 }
 

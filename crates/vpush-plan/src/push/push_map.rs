@@ -2,6 +2,7 @@
 //! to the right), as the push scorer's input. One function serves training data and inference, so the two can
 //! never differ (the reference code preprocessed them differently).
 
+use vpush_core::setting::{check, check_positive};
 use serde::{Deserialize, Serialize};
 use vpush_map::OccupancyHeightMap;
 
@@ -31,6 +32,16 @@ impl Default for PushMapConfig {
             pixel_m: 0.01,
             height_scale_m: 0.38,
         }
+    }
+}
+
+impl PushMapConfig {
+    /// Checks every value.
+    pub fn validate(&self) -> Result<(), PlanError> {
+        check("push.push_map.size", self.size, 1, 1024)?;
+        check_positive("push.push_map.pixel_m", self.pixel_m, 0.5)?;
+        check_positive("push.push_map.height_scale_m", self.height_scale_m, 10.0)?;
+        Ok(())
     }
 }
 

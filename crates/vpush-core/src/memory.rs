@@ -1,0 +1,56 @@
+//! Estimates of large allocations, checked before they are attempted.
+//!
+//! An allocation that fails aborts the process (Rust's global allocator does not return errors), so a camera
+//! of 16384 x 16384 pixels or a network layer of a billion units read from a manifest must be refused while
+//! it is still a number. The limit is fixed rather than read from the machine, so that a configuration is
+//! accepted or refused the same way everywhere.
+
+use crate::CoreError;
+
+/// The largest single buffer vpush will try to allocate: 4 GiB.
+pub const MAX_ALLOCATION_BYTES: u64 = 4 << 30;
+
+/// `count` elements of `element_bytes` each, for `what`: an error giving the estimate when the product
+/// overflows or exceeds [`MAX_ALLOCATION_BYTES`]; the size in bytes otherwise.
+pub fn check_allocation(what: &str, count: u64, element_bytes: u64) -> Result<u64, CoreError> {
+    match count.checked_mul(element_bytes) {
+        Some(bytes) if bytes <= MAX_ALLOCATION_BYTES => Ok(bytes),
+        estimate => Err(CoreError::TooLarge(format!(
+            "{what} would need {} ({count} x {element_bytes} bytes), more than the {} limit of one buffer",
+            estimate.map_or_else(|| "more than 2^64 bytes".to_string(), human_bytes),
+            human_bytes(MAX_ALLOCATION_BYTES)
+        ))),
+    }
+}
+
+/// `bytes` as B, kB, MB, GB or TB (powers of 1024).
+pub fn human_bytes(bytes: u64) -> String {
+    let units = ["B", "KiB", "MiB", "GiB", "TiB", "PiB", "EiB"];
+    let mut value = bytes as f64;
+    let mut unit = 0;
+    while value >= 1024.0 && unit + 1 < units.len() {
+        value /= 1024.0;
+        unit += 1;
+    }
+    if unit == 0 {
+        format!("{bytes} B")
+    } else {
+        format!("{value:.1} {}", units[unit])
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_huge_camera_is_refused_with_its_estimate() {
+        let message = check_allocation("a 16384 x 16384 depth image", 16384 * 16384 * 4, 4)
+            .expect_err("too large")
+            .to_string();
+        assert!(message.contains("4.0 GiB limit"), "{message}");
+        assert!(message.contains("depth image"), "{message}");
+        assert!(check_allocation("x", u64::MAX, 2).is_err());
+        assert_eq!(check_allocation("x", 640 * 480, 4).ok(), Some(1_228_800));
+    }
+}
