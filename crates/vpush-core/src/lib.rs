@@ -14,6 +14,7 @@
 #![warn(missing_docs)]
 
 pub mod checksum;
+pub mod generation;
 mod error;
 pub mod memory;
 pub mod output;

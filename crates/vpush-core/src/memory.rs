@@ -45,7 +45,7 @@ mod tests {
 
     #[test]
     fn a_huge_camera_is_refused_with_its_estimate() {
-        let message = check_allocation("a 16384 x 16384 depth image", 16384 * 16384 * 4, 4)
+        let message = check_allocation("a 32768 x 32768 depth image", 32768 * 32768, 8)
             .expect_err("too large")
             .to_string();
         assert!(message.contains("4.0 GiB limit"), "{message}");

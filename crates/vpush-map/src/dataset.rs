@@ -4,7 +4,9 @@
 //! the grid of the stored crop, the layers, the seeds, the producer's configuration and git revision), then
 //! records. A record is the episode seed (`u64`), the step (`u16`) and two layers over the crop, row-major:
 //! occupancy as `u8` (0 = never observed, else 1 + round(254 p)) and height above the board as `u16`
-//! millimetres (`u16::MAX` = never observed). One 390 x 195 board interior takes 228 kB.
+//! millimetres (`u16::MAX` = never observed), then the CRC-32 of the record's bytes (`u32`). One 390 x 195
+//! board interior takes 228 kB. A reader checks every record's checksum and that its seed lies in the
+//! header's range, so a damaged or spliced file is refused, not read.
 
 use std::io::{Read, Write};
 
@@ -14,7 +16,7 @@ use serde::{Deserialize, Serialize};
 use crate::{CellRect, MapError, OccupancyHeightMap};
 
 /// The file's magic bytes.
-pub const DATASET_MAGIC: &[u8; 8] = b"VPMAPDS1";
+pub const DATASET_MAGIC: &[u8; 8] = b"VPMAPDS2";
 
 /// Everything a reader needs to interpret the records, and where they came from.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -52,7 +54,7 @@ impl DatasetHeader {
         let r = map.evaluation_region();
         let g = map.grid();
         Self {
-            format: "vpush-maps/1".into(),
+            format: "vpush-maps/2".into(),
             rows: r.row_end - r.row_begin,
             cols: r.col_end - r.col_begin,
             cell_size_m: g.cell_size_m,
@@ -215,6 +217,39 @@ pub fn read_record_start<R: Read>(input: &mut R, head: &mut [u8]) -> Result<bool
     Ok(true)
 }
 
+/// Writes one record's bytes followed by their CRC-32.
+pub fn write_checked_record<W: Write>(out: &mut W, record: &[u8]) -> Result<(), MapError> {
+    out.write_all(record).map_err(io)?;
+    out.write_all(&vpush_core::checksum::crc32(record).to_le_bytes())
+        .map_err(io)
+}
+
+/// Reads the CRC-32 that follows a record and compares it with the record's bytes.
+pub fn check_record_crc<R: Read>(input: &mut R, record: &[u8], what: &str) -> Result<(), MapError> {
+    let mut stored = [0u8; 4];
+    input
+        .read_exact(&mut stored)
+        .map_err(|_| MapError::InvalidConfig(format!("{what}: truncated record")))?;
+    if u32::from_le_bytes(stored) != vpush_core::checksum::crc32(record) {
+        return Err(MapError::InvalidConfig(format!(
+            "{what}: a record does not match its checksum (the file is damaged)"
+        )));
+    }
+    Ok(())
+}
+
+/// A record's seed must lie in the header's `[start, end)` (an end of `u64::MAX` includes it: the last seed
+/// has no successor to name).
+pub fn check_record_seed(seed: u64, seeds: [u64; 2], what: &str) -> Result<(), MapError> {
+    if seed < seeds[0] || (seed >= seeds[1] && seeds[1] != u64::MAX) {
+        return Err(MapError::InvalidConfig(format!(
+            "{what}: a record has seed {seed}, outside the header's range [{}, {})",
+            seeds[0], seeds[1]
+        )));
+    }
+    Ok(())
+}
+
 fn io(e: std::io::Error) -> MapError {
     MapError::Io {
         path: "dataset".into(),
@@ -250,19 +285,12 @@ impl<W: Write> DatasetWriter<W> {
                 snapshot.height_mm.len()
             )));
         }
-        self.out
-            .write_all(&snapshot.seed.to_le_bytes())
-            .map_err(io)?;
-        self.out
-            .write_all(&snapshot.step.to_le_bytes())
-            .map_err(io)?;
-        self.out.write_all(&snapshot.occupancy).map_err(io)?;
-        let heights: Vec<u8> = snapshot
-            .height_mm
-            .iter()
-            .flat_map(|h| h.to_le_bytes())
-            .collect();
-        self.out.write_all(&heights).map_err(io)?;
+        let mut record = Vec::with_capacity(10 + 3 * n);
+        record.extend_from_slice(&snapshot.seed.to_le_bytes());
+        record.extend_from_slice(&snapshot.step.to_le_bytes());
+        record.extend_from_slice(&snapshot.occupancy);
+        record.extend(snapshot.height_mm.iter().flat_map(|h| h.to_le_bytes()));
+        write_checked_record(&mut self.out, &record)?;
         self.records += 1;
         Ok(())
     }
@@ -299,21 +327,21 @@ impl<R: Read> DatasetReader<R> {
 
     /// The next record, `None` at a clean end of file; a truncated record is an error.
     pub fn next_record(&mut self) -> Result<Option<MapSnapshot>, MapError> {
-        let mut head = [0u8; 10];
-        if !read_record_start(&mut self.input, &mut head)? {
+        let n = self.header.cells();
+        let mut record = vec![0u8; 10 + 3 * n];
+        if !read_record_start(&mut self.input, &mut record[..10])? {
             return Ok(None);
         }
-        let seed = u64::from_le_bytes([
-            head[0], head[1], head[2], head[3], head[4], head[5], head[6], head[7],
-        ]);
-        let step = u16::from_le_bytes([head[8], head[9]]);
-        let n = self.header.cells();
-        let mut occupancy = vec![0u8; n];
-        let mut heights = vec![0u8; 2 * n];
-        let truncated = |_| MapError::InvalidConfig("truncated record".into());
-        self.input.read_exact(&mut occupancy).map_err(truncated)?;
-        self.input.read_exact(&mut heights).map_err(truncated)?;
-        let height_mm = heights
+        let truncated = |_| MapError::InvalidConfig("map dataset: truncated record".into());
+        self.input.read_exact(&mut record[10..]).map_err(truncated)?;
+        check_record_crc(&mut self.input, &record, "map dataset")?;
+        let mut seed_bytes = [0u8; 8];
+        seed_bytes.copy_from_slice(&record[..8]);
+        let seed = u64::from_le_bytes(seed_bytes);
+        check_record_seed(seed, self.header.seeds, "map dataset")?;
+        let step = u16::from_le_bytes([record[8], record[9]]);
+        let occupancy = record[10..10 + n].to_vec();
+        let height_mm = record[10 + n..]
             .chunks_exact(2)
             .map(|b| u16::from_le_bytes([b[0], b[1]]))
             .collect();

@@ -82,6 +82,19 @@ impl ShelfGeometry {
         Ok(())
     }
 
+    /// The same compartment within a micrometre (a scene file's shelf against the configured one).
+    pub fn same_as(&self, other: &ShelfGeometry) -> bool {
+        let a = [self.interior_x_m, self.interior_y_m].concat();
+        let b = [other.interior_x_m, other.interior_y_m].concat();
+        let rest = |g: &ShelfGeometry| {
+            [g.board_top_z_m, g.clear_height_m, g.wall_thickness_m, g.board_thickness_m]
+        };
+        a.iter()
+            .chain(&rest(self))
+            .zip(b.iter().chain(&rest(other)))
+            .all(|(x, y)| (x - y).abs() <= 1e-6)
+    }
+
     /// World z of the underside of the board above.
     pub fn ceiling_z_m(&self) -> f32 {
         self.board_top_z_m + self.clear_height_m

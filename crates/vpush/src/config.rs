@@ -73,8 +73,7 @@ impl VpushConfig {
         let config = match path {
             None => Self::default(),
             Some(p) => {
-                let text = std::fs::read_to_string(p)
-                    .with_context(|| format!("cannot read config {}", p.display()))?;
+                let text = crate::pipeline::read_bounded(p, 1 << 20, "config")?;
                 toml::from_str(&text).with_context(|| format!("invalid config {}", p.display()))?
             }
         };

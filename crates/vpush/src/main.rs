@@ -2,6 +2,7 @@
 
 mod commands;
 mod config;
+mod output;
 mod pipeline;
 
 use clap::{Parser, Subcommand};

@@ -36,10 +36,17 @@ pub fn prepare_scene(
             (scene, "sampled".to_string())
         }
         Some(path) => {
-            let text = std::fs::read_to_string(path)
-                .with_context(|| format!("cannot read scene {}", path.display()))?;
+            let text = read_bounded(path, MAX_SCENE_FILE_BYTES, "scene")?;
             let mut scene = Scene::from_json(&text)
                 .with_context(|| format!("scene file {}", path.display()))?;
+            if !scene.shelf.same_as(&config.shelf) {
+                bail!(
+                    "scene file {}: its shelf ({:?}) is not the configured [shelf] ({:?}) that the map's region is set for; use a config with the scene's shelf",
+                    path.display(),
+                    scene.shelf,
+                    config.shelf
+                );
+            }
             if !scene.settled {
                 let report = settle(&mut scene, &config.physics)?;
                 if !report.dropped.is_empty() {
@@ -58,6 +65,23 @@ pub fn prepare_scene(
         source,
         prepare_ms: t0.elapsed().as_secs_f64() * 1e3,
     })
+}
+
+/// Largest scene file read: a shelf of 200 objects is a few tens of kilobytes.
+const MAX_SCENE_FILE_BYTES: u64 = 16 << 20;
+
+/// Reads a text file of at most `max_bytes` (a larger one is refused before it is read into memory).
+pub fn read_bounded(path: &Path, max_bytes: u64, what: &str) -> Result<String> {
+    let bytes = std::fs::metadata(path)
+        .with_context(|| format!("cannot read {what} {}", path.display()))?
+        .len();
+    if bytes > max_bytes {
+        bail!(
+            "{what} {} has {bytes} bytes, more than the {max_bytes} a {what} file may have",
+            path.display()
+        );
+    }
+    std::fs::read_to_string(path).with_context(|| format!("cannot read {what} {}", path.display()))
 }
 
 /// One initial view: how the arm got there, and what it saw.

@@ -9,12 +9,15 @@
 use std::io::{Read, Write};
 
 use serde::{Deserialize, Serialize};
-use vpush_map::{read_framed_header, read_record_start, write_framed_header, MapError};
+use vpush_map::{
+    check_record_crc, check_record_seed, read_framed_header, read_record_start, write_checked_record,
+    write_framed_header, MapError,
+};
 
 use crate::{PlanError, PushMap, PushMapConfig, PushMeasurement, PUSH_MAP_CHANNELS};
 
 /// The file's magic bytes.
-pub const PUSH_DATASET_MAGIC: &[u8; 8] = b"VPPUSHS1";
+pub const PUSH_DATASET_MAGIC: &[u8; 8] = b"VPPUSHS2";
 
 /// Everything a reader needs, and where the data came from.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -42,7 +45,7 @@ impl PushDatasetHeader {
         git_rev: &str,
     ) -> Self {
         Self {
-            format: "vpush-pushes/1".into(),
+            format: "vpush-pushes/2".into(),
             push_map,
             channels: PUSH_MAP_CHANNELS,
             seeds,
@@ -104,10 +107,11 @@ impl<W: Write> PushDatasetWriter<W> {
         let json =
             serde_json::to_vec(&sample.measurement).map_err(|e| data_error(e.to_string()))?;
         let len = u32::try_from(json.len()).map_err(|_| data_error("record too large".into()))?;
-        let io = |e: std::io::Error| data_error(e.to_string());
-        self.out.write_all(&len.to_le_bytes()).map_err(io)?;
-        self.out.write_all(&json).map_err(io)?;
-        self.out.write_all(&bytes).map_err(io)?;
+        let mut record = Vec::with_capacity(4 + json.len() + bytes.len());
+        record.extend_from_slice(&len.to_le_bytes());
+        record.extend_from_slice(&json);
+        record.extend_from_slice(&bytes);
+        write_checked_record(&mut self.out, &record).map_err(map_error)?;
         self.records += 1;
         Ok(())
     }
@@ -161,15 +165,18 @@ impl<R: Read> PushDatasetReader<R> {
             )));
         }
         let truncated = |_| data_error("truncated record".into());
-        let mut json = vec![0u8; len];
-        self.input.read_exact(&mut json).map_err(truncated)?;
+        let map_bytes = self.header.map_bytes();
+        let mut record = vec![0u8; 4 + len + map_bytes];
+        record[..4].copy_from_slice(&(len as u32).to_le_bytes());
+        self.input.read_exact(&mut record[4..]).map_err(truncated)?;
+        check_record_crc(&mut self.input, &record, "push dataset").map_err(map_error)?;
+        let (json, bytes) = record[4..].split_at(len);
         let measurement: PushMeasurement =
-            serde_json::from_slice(&json).map_err(|e| data_error(format!("record: {e}")))?;
-        let mut bytes = vec![0u8; self.header.map_bytes()];
-        self.input.read_exact(&mut bytes).map_err(truncated)?;
+            serde_json::from_slice(json).map_err(|e| data_error(format!("record: {e}")))?;
+        check_record_seed(measurement.seed, self.header.seeds, "push dataset").map_err(map_error)?;
         Ok(Some(PushSample {
             measurement,
-            push_map: PushMap::from_bytes(self.header.push_map.size, &bytes)?,
+            push_map: PushMap::from_bytes(self.header.push_map.size, bytes)?,
         }))
     }
 

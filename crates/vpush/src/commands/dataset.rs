@@ -2,7 +2,6 @@
 //! seed range, in the compact `vpush-maps/1` format. `vpush dataset pushes`: every push proposal of a scene
 //! simulated after viewpoint planning and measured, in the `vpush-pushes/1` format.
 
-use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
@@ -11,6 +10,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde_json::json;
+use vpush_core::{AtomicFile, OutputLock, SeedRange};
 use vpush_map::{DatasetHeader, DatasetWriter, MapSnapshot, OccupancyHeightMap};
 use vpush_plan::{
     make_planner, measure_scene_pushes, plan_next, sample_candidates, ArmInScene,
@@ -86,46 +86,65 @@ pub struct MapsArgs {
     pub out: PathBuf,
 }
 
-/// The seed range `[start, end)` of shard `index` of `count` over `episodes` seeds from `seed_start`.
-pub fn shard_range(seed_start: u64, episodes: u64, index: u64, count: u64) -> [u64; 2] {
-    let lo = seed_start + episodes * index / count;
-    let hi = seed_start + episodes * (index + 1) / count;
-    [lo, hi]
+/// Most seeds one shard takes (a map dataset records about 2.5 MB per episode).
+const MAX_SHARD_SEEDS: u64 = 10_000_000;
+
+/// The seeds of shard `index` of `count` over `total` seeds from `seed_start`, with checked arithmetic.
+pub fn shard_seeds(seed_start: u64, total: u64, index: u64, count: u64) -> Result<SeedRange> {
+    let all = SeedRange::new(seed_start, total)?;
+    let shard = all
+        .shard(index, count)?
+        .with_context(|| format!("shard {index}/{count} of {total} seeds is empty"))?;
+    if shard.count() > MAX_SHARD_SEEDS {
+        bail!(
+            "shard {index}/{count} has {} seeds, more than the {MAX_SHARD_SEEDS} one shard takes; use more shards",
+            shard.count()
+        );
+    }
+    Ok(shard)
 }
 
 fn parse_shard(text: &str) -> Result<(u64, u64)> {
     let (i, n) = text
         .split_once('/')
         .with_context(|| format!("--shard '{text}' is not i/n"))?;
-    let (i, n): (u64, u64) = (i.trim().parse()?, n.trim().parse()?);
+    let (i, n): (u64, u64) = (
+        i.trim().parse().with_context(|| format!("--shard '{text}': i is not a number"))?,
+        n.trim().parse().with_context(|| format!("--shard '{text}': n is not a number"))?,
+    );
     if n == 0 || i >= n {
         bail!("--shard {i}/{n}: need 0 <= i < n");
     }
     Ok((i, n))
 }
 
-/// Opens the shard file `OUT/{stem}-i-of-n.{ext}` as `.partial`, renamed into place only once it is complete
-/// (a killed run never leaves a file that looks whole): the final path, the partial path and the writer.
-fn create_shard(
-    out: &Path,
-    stem: &str,
-    index: u64,
-    count: u64,
-    ext: &str,
-) -> Result<(PathBuf, PathBuf, BufWriter<std::fs::File>)> {
-    std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
-    let path = out.join(format!("{stem}-{index:03}-of-{count:03}.{ext}"));
-    let partial = path.with_extension("partial");
-    let file = std::fs::File::create(&partial)
-        .with_context(|| format!("cannot create {}", partial.display()))?;
-    Ok((path, partial, BufWriter::new(file)))
+/// A shard file being written: claimed by a lock beside it (a second run on the same shard fails at once),
+/// written under a unique temporary name and moved into place only once complete.
+struct ShardFile {
+    path: PathBuf,
+    file: AtomicFile,
+    _claim: OutputLock,
 }
 
-/// Renames a complete shard into place and prints its summary (with the file, its size and the git revision).
-fn finish_shard(partial: &Path, path: &Path, mut summary: serde_json::Value) -> Result<()> {
-    std::fs::rename(partial, path).with_context(|| format!("cannot write {}", path.display()))?;
+/// Opens the shard file `OUT/{stem}-i-of-n.{ext}`.
+fn create_shard(out: &Path, stem: &str, index: u64, count: u64, ext: &str) -> Result<ShardFile> {
+    std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
+    let path = out.join(format!("{stem}-{index:03}-of-{count:03}.{ext}"));
+    let claim = OutputLock::beside(&path)?;
+    let file = AtomicFile::create(&path)?;
+    Ok(ShardFile {
+        path,
+        file,
+        _claim: claim,
+    })
+}
+
+/// Moves a complete shard into place and prints its summary (with the file, its size and the git revision).
+fn finish_shard(shard: ShardFile, mut summary: serde_json::Value) -> Result<()> {
+    let path = shard.path.clone();
+    shard.file.commit()?;
     summary["file"] = json!(path.display().to_string());
-    summary["bytes"] = json!(std::fs::metadata(path).map(|m| m.len()).unwrap_or(0));
+    summary["bytes"] = json!(std::fs::metadata(&path).map(|m| m.len()).unwrap_or(0));
     summary["git_rev"] = json!(GIT_REV);
     println!("{}", serde_json::to_string_pretty(&summary)?);
     Ok(())
@@ -143,13 +162,14 @@ fn run_pushes(args: &PushesArgs) -> Result<()> {
     let config = VpushConfig::load(args.config.as_deref())?;
     let (index, count) = parse_shard(&args.shard)?;
     make_planner(&args.planner, &config.eval.gain)?;
-    let seeds = shard_range(args.seed_start, args.scenes, index, count);
+    let range = shard_seeds(args.seed_start, args.scenes, index, count)?;
+    let seeds = range.half_open();
     let source = json!({"planner": args.planner, "shard": [index, count], "scenes": args.scenes, "config": config});
     let header = PushDatasetHeader::new(config.push.push_map.clone(), seeds, source, GIT_REV);
-    let (path, partial, file) = create_shard(&args.out, "pushes", index, count, "vppush")?;
-    let mut writer = PushDatasetWriter::new(file, header)?;
+    let mut shard = create_shard(&args.out, "pushes", index, count, "vppush")?;
+    let mut writer = PushDatasetWriter::new(&mut shard.file, header)?;
     let t0 = std::time::Instant::now();
-    let all: Vec<u64> = (seeds[0]..seeds[1]).collect();
+    let all: Vec<u64> = range.to_vec();
     let bar = progress_bar(
         all.len() as u64,
         "{elapsed_precise} [{bar:40}] {pos}/{len} scenes, eta {eta}",
@@ -186,8 +206,7 @@ fn run_pushes(args: &PushesArgs) -> Result<()> {
     bar.finish_and_clear();
     let records = writer.finish()?;
     finish_shard(
-        &partial,
-        &path,
+        shard,
         json!({
             "seeds": seeds,
             "records": records,
@@ -208,24 +227,25 @@ fn run_maps(args: &MapsArgs) -> Result<()> {
     for name in args.planners.iter().filter(|n| n.as_str() != "random") {
         make_planner(name, &config.eval.gain)?;
     }
-    let seeds = shard_range(args.seed_start, args.episodes, index, count);
+    let range = shard_seeds(args.seed_start, args.episodes, index, count)?;
+    let seeds = range.half_open();
     let mut env_config = config.env.clone();
     env_config.termination.min_steps = usize::MAX;
     env_config.termination.max_steps = args.steps.max(1);
     let map_for_header = OccupancyHeightMap::new(config.map.clone())?;
     let source = json!({"planners": args.planners, "steps": args.steps, "shard": [index, count], "episodes": args.episodes, "config": config});
     let header = DatasetHeader::for_region(&map_for_header, seeds, source, GIT_REV);
-    let (path, partial, file) = create_shard(&args.out, "maps", index, count, "vpmaps")?;
-    let mut writer = DatasetWriter::new(file, header)?;
+    let mut shard = create_shard(&args.out, "maps", index, count, "vpmaps")?;
+    let mut writer = DatasetWriter::new(&mut shard.file, header)?;
     let t0 = std::time::Instant::now();
-    let all: Vec<u64> = (seeds[0]..seeds[1]).collect();
+    let all: Vec<u64> = range.to_vec();
     // Episodes in parallel, written in seed order, a batch at a time to bound memory.
     for batch in all.chunks(8) {
         let episodes = batch
             .par_iter()
             .map(|&seed| -> Result<Vec<MapSnapshot>> {
                 let planner =
-                    &args.planners[((seed - args.seed_start) as usize) % args.planners.len()];
+                    &args.planners[((seed - args.seed_start) % args.planners.len() as u64) as usize];
                 record_episode(&config, &env_config, seed, planner, args.steps)
             })
             .collect::<Result<Vec<_>>>()?;
@@ -235,8 +255,7 @@ fn run_maps(args: &MapsArgs) -> Result<()> {
     }
     let records = writer.finish()?;
     finish_shard(
-        &partial,
-        &path,
+        shard,
         json!({
             "seeds": seeds,
             "records": records,
@@ -308,10 +327,16 @@ mod tests {
     fn shards_cover_the_seed_range_once() {
         let mut covered = Vec::new();
         for i in 0..7 {
-            let [lo, hi] = shard_range(100, 50, i, 7);
-            covered.extend(lo..hi);
+            covered.extend(shard_seeds(100, 50, i, 7).expect("shard").iter());
         }
-        assert_eq!(covered, (100..150).collect::<Vec<_>>());
+        assert_eq!(covered, (100..150).collect::<Vec<u64>>());
+    }
+
+    #[test]
+    fn shard_ranges_that_pass_the_largest_seed_are_refused() {
+        assert!(shard_seeds(u64::MAX, 2, 0, 1).is_err());
+        assert!(shard_seeds(u64::MAX, 1, 0, 1).is_ok());
+        assert!(shard_seeds(0, 2, 0, 5).is_err(), "an empty shard is an error");
         assert!(parse_shard("3/2").is_err());
         assert!(parse_shard("1/0").is_err());
         assert_eq!(parse_shard("1/4").expect("valid"), (1, 4));

@@ -12,7 +12,11 @@ use vpush_map::Canvas;
 use vpush_plan::{evaluate, make_planner, EvalReport, EvalSetup, PlanError, ViewpointPlanner};
 use vpush_sim::sample_scene;
 
-use crate::commands::map::write_atomically;
+use crate::output::{claim_output, write_atomically};
+use vpush_core::SeedRange;
+
+/// Most scenes one evaluation takes: every episode of every planner is kept in memory and in `eval.json`.
+pub const MAX_EVAL_SCENES: u64 = 1_000_000;
 use crate::config::VpushConfig;
 use crate::GIT_REV;
 
@@ -77,7 +81,7 @@ pub fn run(args: &EvalArgs) -> Result<()> {
         config.eval.views = views;
     }
     config.validate()?;
-    if args.scenes == 0 || args.planners.is_empty() {
+    if args.planners.is_empty() {
         bail!("need at least one scene and one planner");
     }
     match args.pipeline.as_str() {
@@ -85,7 +89,8 @@ pub fn run(args: &EvalArgs) -> Result<()> {
         "push" => return crate::commands::push_eval::run(args, &config),
         other => bail!("--pipeline {other}: expected views or push"),
     }
-    let seeds: Vec<u64> = (args.seed_start..args.seed_start + args.scenes).collect();
+    let _claim = claim_output(&args.out)?;
+    let seeds = SeedRange::bounded(args.seed_start, args.scenes, MAX_EVAL_SCENES, "scenes")?.to_vec();
     let bar = ProgressBar::new(args.scenes);
     bar.set_style(
         ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {pos}/{len} scenes, eta {eta}")
@@ -135,8 +140,6 @@ pub fn run(args: &EvalArgs) -> Result<()> {
     let wall_s = t0.elapsed().as_secs_f64();
     bar.finish_and_clear();
 
-    std::fs::create_dir_all(&args.out)
-        .with_context(|| format!("cannot create {}", args.out.display()))?;
     let file = EvalFile {
         git_rev: GIT_REV,
         config: &config,

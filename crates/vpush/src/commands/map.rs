@@ -1,9 +1,9 @@
 //! `vpush map`: the main job. A scene mapped from the 3P views; pictures, depth images and a report.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::Instant;
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use clap::Args;
 use serde::Serialize;
 use vpush_arm::Joints;
@@ -12,6 +12,7 @@ use vpush_plan::MoveOutcome;
 use vpush_sim::ViewRecord;
 
 use crate::config::VpushConfig;
+use crate::output::{claim_output, write_atomically};
 use crate::pipeline::{prepare_scene, run_three_p, ThreePRun};
 use crate::GIT_REV;
 
@@ -92,6 +93,7 @@ pub fn run(args: &MapArgs) -> Result<()> {
         print!("{}", config.to_toml()?);
         return Ok(());
     }
+    let _claim = claim_output(&args.out)?;
     let t0 = Instant::now();
     let prepared = prepare_scene(&config, args.seed, args.scene.as_deref())?;
     let run = run_three_p(&config, &prepared.scene, args.seed)?;
@@ -112,8 +114,6 @@ pub fn run(args: &MapArgs) -> Result<()> {
         total_ms,
     };
 
-    std::fs::create_dir_all(&args.out)
-        .with_context(|| format!("cannot create {}", args.out.display()))?;
     let out = |name: &str| args.out.join(name);
     export::occupancy_picture(map).save_png(&out("occupancy.png"))?;
     export::height_picture(map, 0.25).save_png(&out("height.png"))?;
@@ -160,13 +160,5 @@ pub fn run(args: &MapArgs) -> Result<()> {
         total_ms
     );
     println!("wrote {}: occupancy.png, height.png, labels.png, depth_*.png, scene.json, config.toml, report.json", args.out.display());
-    Ok(())
-}
-
-/// Writes a text file through a temporary name, so a crash never leaves half a report.
-pub fn write_atomically(path: &Path, text: &str) -> Result<()> {
-    let tmp = path.with_extension("partial");
-    std::fs::write(&tmp, text).with_context(|| format!("cannot write {}", tmp.display()))?;
-    std::fs::rename(&tmp, path).with_context(|| format!("cannot write {}", path.display()))?;
     Ok(())
 }

@@ -13,7 +13,9 @@ use vpush_plan::{
 };
 
 use crate::commands::eval::EvalArgs;
-use crate::commands::map::write_atomically;
+use crate::commands::eval::MAX_EVAL_SCENES;
+use crate::output::{claim_output, write_atomically};
+use vpush_core::SeedRange;
 use crate::commands::train::progress_bar;
 use crate::config::VpushConfig;
 use crate::GIT_REV;
@@ -34,6 +36,8 @@ pub fn run(args: &EvalArgs, config: &VpushConfig) -> Result<()> {
     if args.pushers.is_empty() || args.push_length_cm.is_empty() {
         bail!("need at least one push scorer and one push length");
     }
+    let seeds = SeedRange::bounded(args.seed_start, args.scenes, MAX_EVAL_SCENES, "scenes")?.to_vec();
+    let _claim = claim_output(&args.out)?;
     for name in &args.pushers {
         if name != "random" && name != "learned" {
             bail!("unknown push scorer '{name}'; known: random, learned");
@@ -50,8 +54,8 @@ pub fn run(args: &EvalArgs, config: &VpushConfig) -> Result<()> {
         None
     };
     let lengths_m: Vec<f32> = args.push_length_cm.iter().map(|c| c / 100.0).collect();
-    if lengths_m.iter().any(|l| !(l.is_finite() && *l > 0.0)) {
-        bail!("push lengths must be positive: {:?}", args.push_length_cm);
+    for length_cm in &args.push_length_cm {
+        vpush_core::setting::check_positive("--push-length-cm", *length_cm, 100.0)?;
     }
     let learned = if args.planner.starts_with("learned") {
         Some(
@@ -97,14 +101,11 @@ pub fn run(args: &EvalArgs, config: &VpushConfig) -> Result<()> {
         physics: config.physics.clone(),
         on_scene_done: &on_scene_done,
     };
-    let seeds: Vec<u64> = (args.seed_start..args.seed_start + args.scenes).collect();
     let names: Vec<&str> = args.pushers.iter().map(String::as_str).collect();
     let t0 = std::time::Instant::now();
     let report = evaluate_pushes(&setup, &args.planner, &names, &lengths_m, &seeds)?;
     let wall_s = t0.elapsed().as_secs_f64();
     bar.finish_and_clear();
-    std::fs::create_dir_all(&args.out)
-        .with_context(|| format!("cannot create {}", args.out.display()))?;
     let file = PushEvalFile {
         git_rev: GIT_REV,
         config,

@@ -70,7 +70,7 @@ pub fn run(args: &SurveyArgs) -> Result<()> {
             .map(|r| parse_resolution(r))
             .collect::<Result<_>>()?
     };
-    let seeds: Vec<u64> = (args.seed_start..args.seed_start + args.scenes).collect();
+    let seeds = vpush_core::SeedRange::bounded(args.seed_start, args.scenes, 1_000_000, "scenes")?.to_vec();
     // Scene-major, so each scene is sampled once for all resolutions.
     let per_scene: Vec<Vec<f64>> = seeds
         .par_iter()

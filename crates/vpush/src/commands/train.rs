@@ -10,7 +10,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use serde_json::json;
 use vpush_learn::{load_map_inputs, reconstruction_png, VaeConfig, VaeTrainer};
 
-use crate::commands::map::write_atomically;
+use crate::output::write_atomically;
 use crate::GIT_REV;
 
 /// `vpush train ...`.
@@ -112,8 +112,7 @@ fn run_vae(args: &VaeArgs) -> Result<()> {
         files.len(),
         t0.elapsed().as_secs_f64()
     );
-    std::fs::create_dir_all(&args.out)
-        .with_context(|| format!("cannot create {}", args.out.display()))?;
+    let _claim = crate::output::claim_output(&args.out)?;
     let mut config = VaeConfig::default();
     if let Some(epochs) = args.epochs {
         config.epochs = epochs;

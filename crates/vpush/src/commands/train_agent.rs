@@ -8,7 +8,9 @@ use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
 use clap::Args;
+use serde::{Deserialize, Serialize};
 use serde_json::json;
+use vpush_core::generation::{self, GenerationWriter};
 use vpush_learn::{
     AgentTrainer, EpisodeSummary, LearnedManifest, UpdateStats, Vae, VaeEncoder, ACTOR_FILE,
     MANIFEST_FILE, VAE_FILE,
@@ -16,7 +18,7 @@ use vpush_learn::{
 use vpush_map::Canvas;
 use vpush_plan::ViewEnv;
 
-use crate::commands::map::write_atomically;
+use crate::output::{claim_output, write_atomically};
 use crate::commands::train::{load_vae, progress_bar, say};
 use crate::config::VpushConfig;
 use crate::GIT_REV;
@@ -56,15 +58,32 @@ pub struct AgentArgs {
 
 const LOG_HEADER: &str = "env_steps,updates,wall_s,env_steps_per_s,updates_per_s,episodes,mean_return,mean_entropy_reduction_pct,mean_final_entropy,mean_episode_steps,collisions_per_episode,critic_loss,actor_loss,entropy_coef\n";
 
-/// What a log row averages over.
-#[derive(Default)]
+/// What a log row averages over. Saved with every checkpoint generation, so that the first row after a
+/// resume averages the same steps as in an uninterrupted run.
+#[derive(Default, Serialize, Deserialize)]
 struct Window {
     episodes: Vec<EpisodeSummary>,
     updates: Vec<UpdateStats>,
+    /// Whether the window has begun (its start counts are set).
+    open: bool,
+    /// Wall time of the window before this process took it over, seconds.
+    elapsed_before_s: f64,
+    #[serde(skip)]
     started: Option<Instant>,
     updates_at_start: u64,
     env_steps_at_start: u64,
 }
+
+impl Window {
+    fn elapsed_s(&self) -> f64 {
+        self.elapsed_before_s + self.started.map_or(0.0, |t| t.elapsed().as_secs_f64())
+    }
+}
+
+/// The files of a checkpoint generation besides the trainer's own.
+const GENERATION_LOG: &str = "log.csv";
+const GENERATION_WINDOW: &str = "window.json";
+const GENERATION_RUN: &str = "run.json";
 
 fn mean(values: impl Iterator<Item = f64>) -> f64 {
     let (mut sum, mut n) = (0.0, 0usize);
@@ -113,53 +132,20 @@ pub fn run(args: &AgentArgs) -> Result<()> {
     if args.checkpoint_every == 0 || args.log_every == 0 {
         bail!("--checkpoint-every and --log-every must be positive");
     }
+    let _claim = claim_output(&args.out)?;
     let vae = Arc::new(load_vae(&args.vae)?);
     let checkpoint = args.out.join("checkpoint");
     let log_path = args.out.join("log.csv");
-    std::fs::create_dir_all(&args.out)
-        .with_context(|| format!("cannot create {}", args.out.display()))?;
     let t0 = Instant::now();
-    let (mut trainer, mut log, wall_before) = if args.resume {
-        let saved: serde_json::Value = serde_json::from_str(
-            &std::fs::read_to_string(args.out.join("run.json"))
-                .context("resuming needs OUT/run.json from the interrupted run")?,
-        )?;
-        let config_saved: VpushConfig = serde_json::from_value(saved["config"].clone())
-            .context("run.json holds no valid config")?;
-        if config_saved.train.steps != config.train.steps {
-            eprintln!(
-                "continuing to {} steps (the interrupted run aimed at {})",
-                config.train.steps, config_saved.train.steps
-            );
-        }
-        let steps = config.train.steps;
-        config = config_saved;
-        config.train.steps = steps;
-        let mut trainer =
-            AgentTrainer::resume(&checkpoint, make_envs(&config, &vae, config.train.workers)?)?;
-        trainer.set_total_steps(config.train.steps);
-        let text = std::fs::read_to_string(&log_path).unwrap_or_else(|_| LOG_HEADER.into());
-        // Keep the rows up to the checkpoint; later ones are rewritten by the continued run.
-        let mut kept = String::new();
-        for (i, line) in text.lines().enumerate() {
-            let steps: u64 = line
-                .split(',')
-                .next()
-                .and_then(|v| v.parse().ok())
-                .unwrap_or(0);
-            if i == 0 || steps <= trainer.env_steps() {
-                kept.push_str(line);
-                kept.push('\n');
-            }
-        }
-        let wall_before = saved["wall_s_at_checkpoint"].as_f64().unwrap_or(0.0);
-        eprintln!("resumed at {} environment steps", trainer.env_steps());
-        (trainer, kept, wall_before)
+    let (mut trainer, mut log, mut window, wall_before) = if args.resume {
+        let resumed = resume(&checkpoint, &mut config, &vae)?;
+        (resumed.trainer, resumed.log, resumed.window, resumed.wall_s)
     } else {
         let envs = make_envs(&config, &vae, config.train.workers)?;
         (
             AgentTrainer::new(config.train.clone(), envs)?,
             LOG_HEADER.to_string(),
+            Window::default(),
             0.0,
         )
     };
@@ -179,12 +165,15 @@ pub fn run(args: &AgentArgs) -> Result<()> {
         "{elapsed_precise} [{bar:30}] {pos}/{len} steps, {per_sec}, eta {eta} {msg}",
     );
     bar.set_position(trainer.env_steps());
-    let mut window = Window::default();
+    if window.open {
+        window.started = Some(Instant::now());
+    }
     let mut next_log = (trainer.env_steps() / args.log_every + 1) * args.log_every;
     let mut next_checkpoint =
         (trainer.env_steps() / args.checkpoint_every + 1) * args.checkpoint_every;
     while !trainer.finished() {
-        if window.started.is_none() {
+        if !window.open {
+            window.open = true;
             window.started = Some(Instant::now());
             window.updates_at_start = trainer.agent().updates();
             window.env_steps_at_start = trainer.env_steps();
@@ -193,7 +182,7 @@ pub fn run(args: &AgentArgs) -> Result<()> {
         window.episodes.extend(report.episodes);
         window.updates.extend(report.updates);
         bar.set_position(trainer.env_steps());
-        if trainer.env_steps() >= next_log || trainer.finished() {
+        if trainer.env_steps() >= next_log {
             let row = log_row(&trainer, &window, wall_before + t0.elapsed().as_secs_f64());
             bar.set_message(row.1.clone());
             log.push_str(&row.0);
@@ -202,13 +191,27 @@ pub fn run(args: &AgentArgs) -> Result<()> {
         }
         if trainer.env_steps() >= next_checkpoint || trainer.finished() {
             let wall = wall_before + t0.elapsed().as_secs_f64();
-            trainer.save_checkpoint(&checkpoint)?;
-            write_atomically(&log_path, &log)?;
+            let run = serde_json::to_string_pretty(&run_json(wall, trainer.env_steps()))?;
+            let generation = GenerationWriter::begin(&checkpoint, trainer.env_steps())?;
+            trainer.save_checkpoint(generation.dir())?;
+            write_atomically(&generation.dir().join(GENERATION_LOG), &log)?;
+            let mut saved_window = serde_json::to_value(&window)?;
+            saved_window["elapsed_before_s"] = window.elapsed_s().into();
             write_atomically(
-                &args.out.join("run.json"),
-                &serde_json::to_string_pretty(&run_json(wall, trainer.env_steps()))?,
+                &generation.dir().join(GENERATION_WINDOW),
+                &saved_window.to_string(),
             )?;
-            curves_png(&log)?.save_png(&args.out.join("curves.png"))?;
+            write_atomically(&generation.dir().join(GENERATION_RUN), &run)?;
+            generation.commit()?;
+            // What the user sees also has the unfinished window's row when the run ends off the log grid;
+            // the generation keeps the window open, so a continued run logs exactly what one run would.
+            let mut shown = log.clone();
+            if trainer.finished() && window.open && trainer.env_steps() > window.env_steps_at_start {
+                shown.push_str(&log_row(&trainer, &window, wall).0);
+            }
+            write_atomically(&log_path, &shown)?;
+            write_atomically(&args.out.join("run.json"), &run)?;
+            curves_png(&shown)?.save_png(&args.out.join("curves.png"))?;
             say(
                 &bar,
                 format!(
@@ -248,9 +251,7 @@ pub fn run(args: &AgentArgs) -> Result<()> {
 }
 
 fn log_row(trainer: &AgentTrainer, window: &Window, wall_s: f64) -> (String, String) {
-    let elapsed = window
-        .started
-        .map_or(f64::NAN, |t| t.elapsed().as_secs_f64());
+    let elapsed = window.elapsed_s();
     let updates = trainer.agent().updates() - window.updates_at_start;
     let env_steps = trainer.env_steps() - window.env_steps_at_start;
     let e = &window.episodes;
@@ -281,6 +282,63 @@ fn log_row(trainer: &AgentTrainer, window: &Window, wall_s: f64) -> (String, Str
         updates as f64 / elapsed
     );
     (row, message)
+}
+
+/// A run continued from its newest complete checkpoint generation.
+struct Resumed {
+    trainer: AgentTrainer,
+    log: String,
+    window: Window,
+    wall_s: f64,
+}
+
+/// Finds the newest complete generation in `checkpoint` (saying which newer ones were skipped and why) and
+/// restores the trainer, the log and the open log window from it; `config` becomes the saved run's, with the
+/// requested total steps.
+fn resume(checkpoint: &Path, config: &mut VpushConfig, vae: &Arc<Vae>) -> Result<Resumed> {
+    let (generation, skipped) = generation::latest_complete(checkpoint)?;
+    for note in &skipped {
+        eprintln!("skipping checkpoint generation {note}");
+    }
+    let Some(generation) = generation else {
+        bail!(
+            "no complete checkpoint generation in {}{}; start without --resume",
+            checkpoint.display(),
+            if skipped.is_empty() { "" } else { " (see the skipped ones above)" }
+        );
+    };
+    let dir = &generation.dir;
+    let saved: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join(GENERATION_RUN))?)
+            .with_context(|| format!("{}: malformed {GENERATION_RUN}", dir.display()))?;
+    let config_saved: VpushConfig = serde_json::from_value(saved["config"].clone())
+        .with_context(|| format!("{}: {GENERATION_RUN} holds no valid config", dir.display()))?;
+    config_saved.validate()?;
+    if config_saved.train.steps != config.train.steps {
+        eprintln!(
+            "continuing to {} steps (the interrupted run aimed at {})",
+            config.train.steps, config_saved.train.steps
+        );
+    }
+    let steps = config.train.steps;
+    *config = config_saved;
+    config.train.steps = steps;
+    let mut trainer = AgentTrainer::resume(dir, make_envs(config, vae, config.train.workers)?)?;
+    trainer.set_total_steps(config.train.steps);
+    let log = std::fs::read_to_string(dir.join(GENERATION_LOG))?;
+    let window: Window = serde_json::from_str(&std::fs::read_to_string(dir.join(GENERATION_WINDOW))?)
+        .with_context(|| format!("{}: malformed {GENERATION_WINDOW}", dir.display()))?;
+    eprintln!(
+        "resumed at {} environment steps from {}",
+        trainer.env_steps(),
+        dir.display()
+    );
+    Ok(Resumed {
+        trainer,
+        log,
+        window,
+        wall_s: saved["wall_s_at_checkpoint"].as_f64().unwrap_or(0.0),
+    })
 }
 
 /// Learning curves from the log: mean episode return and entropy reduction against environment steps.

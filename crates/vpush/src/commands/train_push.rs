@@ -13,7 +13,7 @@ use vpush_learn::{
     PUSH_MANIFEST_FILE, PUSH_NET_FILE,
 };
 
-use crate::commands::map::write_atomically;
+use crate::output::write_atomically;
 use crate::commands::train::{best_in_log, dataset_files, progress_bar, say};
 use crate::config::VpushConfig;
 use crate::GIT_REV;
@@ -60,8 +60,7 @@ pub fn run(args: &PushArgs) -> Result<()> {
         files.len(),
         t0.elapsed().as_secs_f64()
     );
-    std::fs::create_dir_all(&args.out)
-        .with_context(|| format!("cannot create {}", args.out.display()))?;
+    let _claim = crate::output::claim_output(&args.out)?;
     let checkpoint = args.out.join("checkpoint.safetensors");
     let log_path = args.out.join("push-log.csv");
     let mut trainer = PushTrainer::new(net_config.clone(), data.size, args.seed)?;
