@@ -37,7 +37,12 @@ impl MotionConfig {
     /// Checks every value: a positive edge length (zero would never reach anything), a budget that ends.
     pub fn validate(&self) -> Result<(), ArmError> {
         check_positive("env.motion.budget_ms", self.budget_ms, 60_000.0)?;
-        check("env.motion.step_rad", self.step_rad, 1e-3, 2.0 * std::f64::consts::PI)?;
+        check(
+            "env.motion.step_rad",
+            self.step_rad,
+            1e-3,
+            2.0 * std::f64::consts::PI,
+        )?;
         check("env.motion.shortcut_tries", self.shortcut_tries, 0, 100_000)?;
         Ok(())
     }

@@ -37,7 +37,11 @@ fn generation_dir(root: &Path, number: u64) -> PathBuf {
 }
 
 fn generation_number(path: &Path) -> Option<u64> {
-    path.file_name()?.to_str()?.strip_prefix("gen-")?.parse().ok()
+    path.file_name()?
+        .to_str()?
+        .strip_prefix("gen-")?
+        .parse()
+        .ok()
 }
 
 impl GenerationWriter {
@@ -129,8 +133,9 @@ fn prune(root: &Path, newest: u64) -> Result<(), CoreError> {
 /// manifest means an unfinished generation.
 pub fn verify(dir: &Path) -> Result<(), String> {
     let manifest_path = dir.join(MANIFEST);
-    let text = std::fs::read_to_string(&manifest_path)
-        .map_err(|_| "no manifest: the checkpoint was interrupted while it was written".to_string())?;
+    let text = std::fs::read_to_string(&manifest_path).map_err(|_| {
+        "no manifest: the checkpoint was interrupted while it was written".to_string()
+    })?;
     let entries = parse_manifest(&text).ok_or_else(|| "the manifest is malformed".to_string())?;
     if entries.is_empty() {
         return Err("the manifest names no files".into());
@@ -141,11 +146,15 @@ pub fn verify(dir: &Path) -> Result<(), String> {
             .map_err(|_| format!("{name} is missing"))?
             .len();
         if actual_bytes != bytes {
-            return Err(format!("{name} has {actual_bytes} bytes, the manifest says {bytes}"));
+            return Err(format!(
+                "{name} has {actual_bytes} bytes, the manifest says {bytes}"
+            ));
         }
         let actual_crc = crc32_of_file(&path).map_err(|e| e.to_string())?;
         if actual_crc != crc {
-            return Err(format!("{name} does not match its checksum: another generation's file or a damaged one"));
+            return Err(format!(
+                "{name} does not match its checksum: another generation's file or a damaged one"
+            ));
         }
     }
     Ok(())
@@ -240,7 +249,11 @@ mod tests {
         for n in [1, 2, 3, 4] {
             write_generation(&root, n, &[n as u8]);
         }
-        let numbers: Vec<u64> = generations(&root).expect("lists").iter().map(|g| g.0).collect();
+        let numbers: Vec<u64> = generations(&root)
+            .expect("lists")
+            .iter()
+            .map(|g| g.0)
+            .collect();
         assert_eq!(numbers, vec![4, 3]);
         let _ = std::fs::remove_dir_all(&root);
     }

@@ -14,8 +14,8 @@
 #![warn(missing_docs)]
 
 pub mod checksum;
-pub mod generation;
 mod error;
+pub mod generation;
 pub mod memory;
 pub mod output;
 pub mod seeds;

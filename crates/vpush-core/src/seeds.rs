@@ -17,7 +17,9 @@ impl SeedRange {
     /// `count` seeds from `start`; an empty range or one that passes `u64::MAX` is an error.
     pub fn new(start: u64, count: u64) -> Result<Self, CoreError> {
         if count == 0 {
-            return Err(CoreError::Seeds("the number of seeds must be at least 1".into()));
+            return Err(CoreError::Seeds(
+                "the number of seeds must be at least 1".into(),
+            ));
         }
         start.checked_add(count - 1).ok_or_else(|| {
             CoreError::Seeds(format!(
@@ -99,7 +101,10 @@ mod tests {
         assert!(SeedRange::new(u64::MAX, 1).is_ok());
         assert!(SeedRange::new(u64::MAX, 2).is_err());
         assert!(SeedRange::new(5, 0).is_err());
-        assert_eq!(SeedRange::new(u64::MAX, 1).map(|r| r.last()).ok(), Some(u64::MAX));
+        assert_eq!(
+            SeedRange::new(u64::MAX, 1).map(|r| r.last()).ok(),
+            Some(u64::MAX)
+        );
     }
 
     #[test]
@@ -113,7 +118,10 @@ mod tests {
         }
         assert_eq!(seen, range.to_vec());
         assert!(range.shard(3, 3).is_err());
-        assert_eq!(SeedRange::new(0, 2).expect("ok").shard(0, 5).expect("ok"), None);
+        assert_eq!(
+            SeedRange::new(0, 2).expect("ok").shard(0, 5).expect("ok"),
+            None
+        );
     }
 
     #[test]

@@ -110,7 +110,10 @@ mod tests {
     fn nan_infinity_and_out_of_range_values_are_refused_with_name_and_interval() {
         for bad in [f32::NAN, f32::INFINITY, f32::NEG_INFINITY, -1.0, 2.0] {
             let message = check("physics.friction", bad, 0.0, 1.5).expect_err("refused");
-            assert!(message.to_string().contains("physics.friction"), "{message}");
+            assert!(
+                message.to_string().contains("physics.friction"),
+                "{message}"
+            );
             assert!(message.to_string().contains("[0, 1.5]"), "{message}");
         }
         assert!(check("physics.friction", 0.5f32, 0.0, 1.5).is_ok());

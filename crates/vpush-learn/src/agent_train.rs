@@ -7,8 +7,8 @@
 //! and the actions of its unfinished episode; resuming replays those actions on the same scene, which restores
 //! the environment exactly, so a resumed run continues bit for bit.
 
-use vpush_core::setting::check;
 use std::path::Path;
+use vpush_core::setting::check;
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -66,10 +66,24 @@ impl AgentTrainConfig {
         self.tqc.validate()?;
         check("train.steps", self.steps, 1, 1_000_000_000)?;
         check("train.workers", self.workers, 1, 256)?;
-        check("train.learning_starts", self.learning_starts, 0, self.steps)?;
-        check("train.steps_per_update", self.steps_per_update, 1, 1_000_000)?;
+        check(
+            "train.learning_starts",
+            self.learning_starts,
+            0,
+            1_000_000_000,
+        )?;
+        check(
+            "train.steps_per_update",
+            self.steps_per_update,
+            1,
+            1_000_000,
+        )?;
         // Every episode's seed is scene_seed_start + k * workers + w: at most `steps` episodes in all.
-        if self.scene_seed_start.checked_add(self.steps.saturating_mul(self.workers as u64)).is_none() {
+        if self
+            .scene_seed_start
+            .checked_add(self.steps.saturating_mul(self.workers as u64))
+            .is_none()
+        {
             return Err(LearnError::InvalidConfig(format!(
                 "train.scene_seed_start = {} leaves no room for the {} steps' scene seeds below 2^64",
                 self.scene_seed_start, self.steps

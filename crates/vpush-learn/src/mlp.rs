@@ -27,7 +27,10 @@ impl Mlp {
     ) -> Result<Self, LearnError> {
         // Sizes come from configs and model manifests: bound them before allocating (a billion-unit layer
         // would abort the process, not fail).
-        if sizes.len() < 2 || sizes.len() > MAX_LAYERS + 1 || sizes.iter().any(|s| !(1..=MAX_WIDTH).contains(s)) {
+        if sizes.len() < 2
+            || sizes.len() > MAX_LAYERS + 1
+            || sizes.iter().any(|s| !(1..=MAX_WIDTH).contains(s))
+        {
             return Err(LearnError::InvalidConfig(format!(
                 "{prefix}: an MLP needs 2 to {} sizes, each in [1, {MAX_WIDTH}]: {sizes:?}",
                 MAX_LAYERS + 1

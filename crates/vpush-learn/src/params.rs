@@ -106,7 +106,10 @@ impl ParamSet {
             if let Some(bad) = flat.iter().position(|v| !v.is_finite()) {
                 return Err(LearnError::checkpoint(
                     path,
-                    format!("'{key}' holds {} at index {bad}: every weight must be finite", flat[bad]),
+                    format!(
+                        "'{key}' holds {} at index {bad}: every weight must be finite",
+                        flat[bad]
+                    ),
                 ));
             }
             var.set(&values)?;

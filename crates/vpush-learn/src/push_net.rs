@@ -5,8 +5,8 @@
 //! GPU). On 32 x 32 crops and 8 to 32 channels it scores a scene's 130 proposals within the 20 ms decision
 //! budget on a CPU; the channels are configurable.
 
-use vpush_core::setting::{check, check_each, check_positive};
 use std::path::Path;
+use vpush_core::setting::{check, check_each, check_positive};
 
 use candle_core::{Device, Tensor, Var, D};
 use rand::SeedableRng;

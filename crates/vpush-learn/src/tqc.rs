@@ -2,8 +2,8 @@
 //! target built from the pooled target quantiles with the largest dropped, the quantile Huber loss (its gradient
 //! written by hand, see [`crate::quantile`]), automatic entropy tuning and Polyak-averaged targets.
 
-use vpush_core::setting::{check, check_each, check_positive};
 use std::path::Path;
+use vpush_core::setting::{check, check_each, check_positive};
 
 use candle_core::{Device, Tensor};
 use rand::SeedableRng;
@@ -68,13 +68,22 @@ impl TqcConfig {
         check_each("train.tqc.hidden", &self.hidden, 1, 4096)?;
         check("train.tqc.critics", self.critics, 1, 16)?;
         check("train.tqc.quantiles", self.quantiles, 1, 256)?;
-        check("train.tqc.dropped_per_critic", self.dropped_per_critic, 0, self.quantiles - 1)?;
+        check(
+            "train.tqc.dropped_per_critic",
+            self.dropped_per_critic,
+            0,
+            self.quantiles - 1,
+        )?;
         check("train.tqc.gamma", self.gamma, 0.0, 0.9999)?;
         check("train.tqc.tau", self.tau, 0.0, 1.0)?;
         check("train.tqc.batch", self.batch, 1, 16_384)?;
         check("train.tqc.buffer", self.buffer, 1, 10_000_000)?;
         check_positive("train.tqc.learning_rate", self.learning_rate, 1.0)?;
-        check_positive("train.tqc.initial_entropy_coef", self.initial_entropy_coef, 1e3)?;
+        check_positive(
+            "train.tqc.initial_entropy_coef",
+            self.initial_entropy_coef,
+            1e3,
+        )?;
         if let Some(target) = self.target_entropy {
             check("train.tqc.target_entropy", target, -1e3, 1e3)?;
         }

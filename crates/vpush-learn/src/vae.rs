@@ -4,8 +4,8 @@
 //! gives the latent mean and log-variance; the decoder mirrors it with transposed convolutions. The loss is the
 //! per-pixel binary cross-entropy (summed) plus beta times the KL divergence to N(0, I), averaged over the batch.
 
-use vpush_core::setting::{check, check_each, check_positive};
 use std::path::Path;
+use vpush_core::setting::{check, check_each, check_positive};
 
 use candle_core::{Device, Tensor, Var, D};
 use rand::SeedableRng;

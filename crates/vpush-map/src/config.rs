@@ -98,14 +98,14 @@ impl MapConfig {
     /// Checks every value; the map is only built from a configuration that passes.
     pub fn validate(&self) -> Result<(), MapError> {
         let c = self.cell_size_m;
-        check_positive("cell_size_m", c, 0.1)?;
+        check_positive("map.cell_size_m", c, 0.1)?;
         let (lim, lim_neg) = (MAX_COORDINATE_M, -MAX_COORDINATE_M);
         for (name, range) in [
-            ("x_range_m", self.x_range_m),
-            ("y_range_m", self.y_range_m),
-            ("z_range_m", self.z_range_m),
-            ("evaluation_x_m", self.evaluation_x_m),
-            ("evaluation_y_m", self.evaluation_y_m),
+            ("map.x_range_m", self.x_range_m),
+            ("map.y_range_m", self.y_range_m),
+            ("map.z_range_m", self.z_range_m),
+            ("map.evaluation_x_m", self.evaluation_x_m),
+            ("map.evaluation_y_m", self.evaluation_y_m),
         ] {
             check_interval(name, range, lim_neg, lim, false)?;
         }
@@ -130,16 +130,21 @@ impl MapConfig {
                 "the evaluation region must lie inside the map extent".into(),
             ));
         }
-        check("board_top_z_m", self.board_top_z_m, lim_neg, lim)?;
-        check("occupied_height_m", self.occupied_height_m, 0.0, 1.0)?;
-        check_positive("log_odds_hit", self.log_odds_hit, 20.0)?;
-        check("log_odds_miss", self.log_odds_miss, -20.0, -1e-6)?;
-        check("log_odds_min", self.log_odds_min, -50.0, -1e-6)?;
-        check_positive("log_odds_max", self.log_odds_max, 50.0)?;
-        check("tau_unknown", self.tau_unknown, 0.0, 0.4999)?;
-        check_positive("max_incidence_deg", self.max_incidence_deg, 90.0)?;
-        check_positive("max_neighbour_gap_m", self.max_neighbour_gap_m, 1.0)?;
-        check("min_unknown_region_cells", self.min_unknown_region_cells, 0, 20_000_000)?;
+        check("map.board_top_z_m", self.board_top_z_m, lim_neg, lim)?;
+        check("map.occupied_height_m", self.occupied_height_m, 0.0, 1.0)?;
+        check_positive("map.log_odds_hit", self.log_odds_hit, 20.0)?;
+        check("map.log_odds_miss", self.log_odds_miss, -20.0, -1e-6)?;
+        check("map.log_odds_min", self.log_odds_min, -50.0, -1e-6)?;
+        check_positive("map.log_odds_max", self.log_odds_max, 50.0)?;
+        check("map.tau_unknown", self.tau_unknown, 0.0, 0.4999)?;
+        check_positive("map.max_incidence_deg", self.max_incidence_deg, 90.0)?;
+        check_positive("map.max_neighbour_gap_m", self.max_neighbour_gap_m, 1.0)?;
+        check(
+            "map.min_unknown_region_cells",
+            self.min_unknown_region_cells,
+            0,
+            20_000_000,
+        )?;
         Ok(())
     }
 }

@@ -333,7 +333,9 @@ impl<R: Read> DatasetReader<R> {
             return Ok(None);
         }
         let truncated = |_| MapError::InvalidConfig("map dataset: truncated record".into());
-        self.input.read_exact(&mut record[10..]).map_err(truncated)?;
+        self.input
+            .read_exact(&mut record[10..])
+            .map_err(truncated)?;
         check_record_crc(&mut self.input, &record, "map dataset")?;
         let mut seed_bytes = [0u8; 8];
         seed_bytes.copy_from_slice(&record[..8]);

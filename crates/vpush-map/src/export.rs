@@ -241,7 +241,10 @@ pub fn save_depth_png_mm(image: &DepthImage, path: &Path) -> Result<(), MapError
 
 /// Encodes an image as PNG in memory, then writes it durably under a unique temporary name and renames it
 /// into place: a killed run never leaves a torn or empty picture under the final name.
-pub fn write_png_atomically<P, C>(image: &image::ImageBuffer<P, C>, path: &Path) -> Result<(), MapError>
+pub fn write_png_atomically<P, C>(
+    image: &image::ImageBuffer<P, C>,
+    path: &Path,
+) -> Result<(), MapError>
 where
     P: image::PixelWithColorType,
     [P::Subpixel]: image::EncodableLayout,

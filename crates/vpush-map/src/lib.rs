@@ -42,9 +42,9 @@ mod region;
 pub use canvas::{ramp, Canvas, Colour, TURBO, VIRIDIS};
 pub use config::{HeightUpdate, MapConfig};
 pub use dataset::{
-    check_record_crc, check_record_seed, read_framed_header, read_record_start, write_checked_record,
-    write_framed_header, DatasetHeader, DatasetReader,
-    DatasetWriter, MapSnapshot, DATASET_MAGIC,
+    check_record_crc, check_record_seed, read_framed_header, read_record_start,
+    write_checked_record, write_framed_header, DatasetHeader, DatasetReader, DatasetWriter,
+    MapSnapshot, DATASET_MAGIC,
 };
 pub use depth_image::{DepthImage, LABEL_NONE};
 pub use error::MapError;

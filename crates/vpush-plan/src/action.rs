@@ -1,7 +1,7 @@
 //! The 5D viewpoint action: normalised to [-1, 1], scaled to the tool-tip workspace.
 
-use vpush_core::setting::check_interval;
 use serde::{Deserialize, Serialize};
+use vpush_core::setting::check_interval;
 use vpush_sim::ToolTipPose;
 
 use crate::PlanError;
@@ -47,8 +47,20 @@ impl ActionSpace {
         check_interval("env.action_space.x_m", self.x_m, -2.0, 2.0, true)?;
         check_interval("env.action_space.y_m", self.y_m, -2.0, 2.0, true)?;
         check_interval("env.action_space.z_m", self.z_m, -2.0, 3.0, true)?;
-        check_interval("env.action_space.yaw_deg", self.yaw_deg, -180.0, 180.0, true)?;
-        check_interval("env.action_space.pitch_deg", self.pitch_deg, -90.0, 90.0, true)?;
+        check_interval(
+            "env.action_space.yaw_deg",
+            self.yaw_deg,
+            -180.0,
+            180.0,
+            true,
+        )?;
+        check_interval(
+            "env.action_space.pitch_deg",
+            self.pitch_deg,
+            -90.0,
+            90.0,
+            true,
+        )?;
         Ok(())
     }
 

@@ -1,8 +1,8 @@
 //! The gym-style viewpoint environment: `reset` maps a scene from 3P, `step` moves the camera to a 5D action,
 //! renders, integrates, and returns observation, reward, terminated, truncated and info.
 
-use vpush_core::setting::check;
 use std::collections::VecDeque;
+use vpush_core::setting::check;
 
 use glam::Vec3;
 use serde::{Deserialize, Serialize};

@@ -1,8 +1,8 @@
 //! The paired evaluation harness: every planner on the same scenes, from the same 3P map, with the same
 //! candidate views and the same number of views; entropy reduction relative to 3P, planning time, t-tests.
 
-use vpush_core::setting::check;
 use std::time::Instant;
+use vpush_core::setting::check;
 
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};

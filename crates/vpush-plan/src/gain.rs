@@ -1,10 +1,10 @@
 //! Predicted information gain of candidate views: rays from a candidate camera through the map's 2.5D column
 //! model, scored three ways. The shared engine of RSE and GMC.
 
-use vpush_core::setting::check;
 use glam::Vec3;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
+use vpush_core::setting::check;
 use vpush_map::{OccupancyHeightMap, RayEnd};
 use vpush_sim::{CameraConfig, ToolTipPose};
 
@@ -59,11 +59,36 @@ impl GainConfig {
     pub fn validate(&self) -> Result<(), PlanError> {
         check("eval.gain.rays_x", self.rays_x, 1, 1024)?;
         check("eval.gain.rays_y", self.rays_y, 1, 1024)?;
-        check("eval.gain.unknown_column_height_m", self.unknown_column_height_m, 0.0, 3.0)?;
-        check("eval.gain.hidden_surface_per_m", self.hidden_surface_per_m, 0.0, 1e4)?;
-        check("eval.gain.gmc_min_visibility", self.gmc_min_visibility, 0.0, 1.0)?;
-        check("eval.gain.coverage_block_cells", self.coverage_block_cells, 1, 1000)?;
-        check("eval.gain.max_footprint_cells", self.max_footprint_cells, 1.0, 1e6)?;
+        check(
+            "eval.gain.unknown_column_height_m",
+            self.unknown_column_height_m,
+            0.0,
+            3.0,
+        )?;
+        check(
+            "eval.gain.hidden_surface_per_m",
+            self.hidden_surface_per_m,
+            0.0,
+            1e4,
+        )?;
+        check(
+            "eval.gain.gmc_min_visibility",
+            self.gmc_min_visibility,
+            0.0,
+            1.0,
+        )?;
+        check(
+            "eval.gain.coverage_block_cells",
+            self.coverage_block_cells,
+            1,
+            1000,
+        )?;
+        check(
+            "eval.gain.max_footprint_cells",
+            self.max_footprint_cells,
+            1.0,
+            1e6,
+        )?;
         Ok(())
     }
 }
@@ -278,7 +303,8 @@ fn score_view_with(
                 let incidence_cos = direction.z.abs().max(0.05);
                 let d = end_distance;
                 let footprint = (rays.solid_angle_sr * d * d / incidence_cos / cell_area)
-                    .max(1.0).min(config.max_footprint_cells.max(1.0));
+                    .max(1.0)
+                    .min(config.max_footprint_cells.max(1.0));
                 score.revealed += state.vis * footprint;
                 if want_covered && state.vis > config.gmc_min_visibility {
                     let (row, col) = (end_cell / g.cols, end_cell % g.cols);

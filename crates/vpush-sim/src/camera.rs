@@ -1,7 +1,7 @@
 //! The wrist camera: tool-tip poses, the camera mounting, and the camera's configuration.
 
-use vpush_core::setting::{check, check_each, check_positive};
 use std::f32::consts::PI;
+use vpush_core::setting::{check, check_each, check_positive};
 
 use glam::{Affine3A, Quat, Vec3};
 use serde::{Deserialize, Serialize};
@@ -244,8 +244,8 @@ impl CameraConfig {
         check("camera.mount_back_m", self.mount_back_m, -1.0, 1.0)?;
         check("camera.cylinder_segments", self.cylinder_segments, 3, 1024)?;
         check("camera.gripper.parts", self.gripper.parts.len(), 0, 64)?;
-        for part in &self.gripper.parts {
-            let name = format!("camera.gripper.parts['{}']", part.name);
+        for (k, part) in self.gripper.parts.iter().enumerate() {
+            let name = format!("camera.gripper.parts[{k}]");
             check_each(&format!("{name}.centre_m"), &part.centre_m, -1.0, 1.0)?;
             for (i, v) in part.size_m.iter().enumerate() {
                 check_positive(&format!("{name}.size_m[{i}]"), *v, 1.0)?;
@@ -254,7 +254,12 @@ impl CameraConfig {
         let n = &self.noise;
         check("camera.noise.sigma_base_m", n.sigma_base_m, 0.0, 0.1)?;
         check("camera.noise.sigma_per_m2", n.sigma_per_m2, 0.0, 1.0)?;
-        check("camera.noise.dropout_probability", n.dropout_probability, 0.0, 1.0)?;
+        check(
+            "camera.noise.dropout_probability",
+            n.dropout_probability,
+            0.0,
+            1.0,
+        )?;
         self.intrinsics()?;
         Ok(())
     }

@@ -52,13 +52,21 @@ impl PushConfig {
     /// depth), a speed at which a push ends.
     pub fn validate(&self) -> Result<(), SimError> {
         for (i, v) in self.pusher_size_m.iter().enumerate() {
-            check_positive(&format!("push.pusher_size_m[{i}]"), *v, 0.5)?;
+            check_positive(&format!("push.pipeline.push.pusher_size_m[{i}]"), *v, 0.5)?;
         }
-        check("push.clearance_m", self.clearance_m, 0.0, 0.2)?;
-        check("push.approach_m", self.approach_m, 0.0, 0.5)?;
-        check("push.speed_mps", self.speed_mps, 1e-3, 5.0)?;
-        check_positive("push.moved_threshold_m", self.moved_threshold_m, 1.0)?;
-        check_positive("push.stall_penetration_m", self.stall_penetration_m, 0.1)?;
+        check("push.pipeline.push.clearance_m", self.clearance_m, 0.0, 0.2)?;
+        check("push.pipeline.push.approach_m", self.approach_m, 0.0, 0.5)?;
+        check("push.pipeline.push.speed_mps", self.speed_mps, 1e-3, 5.0)?;
+        check_positive(
+            "push.pipeline.push.moved_threshold_m",
+            self.moved_threshold_m,
+            1.0,
+        )?;
+        check_positive(
+            "push.pipeline.push.stall_penetration_m",
+            self.stall_penetration_m,
+            0.1,
+        )?;
         Ok(())
     }
 }

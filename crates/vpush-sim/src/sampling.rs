@@ -1,11 +1,11 @@
 //! Seeded sampling of cluttered shelf scenes: 8 to 10 catalogue objects, upright, random yaw, no overlap,
 //! settled by physics. The same seed gives the same scene, bit for bit.
 
-use vpush_core::setting::{check, check_interval};
 use glam::{Quat, Vec3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
+use vpush_core::setting::{check, check_interval};
 
 use crate::{
     dropped_objects, settle, CatalogueItem, PhysicsConfig, Scene, SceneObject, ShelfGeometry,

@@ -188,7 +188,12 @@ impl Scene {
             let q = object.orientation_xyzw;
             let norm = q.iter().map(|v| v * v).sum::<f32>().sqrt();
             let unit_quaternion = norm.is_finite() && norm > 0.5 && norm < 2.0;
-            if !(object.position_m.iter().all(|v| v.is_finite() && v.abs() <= 10.0) && unit_quaternion) {
+            if !(object
+                .position_m
+                .iter()
+                .all(|v| v.is_finite() && v.abs() <= 10.0)
+                && unit_quaternion)
+            {
                 return Err(SimError::InvalidScene(format!(
                     "{}: position must be finite, within 10 m of the origin, and orientation_xyzw a unit quaternion",
                     describe(i)

@@ -87,7 +87,12 @@ impl ShelfGeometry {
         let a = [self.interior_x_m, self.interior_y_m].concat();
         let b = [other.interior_x_m, other.interior_y_m].concat();
         let rest = |g: &ShelfGeometry| {
-            [g.board_top_z_m, g.clear_height_m, g.wall_thickness_m, g.board_thickness_m]
+            [
+                g.board_top_z_m,
+                g.clear_height_m,
+                g.wall_thickness_m,
+                g.board_thickness_m,
+            ]
         };
         a.iter()
             .chain(&rest(self))

@@ -98,15 +98,28 @@ impl VpushConfig {
         self.env.validate().context("in [env]")?;
         self.eval.validate().context("in [eval]")?;
         self.train.validate().context("in [train]")?;
-        self.push.pipeline.validate().context("in [push.pipeline]")?;
-        self.push.push_map.validate().context("in [push.push_map]")?;
+        self.push
+            .pipeline
+            .validate()
+            .context("in [push.pipeline]")?;
+        self.push
+            .push_map
+            .validate()
+            .context("in [push.push_map]")?;
         self.push.label.validate().context("in [push.label]")?;
         self.push.net.validate().context("in [push.net]")?;
         vpush_core::setting::check("three_p.views", self.three_p.views.len(), 1, 64)?;
         for (i, view) in self.three_p.views.iter().enumerate() {
-            let name = format!("three_p.views[{i}]");
-            vpush_core::setting::check_each(&name, &view.to_array(), -180.0, 180.0)?;
-            view.world_from_tool().with_context(|| name.clone())?;
+            let name = |field: &str| format!("three_p.views[{i}].{field}");
+            for (field, value, limit) in [
+                ("x_m", view.x_m, 3.0),
+                ("y_m", view.y_m, 3.0),
+                ("z_m", view.z_m, 3.0),
+                ("yaw_deg", view.yaw_deg, 180.0),
+                ("pitch_deg", view.pitch_deg, 180.0),
+            ] {
+                vpush_core::setting::check(&name(field), value, -limit, limit)?;
+            }
         }
         Ok(())
     }

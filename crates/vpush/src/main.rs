@@ -37,7 +37,21 @@ enum Command {
 }
 
 fn main() {
-    let cli = Cli::parse();
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        // Help and version are not errors; clap prints them as usual.
+        Err(e) if !e.use_stderr() => e.exit(),
+        Err(e) => {
+            // One line, like every other error: clap's first line without its own "error: " prefix.
+            let text = e.to_string();
+            let first = text.lines().next().unwrap_or("invalid command line");
+            eprintln!(
+                "vpush: error: {} (see vpush --help)",
+                first.trim_start_matches("error: ")
+            );
+            std::process::exit(2);
+        }
+    };
     let result = match &cli.command {
         Command::Map(args) => commands::map::run(args),
         Command::Scene(args) => commands::scene::run(args),
@@ -48,7 +62,10 @@ fn main() {
         Command::Train(args) => commands::train::run(args),
     };
     if let Err(error) = result {
-        eprintln!("vpush: error: {error:#}");
+        // One line, whatever the source: a TOML parser's message carries a snippet over several lines.
+        let text = format!("{error:#}");
+        let line = text.split_whitespace().collect::<Vec<_>>().join(" ");
+        eprintln!("vpush: error: {line}");
         std::process::exit(1);
     }
 }

@@ -9,7 +9,8 @@ use vpush_core::OutputLock;
 /// a message naming the lock, instead of mixing its files with this one's. Held until the value is dropped;
 /// the operating system releases it when the process ends, however it ends.
 pub fn claim_output(dir: &Path) -> Result<OutputLock> {
-    OutputLock::directory(dir).with_context(|| format!("cannot claim the output directory {}", dir.display()))
+    OutputLock::directory(dir)
+        .with_context(|| format!("cannot claim the output directory {}", dir.display()))
 }
 
 /// Writes a text file durably through a unique temporary name: a crash never leaves half a report.

@@ -10,8 +10,8 @@ use std::io::{Read, Write};
 
 use serde::{Deserialize, Serialize};
 use vpush_map::{
-    check_record_crc, check_record_seed, read_framed_header, read_record_start, write_checked_record,
-    write_framed_header, MapError,
+    check_record_crc, check_record_seed, read_framed_header, read_record_start,
+    write_checked_record, write_framed_header, MapError,
 };
 
 use crate::{PlanError, PushMap, PushMapConfig, PushMeasurement, PUSH_MAP_CHANNELS};
@@ -173,7 +173,8 @@ impl<R: Read> PushDatasetReader<R> {
         let (json, bytes) = record[4..].split_at(len);
         let measurement: PushMeasurement =
             serde_json::from_slice(json).map_err(|e| data_error(format!("record: {e}")))?;
-        check_record_seed(measurement.seed, self.header.seeds, "push dataset").map_err(map_error)?;
+        check_record_seed(measurement.seed, self.header.seeds, "push dataset")
+            .map_err(map_error)?;
         Ok(Some(PushSample {
             measurement,
             push_map: PushMap::from_bytes(self.header.push_map.size, bytes)?,

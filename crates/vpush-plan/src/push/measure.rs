@@ -6,8 +6,8 @@
 //! Uncovering is measured against a *baseline*: the same views taken again of the unpushed scene, so what the
 //! second look alone reveals (the arm was masked in the first look, sensor noise) is not credited to the push.
 
-use vpush_core::setting::check;
 use serde::{Deserialize, Serialize};
+use vpush_core::setting::check;
 use vpush_map::OccupancyHeightMap;
 use vpush_sim::{
     execute_push, frame_seed, scan_view, CameraConfig, PhysicsConfig, PushConfig, PushOutcome,
@@ -143,8 +143,18 @@ impl Default for LabelRule {
 impl LabelRule {
     /// Checks the ranges.
     pub fn validate(&self) -> Result<(), PlanError> {
-        check("push.label.min_entropy_gain", self.min_entropy_gain, -1.0, 1.0)?;
-        check("push.label.max_total_displacement_m", self.max_total_displacement_m, 0.0, 100.0)?;
+        check(
+            "push.label.min_entropy_gain",
+            self.min_entropy_gain,
+            -1.0,
+            1.0,
+        )?;
+        check(
+            "push.label.max_total_displacement_m",
+            self.max_total_displacement_m,
+            0.0,
+            100.0,
+        )?;
         check("push.label.max_moved", self.max_moved, 0, 1000)?;
         Ok(())
     }

@@ -2,8 +2,8 @@
 //! h(M) by more than tau_push, push (the scorer's choice among the proposals) and plan views again; stop at
 //! once when an object drops.
 
-use vpush_core::setting::check;
 use std::time::{Duration, Instant};
+use vpush_core::setting::check;
 
 use serde::{Deserialize, Serialize};
 use vpush_sim::{PhysicsConfig, PushConfig, PushOutcome};
@@ -57,8 +57,18 @@ impl PipelineConfig {
         check("push.pipeline.candidates", self.candidates, 1, 4096)?;
         self.proposals.validate()?;
         self.push.validate()?;
-        check("push.pipeline.arm.tip_height_m", self.arm.tip_height_m, 0.0, 0.5)?;
-        check("push.pipeline.arm.pitch_deg", self.arm.pitch_deg, -90.0, 90.0)?;
+        check(
+            "push.pipeline.arm.tip_height_m",
+            self.arm.tip_height_m,
+            0.0,
+            0.5,
+        )?;
+        check(
+            "push.pipeline.arm.pitch_deg",
+            self.arm.pitch_deg,
+            -90.0,
+            90.0,
+        )?;
         Ok(())
     }
 }

@@ -5,9 +5,9 @@
 //! What the reference code got wrong and this does not (reference-code.md 7.1): shelf walls were candidates,
 //! offsets ignored the map's bounds, and pixel-space angles on non-square cells bent the diagonals.
 
-use vpush_core::setting::{check, check_each, check_positive};
 use glam::Vec3;
 use serde::{Deserialize, Serialize};
+use vpush_core::setting::{check, check_each, check_positive};
 use vpush_map::{CellState, OccupancyHeightMap, RayEnd};
 use vpush_sim::{PushCommand, FIRST_OBJECT_LABEL};
 
@@ -59,11 +59,29 @@ impl PushProposalConfig {
             check_each(&format!("{section}.origins_m[{i}]"), origin, -5.0, 5.0)?;
         }
         check_positive(&format!("{section}.ray_height_m"), self.ray_height_m, 1.0)?;
-        check(&format!("{section}.rays_per_origin"), self.rays_per_origin, 1, 100_000)?;
-        check(&format!("{section}.keep_every"), self.keep_every, 1, 100_000)?;
+        check(
+            &format!("{section}.rays_per_origin"),
+            self.rays_per_origin,
+            1,
+            100_000,
+        )?;
+        check(
+            &format!("{section}.keep_every"),
+            self.keep_every,
+            1,
+            100_000,
+        )?;
         check(&format!("{section}.directions"), self.directions, 1, 360)?;
-        check_positive(&format!("{section}.engage_probe_m"), self.engage_probe_m, 1.0)?;
-        check_positive(&format!("{section}.approach_clearance_m"), self.approach_clearance_m, 1.0)?;
+        check_positive(
+            &format!("{section}.engage_probe_m"),
+            self.engage_probe_m,
+            1.0,
+        )?;
+        check_positive(
+            &format!("{section}.approach_clearance_m"),
+            self.approach_clearance_m,
+            1.0,
+        )?;
         check_positive(&format!("{section}.length_m"), self.length_m, 1.0)?;
         Ok(())
     }

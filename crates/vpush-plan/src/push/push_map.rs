@@ -2,8 +2,8 @@
 //! to the right), as the push scorer's input. One function serves training data and inference, so the two can
 //! never differ (the reference code preprocessed them differently).
 
-use vpush_core::setting::{check, check_positive};
 use serde::{Deserialize, Serialize};
+use vpush_core::setting::{check, check_positive};
 use vpush_map::OccupancyHeightMap;
 
 use crate::{PlanError, PushProposal};

@@ -109,8 +109,12 @@ fn parse_shard(text: &str) -> Result<(u64, u64)> {
         .split_once('/')
         .with_context(|| format!("--shard '{text}' is not i/n"))?;
     let (i, n): (u64, u64) = (
-        i.trim().parse().with_context(|| format!("--shard '{text}': i is not a number"))?,
-        n.trim().parse().with_context(|| format!("--shard '{text}': n is not a number"))?,
+        i.trim()
+            .parse()
+            .with_context(|| format!("--shard '{text}': i is not a number"))?,
+        n.trim()
+            .parse()
+            .with_context(|| format!("--shard '{text}': n is not a number"))?,
     );
     if n == 0 || i >= n {
         bail!("--shard {i}/{n}: need 0 <= i < n");
@@ -244,8 +248,8 @@ fn run_maps(args: &MapsArgs) -> Result<()> {
         let episodes = batch
             .par_iter()
             .map(|&seed| -> Result<Vec<MapSnapshot>> {
-                let planner =
-                    &args.planners[((seed - args.seed_start) % args.planners.len() as u64) as usize];
+                let planner = &args.planners
+                    [((seed - args.seed_start) % args.planners.len() as u64) as usize];
                 record_episode(&config, &env_config, seed, planner, args.steps)
             })
             .collect::<Result<Vec<_>>>()?;
@@ -336,7 +340,10 @@ mod tests {
     fn shard_ranges_that_pass_the_largest_seed_are_refused() {
         assert!(shard_seeds(u64::MAX, 2, 0, 1).is_err());
         assert!(shard_seeds(u64::MAX, 1, 0, 1).is_ok());
-        assert!(shard_seeds(0, 2, 0, 5).is_err(), "an empty shard is an error");
+        assert!(
+            shard_seeds(0, 2, 0, 5).is_err(),
+            "an empty shard is an error"
+        );
         assert!(parse_shard("3/2").is_err());
         assert!(parse_shard("1/0").is_err());
         assert_eq!(parse_shard("1/4").expect("valid"), (1, 4));

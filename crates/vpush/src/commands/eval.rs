@@ -90,7 +90,8 @@ pub fn run(args: &EvalArgs) -> Result<()> {
         other => bail!("--pipeline {other}: expected views or push"),
     }
     let _claim = claim_output(&args.out)?;
-    let seeds = SeedRange::bounded(args.seed_start, args.scenes, MAX_EVAL_SCENES, "scenes")?.to_vec();
+    let seeds =
+        SeedRange::bounded(args.seed_start, args.scenes, MAX_EVAL_SCENES, "scenes")?.to_vec();
     let bar = ProgressBar::new(args.scenes);
     bar.set_style(
         ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {pos}/{len} scenes, eta {eta}")

@@ -14,11 +14,11 @@ use vpush_plan::{
 
 use crate::commands::eval::EvalArgs;
 use crate::commands::eval::MAX_EVAL_SCENES;
-use crate::output::{claim_output, write_atomically};
-use vpush_core::SeedRange;
 use crate::commands::train::progress_bar;
 use crate::config::VpushConfig;
+use crate::output::{claim_output, write_atomically};
 use crate::GIT_REV;
+use vpush_core::SeedRange;
 
 #[derive(Serialize)]
 struct PushEvalFile<'a> {
@@ -36,7 +36,8 @@ pub fn run(args: &EvalArgs, config: &VpushConfig) -> Result<()> {
     if args.pushers.is_empty() || args.push_length_cm.is_empty() {
         bail!("need at least one push scorer and one push length");
     }
-    let seeds = SeedRange::bounded(args.seed_start, args.scenes, MAX_EVAL_SCENES, "scenes")?.to_vec();
+    let seeds =
+        SeedRange::bounded(args.seed_start, args.scenes, MAX_EVAL_SCENES, "scenes")?.to_vec();
     let _claim = claim_output(&args.out)?;
     for name in &args.pushers {
         if name != "random" && name != "learned" {

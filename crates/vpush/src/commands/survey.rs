@@ -70,7 +70,8 @@ pub fn run(args: &SurveyArgs) -> Result<()> {
             .map(|r| parse_resolution(r))
             .collect::<Result<_>>()?
     };
-    let seeds = vpush_core::SeedRange::bounded(args.seed_start, args.scenes, 1_000_000, "scenes")?.to_vec();
+    let seeds =
+        vpush_core::SeedRange::bounded(args.seed_start, args.scenes, 1_000_000, "scenes")?.to_vec();
     // Scene-major, so each scene is sampled once for all resolutions.
     let per_scene: Vec<Vec<f64>> = seeds
         .par_iter()

@@ -18,9 +18,9 @@ use vpush_learn::{
 use vpush_map::Canvas;
 use vpush_plan::ViewEnv;
 
-use crate::output::{claim_output, write_atomically};
 use crate::commands::train::{load_vae, progress_bar, say};
 use crate::config::VpushConfig;
+use crate::output::{claim_output, write_atomically};
 use crate::GIT_REV;
 
 /// Arguments of `vpush train agent`.
@@ -206,7 +206,8 @@ pub fn run(args: &AgentArgs) -> Result<()> {
             // What the user sees also has the unfinished window's row when the run ends off the log grid;
             // the generation keeps the window open, so a continued run logs exactly what one run would.
             let mut shown = log.clone();
-            if trainer.finished() && window.open && trainer.env_steps() > window.env_steps_at_start {
+            if trainer.finished() && window.open && trainer.env_steps() > window.env_steps_at_start
+            {
                 shown.push_str(&log_row(&trainer, &window, wall).0);
             }
             write_atomically(&log_path, &shown)?;
@@ -304,7 +305,11 @@ fn resume(checkpoint: &Path, config: &mut VpushConfig, vae: &Arc<Vae>) -> Result
         bail!(
             "no complete checkpoint generation in {}{}; start without --resume",
             checkpoint.display(),
-            if skipped.is_empty() { "" } else { " (see the skipped ones above)" }
+            if skipped.is_empty() {
+                ""
+            } else {
+                " (see the skipped ones above)"
+            }
         );
     };
     let dir = &generation.dir;
@@ -326,8 +331,9 @@ fn resume(checkpoint: &Path, config: &mut VpushConfig, vae: &Arc<Vae>) -> Result
     let mut trainer = AgentTrainer::resume(dir, make_envs(config, vae, config.train.workers)?)?;
     trainer.set_total_steps(config.train.steps);
     let log = std::fs::read_to_string(dir.join(GENERATION_LOG))?;
-    let window: Window = serde_json::from_str(&std::fs::read_to_string(dir.join(GENERATION_WINDOW))?)
-        .with_context(|| format!("{}: malformed {GENERATION_WINDOW}", dir.display()))?;
+    let window: Window =
+        serde_json::from_str(&std::fs::read_to_string(dir.join(GENERATION_WINDOW))?)
+            .with_context(|| format!("{}: malformed {GENERATION_WINDOW}", dir.display()))?;
     eprintln!(
         "resumed at {} environment steps from {}",
         trainer.env_steps(),

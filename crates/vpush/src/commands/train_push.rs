@@ -13,9 +13,9 @@ use vpush_learn::{
     PUSH_MANIFEST_FILE, PUSH_NET_FILE,
 };
 
-use crate::output::write_atomically;
 use crate::commands::train::{best_in_log, dataset_files, progress_bar, say};
 use crate::config::VpushConfig;
+use crate::output::write_atomically;
 use crate::GIT_REV;
 
 /// Arguments of `vpush train push`.

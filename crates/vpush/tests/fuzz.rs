@@ -1,0 +1,903 @@
+//! The fuzz campaign against the `vpush` binary: mutated configs through every command, mutated scene files,
+//! mutated command lines, and edited model manifests and weights. Every case must end in bounded time with
+//! either exit 0 and finite, unwrapped results, or a clean one-line error that wrote nothing. A panic, a
+//! signal (an allocation abort is SIGABRT), a hang past the budget, a multi-line error or an exit-0 run with
+//! NaN (`null`) or missing results fails the test and is listed.
+//!
+//! The default run is short (it is part of the test suite). The campaign is the same test with more cases,
+//! against the release binary:
+//!
+//! ```sh
+//! cargo build --release -p vpush
+//! VPUSH_FUZZ_BIN=target/release/vpush VPUSH_FUZZ_CASES=2400 VPUSH_FUZZ_SEED=1 \
+//!     cargo test --release -p vpush --test fuzz -- --nocapture
+//! ```
+//!
+//! `VPUSH_FUZZ_REPORT=FILE` writes every case with its outcome as JSON lines.
+
+use std::collections::BTreeMap;
+use std::io::Write as _;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Mutex;
+use std::time::{Duration, Instant};
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+fn env_or<T: std::str::FromStr>(name: &str, default: T) -> T {
+    std::env::var(name)
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(default)
+}
+
+fn repo_root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn binary() -> PathBuf {
+    std::env::var_os("VPUSH_FUZZ_BIN")
+        .map(|p| {
+            let p = PathBuf::from(p);
+            if p.is_absolute() {
+                p
+            } else {
+                repo_root().join(p)
+            }
+        })
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_BIN_EXE_vpush")))
+}
+
+/// One fuzz case: a command line run in a fresh directory holding `files`.
+#[derive(Clone, Debug)]
+struct Case {
+    family: &'static str,
+    what: String,
+    args: Vec<String>,
+    files: Vec<(String, Vec<u8>)>,
+    /// Copied into the case directory (model directories to edit).
+    copy_dirs: Vec<(PathBuf, String)>,
+}
+
+#[derive(Clone, Debug, PartialEq, Eq, PartialOrd, Ord)]
+enum Outcome {
+    Success,
+    /// The error line.
+    CleanError(String),
+    /// Exit 0 with NaN (`null`) or missing numbers in the results.
+    BadResult(String),
+    /// An error that is not one line, or wrote files although it failed.
+    UncleanError(String),
+    Panic(String),
+    Signal(String),
+    Hang,
+}
+
+impl Outcome {
+    fn is_failure(&self) -> bool {
+        !matches!(self, Outcome::Success | Outcome::CleanError(_))
+    }
+
+    fn label(&self) -> &'static str {
+        match self {
+            Outcome::Success => "success",
+            Outcome::CleanError(_) => "clean error",
+            Outcome::BadResult(_) => "exit 0 with NaN or wrapped results",
+            Outcome::UncleanError(_) => "unclean error",
+            Outcome::Panic(_) => "panic",
+            Outcome::Signal(_) => "signal (abort)",
+            Outcome::Hang => "hang",
+        }
+    }
+}
+
+const FLOAT_VALUES: [f64; 14] = [
+    0.0,
+    -1.0,
+    -1e30,
+    1e30,
+    f64::NAN,
+    f64::INFINITY,
+    f64::NEG_INFINITY,
+    1e-30,
+    1e-7,
+    1e9,
+    0.5,
+    2.0,
+    -0.001,
+    100.0,
+];
+const INT_VALUES: [i64; 9] = [
+    0,
+    1,
+    -1,
+    2,
+    100_000,
+    1 << 31,
+    10_000_000_000,
+    i64::MAX,
+    1000,
+];
+
+/// Dotted paths of every numeric leaf of a TOML value (array entries as `[i]`).
+fn numeric_leaves(value: &toml::Value, path: &str, out: &mut Vec<String>) {
+    match value {
+        toml::Value::Integer(_) | toml::Value::Float(_) => out.push(path.to_string()),
+        toml::Value::Table(t) => {
+            for (k, v) in t {
+                let p = if path.is_empty() {
+                    k.clone()
+                } else {
+                    format!("{path}.{k}")
+                };
+                numeric_leaves(v, &p, out);
+            }
+        }
+        toml::Value::Array(a) => {
+            for (i, v) in a.iter().enumerate() {
+                numeric_leaves(v, &format!("{path}[{i}]"), out);
+            }
+        }
+        _ => {}
+    }
+}
+
+fn leaf_mut<'a>(root: &'a mut toml::Value, path: &str) -> Option<&'a mut toml::Value> {
+    let mut at = root;
+    for part in path.split('.') {
+        let (key, indices) = match part.find('[') {
+            Some(i) => (&part[..i], &part[i..]),
+            None => (part, ""),
+        };
+        at = at.as_table_mut()?.get_mut(key)?;
+        for index in indices.split(['[', ']']).filter(|s| !s.is_empty()) {
+            at = at.as_array_mut()?.get_mut(index.parse::<usize>().ok()?)?;
+        }
+    }
+    Some(at)
+}
+
+fn toml_float(v: f64) -> toml::Value {
+    toml::Value::Float(v)
+}
+
+/// A value to put in place of `old`.
+fn mutated_number(rng: &mut ChaCha8Rng, old: &toml::Value) -> toml::Value {
+    let scale = [0.0, 0.5, 2.0, 10.0, 100.0, -1.0][rng.random_range(0..6)];
+    match rng.random_range(0..20) {
+        0 => toml::Value::String("x".into()),
+        1 => toml::Value::Boolean(true),
+        // Plausible edits: most of them legal, some at the top of their range.
+        2..=10 => match old {
+            toml::Value::Integer(v) => toml::Value::Integer((*v as f64 * scale).round() as i64),
+            toml::Value::Float(v) => toml_float(v * scale),
+            _ => old.clone(),
+        },
+        _ => match old {
+            toml::Value::Integer(v) => match rng.random_range(0..3) {
+                0 => toml::Value::Integer(v.saturating_mul(1000)),
+                _ => toml::Value::Integer(INT_VALUES[rng.random_range(0..INT_VALUES.len())]),
+            },
+            toml::Value::Float(v) => match rng.random_range(0..4) {
+                0 => toml_float(v * 1e6),
+                1 => toml_float(-v),
+                _ => toml_float(FLOAT_VALUES[rng.random_range(0..FLOAT_VALUES.len())]),
+            },
+            _ => old.clone(),
+        },
+    }
+}
+
+struct Inputs {
+    config: toml::Value,
+    leaves: Vec<String>,
+    scene: serde_json::Value,
+}
+
+fn inputs(bin: &Path) -> Inputs {
+    let printed = Command::new(bin)
+        .args(["map", "--print-config"])
+        .output()
+        .expect("vpush runs");
+    let config: toml::Value =
+        toml::from_str(&String::from_utf8_lossy(&printed.stdout)).expect("printed config parses");
+    let mut leaves = Vec::new();
+    numeric_leaves(&config, "", &mut leaves);
+    let scene = Command::new(bin)
+        .args(["scene", "--seed", "3"])
+        .output()
+        .expect("vpush runs");
+    let scene = serde_json::from_slice(&scene.stdout).expect("scene JSON");
+    Inputs {
+        config,
+        leaves,
+        scene,
+    }
+}
+
+fn models() -> PathBuf {
+    repo_root().join("models")
+}
+
+/// The command a mutated config goes through.
+fn config_command(rng: &mut ChaCha8Rng) -> (&'static str, Vec<String>) {
+    let models = models();
+    let m = |p: &str| models.join(p).display().to_string();
+    let words = |s: &str| s.split_whitespace().map(String::from).collect::<Vec<_>>();
+    match rng.random_range(0..100) {
+        0..=54 => ("map", words("map --config c.toml --out out")),
+        55..=71 => (
+            "eval",
+            words("eval --config c.toml --scenes 1 --views 1 --out out"),
+        ),
+        72..=81 => (
+            "eval push",
+            words("eval --config c.toml --pipeline push --scenes 1 --out out"),
+        ),
+        82..=89 => (
+            "dataset maps",
+            words("dataset maps --config c.toml --episodes 1 --steps 2 --out out"),
+        ),
+        90..=91 => (
+            "dataset pushes",
+            words("dataset pushes --config c.toml --scenes 1 --out out"),
+        ),
+        _ => {
+            let mut a = words("train agent --config c.toml --steps 8 --workers 2 --out out --vae");
+            a.push(m("vae"));
+            ("train agent", a)
+        }
+    }
+}
+
+fn config_case(rng: &mut ChaCha8Rng, inputs: &Inputs) -> Case {
+    let mut config = inputs.config.clone();
+    let mut what = Vec::new();
+    let text = match rng.random_range(0..40) {
+        0 => {
+            what.push("garbage bytes".to_string());
+            (0..rng.random_range(1..200))
+                .map(|_| rng.random::<u8>())
+                .collect::<Vec<u8>>()
+        }
+        1 => {
+            what.push("unknown key".to_string());
+            b"[map]\ncell_size = 0.002\n".to_vec()
+        }
+        _ => {
+            for _ in 0..rng.random_range(1..=2) {
+                let leaf = &inputs.leaves[rng.random_range(0..inputs.leaves.len())];
+                if let Some(slot) = leaf_mut(&mut config, leaf) {
+                    let new = mutated_number(rng, slot);
+                    what.push(format!("{leaf} = {new}"));
+                    *slot = new;
+                }
+            }
+            toml::to_string(&config).unwrap_or_default().into_bytes()
+        }
+    };
+    let (command, args) = config_command(rng);
+    Case {
+        family: "config",
+        what: format!("{command}: {}", what.join(", ")),
+        args,
+        files: vec![("c.toml".into(), text)],
+        copy_dirs: Vec::new(),
+    }
+}
+
+/// Paths of every leaf of a JSON value.
+fn json_leaves(value: &serde_json::Value, path: Vec<String>, out: &mut Vec<Vec<String>>) {
+    match value {
+        serde_json::Value::Object(o) => {
+            for (k, v) in o {
+                let mut p = path.clone();
+                p.push(k.clone());
+                json_leaves(v, p, out);
+            }
+        }
+        serde_json::Value::Array(a) => {
+            for (i, v) in a.iter().enumerate() {
+                let mut p = path.clone();
+                p.push(i.to_string());
+                json_leaves(v, p, out);
+            }
+        }
+        _ => out.push(path),
+    }
+}
+
+fn json_at<'a>(
+    root: &'a mut serde_json::Value,
+    path: &[String],
+) -> Option<&'a mut serde_json::Value> {
+    let mut at = root;
+    for p in path {
+        at = match at {
+            serde_json::Value::Object(o) => o.get_mut(p)?,
+            serde_json::Value::Array(a) => a.get_mut(p.parse::<usize>().ok()?)?,
+            _ => return None,
+        };
+    }
+    Some(at)
+}
+
+fn scene_case(rng: &mut ChaCha8Rng, inputs: &Inputs) -> Case {
+    let mut scene = inputs.scene.clone();
+    let mut leaves = Vec::new();
+    json_leaves(&scene, Vec::new(), &mut leaves);
+    let mut what = Vec::new();
+    let mut text = None;
+    for _ in 0..rng.random_range(1..=2) {
+        match rng.random_range(0..12) {
+            0 => {
+                let bytes = serde_json::to_vec(&scene).unwrap_or_default();
+                let cut = rng.random_range(0..bytes.len().max(1));
+                what.push(format!("truncated at {cut}"));
+                text = Some(bytes[..cut].to_vec());
+            }
+            1 => {
+                if let Some(objects) = scene["objects"].as_array_mut() {
+                    let copy = objects.first().cloned();
+                    if let Some(first) = copy {
+                        let n = [1, 50, 300][rng.random_range(0..3)];
+                        for _ in 0..n {
+                            objects.push(first.clone());
+                        }
+                        what.push(format!("object 0 duplicated {n} times"));
+                    }
+                }
+            }
+            2 => {
+                scene["settled"] = serde_json::Value::Bool(false);
+                what.push("settled = false".into());
+            }
+            3 => {
+                let leaf = &leaves[rng.random_range(0..leaves.len())];
+                if let Some(parent) = json_at(&mut scene, &leaf[..leaf.len() - 1]) {
+                    if let Some(o) = parent.as_object_mut() {
+                        o.remove(&leaf[leaf.len() - 1]);
+                        what.push(format!("removed {}", leaf.join(".")));
+                    }
+                }
+            }
+            _ => {
+                let leaf = &leaves[rng.random_range(0..leaves.len())];
+                if let Some(slot) = json_at(&mut scene, leaf) {
+                    let old = slot.as_f64().unwrap_or(1.0);
+                    let new = match rng.random_range(0..9) {
+                        0 => serde_json::json!("x"),
+                        1 => serde_json::Value::Null,
+                        2 => serde_json::json!(1e308),
+                        3 => serde_json::json!(-1e308),
+                        4 => serde_json::json!(old * 1e6),
+                        5 => serde_json::json!(-old),
+                        6 => serde_json::json!(0.0),
+                        7 => serde_json::json!(old + rng.random_range(-0.5..0.5)),
+                        _ => serde_json::json!(1e-300),
+                    };
+                    what.push(format!("{} = {new}", leaf.join(".")));
+                    *slot = new;
+                }
+            }
+        }
+    }
+    let text = text.unwrap_or_else(|| serde_json::to_vec(&scene).unwrap_or_default());
+    Case {
+        family: "scene",
+        what: what.join(", "),
+        args: "map --scene s.json --out out"
+            .split_whitespace()
+            .map(String::from)
+            .collect(),
+        files: vec![("s.json".into(), text)],
+        copy_dirs: Vec::new(),
+    }
+}
+
+const COMMAND_LINES: [&str; 40] = [
+    "map --seed 18446744073709551615 --out out",
+    "map --seed -1",
+    "map --out /proc/vpush-cannot-write",
+    "map --scene does-not-exist.json --out out",
+    "map --config does-not-exist.toml --out out",
+    "map --scene . --out out",
+    "map --config . --out out",
+    "map --out c.toml",
+    "eval --scenes 0 --out out",
+    "eval --scenes 10000000000 --out out",
+    "eval --seed-start 18446744073709551615 --scenes 2 --out out",
+    "eval --seed-start 18446744073709551615 --scenes 1 --views 1 --out out",
+    "eval --planners foo --scenes 1 --out out",
+    "eval --planners , --scenes 1 --out out",
+    "eval --views 0 --scenes 1 --out out",
+    "eval --views 100000 --scenes 1 --out out",
+    "eval --planners learned --model nowhere --scenes 1 --out out",
+    "eval --pipeline foo --scenes 1 --out out",
+    "eval --pipeline push --push-length-cm nan --scenes 1 --out out",
+    "eval --pipeline push --push-length-cm -5 --scenes 1 --out out",
+    "eval --pipeline push --push-length-cm 1e30 --scenes 1 --out out",
+    "eval --pipeline push --pushers learned --push-model nowhere --scenes 1 --out out",
+    "eval --pipeline push --pushers foo --scenes 1 --out out",
+    "eval --pipeline push --planner foo --scenes 1 --out out",
+    "dataset maps --episodes 10000000000 --out out",
+    "dataset maps --episodes 0 --out out",
+    "dataset maps --shard 3/2 --out out",
+    "dataset maps --shard a/b --out out",
+    "dataset maps --shard 0/0 --out out",
+    "dataset maps --shard 5/10 --episodes 2 --out out",
+    "dataset maps --seed-start 18446744073709551615 --episodes 2 --out out",
+    "dataset maps --steps 100000 --episodes 1 --out out",
+    "dataset maps --planners foo --episodes 1 --out out",
+    "dataset pushes --scenes 10000000000 --out out",
+    "dataset pushes --shard 1/1 --out out",
+    "train vae --data nowhere --out out",
+    "train agent --vae nowhere --steps 8 --out out",
+    "train push --data nowhere --out out",
+    "survey --scenes 0",
+    "survey --resolutions 0x0 --scenes 1",
+];
+
+fn command_line_case(rng: &mut ChaCha8Rng) -> Case {
+    let line = COMMAND_LINES[rng.random_range(0..COMMAND_LINES.len())];
+    let mut args: Vec<String> = line.split_whitespace().map(String::from).collect();
+    // Sometimes a stray or repeated flag on top.
+    match rng.random_range(0..6) {
+        0 => args.push("--frobnicate".into()),
+        1 => args.push("--out".into()),
+        _ => {}
+    }
+    Case {
+        family: "command line",
+        what: args.join(" "),
+        args,
+        files: vec![("c.toml".into(), b"".to_vec())],
+        copy_dirs: Vec::new(),
+    }
+}
+
+/// A safetensors file with bytes of its data region replaced: NaN, infinity or noise.
+fn mutate_safetensors(rng: &mut ChaCha8Rng, bytes: &[u8]) -> (Vec<u8>, String) {
+    let mut out = bytes.to_vec();
+    if out.len() < 16 {
+        return (out, "short".into());
+    }
+    let header = u64::from_le_bytes(out[..8].try_into().unwrap_or([0; 8])) as usize;
+    let data = 8 + header;
+    match rng.random_range(0..5) {
+        0 => {
+            let cut = rng.random_range(0..out.len());
+            out.truncate(cut);
+            (out, format!("truncated at {cut}"))
+        }
+        1 => {
+            let i = rng.random_range(8..data.min(out.len()).max(9));
+            out[i] = rng.random();
+            (out, format!("header byte {i} changed"))
+        }
+        k => {
+            let pattern: [u8; 4] = match k {
+                2 => f32::NAN.to_le_bytes(),
+                3 => f32::INFINITY.to_le_bytes(),
+                _ => 1e30f32.to_le_bytes(),
+            };
+            let slots = (out.len().saturating_sub(data)) / 4;
+            let n = rng.random_range(1..=3);
+            for _ in 0..n {
+                let at = data + 4 * rng.random_range(0..slots.max(1));
+                if at + 4 <= out.len() {
+                    out[at..at + 4].copy_from_slice(&pattern);
+                }
+            }
+            (
+                out,
+                format!("{n} weights set to {}", f32::from_le_bytes(pattern)),
+            )
+        }
+    }
+}
+
+fn model_case(rng: &mut ChaCha8Rng) -> Case {
+    let models = models();
+    let push = rng.random_bool(0.4);
+    let (dir, manifest, weights) = if push {
+        ("push", "push.json", vec!["push.safetensors"])
+    } else {
+        (
+            "learned",
+            "learned.json",
+            vec!["actor.safetensors", "vae.safetensors"],
+        )
+    };
+    let mut files = Vec::new();
+    let what;
+    if rng.random_bool(0.5) {
+        let text = std::fs::read_to_string(models.join(dir).join(manifest)).unwrap_or_default();
+        let mut value: serde_json::Value = serde_json::from_str(&text).unwrap_or_default();
+        let mut leaves = Vec::new();
+        json_leaves(&value, Vec::new(), &mut leaves);
+        // Shapes and settings, not the provenance (free-form).
+        leaves.retain(|l| {
+            l.first()
+                .is_some_and(|k| k != "provenance" && k != "validation")
+        });
+        let leaf = &leaves[rng.random_range(0..leaves.len())];
+        let new = [
+            serde_json::json!(1_000_000_000u64),
+            serde_json::json!(0),
+            serde_json::json!(-1),
+            serde_json::json!(100_000),
+            serde_json::json!(1e30),
+            serde_json::json!("x"),
+            serde_json::Value::Null,
+        ][rng.random_range(0..7)]
+        .clone();
+        if let Some(slot) = json_at(&mut value, leaf) {
+            *slot = new.clone();
+        }
+        what = format!("{dir}/{manifest}: {} = {new}", leaf.join("."));
+        files.push((
+            format!("m/{manifest}"),
+            serde_json::to_vec(&value).unwrap_or_default(),
+        ));
+    } else {
+        let name = weights[rng.random_range(0..weights.len())];
+        let bytes = std::fs::read(models.join(dir).join(name)).unwrap_or_default();
+        let (mutated, how) = mutate_safetensors(rng, &bytes);
+        what = format!("{dir}/{name}: {how}");
+        files.push((format!("m/{name}"), mutated));
+    }
+    let args = if push {
+        "eval --pipeline push --pushers learned --push-model m --scenes 1 --out out"
+    } else {
+        "eval --planners learned --model m --scenes 1 --views 1 --out out"
+    };
+    Case {
+        family: "model",
+        what,
+        args: args.split_whitespace().map(String::from).collect(),
+        files,
+        copy_dirs: vec![(models.join(dir), "m".into())],
+    }
+}
+
+/// Keys whose value may be `null` in a successful run's results (optional by design).
+const NULLABLE_KEYS: [&str; 15] = [
+    "test",
+    "views_set_by",
+    "entropy_reduction_p_vs_zero",
+    "push_model",
+    "joints",
+    "unreachable_because",
+    "largest_unknown_region",
+    "target_entropy",
+    "collision_with",
+    "approach_rad",
+    "p_value",
+    "t",
+    "mean_difference",
+    "record",
+    "entropy_reduction_pct",
+];
+
+fn nulls(value: &serde_json::Value, key: &str, out: &mut Vec<String>) {
+    match value {
+        serde_json::Value::Null if !NULLABLE_KEYS.contains(&key) => out.push(key.to_string()),
+        serde_json::Value::Object(o) => o.iter().for_each(|(k, v)| nulls(v, k, out)),
+        serde_json::Value::Array(a) => a.iter().for_each(|v| nulls(v, key, out)),
+        _ => {}
+    }
+}
+
+/// What a successful run's result files say: `null` numbers (NaN) or an evaluation of no scenes.
+fn check_results(dir: &Path) -> Option<String> {
+    let out = dir.join("out");
+    let entries = std::fs::read_dir(&out).ok()?;
+    for entry in entries.flatten() {
+        let path = entry.path();
+        if path.extension().and_then(|e| e.to_str()) != Some("json") {
+            continue;
+        }
+        let text = std::fs::read_to_string(&path).ok()?;
+        let value: serde_json::Value = match serde_json::from_str(&text) {
+            Ok(v) => v,
+            Err(e) => return Some(format!("{}: not JSON ({e})", path.display())),
+        };
+        let mut found = Vec::new();
+        nulls(&value, "", &mut found);
+        if !found.is_empty() {
+            found.dedup();
+            return Some(format!("{}: null at {found:?}", path.display()));
+        }
+        if let Some(seeds) = value.get("seeds").and_then(|s| s.as_array()) {
+            if seeds.is_empty() {
+                return Some(format!("{}: no seeds evaluated", path.display()));
+            }
+        }
+    }
+    None
+}
+
+/// Files the failed run left in its output directory, besides the lock.
+fn files_written(dir: &Path) -> Vec<String> {
+    let mut out = Vec::new();
+    if let Ok(entries) = std::fs::read_dir(dir.join("out")) {
+        for entry in entries.flatten() {
+            let name = entry.file_name().to_string_lossy().to_string();
+            if name != ".vpush.lock" && !name.ends_with(".lock") {
+                out.push(name);
+            }
+        }
+    }
+    out
+}
+
+fn copy_dir(from: &Path, to: &Path) {
+    let _ = std::fs::create_dir_all(to);
+    if let Ok(entries) = std::fs::read_dir(from) {
+        for entry in entries.flatten() {
+            let _ = std::fs::copy(entry.path(), to.join(entry.file_name()));
+        }
+    }
+}
+
+fn run_case(bin: &Path, case: &Case, dir: &Path, budget: Duration) -> (Outcome, f64) {
+    let _ = std::fs::remove_dir_all(dir);
+    std::fs::create_dir_all(dir).expect("case directory");
+    for (from, to) in &case.copy_dirs {
+        copy_dir(from, &dir.join(to));
+    }
+    for (name, bytes) in &case.files {
+        let path = dir.join(name);
+        if let Some(parent) = path.parent() {
+            let _ = std::fs::create_dir_all(parent);
+        }
+        std::fs::write(path, bytes).expect("case file");
+    }
+    let t0 = Instant::now();
+    let mut child = Command::new(bin)
+        .args(&case.args)
+        .current_dir(dir)
+        .env("RAYON_NUM_THREADS", "1")
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("spawn vpush");
+    // stderr on a thread, so a chatty child cannot block on a full pipe.
+    let mut stderr = child.stderr.take().expect("stderr");
+    let reader = std::thread::spawn(move || {
+        let mut text = String::new();
+        let _ = std::io::Read::read_to_string(&mut stderr, &mut text);
+        text
+    });
+    let status = loop {
+        match child.try_wait() {
+            Ok(Some(status)) => break Some(status),
+            Ok(None) if t0.elapsed() > budget => {
+                let _ = child.kill();
+                let _ = child.wait();
+                break None;
+            }
+            Ok(None) => std::thread::sleep(Duration::from_millis(10)),
+            Err(_) => break None,
+        }
+    };
+    let seconds = t0.elapsed().as_secs_f64();
+    let stderr = reader.join().unwrap_or_default();
+    let Some(status) = status else {
+        return (Outcome::Hang, seconds);
+    };
+    let tail = stderr.lines().last().unwrap_or("").to_string();
+    if stderr.contains("panicked") {
+        return (Outcome::Panic(tail), seconds);
+    }
+    let outcome = match status.code() {
+        None => Outcome::Signal(format!("{status:?}: {tail}")),
+        Some(0) => check_results(dir).map_or(Outcome::Success, Outcome::BadResult),
+        Some(_) => {
+            let errors: Vec<&str> = stderr
+                .lines()
+                .filter(|l| !l.starts_with("skipping checkpoint") && !l.trim().is_empty())
+                .collect();
+            let written = files_written(dir);
+            if errors.len() != 1 || !errors[0].starts_with("vpush: error: ") {
+                Outcome::UncleanError(format!("{} lines: {tail}", errors.len()))
+            } else if !written.is_empty() && !case.args.iter().any(|a| a == "train") {
+                Outcome::UncleanError(format!("wrote {written:?} before failing: {tail}"))
+            } else {
+                Outcome::CleanError(errors[0].to_string())
+            }
+        }
+    };
+    (outcome, seconds)
+}
+
+/// The setting and the top of its range that a range error names: `NAME = V is out of range: it must be a
+/// finite number in [LO, HI]` (or `(0, HI]`).
+fn range_top(error: &str) -> Option<(String, f64)> {
+    let at = error.find(" is out of range: it must be a finite number in ")?;
+    let name = error[..at]
+        .rsplit(": ")
+        .next()?
+        .split(" = ")
+        .next()?
+        .trim()
+        .to_string();
+    let interval = &error[at..];
+    let hi = interval.rsplit(", ").next()?.trim_end_matches(']').trim();
+    Some((name, hi.parse().ok()?))
+}
+
+/// A config case with `name` at the top of its range, run through `args`: legal maxima must finish within
+/// the budget too.
+fn at_range_top(inputs: &Inputs, name: &str, hi: f64, args: &[String]) -> Option<Case> {
+    let mut config = inputs.config.clone();
+    let slot = leaf_mut(&mut config, name)?;
+    *slot = match slot {
+        toml::Value::Integer(_) => toml::Value::Integer(hi as i64),
+        _ => toml::Value::Float(hi),
+    };
+    Some(Case {
+        family: "config at max",
+        what: format!("{name} = {hi}"),
+        args: args.to_vec(),
+        files: vec![("c.toml".into(), toml::to_string(&config).ok()?.into_bytes())],
+        copy_dirs: Vec::new(),
+    })
+}
+
+/// Every numeric setting at 1e30, through the command that spends it (the evaluation for `eval.*`, `env.*`
+/// and the camera, the push evaluation for `push.*`, training for `train.*`, `map` for the rest): the range
+/// error names the top of the range, which the second phase then runs.
+fn sweep_cases(inputs: &Inputs) -> Vec<Case> {
+    let words = |s: &str| s.split_whitespace().map(String::from).collect::<Vec<_>>();
+    let vae = models().join("vae").display().to_string();
+    inputs
+        .leaves
+        .iter()
+        .filter_map(|leaf| {
+            let mut config = inputs.config.clone();
+            let slot = leaf_mut(&mut config, leaf)?;
+            *slot = match slot {
+                toml::Value::Integer(_) => toml::Value::Integer(4_000_000_000),
+                _ => toml::Value::Float(1e30),
+            };
+            let args = match leaf.split('.').next() {
+                Some("eval" | "env" | "camera") => {
+                    words("eval --config c.toml --scenes 1 --views 2 --out out")
+                }
+                Some("push") => words("eval --config c.toml --pipeline push --scenes 1 --out out"),
+                Some("train") => {
+                    let mut a =
+                        words("train agent --config c.toml --steps 64 --workers 2 --out out --vae");
+                    a.push(vae.clone());
+                    a
+                }
+                _ => words("map --config c.toml --out out"),
+            };
+            Some(Case {
+                family: "config",
+                what: format!("sweep: {leaf} = huge"),
+                args,
+                files: vec![("c.toml".into(), toml::to_string(&config).ok()?.into_bytes())],
+                copy_dirs: Vec::new(),
+            })
+        })
+        .collect()
+}
+
+fn generate(rng: &mut ChaCha8Rng, inputs: &Inputs) -> Case {
+    match rng.random_range(0..100) {
+        0..=44 => scene_case(rng, inputs),
+        45..=79 => config_case(rng, inputs),
+        80..=89 => command_line_case(rng),
+        _ => model_case(rng),
+    }
+}
+
+/// Runs `cases` on `jobs` threads; results are numbered from `offset`.
+fn run_all(
+    bin: &Path,
+    cases: &[Case],
+    scratch: &Path,
+    jobs: usize,
+    budget: Duration,
+    offset: usize,
+) -> Vec<(usize, Outcome, f64)> {
+    let next = AtomicUsize::new(0);
+    let results: Mutex<Vec<(usize, Outcome, f64)>> = Mutex::new(Vec::new());
+    std::thread::scope(|scope| {
+        for job in 0..jobs {
+            let (next, results) = (&next, &results);
+            scope.spawn(move || loop {
+                let i = next.fetch_add(1, Ordering::Relaxed);
+                let Some(case) = cases.get(i) else { break };
+                let dir = scratch.join(format!("job{job}"));
+                let (outcome, seconds) = run_case(bin, case, &dir, budget);
+                if let Ok(mut r) = results.lock() {
+                    r.push((offset + i, outcome, seconds));
+                }
+            });
+        }
+    });
+    results.into_inner().unwrap_or_default()
+}
+
+#[test]
+fn no_input_makes_vpush_panic_hang_abort_or_report_nan() {
+    let bin = binary();
+    let cases = env_or("VPUSH_FUZZ_CASES", 24usize);
+    let seed = env_or("VPUSH_FUZZ_SEED", 0u64);
+    let jobs = env_or("VPUSH_FUZZ_JOBS", 2usize).max(1);
+    let budget = Duration::from_secs(env_or("VPUSH_FUZZ_BUDGET_S", 120u64));
+    let inputs = inputs(&bin);
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut all: Vec<Case> = (0..cases).map(|_| generate(&mut rng, &inputs)).collect();
+    if env_or("VPUSH_FUZZ_SWEEP", 0u8) == 1 {
+        all.extend(sweep_cases(&inputs));
+    }
+    let scratch = std::env::temp_dir().join(format!("vpush-fuzz-{}-{seed}", std::process::id()));
+    let mut results = run_all(&bin, &all, &scratch, jobs, budget, 0);
+    // Second phase: every setting a range error named, at the top of its range, through the same command.
+    let mut tops: BTreeMap<String, Case> = BTreeMap::new();
+    for (i, outcome, _) in &results {
+        if let (Outcome::CleanError(line), "config") = (outcome, all[*i].family) {
+            if let Some((name, hi)) = range_top(line) {
+                if let Some(case) = at_range_top(&inputs, &name, hi, &all[*i].args) {
+                    tops.entry(format!("{name} {}", all[*i].args[0]))
+                        .or_insert(case);
+                }
+            }
+        }
+    }
+    let first = all.len();
+    all.extend(tops.into_values());
+    results.extend(run_all(&bin, &all[first..], &scratch, jobs, budget, first));
+    let _ = std::fs::remove_dir_all(&scratch);
+    results.sort_by_key(|r| r.0);
+    if let Ok(path) = std::env::var("VPUSH_FUZZ_REPORT") {
+        let mut file = std::fs::File::create(path).expect("report file");
+        for (i, outcome, seconds) in &results {
+            let case = &all[*i];
+            let line = serde_json::json!({
+                "case": i, "family": case.family, "what": case.what, "args": case.args,
+                "outcome": outcome.label(), "detail": format!("{outcome:?}"), "seconds": seconds,
+            });
+            let _ = writeln!(file, "{line}");
+        }
+    }
+    let mut counts: BTreeMap<(&str, &str), usize> = BTreeMap::new();
+    for (i, outcome, _) in &results {
+        *counts.entry((all[*i].family, outcome.label())).or_default() += 1;
+    }
+    let slowest = results.iter().map(|r| r.2).fold(0.0, f64::max);
+    println!(
+        "fuzz: {} cases, seed {seed}, slowest {slowest:.1} s (budget {} s)",
+        results.len(),
+        budget.as_secs()
+    );
+    for ((family, label), n) in &counts {
+        println!("  {family:>12}: {n:5} {label}");
+    }
+    let failures: Vec<String> = results
+        .iter()
+        .filter(|r| r.1.is_failure())
+        .map(|(i, outcome, _)| {
+            format!(
+                "case {i} [{}] {}: {outcome:?}\n    vpush {}",
+                all[*i].family,
+                all[*i].what,
+                all[*i].args.join(" ")
+            )
+        })
+        .collect();
+    assert!(
+        failures.is_empty(),
+        "{} failures:\n{}",
+        failures.len(),
+        failures.join("\n")
+    );
+}
