@@ -11,6 +11,14 @@
 //! code's map has them; at 320 x 240 it loses half its coverage), and a fill from pixel centre to pixel centre
 //! still loses a half-pixel band along every occlusion edge.
 //!
+//! The board's interior (the evaluation region) is bounded by walls whose faces lie on its edges. A point on
+//! a wall's face lies on the boundary of the interior's first column, so rounding alone would put it inside,
+//! and a footprint linked across the crease between board and wall would carry the wall's height onto the
+//! board. So every pixel has a side: inside the interior or not, decided for its point moved a tenth of a
+//! cell further along its ray (a surface seen from inside the interior at its very edge is the wall behind
+//! the edge). A pixel observes only cells on its own side, and two pixels on different sides are never one
+//! surface. The walls stay out of the interior's border.
+//!
 //! Nothing here knows about the simulator: a real camera's frame, intrinsics and `world_from_camera` go through
 //! the same code.
 
@@ -31,6 +39,8 @@ pub(crate) struct FrameScratch {
     touched: Vec<u32>,
     /// World point of each pixel; NaN where the pixel is invalid or outside the z band.
     points: Vec<Vec3>,
+    /// Whether pixel `i`'s point is on the interior's side of the evaluation region's boundary.
+    inside: Vec<bool>,
     /// Whether pixel `i` and its right neighbour lie on one surface.
     linked_right: Vec<bool>,
     /// Whether pixel `i` and the pixel below it lie on one surface.
@@ -161,21 +171,33 @@ impl OccupancyHeightMap {
         let [z_lo, z_hi] = self.config.z_range_m;
         let mut stats = FrameIntegration::default();
 
-        // 1. World points, row by row in parallel; NaN where invalid or outside the z band.
+        // 1. World points, row by row in parallel; NaN where invalid or outside the z band. And each point's
+        //    side of the interior's boundary (see the module documentation).
+        let grid = self.grid;
+        let region = self.evaluation_region();
+        let camera_origin: Vec3 = world_from_camera.translation.into();
+        let side_nudge_m = 0.1 * grid.cell_size_m;
         scratch.points.resize(w * h, Vec3::NAN);
+        scratch.inside.resize(w * h, false);
         scratch
             .points
             .par_chunks_mut(w)
+            .zip(scratch.inside.par_chunks_mut(w))
             .enumerate()
-            .for_each(|(v, row)| {
+            .for_each(|(v, (row, inside))| {
                 for (u, point) in row.iter_mut().enumerate() {
                     let d = depth[v * w + u];
                     *point = Vec3::NAN;
+                    inside[u] = false;
                     if DepthImage::is_valid_depth(d) {
                         let p = world_from_camera
                             .transform_point3(intrinsics.ray_through_pixel(u as u32, v as u32) * d);
                         if p.z >= z_lo && p.z <= z_hi {
                             *point = p;
+                            let beyond = p + (p - camera_origin).normalize_or_zero() * side_nudge_m;
+                            inside[u] = grid
+                                .cell_of(beyond.x, beyond.y)
+                                .is_some_and(|(r, c)| region.contains(r, c));
                         }
                     }
                 }
@@ -188,7 +210,7 @@ impl OccupancyHeightMap {
 
         // 2. Each point touches the cell it falls in (this is what marks vertical faces, whose footprints have
         //    no area seen from above); collected per band of rows in parallel, applied in step 4.
-        let grid = self.grid;
+        let inside = &scratch.inside;
         let point_bands: Vec<Vec<CellTouch>> = scratch
             .points
             .par_chunks(FOOTPRINT_BAND_ROWS * w)
@@ -197,7 +219,10 @@ impl OccupancyHeightMap {
                 let first = band * FOOTPRINT_BAND_ROWS * w;
                 let mut out = Vec::with_capacity(chunk.len());
                 for (k, p) in chunk.iter().enumerate() {
-                    if let Some((row, col)) = grid.cell_of(p.x, p.y) {
+                    let Some((row, col)) = grid.cell_of(p.x, p.y) else {
+                        continue;
+                    };
+                    if region.contains(row, col) == inside[first + k] {
                         out.push(CellTouch {
                             index: grid.index(row, col) as u32,
                             z: p.z,
@@ -219,6 +244,9 @@ impl OccupancyHeightMap {
                 max_gap_sq: self.config.max_neighbour_gap_m * self.config.max_neighbour_gap_m,
             };
             let points = &scratch.points;
+            let inside = &scratch.inside;
+            let linked =
+                |i: usize, j: usize| inside[i] == inside[j] && test.linked(points[i], points[j]);
             scratch.linked_right.resize(w * h, false);
             scratch.linked_down.resize(w * h, false);
             scratch
@@ -229,12 +257,14 @@ impl OccupancyHeightMap {
                 .for_each(|(v, (right, down))| {
                     for u in 0..w {
                         let i = v * w + u;
-                        right[u] = u + 1 < w && test.linked(points[i], points[i + 1]);
-                        down[u] = v + 1 < h && test.linked(points[i], points[i + w]);
+                        right[u] = u + 1 < w && linked(i, i + 1);
+                        down[u] = v + 1 < h && linked(i, i + w);
                     }
                 });
             let footprints = Footprints {
                 grid: self.grid,
+                region,
+                inside,
                 points,
                 depth,
                 linked_right: &scratch.linked_right,
@@ -309,6 +339,8 @@ struct CellTouch {
 /// What computing a pixel's footprint needs to see.
 struct Footprints<'a> {
     grid: crate::GridGeometry,
+    region: crate::CellRect,
+    inside: &'a [bool],
     points: &'a [Vec3],
     depth: &'a [f32],
     linked_right: &'a [bool],
@@ -379,8 +411,12 @@ impl Footprints<'_> {
             )
         });
         let label = self.labels.map_or(LABEL_NONE, |l| l[i]);
+        let inside = self.inside[i];
         for row in r0..=r1 {
             for col in c0..=c1 {
+                if self.region.contains(row as usize, col as usize) != inside {
+                    continue;
+                }
                 let c = (col as f32, row as f32);
                 let z = height_in_triangle(&gc, &quad, [0, 1, 2], c)
                     .or_else(|| height_in_triangle(&gc, &quad, [0, 2, 3], c));

@@ -41,7 +41,7 @@ pub use catalogue::{catalogue_item, CatalogueItem, YCB_CATALOGUE};
 pub use error::SimError;
 pub use physics::{dropped_objects, settle, PhysicsConfig, SceneWorld, SettleReport};
 pub use push::{execute_push, PushCommand, PushConfig, PushOutcome};
-pub use render::{apply_noise, Renderer, RobotCapsule};
+pub use render::{apply_noise, Renderer, RobotCapsule, RENDER_NEAR_CLIP_M};
 pub use sampling::{sample_scene, SceneSamplerConfig};
 pub use scan::{frame_seed, scan_view, scan_view_with_robot, scan_views, ViewRecord};
 pub use scene::{Scene, SceneObject, CONTAINMENT_TOLERANCE_M, OVERLAP_TOLERANCE_M};

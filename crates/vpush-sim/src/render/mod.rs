@@ -7,9 +7,13 @@ mod raycast;
 use glam::{Affine3A, Vec3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use vpush_map::{DepthImage, PinholeIntrinsics};
+use vpush_map::{DepthImage, PinholeIntrinsics, LABEL_NONE};
 
 use crate::{CameraConfig, DepthNoiseConfig, RenderBackend, Scene, SimError, LABEL_ROBOT};
+
+/// Where rendering clips, metres in front of the camera: far below any sensor's minimum range, so that what
+/// the camera cannot measure is decided by `near_m` after rendering, and what hides the scene by geometry.
+pub const RENDER_NEAR_CLIP_M: f32 = 1e-3;
 
 /// A piece of the robot in the world frame (a link of the arm), drawn with the scene and then masked, like the
 /// gripper: the camera cannot measure the shelf through its own arm.
@@ -24,6 +28,14 @@ pub struct RobotCapsule {
 }
 
 impl RobotCapsule {
+    /// Whether `point` lies inside the capsule.
+    pub fn contains(&self, point: Vec3) -> bool {
+        let axis = self.b_m - self.a_m;
+        let t = (point - self.a_m).dot(axis) / axis.length_squared().max(f32::MIN_POSITIVE);
+        let nearest = self.a_m + axis * t.clamp(0.0, 1.0);
+        point.distance(nearest) < self.radius_m
+    }
+
     /// The capsule as a solid the renderers draw: a cylinder over the axis, extended by the radius at both ends
     /// (it contains the capsule; masking a few more pixels is the safe side).
     fn primitive(&self) -> Option<primitives::Primitive> {
@@ -131,9 +143,18 @@ impl Renderer {
         let k = &self.intrinsics;
         let n = k.pixel_count();
         let (mut depth, mut labels) = (vec![0.0f32; n], vec![0u16; n]);
-        let (near, far) = (self.camera.near_m, self.camera.far_m);
-        let robot: Vec<primitives::Primitive> =
-            robot.iter().filter_map(RobotCapsule::primitive).collect();
+        // Geometry is drawn from just in front of the camera, not from `near_m`: a surface closer than the
+        // sensor's minimum range still hides what is behind it (it reads as no measurement below), and the
+        // gripper, most of which is closer than `near_m`, masks its pixels by its geometry alone.
+        let (near, far) = (RENDER_NEAR_CLIP_M, self.camera.far_m);
+        // A link's capsule is a conservative envelope for collision checks; one that contains the camera is the
+        // envelope of the wrist the camera is mounted on, which the real camera looks past, so it is not drawn.
+        let camera_origin = Vec3::from(world_from_camera.translation);
+        let robot: Vec<primitives::Primitive> = robot
+            .iter()
+            .filter(|c| !c.contains(camera_origin))
+            .filter_map(RobotCapsule::primitive)
+            .collect();
         match &self.geometry {
             Geometry::Triangles { world, camera } => {
                 // The links move with the arm: triangulated per frame, in the camera frame with the gripper.
@@ -181,10 +202,15 @@ impl Renderer {
                 )
             }
         }
-        // The robot cannot measure the scene through its own gripper and arm.
-        for (d, l) in depth.iter_mut().zip(&labels) {
+        // The robot cannot measure the scene through its own gripper and arm; surfaces closer than the sensor's
+        // minimum range read as no measurement.
+        let min_range = self.camera.near_m;
+        for (d, l) in depth.iter_mut().zip(labels.iter_mut()) {
             if *l == LABEL_ROBOT {
                 *d = 0.0;
+            } else if *d > 0.0 && *d < min_range {
+                *d = 0.0;
+                *l = LABEL_NONE;
             }
         }
         Ok(DepthImage::new(k.width, k.height, depth, Some(labels))?)

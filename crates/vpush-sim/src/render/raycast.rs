@@ -29,8 +29,8 @@ pub(crate) fn placed_shapes(primitives: &[Primitive]) -> Vec<PlacedShape> {
         .collect()
 }
 
-/// Renders by casting a ray through every pixel centre. Rays start on the near plane, so surfaces closer than
-/// `near_m` are not seen (as in the rasteriser, which clips there).
+/// Renders by casting a ray through every pixel centre. Rays start on the plane `near_m` in front of the
+/// camera (the renderer passes its clip distance, as the rasteriser clips there).
 pub(crate) fn raycast(
     shapes: [&[PlacedShape]; 2],
     k: &PinholeIntrinsics,
