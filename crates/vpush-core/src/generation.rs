@@ -110,7 +110,7 @@ fn generations(root: &Path) -> Result<Vec<(u64, PathBuf)>, CoreError> {
         .into_iter()
         .filter_map(|p| generation_number(&p).map(|n| (n, p)))
         .collect();
-    found.sort_by(|a, b| b.0.cmp(&a.0));
+    found.sort_by_key(|g| std::cmp::Reverse(g.0));
     Ok(found)
 }
 

@@ -124,7 +124,7 @@ impl Actor {
     }
 
     fn rows(&self, obs: &[f32]) -> Result<usize, LearnError> {
-        if obs.is_empty() || obs.len() % self.obs_dim != 0 {
+        if obs.is_empty() || !obs.len().is_multiple_of(self.obs_dim) {
             return Err(LearnError::Data(format!(
                 "{} observation values for observations of {}",
                 obs.len(),

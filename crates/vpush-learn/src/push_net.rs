@@ -92,7 +92,7 @@ impl PushNet {
     pub fn new(config: PushNetConfig, input_size: usize, seed: u64) -> Result<Self, LearnError> {
         config.validate()?;
         let reduce = 1usize << PUSH_NET_BLOCKS;
-        if input_size == 0 || input_size % reduce != 0 {
+        if input_size == 0 || !input_size.is_multiple_of(reduce) {
             return Err(LearnError::InvalidConfig(format!(
                 "push maps of {input_size} pixels: the network needs a positive multiple of {reduce}"
             )));
@@ -176,7 +176,7 @@ impl PushNet {
     /// A (batch, channels, size, size) tensor of push maps laid out one after another.
     pub fn batch_tensor(&self, maps: &[f32]) -> Result<Tensor, LearnError> {
         let len = self.input_len();
-        if maps.is_empty() || maps.len() % len != 0 {
+        if maps.is_empty() || !maps.len().is_multiple_of(len) {
             return Err(LearnError::Data(format!(
                 "{} values is not a whole number of {PUSH_MAP_CHANNELS} x {s} x {s} push maps",
                 maps.len(),
@@ -348,7 +348,7 @@ impl PushNetWeights {
     /// Logits of push maps laid out one after another.
     pub fn logits(&self, maps: &[f32]) -> Result<Vec<f32>, LearnError> {
         let len = self.input_len();
-        if maps.is_empty() || maps.len() % len != 0 {
+        if maps.is_empty() || !maps.len().is_multiple_of(len) {
             return Err(LearnError::Data(format!(
                 "{} values is not a whole number of push maps of {len}",
                 maps.len()

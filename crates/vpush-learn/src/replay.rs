@@ -44,11 +44,19 @@ pub struct ReplayBuffer {
 impl ReplayBuffer {
     /// An empty buffer.
     pub fn new(capacity: usize, obs_dim: usize, act_dim: usize) -> Result<Self, LearnError> {
-        if capacity == 0 || obs_dim == 0 || act_dim == 0 {
+        if capacity == 0 || obs_dim == 0 || act_dim == 0 || obs_dim > 4096 || act_dim > 4096 {
             return Err(LearnError::InvalidConfig(
-                "replay buffer capacity and dimensions must be positive".into(),
+                "replay buffer capacity must be positive and dimensions in [1, 4096]".into(),
             ));
         }
+        // The sizes may come from a checkpoint file: estimate before allocating (a failed allocation aborts).
+        let per_transition = 2 * obs_dim as u64 + act_dim as u64 + 2;
+        vpush_core::check_allocation(
+            &format!("a replay buffer of {capacity} transitions"),
+            capacity as u64 * per_transition,
+            4,
+        )
+        .map_err(|e| LearnError::InvalidConfig(e.to_string()))?;
         Ok(Self {
             capacity,
             obs_dim,

@@ -77,7 +77,7 @@ impl TqcConfig {
         check("train.tqc.gamma", self.gamma, 0.0, 0.9999)?;
         check("train.tqc.tau", self.tau, 0.0, 1.0)?;
         check("train.tqc.batch", self.batch, 1, 16_384)?;
-        check("train.tqc.buffer", self.buffer, 1, 10_000_000)?;
+        check("train.tqc.buffer", self.buffer, 1, 2_000_000)?;
         check_positive("train.tqc.learning_rate", self.learning_rate, 1.0)?;
         check_positive(
             "train.tqc.initial_entropy_coef",

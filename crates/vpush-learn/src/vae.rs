@@ -211,7 +211,7 @@ impl Vae {
     }
 
     fn batch_tensor(inputs: &[f32]) -> Result<(Tensor, usize), LearnError> {
-        if inputs.is_empty() || inputs.len() % INPUT_LEN != 0 {
+        if inputs.is_empty() || !inputs.len().is_multiple_of(INPUT_LEN) {
             return Err(LearnError::Data(format!(
                 "{} input values is not a whole number of {INPUT_ROWS} x {INPUT_COLS} maps",
                 inputs.len()

@@ -126,9 +126,10 @@ impl MapConfig {
         if !inside(self.evaluation_x_m, self.x_range_m)
             || !inside(self.evaluation_y_m, self.y_range_m)
         {
-            return Err(MapError::InvalidConfig(
-                "the evaluation region must lie inside the map extent".into(),
-            ));
+            return Err(MapError::InvalidConfig(format!(
+                "the evaluation region map.evaluation_x_m = {:?}, map.evaluation_y_m = {:?} must lie inside the map extent map.x_range_m = {:?}, map.y_range_m = {:?}",
+                self.evaluation_x_m, self.evaluation_y_m, self.x_range_m, self.y_range_m
+            )));
         }
         check("map.board_top_z_m", self.board_top_z_m, lim_neg, lim)?;
         check("map.occupied_height_m", self.occupied_height_m, 0.0, 1.0)?;

@@ -45,8 +45,29 @@ impl EvalConfig {
     pub fn validate(&self) -> Result<(), PlanError> {
         check("eval.views", self.views, 1, 1000)?;
         check("eval.candidates", self.candidates, 1, 4096)?;
-        self.gain.validate()
+        self.gain.validate()?;
+        check_probe_budget("eval.candidates", self.candidates, &self.gain)
     }
+}
+
+/// Most probe rays one planning step may cast: every candidate view's rays, 100 times the defaults' 55,296.
+pub const MAX_PROBE_RAYS_PER_STEP: u64 = 5_529_600;
+
+/// `candidates` views of `gain`'s rays each must fit [`MAX_PROBE_RAYS_PER_STEP`]: the count and the ray grid
+/// are each bounded, but their product is what a step costs.
+pub fn check_probe_budget(
+    name: &str,
+    candidates: usize,
+    gain: &GainConfig,
+) -> Result<(), PlanError> {
+    let rays = candidates as u64 * u64::from(gain.rays_x) * u64::from(gain.rays_y);
+    if rays > MAX_PROBE_RAYS_PER_STEP {
+        return Err(PlanError::InvalidConfig(format!(
+            "{name} = {candidates} candidates of {} x {} probe rays cast {rays} rays per planning step, more than {MAX_PROBE_RAYS_PER_STEP}",
+            gain.rays_x, gain.rays_y
+        )));
+    }
+    Ok(())
 }
 
 /// A planner by name.

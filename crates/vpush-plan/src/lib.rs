@@ -26,8 +26,9 @@ pub use env::{
 };
 pub use error::PlanError;
 pub use eval::{
-    evaluate, make_planner, plan_next, run_episode, run_views, EpisodeOutcome, EvalConfig,
-    EvalReport, EvalSetup, MethodSummary, PairComparison, PlannerFactory, PLANNER_NAMES,
+    check_probe_budget, evaluate, make_planner, plan_next, run_episode, run_views, EpisodeOutcome,
+    EvalConfig, EvalReport, EvalSetup, MethodSummary, PairComparison, PlannerFactory,
+    MAX_PROBE_RAYS_PER_STEP, PLANNER_NAMES,
 };
 pub use gain::{score_view, score_views, GainConfig, ViewRays, ViewScore};
 pub use planner::{sample_candidates, Candidate, PlanContext, PlannedView, ViewpointPlanner};

@@ -159,6 +159,117 @@ mod tests {
         assert!(message.contains("cell_size_m"), "{message}");
     }
 
+    /// Dotted TOML paths of every numeric setting.
+    fn numeric_settings(value: &toml::Value, path: &str, out: &mut Vec<String>) {
+        match value {
+            toml::Value::Integer(_) | toml::Value::Float(_) => out.push(path.to_string()),
+            toml::Value::Table(t) => {
+                for (k, v) in t {
+                    let p = if path.is_empty() {
+                        k.clone()
+                    } else {
+                        format!("{path}.{k}")
+                    };
+                    numeric_settings(v, &p, out);
+                }
+            }
+            toml::Value::Array(a) => {
+                for (i, v) in a.iter().enumerate() {
+                    numeric_settings(v, &format!("{path}[{i}]"), out);
+                }
+            }
+            _ => {}
+        }
+    }
+
+    fn set(root: &mut toml::Value, path: &str, value: toml::Value) {
+        let mut at = root;
+        for part in path.split('.') {
+            let (key, rest) = part.split_once('[').map_or((part, ""), |(k, r)| (k, r));
+            at = at.get_mut(key).expect("setting exists");
+            for index in rest.split(['[', ']']).filter(|s| !s.is_empty()) {
+                at = at
+                    .get_mut(index.parse::<usize>().expect("index"))
+                    .expect("entry exists");
+            }
+        }
+        *at = value;
+    }
+
+    #[test]
+    fn every_numeric_setting_refuses_nan_infinity_and_huge_values_in_one_line_naming_it() {
+        let defaults = toml::Value::try_from(VpushConfig::default()).expect("serialises");
+        let mut settings = Vec::new();
+        numeric_settings(&defaults, "", &mut settings);
+        assert!(settings.len() > 150, "{} settings", settings.len());
+        let mut accepted_zero_or_negative = 0;
+        for setting in &settings {
+            let is_int = matches!(
+                settings_value(&defaults, setting),
+                Some(toml::Value::Integer(_))
+            );
+            let values: Vec<(toml::Value, bool)> = if is_int {
+                vec![
+                    (toml::Value::Integer(4_000_000_000), true),
+                    (toml::Value::Integer(0), false),
+                ]
+            } else {
+                vec![
+                    (toml::Value::Float(f64::NAN), true),
+                    (toml::Value::Float(f64::INFINITY), true),
+                    (toml::Value::Float(f64::NEG_INFINITY), true),
+                    (toml::Value::Float(1e30), true),
+                    (toml::Value::Float(0.0), false),
+                    (toml::Value::Float(-1.0), false),
+                ]
+            };
+            for (value, must_fail) in values {
+                let mut config = defaults.clone();
+                set(&mut config, setting, value.clone());
+                let text = toml::to_string(&config).expect("serialises");
+                let outcome = toml::from_str::<VpushConfig>(&text)
+                    .map_err(anyhow::Error::from)
+                    .and_then(|c| c.validate());
+                match outcome {
+                    Err(e) => {
+                        let message = format!("{e:#}");
+                        let leaf = setting.rsplit('.').next().unwrap_or(setting);
+                        let leaf = leaf.split('[').next().unwrap_or(leaf);
+                        assert!(
+                            message.contains(leaf)
+                                || message.contains("parse")
+                                || message.contains("invalid value"),
+                            "{setting} = {value}: the message does not name it: {message}"
+                        );
+                    }
+                    Ok(()) => {
+                        // Seeds may be any 64-bit number.
+                        assert!(
+                            !must_fail || setting.contains("seed"),
+                            "{setting} = {value} was accepted"
+                        );
+                        accepted_zero_or_negative += 1;
+                    }
+                }
+            }
+        }
+        // Zero and negative values that are meaningful (a friction of 0, a pose at x = 0) pass; the fuzz
+        // campaign runs those through the commands.
+        assert!(accepted_zero_or_negative > 0);
+    }
+
+    fn settings_value<'a>(root: &'a toml::Value, path: &str) -> Option<&'a toml::Value> {
+        let mut at = root;
+        for part in path.split('.') {
+            let (key, rest) = part.split_once('[').map_or((part, ""), |(k, r)| (k, r));
+            at = at.get(key)?;
+            for index in rest.split(['[', ']']).filter(|s| !s.is_empty()) {
+                at = at.get(index.parse::<usize>().ok()?)?;
+            }
+        }
+        Some(at)
+    }
+
     #[test]
     fn typos_are_rejected() {
         assert!(toml::from_str::<VpushConfig>("[map]\ncell_size = 0.002\n").is_err());

@@ -354,14 +354,30 @@ fn the_learned_planner_trains_and_evaluates_end_to_end() {
     ] {
         assert!(vae.join(file).exists(), "{file}");
     }
-    for file in [
-        "learned.json",
-        "actor.safetensors",
-        "log.csv",
-        "curves.png",
-        "checkpoint/replay.safetensors",
-    ] {
+    for file in ["learned.json", "actor.safetensors", "log.csv", "curves.png"] {
         assert!(agent.join(file).exists(), "{file}");
+    }
+    // The checkpoint is one generation with its manifest, written last.
+    let generations: Vec<std::path::PathBuf> = std::fs::read_dir(agent.join("checkpoint"))
+        .expect("checkpoint directory")
+        .flatten()
+        .map(|e| e.path())
+        .collect();
+    assert!(!generations.is_empty(), "no checkpoint generation");
+    for generation in &generations {
+        for file in [
+            "manifest.json",
+            "replay.safetensors",
+            "agent.safetensors",
+            "trainer.json",
+            "log.csv",
+        ] {
+            assert!(
+                generation.join(file).exists(),
+                "{}: {file}",
+                generation.display()
+            );
+        }
     }
     let report: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(eval.join("eval.json")).expect("eval.json"))

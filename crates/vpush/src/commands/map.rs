@@ -93,9 +93,10 @@ pub fn run(args: &MapArgs) -> Result<()> {
         print!("{}", config.to_toml()?);
         return Ok(());
     }
-    let _claim = claim_output(&args.out)?;
     let t0 = Instant::now();
     let prepared = prepare_scene(&config, args.seed, args.scene.as_deref())?;
+    // Claimed once the inputs are known to be good, so that a refused scene leaves nothing behind.
+    let _claim = claim_output(&args.out)?;
     let run = run_three_p(&config, &prepared.scene, args.seed)?;
     let total_ms = t0.elapsed().as_secs_f64() * 1e3;
     let map = &run.map;
