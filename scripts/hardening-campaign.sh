@@ -5,10 +5,13 @@
 # fuzz cases as JSON lines. About 20 minutes on two cores.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-out=results/hardening
+out="$PWD/results/hardening"
 mkdir -p "$out"
 cargo build --release -p vpush
-export VPUSH_FUZZ_BIN=target/release/vpush VPUSH_TEST_BIN=target/release/vpush
+# A copy, so that a rebuild during the campaign cannot change the binary under test.
+bin="$(mktemp -d)/vpush"
+cp target/release/vpush "$bin"
+export VPUSH_FUZZ_BIN="$bin" VPUSH_TEST_BIN="$bin"
 git rev-parse HEAD > "$out/git-rev.txt"
 VPUSH_FUZZ_CASES="${VPUSH_FUZZ_CASES:-2400}" VPUSH_FUZZ_SEED="${VPUSH_FUZZ_SEED:-1}" VPUSH_FUZZ_SWEEP=1 \
     VPUSH_FUZZ_REPORT="$out/fuzz-cases.jsonl" \

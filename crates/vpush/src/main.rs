@@ -1,5 +1,6 @@
 //! `vpush`: map a cluttered shelf with a wrist depth camera.
 
+mod checkpoint;
 mod commands;
 mod config;
 mod output;

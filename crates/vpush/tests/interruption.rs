@@ -315,3 +315,76 @@ fn two_runs_into_one_output_directory_never_mix() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `vpush` with `args`, which must succeed.
+fn vpush_ok(bin: &Path, args: &[&str]) -> String {
+    let out = Command::new(bin).args(args).output().expect("vpush runs");
+    let stderr = String::from_utf8_lossy(&out.stderr).to_string();
+    assert!(out.status.success(), "vpush {}: {stderr}", args.join(" "));
+    stderr
+}
+
+/// A CSV log without its last column (wall time).
+fn log_without_wall_time(path: &Path) -> Vec<String> {
+    std::fs::read_to_string(path)
+        .unwrap_or_default()
+        .lines()
+        .map(|l| l.rsplit_once(',').map_or(l, |(rest, _)| rest).to_string())
+        .collect()
+}
+
+#[test]
+fn an_epoch_trainer_resumed_from_its_generation_matches_the_uninterrupted_run() {
+    let bin = binary();
+    let dir = scratch("vae-resume");
+    let p = |name: &str| dir.join(name).display().to_string();
+    std::fs::write(dir.join("c.toml"), "[camera]\nwidth = 160\nheight = 120\n").expect("config");
+    vpush_ok(
+        &bin,
+        &[
+            "dataset",
+            "maps",
+            "--episodes",
+            "10",
+            "--steps",
+            "1",
+            "--config",
+            &p("c.toml"),
+            "--out",
+            &p("data"),
+        ],
+    );
+    let train = |out: &str, epochs: &str, resume: bool| {
+        let data = p("data");
+        let mut args = vec![
+            "train", "vae", "--data", &data, "--epochs", epochs, "--out", out,
+        ];
+        if resume {
+            args.push("--resume");
+        }
+        vpush_ok(&bin, &args)
+    };
+    train(&p("whole"), "3", false);
+    train(&p("parts"), "2", false);
+    // A newer generation that never got its manifest: the resume must skip it and say so.
+    let torn = dir.join("parts/checkpoint/gen-00000000000000000003");
+    std::fs::create_dir_all(&torn).expect("torn generation");
+    std::fs::write(torn.join("trainer.safetensors"), b"torn").expect("write");
+    let stderr = train(&p("parts"), "3", true);
+    assert!(
+        stderr.contains("skipping checkpoint generation") && stderr.contains("no manifest"),
+        "{stderr}"
+    );
+    for file in ["vae.safetensors"] {
+        assert!(
+            std::fs::read(dir.join("whole").join(file)).ok()
+                == std::fs::read(dir.join("parts").join(file)).ok(),
+            "{file} differs between the uninterrupted and the resumed run"
+        );
+    }
+    assert_eq!(
+        log_without_wall_time(&dir.join("whole/vae-log.csv")),
+        log_without_wall_time(&dir.join("parts/vae-log.csv"))
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -42,10 +42,10 @@ pub struct VaeArgs {
     /// Seed of the initial weights and the batch order.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// Continue from `OUT/checkpoint.safetensors`.
+    /// Continue from the newest complete generation in `OUT/checkpoint/`.
     #[arg(long)]
     pub resume: bool,
-    /// Output directory: `vae.safetensors`, `checkpoint.safetensors`, `vae-log.csv`, `reconstructions.png`,
+    /// Output directory: `vae.safetensors`, `checkpoint/` (one generation per epoch), `vae-log.csv`, `reconstructions.png`,
     /// `vae.json`.
     #[arg(long, default_value = "out/vae")]
     pub out: PathBuf,
@@ -117,16 +117,21 @@ fn run_vae(args: &VaeArgs) -> Result<()> {
     if let Some(epochs) = args.epochs {
         config.epochs = epochs;
     }
-    let checkpoint = args.out.join("checkpoint.safetensors");
+    let checkpoint = args.out.join("checkpoint");
     let log_path = args.out.join("vae-log.csv");
+    let best_path = args.out.join("vae.safetensors");
     let mut trainer = VaeTrainer::new(config.clone(), args.seed)?;
     let mut log =
         String::from("epoch,train_loss,train_bce,train_kl,val_loss,val_bce,val_kl,wall_s\n");
     if args.resume {
-        trainer.load_checkpoint(&checkpoint)?;
-        log = std::fs::read_to_string(&log_path)
-            .with_context(|| format!("resuming needs {}", log_path.display()))?;
-        eprintln!("resumed at epoch {}", trainer.epoch());
+        let generation = crate::checkpoint::resume_from(&checkpoint)?;
+        trainer.load_checkpoint(&generation.dir.join(crate::checkpoint::TRAINER_STATE))?;
+        log = crate::checkpoint::restore_epoch_generation(&generation, &best_path, &log_path)?;
+        eprintln!(
+            "resumed at epoch {} from {}",
+            trainer.epoch(),
+            generation.dir.display()
+        );
     }
     // The best validation loss so far (the log rounds it, which is close enough for a resumed run).
     let mut best = best_val(&log);
@@ -154,13 +159,19 @@ fn run_vae(args: &VaeArgs) -> Result<()> {
             val.kl,
             t0.elapsed().as_secs_f64()
         );
-        trainer.save_checkpoint(&checkpoint)?;
         // The deployable weights are those of the best validation loss so far (later epochs may overfit).
         if val.total < best {
             best = val.total;
-            trainer.vae().save(&args.out.join("vae.safetensors"))?;
+            trainer.vae().save(&best_path)?;
         }
-        write_atomically(&log_path, &log)?;
+        crate::checkpoint::write_epoch_generation(
+            &checkpoint,
+            epoch as u64,
+            |path| Ok(trainer.save_checkpoint(path)?),
+            &best_path,
+            &log,
+            &log_path,
+        )?;
         say(
             &bar,
             format!(
@@ -194,7 +205,7 @@ fn run_vae(args: &VaeArgs) -> Result<()> {
         &serde_json::to_string_pretty(&meta)?,
     )?;
     println!(
-        "wrote {}: vae.safetensors, checkpoint.safetensors, vae-log.csv, reconstructions.png, vae.json",
+        "wrote {}: vae.safetensors, checkpoint/, vae-log.csv, reconstructions.png, vae.json",
         args.out.display()
     );
     Ok(())

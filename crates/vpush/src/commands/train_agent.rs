@@ -10,7 +10,7 @@ use anyhow::{bail, Context, Result};
 use clap::Args;
 use serde::{Deserialize, Serialize};
 use serde_json::json;
-use vpush_core::generation::{self, GenerationWriter};
+use vpush_core::generation::GenerationWriter;
 use vpush_learn::{
     AgentTrainer, EpisodeSummary, LearnedManifest, UpdateStats, Vae, VaeEncoder, ACTOR_FILE,
     MANIFEST_FILE, VAE_FILE,
@@ -297,21 +297,7 @@ struct Resumed {
 /// restores the trainer, the log and the open log window from it; `config` becomes the saved run's, with the
 /// requested total steps.
 fn resume(checkpoint: &Path, config: &mut VpushConfig, vae: &Arc<Vae>) -> Result<Resumed> {
-    let (generation, skipped) = generation::latest_complete(checkpoint)?;
-    for note in &skipped {
-        eprintln!("skipping checkpoint generation {note}");
-    }
-    let Some(generation) = generation else {
-        bail!(
-            "no complete checkpoint generation in {}{}; start without --resume",
-            checkpoint.display(),
-            if skipped.is_empty() {
-                ""
-            } else {
-                " (see the skipped ones above)"
-            }
-        );
-    };
+    let generation = crate::checkpoint::resume_from(checkpoint)?;
     let dir = &generation.dir;
     let saved: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join(GENERATION_RUN))?)

@@ -33,10 +33,10 @@ pub struct PushArgs {
     /// TOML configuration over the embedded defaults (`[push.net]`, `[push.label]`).
     #[arg(long)]
     pub config: Option<PathBuf>,
-    /// Continue from `OUT/checkpoint.safetensors`.
+    /// Continue from the newest complete generation in `OUT/checkpoint/`.
     #[arg(long)]
     pub resume: bool,
-    /// Output directory: `push.safetensors`, `push.json`, `checkpoint.safetensors`, `push-log.csv`.
+    /// Output directory: `push.safetensors`, `push.json`, `checkpoint/` (one generation per epoch), `push-log.csv`.
     #[arg(long, default_value = "out/push")]
     pub out: PathBuf,
 }
@@ -61,15 +61,20 @@ pub fn run(args: &PushArgs) -> Result<()> {
         t0.elapsed().as_secs_f64()
     );
     let _claim = crate::output::claim_output(&args.out)?;
-    let checkpoint = args.out.join("checkpoint.safetensors");
+    let checkpoint = args.out.join("checkpoint");
     let log_path = args.out.join("push-log.csv");
+    let best_path = args.out.join(PUSH_NET_FILE);
     let mut trainer = PushTrainer::new(net_config.clone(), data.size, args.seed)?;
     let mut log = String::from(LOG_HEADER);
     if args.resume {
-        trainer.load_checkpoint(&checkpoint)?;
-        log = std::fs::read_to_string(&log_path)
-            .with_context(|| format!("resuming needs {}", log_path.display()))?;
-        eprintln!("resumed at epoch {}", trainer.epoch());
+        let generation = crate::checkpoint::resume_from(&checkpoint)?;
+        trainer.load_checkpoint(&generation.dir.join(crate::checkpoint::TRAINER_STATE))?;
+        log = crate::checkpoint::restore_epoch_generation(&generation, &best_path, &log_path)?;
+        eprintln!(
+            "resumed at epoch {} from {}",
+            trainer.epoch(),
+            generation.dir.display()
+        );
     }
     let mut best = best_auc(&log).1;
     let bar = progress_bar(
@@ -90,12 +95,18 @@ pub fn run(args: &PushArgs) -> Result<()> {
             val.roc_auc,
             t0.elapsed().as_secs_f64()
         );
-        trainer.save_checkpoint(&checkpoint)?;
         if val.roc_auc > best {
             best = val.roc_auc;
-            trainer.net().save(&args.out.join(PUSH_NET_FILE))?;
+            trainer.net().save(&best_path)?;
         }
-        write_atomically(&log_path, &log)?;
+        crate::checkpoint::write_epoch_generation(
+            &checkpoint,
+            epoch as u64,
+            |path| Ok(trainer.save_checkpoint(path)?),
+            &best_path,
+            &log,
+            &log_path,
+        )?;
         say(
             &bar,
             format!(
@@ -141,7 +152,7 @@ pub fn run(args: &PushArgs) -> Result<()> {
         validation.loss
     );
     println!(
-        "wrote {}: {PUSH_NET_FILE}, {PUSH_MANIFEST_FILE}, checkpoint.safetensors, push-log.csv",
+        "wrote {}: {PUSH_NET_FILE}, {PUSH_MANIFEST_FILE}, checkpoint/, push-log.csv",
         args.out.display()
     );
     Ok(())
