@@ -375,13 +375,11 @@ fn an_epoch_trainer_resumed_from_its_generation_matches_the_uninterrupted_run() 
         stderr.contains("skipping checkpoint generation") && stderr.contains("no manifest"),
         "{stderr}"
     );
-    for file in ["vae.safetensors"] {
-        assert!(
-            std::fs::read(dir.join("whole").join(file)).ok()
-                == std::fs::read(dir.join("parts").join(file)).ok(),
-            "{file} differs between the uninterrupted and the resumed run"
-        );
-    }
+    assert!(
+        std::fs::read(dir.join("whole/vae.safetensors")).ok()
+            == std::fs::read(dir.join("parts/vae.safetensors")).ok(),
+        "the best weights differ between the uninterrupted and the resumed run"
+    );
     assert_eq!(
         log_without_wall_time(&dir.join("whole/vae-log.csv")),
         log_without_wall_time(&dir.join("parts/vae-log.csv"))
