@@ -564,7 +564,9 @@ fn model_case(rng: &mut ChaCha8Rng) -> Case {
 }
 
 /// Keys whose value may be `null` in a successful run's results (optional by design).
-const NULLABLE_KEYS: [&str; 15] = [
+const NULLABLE_KEYS: [&str; 16] = [
+    // A hand-written scene file has no seed.
+    "seed",
     "test",
     "views_set_by",
     "entropy_reduction_p_vs_zero",
