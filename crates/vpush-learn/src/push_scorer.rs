@@ -33,7 +33,16 @@ pub struct PushManifest {
 pub fn read_push_manifest(dir: &Path) -> Result<PushManifest, LearnError> {
     let path = dir.join(PUSH_MANIFEST_FILE);
     let text = std::fs::read_to_string(&path).map_err(|e| LearnError::io(&path, e))?;
-    serde_json::from_str(&text).map_err(|e| LearnError::checkpoint(&path, e))
+    let manifest: PushManifest =
+        serde_json::from_str(&text).map_err(|e| LearnError::checkpoint(&path, e))?;
+    // A manifest is input too: its settings hold the same ranges as the config's.
+    let checked = manifest
+        .net
+        .validate()
+        .and_then(|()| Ok(manifest.push_map.validate()?))
+        .and_then(|()| Ok(manifest.label.validate()?));
+    checked.map_err(|e| LearnError::checkpoint(&path, e))?;
+    Ok(manifest)
 }
 
 /// Scores proposals with a trained push network.
@@ -86,7 +95,14 @@ impl LearnedPushScorer {
         for p in proposals {
             inputs.extend(push_map(map, p, &self.push_map)?.quantised().values);
         }
-        self.net.logits(&inputs)
+        let logits = self.net.logits(&inputs)?;
+        // Finite weights can still overflow: a score that is not a number must not pick a push.
+        if let Some(bad) = logits.iter().find(|l| !l.is_finite()) {
+            return Err(LearnError::InvalidConfig(format!(
+                "the push network scored a proposal {bad}: its weights are out of range"
+            )));
+        }
+        Ok(logits)
     }
 }
 
