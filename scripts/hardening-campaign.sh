@@ -13,7 +13,7 @@ bin="$(mktemp -d)/vpush"
 cp target/release/vpush "$bin"
 export VPUSH_FUZZ_BIN="$bin" VPUSH_TEST_BIN="$bin"
 git rev-parse HEAD > "$out/git-rev.txt"
-VPUSH_FUZZ_CASES="${VPUSH_FUZZ_CASES:-2400}" VPUSH_FUZZ_SEED="${VPUSH_FUZZ_SEED:-1}" VPUSH_FUZZ_SWEEP=1 \
+VPUSH_FUZZ_CASES="${VPUSH_FUZZ_CASES:-3200}" VPUSH_FUZZ_SEED="${VPUSH_FUZZ_SEED:-1}" VPUSH_FUZZ_SWEEP=1 \
     VPUSH_FUZZ_REPORT="$out/fuzz-cases.jsonl" \
     cargo test --release -p vpush --test fuzz -- --nocapture 2>&1 | tee "$out/fuzz.log"
 VPUSH_KILL_RUNS=50 VPUSH_CONCURRENT_ROUNDS=100 \
