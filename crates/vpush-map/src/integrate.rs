@@ -176,7 +176,7 @@ impl OccupancyHeightMap {
         let grid = self.grid;
         let region = self.evaluation_region();
         let camera_origin: Vec3 = world_from_camera.translation.into();
-        let side_nudge_m = 0.1 * grid.cell_size_m;
+        let side = InteriorSide::new(&grid, region);
         scratch.points.resize(w * h, Vec3::NAN);
         scratch.inside.resize(w * h, false);
         scratch
@@ -194,10 +194,7 @@ impl OccupancyHeightMap {
                             .transform_point3(intrinsics.ray_through_pixel(u as u32, v as u32) * d);
                         if p.z >= z_lo && p.z <= z_hi {
                             *point = p;
-                            let beyond = p + (p - camera_origin).normalize_or_zero() * side_nudge_m;
-                            inside[u] = grid
-                                .cell_of(beyond.x, beyond.y)
-                                .is_some_and(|(r, c)| region.contains(r, c));
+                            inside[u] = side.inside(p, camera_origin);
                         }
                     }
                 }
@@ -323,6 +320,49 @@ impl OccupancyHeightMap {
         scratch.touched = touched;
         scratch.touched.clear();
         stats
+    }
+}
+
+/// Which side of the interior's boundary a point is on (see the module documentation).
+struct InteriorSide {
+    /// The boundary's x and y, metres.
+    x_m: [f32; 2],
+    y_m: [f32; 2],
+    /// How far a point is moved along its ray to decide its side: a tenth of a cell.
+    nudge_m: f32,
+}
+
+impl InteriorSide {
+    fn new(grid: &crate::GridGeometry, region: crate::CellRect) -> Self {
+        let c = grid.cell_size_m;
+        Self {
+            x_m: [
+                grid.x_min_m + region.col_begin as f32 * c,
+                grid.x_min_m + region.col_end as f32 * c,
+            ],
+            y_m: [
+                grid.y_min_m + region.row_begin as f32 * c,
+                grid.y_min_m + region.row_end as f32 * c,
+            ],
+            nudge_m: 0.1 * c,
+        }
+    }
+
+    /// Only points within the nudge of the boundary can change side, so only those pay for the ray; the
+    /// side is then a comparison with the boundary's coordinates (no division). At the boundary itself it may
+    /// round differently from the point's cell, and such a point then observes nothing, which is harmless.
+    #[inline]
+    fn inside(&self, p: Vec3, camera_origin: Vec3) -> bool {
+        let within = |v: f32, edges: [f32; 2]| v >= edges[0] && v < edges[1];
+        let near = |v: f32, edges: [f32; 2]| {
+            (v - edges[0]).abs() < self.nudge_m || (v - edges[1]).abs() < self.nudge_m
+        };
+        let q = if near(p.x, self.x_m) || near(p.y, self.y_m) {
+            p + (p - camera_origin).normalize_or_zero() * self.nudge_m
+        } else {
+            p
+        };
+        within(q.x, self.x_m) && within(q.y, self.y_m)
     }
 }
 
