@@ -2,7 +2,7 @@
 //! the analytic inverse with all up to eight solutions.
 //!
 //! The reference URDF's `tool0` frame equals `world_from_base * DH(q)` with the robot base at (0, 0, 0.9) and
-//! turned half a turn about z (checked numerically against the URDF chain of reference-code.md 1.4 to 1e-15).
+//! turned half a turn about z (checked numerically against the authors' URDF chain to 1e-15).
 
 use std::f64::consts::PI;
 
@@ -19,7 +19,7 @@ pub const UR5_A: [f64; 6] = [0.0, -0.425, -0.39225, 0.0, 0.0, 0.0];
 pub const UR5_ALPHA: [f64; 6] = [PI / 2.0, 0.0, 0.0, PI / 2.0, -PI / 2.0, 0.0];
 /// The tool tip is 16 cm along tool0's z (the Robotiq 2F-85's fingertips).
 pub const TOOL_TIP_OFFSET_M: f64 = 0.16;
-/// The reference home configuration (reference-code.md 1.4).
+/// The authors' home configuration (docs/reference.md).
 pub const HOME_JOINTS: Joints = [
     1.129_786_162_326_812_2,
     -1.471_786_030_035_243_7,

@@ -1,7 +1,7 @@
 //! TQC's distributional target and loss, computed in plain loops.
 //!
 //! The quantile Huber loss over batch x critics x quantiles x target atoms dominates a TQC update when written as
-//! tensor operations (rust-stack-notes: 363-405 ms against 99 ms for 5 critics). Its gradient with respect to the
+//! tensor operations (measured with candle: 363-405 ms against 99 ms for 5 critics). Its gradient with respect to the
 //! current quantiles is a single loop, so the update backpropagates `sum(current * gradient)` instead.
 
 /// The pooled target atoms of each sample: the `nets x quantiles` target quantiles sorted ascending with the

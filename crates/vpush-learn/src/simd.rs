@@ -4,6 +4,10 @@
 //! lanes wide. [`with_wide_vectors`] runs a loop compiled for AVX2 where the CPU has it. Without FMA: the loops
 //! vectorise across independent outputs, each output keeps its own order of additions, so every build rounds
 //! alike and results are bit-identical on every machine.
+//!
+//! The one module of vpush with `unsafe` code (the workspace denies it elsewhere): calling a function compiled
+//! for a CPU feature is unsafe until the feature has been detected.
+#![allow(unsafe_code)]
 
 /// Runs `f`, compiled for AVX2 when the CPU has it (`f` and what it calls must be `#[inline(always)]` to be
 /// compiled so).

@@ -15,7 +15,7 @@ use crate::params::{load_tensors, save_tensors};
 use crate::quantile::{quantile_huber, truncated_targets};
 use crate::{Actor, Adam, Batch, LearnError, Mlp, ParamSet};
 
-/// TQC's hyperparameters (DESIGN.md: the paper, then the reference code, then sb3-contrib's defaults).
+/// TQC's hyperparameters (the paper, then the authors' code, then sb3-contrib's defaults: docs/reference.md).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct TqcConfig {

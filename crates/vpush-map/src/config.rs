@@ -1,4 +1,4 @@
-//! Map configuration: grid extent, sensor model, thresholds. Every default is the one in DESIGN.md.
+//! Map configuration: grid extent, sensor model, thresholds. Where each default comes from: docs/reference.md.
 
 use serde::{Deserialize, Serialize};
 

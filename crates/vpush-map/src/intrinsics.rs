@@ -122,7 +122,7 @@ mod tests {
     #[test]
     fn vertical_fov_58_gives_the_reference_focal_length() {
         let k = PinholeIntrinsics::from_vertical_fov(640, 480, 58f32.to_radians()).expect("valid");
-        // 240 / tan(29 deg) = 432.97 px (reference-code.md 2.1).
+        // 240 / tan(29 deg) = 432.97 px (docs/reference.md).
         assert!((k.fy - 432.97).abs() < 0.01, "{}", k.fy);
     }
 

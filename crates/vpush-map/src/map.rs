@@ -38,7 +38,7 @@ impl StateCounts {
     }
 }
 
-/// The map. See DESIGN.md: square cells, OctoMap log-odds, max height, label of the highest hit.
+/// The map: square cells, OctoMap log-odds, max height, label of the highest hit.
 #[derive(Clone, Debug)]
 pub struct OccupancyHeightMap {
     pub(crate) config: MapConfig,

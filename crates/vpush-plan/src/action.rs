@@ -6,7 +6,7 @@ use vpush_sim::ToolTipPose;
 
 use crate::PlanError;
 
-/// The workspace of the tool tip, in physical units (the reference code's `wb`, reference-code.md 4.2).
+/// The workspace of the tool tip, in physical units (the authors' action box, docs/reference.md).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct ActionSpace {

@@ -27,7 +27,7 @@ pub struct GainConfig {
     /// 6.7 per metre is a mean free path of 15 cm, about the spacing of objects on a cluttered board.
     pub hidden_surface_per_m: f32,
     /// RSE visibility: the paper's product of (1 - p) over the unknown cells before, or the reference code's
-    /// product of p (a known quirk, baselines-and-formats.md 1a).
+    /// product of p (a known quirk, docs/reference.md).
     pub rse_visibility_uses_p: bool,
     /// GMC: a view covers the cell a ray ends in when the ray's visibility there exceeds this.
     pub gmc_min_visibility: f32,

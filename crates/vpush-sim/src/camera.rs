@@ -76,7 +76,7 @@ impl ToolTipPose {
     }
 }
 
-/// The three fixed initial views (3P) of the reference code (reference-code.md 4.1): centre (the home pose),
+/// The three fixed initial views (3P) of the authors' code (docs/reference.md): centre (the home pose),
 /// left and right.
 pub const THREE_P_VIEWS: [ToolTipPose; 3] = [
     ToolTipPose::from_array([0.0001, 0.4977, 0.9737, 0.0, 0.0]),
@@ -165,7 +165,7 @@ pub struct GripperPart {
 
 /// The wrist camera looks past its own gripper: rendered with the scene, its pixels are then masked as
 /// invalid (label [`crate::LABEL_ROBOT`]), as a real robot's must be. The reference code does the same with
-/// its robot's segmentation id (reference-code.md 2.3). Until the arm model lands, the gripper is a few boxes.
+/// its robot's segmentation id (docs/reference.md). Until the arm model lands, the gripper is a few boxes.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct GripperConfig {
@@ -299,7 +299,7 @@ mod tests {
 
     #[test]
     fn the_home_view_matches_the_reference_camera() {
-        // reference-code.md 2.2: camera at (0.000, 0.358, 1.034) looking along +y with up = +z.
+        // docs/reference.md: camera at (0.000, 0.358, 1.034) looking along +y with up = +z.
         let pose = CameraConfig::default()
             .world_from_camera(&THREE_P_VIEWS[0])
             .expect("finite");
@@ -315,7 +315,7 @@ mod tests {
 
     #[test]
     fn the_side_views_match_the_reference_cameras() {
-        // reference-code.md 4.1: V1 camera about (-0.279, 0.343, 1.324), forward (0.243, 0.908, -0.341).
+        // docs/reference.md: the left view's camera about (-0.279, 0.343, 1.324), forward (0.243, 0.908, -0.341).
         let config = CameraConfig::default();
         let left = config.world_from_camera(&THREE_P_VIEWS[1]).expect("finite");
         assert!(

@@ -1,6 +1,6 @@
 //! YCB grocery items as boxes and cylinders, with the dimensions and masses published with the YCB object set
-//! (Calli et al., "The YCB object and model set", 2015). Where DESIGN.md fixes a size (cracker box, tomato soup
-//! can, chips can, as in the reference code's stand-ins) that size is used.
+//! (Calli et al., "The YCB object and model set", 2015). Where the authors' code uses a stand-in of its own (cracker
+//! box, tomato soup can, chips can), that size is used.
 
 use crate::ObjectShape;
 

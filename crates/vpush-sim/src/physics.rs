@@ -151,7 +151,7 @@ impl SceneWorld {
     }
 
     /// Drives a kinematic body to `centre_m` over the next step, and wakes every object: rapier lets a kinematic
-    /// body pass through sleeping ones (rust-stack-notes).
+    /// body pass through sleeping ones.
     pub fn move_kinematic(&mut self, handle: RigidBodyHandle, centre_m: Vec3) {
         if let Some(body) = self.world.bodies.get_mut(handle) {
             body.set_next_kinematic_translation(centre_m);

@@ -24,7 +24,7 @@ pub const FIRST_OBJECT_LABEL: u16 = 16;
 
 /// The interior of the shelf compartment and the thickness of its parts, world frame, metres.
 ///
-/// Defaults are the reference code's shelf (reference-code.md 1.2): interior x in [-0.39, 0.39],
+/// Defaults are the authors' shelf (docs/reference.md): interior x in [-0.39, 0.39],
 /// y in [0.70, 1.09], board top at z = 0.915, 0.38 m clear height, 2 cm boards and walls.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]

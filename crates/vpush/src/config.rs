@@ -1,4 +1,4 @@
-//! The one TOML configuration of vpush: every section with its defaults (DESIGN.md), loaded, checked, printed.
+//! The one TOML configuration of vpush: every section with its defaults (docs/reference.md), loaded, checked, printed.
 
 use std::path::Path;
 

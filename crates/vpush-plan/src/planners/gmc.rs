@@ -1,6 +1,6 @@
 //! GMC, global generalised maximum coverage (Pan, Hu, Wei 2023): local information gain blended 50/50 with
 //! each view's share of a global maximum-coverage assignment of the unknown cells over the candidate set
-//! (baselines-and-formats.md 1b). The coverage is the classic greedy (1 - 1/e) algorithm, lazily evaluated,
+//! (docs/reference.md). The coverage is the classic greedy (1 - 1/e) algorithm, lazily evaluated,
 //! instead of the reference's Gurobi ILP.
 
 use std::collections::BinaryHeap;

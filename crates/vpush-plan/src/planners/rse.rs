@@ -1,5 +1,5 @@
 //! RSE, rear side entropy (Isler et al. 2016): the greedy view whose rays see the most visibility-weighted
-//! entropy in unknown runs right in front of known surfaces (baselines-and-formats.md 1a, ported to 2.5D).
+//! entropy in unknown runs right in front of known surfaces (docs/reference.md, ported to 2.5D).
 
 use crate::gain::score_views;
 use crate::planner::{best_by, open_candidates};

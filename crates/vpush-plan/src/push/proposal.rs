@@ -2,7 +2,7 @@
 //! points in front of the shelf to its back; the first occupied cell on each ray is where the gripper could
 //! touch an object. Every k-th such start is kept, with each of 8 directions that actually pushes an object.
 //!
-//! What the reference code got wrong and this does not (reference-code.md 7.1): shelf walls were candidates,
+//! What the reference code got wrong and this does not (docs/reference.md, pushing): shelf walls were candidates,
 //! offsets ignored the map's bounds, and pixel-space angles on non-square cells bent the diagonals.
 
 use glam::Vec3;

@@ -111,7 +111,7 @@ fn make_envs(config: &VpushConfig, vae: &Arc<Vae>, workers: usize) -> Result<Vec
 /// Runs `vpush train agent`.
 pub fn run(args: &AgentArgs) -> Result<()> {
     // candle's matmuls read RAYON_NUM_THREADS on every call: 1 keeps the 256-wide MLP updates on one core,
-    // which is faster than two (rust-stack-notes), while rayon's pool, built first with every core, steps the
+    // which is faster than two (measured), while rayon's pool, built first with every core, steps the
     // environment workers beside them.
     let cores = std::thread::available_parallelism().map_or(2, |n| n.get());
     let _ = rayon::ThreadPoolBuilder::new()
