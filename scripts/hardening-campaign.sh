@@ -11,7 +11,7 @@ cargo build --release -p vpush
 # A copy, so that a rebuild during the campaign cannot change the binary under test.
 bin="$(mktemp -d)/vpush"
 cp target/release/vpush "$bin"
-export VPUSH_FUZZ_BIN="$bin" VPUSH_TEST_BIN="$bin"
+export VPUSH_TEST_BIN="$bin"
 git rev-parse HEAD > "$out/git-rev.txt"
 VPUSH_FUZZ_CASES="${VPUSH_FUZZ_CASES:-3200}" VPUSH_FUZZ_SEED="${VPUSH_FUZZ_SEED:-1}" VPUSH_FUZZ_SWEEP=1 \
     VPUSH_FUZZ_REPORT="$out/fuzz-cases.jsonl" \

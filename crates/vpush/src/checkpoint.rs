@@ -58,13 +58,17 @@ pub fn write_epoch_generation(
     write_atomically(log_path, log_text)
 }
 
-/// Restores the deployable best weights and the log beside the checkpoint from a generation, and returns the
-/// log: what a resumed epoch trainer continues from.
-pub fn restore_epoch_generation(
-    generation: &Generation,
+/// Resumes an epoch trainer from the newest complete generation under `root`: `load_state` reads the trainer's
+/// state from the path it is given, the deployable best weights and the log beside the checkpoint are restored
+/// from the generation, and the log is returned to continue.
+pub fn resume_epoch_trainer(
+    root: &Path,
+    load_state: impl FnOnce(&Path) -> Result<()>,
     best_weights: &Path,
     log_path: &Path,
 ) -> Result<String> {
+    let generation = resume_from(root)?;
+    load_state(&generation.dir.join(TRAINER_STATE))?;
     let best = generation.dir.join(BEST);
     if best.exists() {
         let bytes =
@@ -74,5 +78,6 @@ pub fn restore_epoch_generation(
     let log = std::fs::read_to_string(generation.dir.join(LOG))
         .with_context(|| format!("{}: no log", generation.dir.display()))?;
     write_atomically(log_path, &log)?;
+    eprintln!("resumed from {}", generation.dir.display());
     Ok(log)
 }

@@ -159,53 +159,29 @@ mod tests {
         assert!(message.contains("cell_size_m"), "{message}");
     }
 
-    /// Dotted TOML paths of every numeric setting.
-    fn numeric_settings(value: &toml::Value, path: &str, out: &mut Vec<String>) {
-        match value {
-            toml::Value::Integer(_) | toml::Value::Float(_) => out.push(path.to_string()),
-            toml::Value::Table(t) => {
-                for (k, v) in t {
-                    let p = if path.is_empty() {
-                        k.clone()
-                    } else {
-                        format!("{path}.{k}")
-                    };
-                    numeric_settings(v, &p, out);
-                }
-            }
-            toml::Value::Array(a) => {
-                for (i, v) in a.iter().enumerate() {
-                    numeric_settings(v, &format!("{path}[{i}]"), out);
-                }
-            }
-            _ => {}
-        }
+    // The same walker as the fuzz campaign's, from the one file that defines it.
+    mod settings {
+        include!(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/tests/common/settings.rs"
+        ));
     }
+    use settings::{leaf_mut, numeric_leaves};
 
     fn set(root: &mut toml::Value, path: &str, value: toml::Value) {
-        let mut at = root;
-        for part in path.split('.') {
-            let (key, rest) = part.split_once('[').map_or((part, ""), |(k, r)| (k, r));
-            at = at.get_mut(key).expect("setting exists");
-            for index in rest.split(['[', ']']).filter(|s| !s.is_empty()) {
-                at = at
-                    .get_mut(index.parse::<usize>().expect("index"))
-                    .expect("entry exists");
-            }
-        }
-        *at = value;
+        *leaf_mut(root, path).expect("setting exists") = value;
     }
 
     #[test]
     fn every_numeric_setting_refuses_nan_infinity_and_huge_values_in_one_line_naming_it() {
         let defaults = toml::Value::try_from(VpushConfig::default()).expect("serialises");
         let mut settings = Vec::new();
-        numeric_settings(&defaults, "", &mut settings);
+        numeric_leaves(&defaults, "", &mut settings);
         assert!(settings.len() > 150, "{} settings", settings.len());
         let mut accepted_zero_or_negative = 0;
         for setting in &settings {
             let is_int = matches!(
-                settings_value(&defaults, setting),
+                leaf_mut(&mut defaults.clone(), setting),
                 Some(toml::Value::Integer(_))
             );
             let values: Vec<(toml::Value, bool)> = if is_int {
@@ -256,18 +232,6 @@ mod tests {
         // Zero and negative values that are meaningful (a friction of 0, a pose at x = 0) pass; the fuzz
         // campaign runs those through the commands.
         assert!(accepted_zero_or_negative > 0);
-    }
-
-    fn settings_value<'a>(root: &'a toml::Value, path: &str) -> Option<&'a toml::Value> {
-        let mut at = root;
-        for part in path.split('.') {
-            let (key, rest) = part.split_once('[').map_or((part, ""), |(k, r)| (k, r));
-            at = at.get(key)?;
-            for index in rest.split(['[', ']']).filter(|s| !s.is_empty()) {
-                at = at.get(index.parse::<usize>().ok()?)?;
-            }
-        }
-        Some(at)
     }
 
     #[test]

@@ -9,11 +9,13 @@
 //!
 //! ```sh
 //! cargo build --release -p vpush
-//! VPUSH_FUZZ_BIN=target/release/vpush VPUSH_FUZZ_CASES=2400 VPUSH_FUZZ_SEED=1 \
+//! VPUSH_TEST_BIN=target/release/vpush VPUSH_FUZZ_CASES=2400 VPUSH_FUZZ_SEED=1 \
 //!     cargo test --release -p vpush --test fuzz -- --nocapture
 //! ```
 //!
 //! `VPUSH_FUZZ_REPORT=FILE` writes every case with its outcome as JSON lines.
+
+mod common;
 
 use std::collections::BTreeMap;
 use std::io::Write as _;
@@ -26,29 +28,8 @@ use std::time::{Duration, Instant};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-fn env_or<T: std::str::FromStr>(name: &str, default: T) -> T {
-    std::env::var(name)
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(default)
-}
-
-fn repo_root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
-
-fn binary() -> PathBuf {
-    std::env::var_os("VPUSH_FUZZ_BIN")
-        .map(|p| {
-            let p = PathBuf::from(p);
-            if p.is_absolute() {
-                p
-            } else {
-                repo_root().join(p)
-            }
-        })
-        .unwrap_or_else(|| PathBuf::from(env!("CARGO_BIN_EXE_vpush")))
-}
+use common::settings::{leaf_mut, numeric_leaves};
+use common::{binary, env_or, repo_root};
 
 /// One fuzz case: a command line run in a fresh directory holding `files`.
 #[derive(Clone, Debug)]
@@ -120,44 +101,6 @@ const INT_VALUES: [i64; 9] = [
     i64::MAX,
     1000,
 ];
-
-/// Dotted paths of every numeric leaf of a TOML value (array entries as `[i]`).
-fn numeric_leaves(value: &toml::Value, path: &str, out: &mut Vec<String>) {
-    match value {
-        toml::Value::Integer(_) | toml::Value::Float(_) => out.push(path.to_string()),
-        toml::Value::Table(t) => {
-            for (k, v) in t {
-                let p = if path.is_empty() {
-                    k.clone()
-                } else {
-                    format!("{path}.{k}")
-                };
-                numeric_leaves(v, &p, out);
-            }
-        }
-        toml::Value::Array(a) => {
-            for (i, v) in a.iter().enumerate() {
-                numeric_leaves(v, &format!("{path}[{i}]"), out);
-            }
-        }
-        _ => {}
-    }
-}
-
-fn leaf_mut<'a>(root: &'a mut toml::Value, path: &str) -> Option<&'a mut toml::Value> {
-    let mut at = root;
-    for part in path.split('.') {
-        let (key, indices) = match part.find('[') {
-            Some(i) => (&part[..i], &part[i..]),
-            None => (part, ""),
-        };
-        at = at.as_table_mut()?.get_mut(key)?;
-        for index in indices.split(['[', ']']).filter(|s| !s.is_empty()) {
-            at = at.as_array_mut()?.get_mut(index.parse::<usize>().ok()?)?;
-        }
-    }
-    Some(at)
-}
 
 fn toml_float(v: f64) -> toml::Value {
     toml::Value::Float(v)

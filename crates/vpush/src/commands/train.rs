@@ -124,14 +124,13 @@ fn run_vae(args: &VaeArgs) -> Result<()> {
     let mut log =
         String::from("epoch,train_loss,train_bce,train_kl,val_loss,val_bce,val_kl,wall_s\n");
     if args.resume {
-        let generation = crate::checkpoint::resume_from(&checkpoint)?;
-        trainer.load_checkpoint(&generation.dir.join(crate::checkpoint::TRAINER_STATE))?;
-        log = crate::checkpoint::restore_epoch_generation(&generation, &best_path, &log_path)?;
-        eprintln!(
-            "resumed at epoch {} from {}",
-            trainer.epoch(),
-            generation.dir.display()
-        );
+        log = crate::checkpoint::resume_epoch_trainer(
+            &checkpoint,
+            |path| Ok(trainer.load_checkpoint(path)?),
+            &best_path,
+            &log_path,
+        )?;
+        eprintln!("continuing at epoch {}", trainer.epoch());
     }
     // The best validation loss so far (the log rounds it, which is close enough for a resumed run).
     let mut best = best_val(&log);

@@ -67,14 +67,13 @@ pub fn run(args: &PushArgs) -> Result<()> {
     let mut trainer = PushTrainer::new(net_config.clone(), data.size, args.seed)?;
     let mut log = String::from(LOG_HEADER);
     if args.resume {
-        let generation = crate::checkpoint::resume_from(&checkpoint)?;
-        trainer.load_checkpoint(&generation.dir.join(crate::checkpoint::TRAINER_STATE))?;
-        log = crate::checkpoint::restore_epoch_generation(&generation, &best_path, &log_path)?;
-        eprintln!(
-            "resumed at epoch {} from {}",
-            trainer.epoch(),
-            generation.dir.display()
-        );
+        log = crate::checkpoint::resume_epoch_trainer(
+            &checkpoint,
+            |path| Ok(trainer.load_checkpoint(path)?),
+            &best_path,
+            &log_path,
+        )?;
+        eprintln!("continuing at epoch {}", trainer.epoch());
     }
     let mut best = best_auc(&log).1;
     let bar = progress_bar(
