@@ -120,7 +120,9 @@ fn prune(root: &Path, newest: u64) -> Result<(), CoreError> {
         if number > newest {
             continue;
         }
-        if complete < KEEP_GENERATIONS && verify(&dir).is_ok() {
+        // A manifest marks a generation as finished; checksumming every older one (replay buffers of tens of
+        // megabytes) at each checkpoint would be wasted work, and a resume verifies what it reads anyway.
+        if complete < KEEP_GENERATIONS && dir.join(MANIFEST).exists() {
             complete += 1;
             continue;
         }

@@ -47,18 +47,24 @@ pub fn write_atomically_with(
     write: impl FnOnce(&Path) -> Result<(), String>,
 ) -> Result<(), CoreError> {
     let temp = temporary_name(path)?;
-    let result = write(&temp)
-        .map_err(|why| CoreError::io(path, std::io::Error::other(why)))
-        .and_then(|()| {
-            File::open(&temp)
-                .and_then(|f| f.sync_all())
-                .map_err(|e| CoreError::io(&temp, e))
-        })
-        .and_then(|()| std::fs::rename(&temp, path).map_err(|e| CoreError::io(path, e)));
-    if result.is_err() {
-        let _ = std::fs::remove_file(&temp);
+    let written = write(&temp).map_err(|why| CoreError::io(path, std::io::Error::other(why)));
+    let synced = written.and_then(|()| {
+        File::open(&temp)
+            .and_then(|f| f.sync_all())
+            .map_err(|e| CoreError::io(&temp, e))
+    });
+    install(synced, &temp, path)
+}
+
+/// Moves a synced temporary file over `path` and syncs the directory; on any earlier or later failure the
+/// temporary file is removed and the final name keeps what it had.
+fn install(synced: Result<(), CoreError>, temp: &Path, path: &Path) -> Result<(), CoreError> {
+    let renamed =
+        synced.and_then(|()| std::fs::rename(temp, path).map_err(|e| CoreError::io(path, e)));
+    if renamed.is_err() {
+        let _ = std::fs::remove_file(temp);
     }
-    result?;
+    renamed?;
     sync_directory(path)
 }
 
@@ -78,24 +84,17 @@ impl AtomicFile {
         })
     }
 
-    /// The final path.
-    pub fn path(&self) -> &Path {
-        &self.path
-    }
-
     /// Flushes, syncs, renames into place and syncs the directory.
     pub fn commit(mut self) -> Result<(), CoreError> {
         let writer = self
             .writer
             .take()
             .ok_or_else(|| CoreError::io(&self.path, std::io::Error::other("already committed")))?;
-        let file = writer
+        let synced = writer
             .into_inner()
-            .map_err(|e| CoreError::io(&self.temp, e.into_error()))?;
-        file.sync_all().map_err(|e| CoreError::io(&self.temp, e))?;
-        drop(file);
-        std::fs::rename(&self.temp, &self.path).map_err(|e| CoreError::io(&self.path, e))?;
-        sync_directory(&self.path)
+            .map_err(|e| CoreError::io(&self.temp, e.into_error()))
+            .and_then(|file| file.sync_all().map_err(|e| CoreError::io(&self.temp, e)));
+        install(synced, &self.temp, &self.path)
     }
 }
 
@@ -150,7 +149,7 @@ fn sync_directory(path: &Path) -> Result<(), CoreError> {
 
 /// A claim on an output (a directory, or one shard file) for the life of this value.
 pub struct OutputLock {
-    path: PathBuf,
+    /// Held open: the advisory lock lives as long as the descriptor.
     _file: File,
 }
 
@@ -194,15 +193,7 @@ impl OutputLock {
         // Who holds it, for the other run's message; the lock itself is the flock, not this text.
         let _ = file.set_len(0);
         let _ = (&file).write_all(format!("pid {}", std::process::id()).as_bytes());
-        Ok(Self {
-            path: lock_path.to_path_buf(),
-            _file: file,
-        })
-    }
-
-    /// The lock file.
-    pub fn path(&self) -> &Path {
-        &self.path
+        Ok(Self { _file: file })
     }
 }
 

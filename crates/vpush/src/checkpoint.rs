@@ -31,7 +31,7 @@ pub fn resume_from(root: &Path) -> Result<Generation> {
 
 /// Inside an epoch trainer's generation: the trainer's state, the log so far, and the best weights so far.
 pub const TRAINER_STATE: &str = "trainer.safetensors";
-/// The log file inside a generation.
+/// The log file inside a generation (every trainer's).
 pub const LOG: &str = "log.csv";
 /// The best weights inside a generation.
 pub const BEST: &str = "best.safetensors";

@@ -81,7 +81,6 @@ impl Window {
 }
 
 /// The files of a checkpoint generation besides the trainer's own.
-const GENERATION_LOG: &str = "log.csv";
 const GENERATION_WINDOW: &str = "window.json";
 const GENERATION_RUN: &str = "run.json";
 
@@ -194,7 +193,7 @@ pub fn run(args: &AgentArgs) -> Result<()> {
             let run = serde_json::to_string_pretty(&run_json(wall, trainer.env_steps()))?;
             let generation = GenerationWriter::begin(&checkpoint, trainer.env_steps())?;
             trainer.save_checkpoint(generation.dir())?;
-            write_atomically(&generation.dir().join(GENERATION_LOG), &log)?;
+            write_atomically(&generation.dir().join(crate::checkpoint::LOG), &log)?;
             let mut saved_window = serde_json::to_value(&window)?;
             saved_window["elapsed_before_s"] = window.elapsed_s().into();
             write_atomically(
@@ -316,7 +315,7 @@ fn resume(checkpoint: &Path, config: &mut VpushConfig, vae: &Arc<Vae>) -> Result
     config.train.steps = steps;
     let mut trainer = AgentTrainer::resume(dir, make_envs(config, vae, config.train.workers)?)?;
     trainer.set_total_steps(config.train.steps);
-    let log = std::fs::read_to_string(dir.join(GENERATION_LOG))?;
+    let log = std::fs::read_to_string(dir.join(crate::checkpoint::LOG))?;
     let window: Window =
         serde_json::from_str(&std::fs::read_to_string(dir.join(GENERATION_WINDOW))?)
             .with_context(|| format!("{}: malformed {GENERATION_WINDOW}", dir.display()))?;
