@@ -18,4 +18,4 @@ VPUSH_FUZZ_CASES="${VPUSH_FUZZ_CASES:-3200}" VPUSH_FUZZ_SEED="${VPUSH_FUZZ_SEED:
     cargo test --release -p vpush --test fuzz -- --nocapture 2>&1 | tee "$out/fuzz.log"
 VPUSH_KILL_RUNS=50 VPUSH_CONCURRENT_ROUNDS=100 \
     cargo test --release -p vpush --test interruption -- --nocapture --test-threads 1 2>&1 | tee "$out/interruption.log"
-VPUSH_SOAK_EPISODES=1000 cargo test --release -p vpush-sim --test walls -- --nocapture 2>&1 | tee "$out/walls.log"
+VPUSH_SOAK_EPISODES=1000 cargo test --release -p vpush-env --test walls -- --nocapture 2>&1 | tee "$out/walls.log"

@@ -6,7 +6,9 @@
 use criterion::{criterion_group, criterion_main, Criterion};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use vpush_env::scan_views;
 use vpush_learn::{ReplayBuffer, Tqc, TqcConfig};
+use vpush_push::{propose_pushes, push_map, PushMapConfig, PushProposalConfig, PushScorer};
 
 const OBS: usize = 43;
 const ACT: usize = 5;
@@ -55,8 +57,8 @@ fn tqc(c: &mut Criterion) {
 /// The scene of seed 1 and its map after 3P at 640 x 480.
 fn scene_after_3p() -> (vpush_sim::Scene, vpush_map::OccupancyHeightMap) {
     use vpush_sim::{
-        sample_scene, scan_views, CameraConfig, PhysicsConfig, Renderer, SceneSamplerConfig,
-        ShelfGeometry, THREE_P_VIEWS,
+        sample_scene, CameraConfig, PhysicsConfig, Renderer, SceneSamplerConfig, ShelfGeometry,
+        THREE_P_VIEWS,
     };
     let scene = sample_scene(
         1,
@@ -86,7 +88,7 @@ fn learned_planner(c: &mut Criterion) {
     )
     .expect("actor");
     let learned =
-        Learned::new(actor, vae.clone(), vpush_plan::ActionSpace::default()).expect("planner");
+        Learned::new(actor, vae.clone(), vpush_env::ActionSpace::default()).expect("planner");
     let obs = [0.0f32; OBS];
     let mut group = c.benchmark_group("learned");
     group.bench_function("observation_unknown_target", |b| {
@@ -110,10 +112,14 @@ fn learned_planner(c: &mut Criterion) {
 /// The push decision of the pipeline on a 3P map: proposals, their push maps, the network's logits, argmax.
 fn push_decision(c: &mut Criterion) {
     use vpush_learn::{LearnedPushScorer, PushNet, PushNetConfig};
-    use vpush_plan::{propose_pushes, push_map, PushMapConfig, PushProposalConfig, PushScorer};
     let (scene, map) = scene_after_3p();
     let proposal_config = PushProposalConfig::default();
-    let proposals = propose_pushes(&map, &proposal_config).expect("proposals");
+    let proposals = propose_pushes(
+        &map,
+        &proposal_config,
+        vpush_push::PushConfig::default().approach_m,
+    )
+    .expect("proposals");
     let push_maps = PushMapConfig::default();
     let net = PushNet::new(PushNetConfig::default(), push_maps.size, 1).expect("net");
     let mut scorer = LearnedPushScorer::new(net.clone(), push_maps.clone()).expect("scorer");
@@ -124,7 +130,14 @@ fn push_decision(c: &mut Criterion) {
     let mut group = c.benchmark_group(format!("push_{}_proposals", proposals.len()));
     group.sample_size(20);
     group.bench_function("propose", |b| {
-        b.iter(|| propose_pushes(&map, &proposal_config).expect("proposals"))
+        b.iter(|| {
+            propose_pushes(
+                &map,
+                &proposal_config,
+                vpush_push::PushConfig::default().approach_m,
+            )
+            .expect("proposals")
+        })
     });
     group.bench_function("push_maps", |b| {
         b.iter(|| {
@@ -142,19 +155,24 @@ fn push_decision(c: &mut Criterion) {
         b.iter(|| plain.logits(&inputs).expect("logits"))
     });
     // As the pipeline decides: proposals, the arm check (from home), push maps and logits of the executable.
-    let arm = vpush_plan::ArmInScene::new(
+    let arm = vpush_env::ArmInScene::new(
         &scene,
         &vpush_sim::CameraConfig::default(),
         vpush_arm::MotionConfig::default(),
     );
     let (push, arm_config) = (
-        vpush_sim::PushConfig::default(),
-        vpush_plan::PushArmConfig::default(),
+        vpush_push::PushConfig::default(),
+        vpush_push::PushArmConfig::default(),
     );
     group.bench_function("decision_propose_check_maps_score", |b| {
         b.iter(|| {
-            let proposals = propose_pushes(&map, &proposal_config).expect("proposals");
-            let executable = vpush_plan::executable_pushes(
+            let proposals = propose_pushes(
+                &map,
+                &proposal_config,
+                vpush_push::PushConfig::default().approach_m,
+            )
+            .expect("proposals");
+            let executable = vpush_push::executable_pushes(
                 &arm,
                 &vpush_arm::HOME_JOINTS,
                 proposals,

@@ -9,12 +9,12 @@
 
 use std::path::Path;
 use vpush_core::setting::check;
+use vpush_env::{ViewEnv, OBSERVATION_LEN};
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
-use vpush_plan::{ViewEnv, OBSERVATION_LEN};
 
 use crate::noise::{rng_from_state, rng_state};
 use crate::{LearnError, ReplayBuffer, Tqc, TqcConfig, UpdateStats};
@@ -199,6 +199,18 @@ pub struct AgentTrainer {
     explore_rng: ChaCha8Rng,
     sample_rng: ChaCha8Rng,
     env_steps: u64,
+    /// Runs the gradient updates beside the environment workers on one thread: candle's matmuls split into
+    /// rayon tasks, and in a pool of one they run in order on it, which for 256-wide layers is faster than
+    /// competing with the workers for the cores (measured).
+    update_pool: rayon::ThreadPool,
+}
+
+fn update_pool() -> Result<rayon::ThreadPool, LearnError> {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .thread_name(|_| "vpush-updates".into())
+        .build()
+        .map_err(|e| LearnError::Data(format!("cannot start the update thread: {e}")))
 }
 
 fn scene_seed(config: &AgentTrainConfig, worker: usize, episode: u64) -> u64 {
@@ -249,6 +261,7 @@ impl AgentTrainer {
             buffer,
             workers,
             env_steps: 0,
+            update_pool: update_pool()?,
         })
     }
 
@@ -309,6 +322,7 @@ impl AgentTrainer {
             buffer,
             workers,
             sample_rng,
+            update_pool,
             ..
         } = self;
         let (stepped, updates) = rayon::join(
@@ -321,12 +335,14 @@ impl AgentTrainer {
                     .collect::<Result<Vec<_>, LearnError>>()
             },
             || {
-                (0..due)
-                    .map(|_| {
-                        let batch = buffer.sample(config.tqc.batch, sample_rng)?;
-                        agent.update(&batch)
-                    })
-                    .collect::<Result<Vec<_>, LearnError>>()
+                update_pool.install(|| {
+                    (0..due)
+                        .map(|_| {
+                            let batch = buffer.sample(config.tqc.batch, sample_rng)?;
+                            agent.update(&batch)
+                        })
+                        .collect::<Result<Vec<_>, LearnError>>()
+                })
             },
         );
         let (stepped, updates) = (stepped?, updates?);
@@ -439,6 +455,7 @@ impl AgentTrainer {
             buffer,
             workers,
             env_steps: state.env_steps,
+            update_pool: update_pool()?,
         })
     }
 }

@@ -5,9 +5,9 @@
 //! pixel's channels in registers and reads the weights in the order it uses them.
 
 use std::sync::Arc;
+use vpush_env::{MapEncoder, LATENT_LEN};
 
 use vpush_map::OccupancyHeightMap;
-use vpush_plan::{MapEncoder, LATENT_LEN};
 
 use crate::map_input::{input_from_map, INPUT_COLS, INPUT_LEN, INPUT_ROWS};
 use crate::simd::with_wide_vectors;

@@ -30,9 +30,21 @@ pub enum LearnError {
     /// Training data is missing or inconsistent.
     #[error("data: {0}")]
     Data(String),
+    /// A setting is out of its range; the error names it by its TOML path.
+    #[error(transparent)]
+    Setting(vpush_core::SettingError),
     /// The environment failed.
     #[error(transparent)]
-    Plan(#[from] vpush_plan::PlanError),
+    Env(#[from] vpush_env::EnvError),
+    /// Viewpoint planning failed.
+    #[error(transparent)]
+    Plan(#[from] vpush_views::PlanError),
+    /// The push stage failed.
+    #[error(transparent)]
+    Push(#[from] vpush_push::PushError),
+    /// A dataset file is damaged or of another format.
+    #[error(transparent)]
+    Format(#[from] vpush_formats::FormatError),
     /// The map failed.
     #[error(transparent)]
     Map(#[from] vpush_map::MapError),
@@ -56,6 +68,6 @@ impl LearnError {
 
 impl From<vpush_core::SettingError> for LearnError {
     fn from(e: vpush_core::SettingError) -> Self {
-        Self::InvalidConfig(e.to_string())
+        Self::Setting(e)
     }
 }

@@ -2,12 +2,10 @@
 
 use std::path::Path;
 use std::sync::Arc;
+use vpush_env::{ActionSpace, MapEncoder, LATENT_LEN, OBSERVATION_LEN};
+use vpush_views::{PlanContext, PlanError, PlannedView, ViewpointPlanner};
 
 use serde::{Deserialize, Serialize};
-use vpush_plan::{
-    ActionSpace, MapEncoder, PlanContext, PlanError, PlannedView, ViewpointPlanner, LATENT_LEN,
-    OBSERVATION_LEN,
-};
 
 use crate::{Actor, FrozenActor, LearnError, Vae, VaeConfig, VaeEncoder, ACTION_LEN};
 

@@ -52,5 +52,5 @@ pub use replay::{Batch, ReplayBuffer};
 pub use tqc::{Tqc, TqcConfig, UpdateStats};
 pub use vae::{Vae, VaeConfig, VaeLoss};
 pub use vae_train::{
-    is_validation_seed, load_map_inputs, reconstruction_png, MapInputs, VaeTrainer,
+    is_validation_seed, load_map_inputs, validation_reconstructions, MapInputs, VaeTrainer,
 };

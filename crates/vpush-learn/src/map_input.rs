@@ -5,7 +5,8 @@
 //! same [`MapSnapshot`] quantisation and the same filter, so the network never sees two preprocessings (the
 //! reference code's differed).
 
-use vpush_map::{MapSnapshot, OccupancyHeightMap};
+use vpush_formats::MapSnapshot;
+use vpush_map::OccupancyHeightMap;
 
 /// Rows of the network input (map y).
 pub const INPUT_ROWS: usize = 48;

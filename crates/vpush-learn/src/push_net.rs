@@ -7,13 +7,13 @@
 
 use std::path::Path;
 use vpush_core::setting::{check, check_each, check_positive};
+use vpush_push::PUSH_MAP_CHANNELS;
 
 use candle_core::{Device, Tensor, Var, D};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
-use vpush_plan::PUSH_MAP_CHANNELS;
 
 use crate::params::{load_tensors, save_tensors};
 use crate::{LearnError, ParamSet};

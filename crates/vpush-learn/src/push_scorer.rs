@@ -2,10 +2,11 @@
 //! (the paper's argmax). The push maps are quantised exactly as the training data was stored.
 
 use std::path::{Path, PathBuf};
+use vpush_push::PushError;
+use vpush_push::{push_map, LabelRule, PushMapConfig, PushProposal, PushScorer};
 
 use serde::{Deserialize, Serialize};
 use vpush_map::OccupancyHeightMap;
-use vpush_plan::{push_map, LabelRule, PlanError, PushMapConfig, PushProposal, PushScorer};
 
 use crate::{LearnError, PushNet, PushNetConfig, PushNetWeights, PushValidation};
 
@@ -115,13 +116,13 @@ impl PushScorer for LearnedPushScorer {
         &mut self,
         map: &OccupancyHeightMap,
         proposals: &[PushProposal],
-    ) -> Result<usize, PlanError> {
+    ) -> Result<usize, PushError> {
         if proposals.is_empty() {
-            return Err(PlanError::State("no push proposals to choose from".into()));
+            return Err(PushError::Scorer("no push proposals to choose from".into()));
         }
         let logits = self
             .logits(map, proposals)
-            .map_err(|e| PlanError::State(format!("push network: {e}")))?;
+            .map_err(|e| PushError::Scorer(format!("push network: {e}")))?;
         // The first of equal maxima, so the choice is deterministic.
         let mut best = 0;
         for (i, &l) in logits.iter().enumerate() {

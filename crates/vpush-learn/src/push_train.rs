@@ -4,12 +4,13 @@
 
 use std::io::BufReader;
 use std::path::{Path, PathBuf};
+use vpush_formats::PushDatasetReader;
+use vpush_push::{LabelRule, PushMapConfig, PushMeasurement, PUSH_MAP_CHANNELS};
 
 use candle_core::{Device, Tensor};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
-use vpush_plan::{LabelRule, PushDatasetReader, PushMapConfig, PushMeasurement, PUSH_MAP_CHANNELS};
 
 use crate::training::{load_checkpoint, save_checkpoint, shuffle};
 use crate::{bce_with_logits, is_validation_seed, Adam, LearnError, PushNet, PushNetConfig};

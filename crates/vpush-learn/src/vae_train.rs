@@ -3,12 +3,12 @@
 
 use std::io::BufReader;
 use std::path::{Path, PathBuf};
+use vpush_formats::DatasetReader;
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use vpush_map::{Canvas, DatasetReader};
 
-use crate::map_input::{input_from_snapshot, INPUT_COLS, INPUT_LEN, INPUT_ROWS};
+use crate::map_input::{input_from_snapshot, INPUT_LEN};
 use crate::noise::standard_normal;
 use crate::training::{load_checkpoint, save_checkpoint, shuffle};
 use crate::{Adam, LearnError, Vae, VaeConfig, VaeLoss};
@@ -195,14 +195,13 @@ impl VaeTrainer {
     }
 }
 
-/// A PNG of validation inputs (left) against their reconstructions (right), one pair per row, grey = 0.5
-/// (unknown), black = free, white = occupied.
-pub fn reconstruction_png(
+/// Validation inputs and the VAE's reconstructions of them: `count` maps, every 37th validation map, each
+/// [`INPUT_LEN`] values row-major. What the reconstruction picture shows.
+pub fn validation_reconstructions(
     vae: &Vae,
     data: &MapInputs,
     count: usize,
-    path: &Path,
-) -> Result<(), LearnError> {
+) -> Result<(Vec<f32>, Vec<f32>), LearnError> {
     let idx: Vec<usize> = (0..data.len())
         .filter(|&i| is_validation_seed(data.seeds[i]))
         .step_by(37)
@@ -213,29 +212,5 @@ pub fn reconstruction_png(
         inputs.extend_from_slice(data.input(i));
     }
     let recon = vae.reconstruct(&inputs)?;
-    let (scale, gap) = (3i64, 6i64);
-    let (w, h) = (INPUT_COLS as i64 * scale, INPUT_ROWS as i64 * scale);
-    let mut canvas = Canvas::new(
-        (2 * w + 3 * gap) as u32,
-        (idx.len() as i64 * (h + gap) + gap + 14) as u32,
-        [255, 255, 255],
-    );
-    canvas.text(gap, 3, "input | reconstruction", 1, [0, 0, 0]);
-    for k in 0..idx.len() {
-        for (side, image) in [&inputs, &recon].into_iter().enumerate() {
-            let x0 = gap + side as i64 * (w + gap);
-            let y0 = 14 + gap + k as i64 * (h + gap);
-            for r in 0..INPUT_ROWS {
-                for c in 0..INPUT_COLS {
-                    let v =
-                        (image[k * INPUT_LEN + r * INPUT_COLS + c].clamp(0.0, 1.0) * 255.0) as u8;
-                    // Map rows grow with y (into the shelf): draw the back of the shelf at the top.
-                    let y = y0 + (INPUT_ROWS - 1 - r) as i64 * scale;
-                    canvas.fill_rect(x0 + c as i64 * scale, y, scale, scale, [v, v, v]);
-                }
-            }
-        }
-    }
-    canvas.save_png(path)?;
-    Ok(())
+    Ok((inputs, recon))
 }

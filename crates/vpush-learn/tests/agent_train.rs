@@ -2,10 +2,9 @@
 
 use std::sync::Arc;
 
+use vpush_env::{Setup, SetupConfig, ViewEnv};
 use vpush_learn::{AgentTrainConfig, AgentTrainer, TqcConfig, Vae, VaeConfig, VaeEncoder};
-use vpush_map::MapConfig;
-use vpush_plan::{EnvConfig, ViewEnv};
-use vpush_sim::{CameraConfig, PhysicsConfig, SceneSamplerConfig, ShelfGeometry, THREE_P_VIEWS};
+use vpush_sim::CameraConfig;
 
 fn envs(vae: &Arc<Vae>, n: usize) -> Vec<ViewEnv> {
     let camera = CameraConfig {
@@ -13,20 +12,14 @@ fn envs(vae: &Arc<Vae>, n: usize) -> Vec<ViewEnv> {
         height: 120,
         ..CameraConfig::default()
     };
+    let setup = Setup::new(SetupConfig {
+        camera,
+        ..SetupConfig::default()
+    })
+    .expect("setup");
     (0..n)
         .map(|_| {
-            let mut env = ViewEnv::new(
-                EnvConfig::default(),
-                camera.clone(),
-                MapConfig::default(),
-                THREE_P_VIEWS.to_vec(),
-            )
-            .expect("env")
-            .with_scene_sampling(
-                ShelfGeometry::default(),
-                SceneSamplerConfig::default(),
-                PhysicsConfig::default(),
-            );
+            let mut env = ViewEnv::new(&setup);
             env.set_encoder(Box::new(VaeEncoder::new(vae.clone()).expect("encoder")));
             env
         })

@@ -1,13 +1,13 @@
 //! The VAE on a real map: it learns to reconstruct it (unknown space included), and a saved model encodes
 //! identically.
 
+use vpush_env::{scan_views, MapEncoder};
 use vpush_learn::map_input::{input_from_map, INPUT_LEN};
 use vpush_learn::{Adam, Vae, VaeConfig, VaeEncoder};
 use vpush_map::{MapConfig, OccupancyHeightMap};
-use vpush_plan::MapEncoder;
 use vpush_sim::{
-    sample_scene, scan_views, CameraConfig, PhysicsConfig, Renderer, SceneSamplerConfig,
-    ShelfGeometry, THREE_P_VIEWS,
+    sample_scene, CameraConfig, PhysicsConfig, Renderer, SceneSamplerConfig, ShelfGeometry,
+    THREE_P_VIEWS,
 };
 
 fn three_p_map() -> OccupancyHeightMap {
@@ -33,7 +33,7 @@ fn three_p_map() -> OccupancyHeightMap {
 fn a_live_map_gives_the_input_of_its_stored_snapshot_bit_for_bit() {
     let map = three_p_map();
     let region = map.evaluation_region();
-    let snapshot = vpush_map::MapSnapshot::of_region(&map, 4, 0);
+    let snapshot = vpush_formats::MapSnapshot::of_region(&map, 4, 0);
     let mut stored = vec![0.0; INPUT_LEN];
     vpush_learn::map_input::input_from_snapshot(
         &snapshot,

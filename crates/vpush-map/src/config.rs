@@ -30,13 +30,17 @@ pub struct MapConfig {
     pub y_range_m: [f32; 2],
     /// Points outside this world z band are ignored (they hit the floor or the board above).
     pub z_range_m: [f32; 2],
-    /// World z of the top surface of the mapped board.
+    /// World z of the top surface of the mapped board. Not a TOML key: a setup sets it from the shelf.
+    #[serde(skip)]
     pub board_top_z_m: f32,
     /// A cell whose highest measurement is more than this above the board is a hit (occupied); lower is a miss.
     pub occupied_height_m: f32,
-    /// World x of the evaluation region (the board interior), `[min, max)`.
+    /// World x of the evaluation region (the board interior), `[min, max)`. Not a TOML key: a setup sets it
+    /// from the shelf's interior.
+    #[serde(skip)]
     pub evaluation_x_m: [f32; 2],
-    /// World y of the evaluation region (the board interior), `[min, max)`.
+    /// World y of the evaluation region (the board interior), `[min, max)`. Not a TOML key, as x.
+    #[serde(skip)]
     pub evaluation_y_m: [f32; 2],
     /// Log-odds added on a hit.
     pub log_odds_hit: f32,

@@ -26,9 +26,7 @@
 
 #![warn(missing_docs)]
 
-mod canvas;
 mod config;
-mod dataset;
 mod depth_image;
 mod error;
 pub mod export;
@@ -39,13 +37,7 @@ mod map;
 mod raymarch;
 mod region;
 
-pub use canvas::{ramp, Canvas, Colour, TURBO, VIRIDIS};
 pub use config::{HeightUpdate, MapConfig};
-pub use dataset::{
-    check_record_crc, check_record_seed, read_framed_header, read_record_start,
-    write_checked_record, write_framed_header, DatasetHeader, DatasetReader, DatasetWriter,
-    MapSnapshot, DATASET_MAGIC,
-};
 pub use depth_image::{DepthImage, LABEL_NONE};
 pub use error::MapError;
 pub use grid::{CellRect, GridGeometry};

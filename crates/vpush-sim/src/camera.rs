@@ -140,6 +140,9 @@ pub struct CameraConfig {
     pub mount_up_m: f32,
     /// Camera behind the tool tip along the tool's approach axis, metres.
     pub mount_back_m: f32,
+    /// The camera's housing, centred on the optical centre, metres (x, y, z in the tool frame): a RealSense
+    /// D405 is 42 x 42 x 23 mm. The arm's collision model carries it at the tool tip.
+    pub housing_m: [f32; 3],
     /// Renderer.
     pub backend: RenderBackend,
     /// Sides of the prism that stands for a cylinder in the rasteriser (64: under 0.1 mm from the true surface
@@ -204,6 +207,7 @@ impl Default for CameraConfig {
             far_m: 1.0,
             mount_up_m: 0.06,
             mount_back_m: 0.14,
+            housing_m: [0.042, 0.042, 0.023],
             backend: RenderBackend::Raster,
             cylinder_segments: 64,
             noise: DepthNoiseConfig::default(),
@@ -242,6 +246,7 @@ impl CameraConfig {
         }
         check("camera.mount_up_m", self.mount_up_m, -1.0, 1.0)?;
         check("camera.mount_back_m", self.mount_back_m, -1.0, 1.0)?;
+        check_each("camera.housing_m", &self.housing_m, 0.0, 0.5)?;
         check("camera.cylinder_segments", self.cylinder_segments, 3, 1024)?;
         check("camera.gripper.parts", self.gripper.parts.len(), 0, 64)?;
         for (k, part) in self.gripper.parts.iter().enumerate() {

@@ -82,6 +82,10 @@ pub struct SettleReport {
     pub dropped: Vec<usize>,
 }
 
+/// A kinematic body added to a [`SceneWorld`] (the pusher), by handle.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct KinematicBody(RigidBodyHandle);
+
 /// A rapier world holding a scene: static shelf parts and one dynamic body per object.
 pub struct SceneWorld {
     world: PhysicsWorld,
@@ -140,20 +144,20 @@ impl SceneWorld {
         half_extents_m: Vec3,
         centre_m: Vec3,
         yaw_rad: f32,
-    ) -> RigidBodyHandle {
+    ) -> KinematicBody {
         let body = RigidBodyBuilder::kinematic_position_based()
             .pose(Pose::from_parts(centre_m, Quat::from_rotation_z(yaw_rad)));
         let collider =
             ColliderBuilder::cuboid(half_extents_m.x, half_extents_m.y, half_extents_m.z)
                 .friction(self.config.friction)
                 .restitution(self.config.restitution);
-        self.world.insert(body, collider).0
+        KinematicBody(self.world.insert(body, collider).0)
     }
 
     /// Drives a kinematic body to `centre_m` over the next step, and wakes every object: rapier lets a kinematic
     /// body pass through sleeping ones.
-    pub fn move_kinematic(&mut self, handle: RigidBodyHandle, centre_m: Vec3) {
-        if let Some(body) = self.world.bodies.get_mut(handle) {
+    pub fn move_kinematic(&mut self, handle: KinematicBody, centre_m: Vec3) {
+        if let Some(body) = self.world.bodies.get_mut(handle.0) {
             body.set_next_kinematic_translation(centre_m);
         }
         self.world.wake_up_all(true);
@@ -171,8 +175,8 @@ impl SceneWorld {
     }
 
     /// Removes a body added with [`Self::add_kinematic_box`].
-    pub fn remove_body(&mut self, handle: RigidBodyHandle) {
-        let _ = self.world.remove_body(handle);
+    pub fn remove_body(&mut self, handle: KinematicBody) {
+        let _ = self.world.remove_body(handle.0);
     }
 
     /// The physics settings.

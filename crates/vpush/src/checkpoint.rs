@@ -81,3 +81,31 @@ pub fn resume_epoch_trainer(
     eprintln!("resumed from {}", generation.dir.display());
     Ok(log)
 }
+
+/// The `(epoch, value)` pairs of column `col` of a training log (header skipped, unparsable rows left out).
+fn log_column(log: &str, col: usize) -> Vec<(usize, f32)> {
+    log.lines()
+        .skip(1)
+        .filter_map(|l| {
+            let cols: Vec<&str> = l.split(',').collect();
+            Some((cols.first()?.parse().ok()?, cols.get(col)?.parse().ok()?))
+        })
+        .collect()
+}
+
+/// The epoch and value of the best row of column `col` (`better(a, b)`: a beats b), or `(0, start)` when the
+/// log has no rows.
+pub fn best_in_log(
+    log: &str,
+    col: usize,
+    start: f32,
+    better: fn(f32, f32) -> bool,
+) -> (usize, f32) {
+    let mut best = (0, start);
+    for (epoch, value) in log_column(log, col) {
+        if better(value, best.1) {
+            best = (epoch, value);
+        }
+    }
+    best
+}

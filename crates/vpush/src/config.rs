@@ -1,36 +1,24 @@
-//! The one TOML configuration of vpush: every section with its defaults (docs/reference.md), loaded, checked, printed.
+//! The one TOML configuration of vpush: every section with its defaults (docs/reference.md), loaded, checked,
+//! printed. The sections that make the world go through [`vpush_env::Setup`], which checks them once and
+//! derives what one section implies for another (the map's board and region from the shelf).
 
 use std::path::Path;
 
-use anyhow::{bail, Context, Result};
+use anyhow::{Context, Result};
 use serde::{Deserialize, Serialize};
+use vpush_env::{EnvConfig, Setup, SetupConfig, ThreePConfig};
+use vpush_eval::EvalConfig;
 use vpush_map::MapConfig;
-use vpush_plan::{EnvConfig, EvalConfig};
-use vpush_sim::{
-    CameraConfig, PhysicsConfig, SceneSamplerConfig, ShelfGeometry, ToolTipPose, THREE_P_VIEWS,
-};
+use vpush_sim::{CameraConfig, PhysicsConfig, SceneSamplerConfig, ShelfGeometry};
 
-/// The initial views.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct ThreePConfig {
-    /// Tool-tip poses scanned in order before any planner runs.
-    pub views: Vec<ToolTipPose>,
-}
-
-impl Default for ThreePConfig {
-    fn default() -> Self {
-        Self {
-            views: THREE_P_VIEWS.to_vec(),
-        }
-    }
-}
+/// Largest configuration file read: the full defaults are about 5 kB.
+const MAX_CONFIG_FILE_BYTES: u64 = 1 << 20;
 
 /// Everything configurable, one section per stage.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct VpushConfig {
-    /// The shelf compartment.
+    /// The shelf compartment (the map's board height and evaluation region follow it).
     pub shelf: ShelfGeometry,
     /// Scene sampling.
     pub scene: SceneSamplerConfig,
@@ -57,82 +45,54 @@ pub struct VpushConfig {
 #[serde(default, deny_unknown_fields)]
 pub struct PushSection {
     /// The viewpoint-push pipeline: tau_push, pushes at most, views per phase, proposals, the pusher.
-    pub pipeline: vpush_plan::PipelineConfig,
+    pub pipeline: vpush_push::PipelineConfig,
     /// The push maps push scorers see.
-    pub push_map: vpush_plan::PushMapConfig,
+    pub push_map: vpush_push::PushMapConfig,
     /// Which measured pushes are good ones (applied when the data is read: change it without simulating).
-    pub label: vpush_plan::LabelRule,
+    pub label: vpush_push::LabelRule,
     /// The push network and its training schedule.
     pub net: vpush_learn::PushNetConfig,
 }
 
 impl VpushConfig {
     /// The embedded defaults, or a TOML file over them (missing keys keep their defaults; unknown keys are
-    /// errors, so a typo is not silently ignored).
+    /// errors, so a typo is not silently ignored), checked.
     pub fn load(path: Option<&Path>) -> Result<Self> {
-        let config = match path {
+        let mut config = match path {
             None => Self::default(),
             Some(p) => {
-                let text = crate::pipeline::read_bounded(p, 1 << 20, "config")?;
+                let text = crate::input::read_bounded(p, MAX_CONFIG_FILE_BYTES, "config")?;
                 toml::from_str(&text).with_context(|| format!("invalid config {}", p.display()))?
             }
         };
         config.validate()?;
+        config.map = config.setup()?.map().clone();
         Ok(config)
     }
 
-    /// Checks every section and that the sections agree with each other. Each error names the section.
-    pub fn validate(&self) -> Result<()> {
-        self.shelf.validate().context("in [shelf]")?;
-        self.scene.validate().context("in [scene]")?;
-        self.physics.validate().context("in [physics]")?;
-        self.camera.validate().context("in [camera]")?;
-        self.map.validate().context("in [map]")?;
-        if (self.map.board_top_z_m - self.shelf.board_top_z_m).abs() > 1e-6 {
-            bail!(
-                "map.board_top_z_m = {} but shelf.board_top_z_m = {}: set both to the same board",
-                self.map.board_top_z_m,
-                self.shelf.board_top_z_m
-            );
-        }
-        self.env.validate().context("in [env]")?;
-        self.eval.validate().context("in [eval]")?;
-        self.train.validate().context("in [train]")?;
-        self.push
-            .pipeline
-            .validate()
-            .context("in [push.pipeline]")?;
-        self.push
-            .push_map
-            .validate()
-            .context("in [push.push_map]")?;
-        self.push.label.validate().context("in [push.label]")?;
-        self.push.net.validate().context("in [push.net]")?;
-        vpush_core::setting::check("three_p.views", self.three_p.views.len(), 1, 64)?;
-        for (i, view) in self.three_p.views.iter().enumerate() {
-            let name = |field: &str| format!("three_p.views[{i}].{field}");
-            for (field, value, limit) in [
-                ("x_m", view.x_m, 3.0),
-                ("y_m", view.y_m, 3.0),
-                ("z_m", view.z_m, 3.0),
-                ("yaw_deg", view.yaw_deg, 180.0),
-                ("pitch_deg", view.pitch_deg, 180.0),
-            ] {
-                vpush_core::setting::check(&name(field), value, -limit, limit)?;
-            }
-        }
-        Ok(())
+    /// The world of this configuration, checked: shelf, scene sampling, physics, camera, map, 3P, environment.
+    pub fn setup(&self) -> Result<Setup> {
+        Ok(Setup::new(SetupConfig {
+            shelf: self.shelf.clone(),
+            scene: self.scene.clone(),
+            physics: self.physics.clone(),
+            camera: self.camera.clone(),
+            map: self.map.clone(),
+            three_p: self.three_p.clone(),
+            env: self.env.clone(),
+        })?)
     }
 
-    /// A viewpoint environment of this configuration that samples its scenes by seed.
-    pub fn sampling_env(&self) -> Result<vpush_plan::ViewEnv, vpush_plan::PlanError> {
-        Ok(vpush_plan::ViewEnv::new(
-            self.env.clone(),
-            self.camera.clone(),
-            self.map.clone(),
-            self.three_p.views.clone(),
-        )?
-        .with_scene_sampling(self.shelf.clone(), self.scene.clone(), self.physics.clone()))
+    /// Checks every section and that the sections agree with each other. Each error names the setting.
+    pub fn validate(&self) -> Result<()> {
+        self.setup()?;
+        self.eval.validate()?;
+        self.train.validate()?;
+        self.push.pipeline.validate()?;
+        self.push.push_map.validate()?;
+        self.push.label.validate()?;
+        self.push.net.validate()?;
+        Ok(())
     }
 
     /// The effective configuration as TOML.

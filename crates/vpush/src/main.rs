@@ -3,8 +3,11 @@
 mod checkpoint;
 mod commands;
 mod config;
+mod input;
+mod models;
 mod output;
-mod pipeline;
+mod scenes;
+mod ui;
 
 use clap::{Parser, Subcommand};
 
@@ -31,7 +34,7 @@ enum Command {
     Dataset(commands::dataset::DatasetArgs),
     /// The UR5: reachability of the action space, collision checks, timings.
     Arm(commands::arm::ArmArgs),
-    /// Compare viewpoint planners on the same scenes: entropy reduction, views, planning time, t-tests.
+    /// Compare viewpoint planners (`eval views`) or push scorers (`eval push`) on the same scenes.
     Eval(commands::eval::EvalArgs),
     /// Train the learned planner: the VAE map encoder, then the TQC agent.
     Train(commands::train::TrainArgs),

@@ -259,7 +259,7 @@ fn dataset_maps_writes_a_readable_deterministic_shard() {
         bytes.push(std::fs::read(out.join("maps-001-of-002.vpmaps")).expect("shard written"));
     }
     assert!(bytes[0] == bytes[1], "the same seeds give the same file");
-    let mut reader = vpush_map::DatasetReader::new(bytes[0].as_slice()).expect("opens");
+    let mut reader = vpush_formats::DatasetReader::new(bytes[0].as_slice()).expect("opens");
     assert_eq!(reader.header().seeds, [2, 4]);
     let mut records = Vec::new();
     while let Some(r) = reader.next_record().expect("reads") {
@@ -324,6 +324,7 @@ fn the_learned_planner_trains_and_evaluates_end_to_end() {
         ],
         vec![
             "eval".into(),
+            "views".into(),
             "--planners".into(),
             "learned,random".into(),
             "--scenes".into(),
@@ -402,7 +403,6 @@ fn the_push_evaluation_writes_table_two_for_the_random_scorer() {
     let out = dir.join("eval");
     let output = vpush(&[
         "eval",
-        "--pipeline",
         "push",
         "--pushers",
         "random",
@@ -433,7 +433,6 @@ fn the_push_evaluation_writes_table_two_for_the_random_scorer() {
     assert!(markdown.contains("| random | 5 |"), "{markdown}");
     let unknown = vpush(&[
         "eval",
-        "--pipeline",
         "push",
         "--pushers",
         "oracle",
@@ -502,7 +501,6 @@ fn push_labels_train_the_push_network_which_then_scores_pushes() {
     let out = dir.join("eval");
     vpush_ok(&[
         "eval",
-        "--pipeline",
         "push",
         "--pushers",
         "random,learned",

@@ -173,11 +173,11 @@ fn config_command(rng: &mut ChaCha8Rng) -> (&'static str, Vec<String>) {
         0..=54 => ("map", words("map --config c.toml --out out")),
         55..=71 => (
             "eval",
-            words("eval --config c.toml --scenes 1 --views 1 --out out"),
+            words("eval views --config c.toml --scenes 1 --views 1 --out out"),
         ),
         72..=81 => (
             "eval push",
-            words("eval --config c.toml --pipeline push --scenes 1 --out out"),
+            words("eval push --config c.toml --scenes 1 --out out"),
         ),
         82..=89 => (
             "dataset maps",
@@ -349,22 +349,22 @@ const COMMAND_LINES: [&str; 40] = [
     "map --scene . --out out",
     "map --config . --out out",
     "map --out c.toml",
-    "eval --scenes 0 --out out",
-    "eval --scenes 10000000000 --out out",
-    "eval --seed-start 18446744073709551615 --scenes 2 --out out",
-    "eval --seed-start 18446744073709551615 --scenes 1 --views 1 --out out",
-    "eval --planners foo --scenes 1 --out out",
-    "eval --planners , --scenes 1 --out out",
-    "eval --views 0 --scenes 1 --out out",
-    "eval --views 100000 --scenes 1 --out out",
-    "eval --planners learned --model nowhere --scenes 1 --out out",
-    "eval --pipeline foo --scenes 1 --out out",
-    "eval --pipeline push --push-length-cm nan --scenes 1 --out out",
-    "eval --pipeline push --push-length-cm -5 --scenes 1 --out out",
-    "eval --pipeline push --push-length-cm 1e30 --scenes 1 --out out",
-    "eval --pipeline push --pushers learned --push-model nowhere --scenes 1 --out out",
-    "eval --pipeline push --pushers foo --scenes 1 --out out",
-    "eval --pipeline push --planner foo --scenes 1 --out out",
+    "eval views --scenes 0 --out out",
+    "eval views --scenes 10000000000 --out out",
+    "eval views --seed-start 18446744073709551615 --scenes 2 --out out",
+    "eval views --seed-start 18446744073709551615 --scenes 1 --views 1 --out out",
+    "eval views --planners foo --scenes 1 --out out",
+    "eval views --planners , --scenes 1 --out out",
+    "eval views --views 0 --scenes 1 --out out",
+    "eval views --views 100000 --scenes 1 --out out",
+    "eval views --planners learned --model nowhere --scenes 1 --out out",
+    "eval foo --scenes 1 --out out",
+    "eval push --push-length-cm nan --scenes 1 --out out",
+    "eval push --push-length-cm -5 --scenes 1 --out out",
+    "eval push --push-length-cm 1e30 --scenes 1 --out out",
+    "eval push --pushers learned --push-model nowhere --scenes 1 --out out",
+    "eval push --pushers foo --scenes 1 --out out",
+    "eval push --planner foo --scenes 1 --out out",
     "dataset maps --episodes 10000000000 --out out",
     "dataset maps --episodes 0 --out out",
     "dataset maps --shard 3/2 --out out",
@@ -493,9 +493,9 @@ fn model_case(rng: &mut ChaCha8Rng) -> Case {
         files.push((format!("m/{name}"), mutated));
     }
     let args = if push {
-        "eval --pipeline push --pushers learned --push-model m --scenes 1 --out out"
+        "eval push --pushers learned --push-model m --scenes 1 --out out"
     } else {
-        "eval --planners learned --model m --scenes 1 --views 1 --out out"
+        "eval views --planners learned --model m --scenes 1 --views 1 --out out"
     };
     Case {
         family: "model",
@@ -712,9 +712,9 @@ fn sweep_cases(inputs: &Inputs) -> Vec<Case> {
             };
             let args = match leaf.split('.').next() {
                 Some("eval" | "env" | "camera") => {
-                    words("eval --config c.toml --scenes 1 --views 2 --out out")
+                    words("eval views --config c.toml --scenes 1 --views 2 --out out")
                 }
-                Some("push") => words("eval --config c.toml --pipeline push --scenes 1 --out out"),
+                Some("push") => words("eval push --config c.toml --scenes 1 --out out"),
                 Some("train") => {
                     let mut a =
                         words("train agent --config c.toml --steps 64 --workers 2 --out out --vae");

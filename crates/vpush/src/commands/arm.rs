@@ -2,6 +2,7 @@
 
 use std::path::PathBuf;
 use std::time::Instant;
+use vpush_env::{world_from_tip, ArmInScene, MoveOutcome};
 
 use anyhow::Result;
 use clap::{Args, Subcommand};
@@ -9,7 +10,6 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 use vpush_arm::HOME_JOINTS;
-use vpush_plan::{world_from_tip, ArmInScene, MoveOutcome};
 use vpush_sim::{sample_scene, Scene};
 
 use crate::config::VpushConfig;

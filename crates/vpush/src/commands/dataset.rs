@@ -3,6 +3,12 @@
 //! simulated after viewpoint planning and measured, in the `vpush-pushes/1` format.
 
 use std::path::{Path, PathBuf};
+use vpush_env::{Setup, ViewEnv};
+use vpush_formats::{
+    DatasetHeader, DatasetWriter, MapSnapshot, PushDatasetHeader, PushDatasetWriter,
+};
+use vpush_push::{measure_scene_pushes, PushSample, PushSanity};
+use vpush_views::{make_planner, plan_next, sample_candidates};
 
 use anyhow::{bail, Context, Result};
 use clap::{Args, Subcommand};
@@ -11,15 +17,10 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde_json::json;
 use vpush_core::{AtomicFile, OutputLock, SeedRange};
-use vpush_map::{DatasetHeader, DatasetWriter, MapSnapshot, OccupancyHeightMap};
-use vpush_plan::{
-    make_planner, measure_scene_pushes, plan_next, sample_candidates, ArmInScene,
-    PushDatasetHeader, PushDatasetWriter, PushSample, PushSanity, ViewEnv,
-};
-use vpush_sim::sample_scene;
+use vpush_map::OccupancyHeightMap;
 
-use crate::commands::train::progress_bar;
 use crate::config::VpushConfig;
+use crate::ui::progress_bar;
 use crate::GIT_REV;
 
 /// `vpush dataset ...`.
@@ -180,20 +181,22 @@ fn run_pushes(args: &PushesArgs) -> Result<()> {
     );
     let mut positive = 0usize;
     let mut sanity = PushSanity::default();
+    let setup = config.setup()?;
     // Scenes in parallel, written in seed order, a batch at a time to bound memory.
     for batch in all.chunks(8) {
         let scenes = batch
             .par_iter()
             .map(|&seed| -> Result<Vec<PushSample>> {
-                let mut env = config.sampling_env()?;
+                let scene = setup.sample_scene(seed)?;
+                let mut env = ViewEnv::new(&setup);
                 let mut planner = make_planner(&args.planner, &config.eval.gain)?;
                 let samples = measure_scene_pushes(
                     &mut env,
+                    &scene,
                     seed,
                     planner.as_mut(),
                     &config.push.pipeline,
                     &config.eval.gain,
-                    &config.physics,
                     &config.push.push_map,
                 )
                 .with_context(|| format!("measuring the pushes of scene {seed}"))?;
@@ -233,9 +236,12 @@ fn run_maps(args: &MapsArgs) -> Result<()> {
     }
     let range = shard_seeds(args.seed_start, args.episodes, index, count)?;
     let seeds = range.half_open();
-    let mut env_config = config.env.clone();
-    env_config.termination.min_steps = usize::MAX;
-    env_config.termination.max_steps = args.steps.max(1);
+    let setup = config.setup()?;
+    let termination = vpush_env::TerminationConfig {
+        min_steps: usize::MAX,
+        max_steps: args.steps.max(1),
+        ..config.env.termination.clone()
+    };
     let map_for_header = OccupancyHeightMap::new(config.map.clone())?;
     let source = json!({"planners": args.planners, "steps": args.steps, "shard": [index, count], "episodes": args.episodes, "config": config});
     let header = DatasetHeader::for_region(&map_for_header, seeds, source, GIT_REV);
@@ -250,7 +256,7 @@ fn run_maps(args: &MapsArgs) -> Result<()> {
             .map(|&seed| -> Result<Vec<MapSnapshot>> {
                 let planner = &args.planners
                     [((seed - args.seed_start) % args.planners.len() as u64) as usize];
-                record_episode(&config, &env_config, seed, planner, args.steps)
+                record_episode(&config, &setup, &termination, seed, planner, args.steps)
             })
             .collect::<Result<Vec<_>>>()?;
         for snapshot in episodes.iter().flatten() {
@@ -268,20 +274,18 @@ fn run_maps(args: &MapsArgs) -> Result<()> {
     )
 }
 
+/// One episode of `steps` steps (uniformly random actions, or a planner's choices) and the map after 3P and
+/// after every step.
 fn record_episode(
     config: &VpushConfig,
-    env_config: &vpush_plan::EnvConfig,
+    setup: &Setup,
+    termination: &vpush_env::TerminationConfig,
     seed: u64,
     planner_name: &str,
     steps: usize,
 ) -> Result<Vec<MapSnapshot>> {
-    let scene = sample_scene(seed, &config.shelf, &config.scene, &config.physics)?;
-    let mut env = ViewEnv::new(
-        env_config.clone(),
-        config.camera.clone(),
-        config.map.clone(),
-        config.three_p.views.clone(),
-    )?;
+    let scene = setup.sample_scene(seed)?;
+    let mut env = ViewEnv::new(setup).with_termination(termination.clone())?;
     env.reset(&scene, seed)?;
     let snapshot = |env: &ViewEnv, step: usize| -> Result<MapSnapshot> {
         let map = env.map().context("environment lost its map")?;
@@ -292,12 +296,12 @@ fn record_episode(
     let (mut planner, candidates) = if planner_name == "random" {
         (None, Vec::new())
     } else {
-        let arm = ArmInScene::new(&scene, &config.camera, env_config.motion.clone());
+        let arm = setup.arm(&scene);
         let candidates = sample_candidates(
             config.eval.candidates,
             seed,
-            &env_config.action_space,
-            &config.camera,
+            env.action_space(),
+            setup.camera(),
             &config.eval.gain,
             &arm,
         )?;
@@ -311,7 +315,7 @@ fn record_episode(
             None => std::array::from_fn(|_| rng.random_range(-1.0f32..=1.0)),
             Some(p) => {
                 let planned = plan_next(&env, p.as_mut(), &candidates, &mut visited, step)?;
-                env.config().action_space.to_action(&planned.pose)
+                env.action_space().to_action(&planned.pose)
             }
         };
         let result = env.step(&action)?;

@@ -7,13 +7,13 @@ use anyhow::Result;
 use clap::Args;
 use serde::Serialize;
 use vpush_arm::Joints;
+use vpush_env::{run_three_p, MoveOutcome, ThreePRun, ViewRecord, ViewTimings};
 use vpush_map::{export, StateCounts, UnknownRegion};
-use vpush_plan::MoveOutcome;
-use vpush_sim::ViewRecord;
+use vpush_plot::map_pictures;
 
 use crate::config::VpushConfig;
 use crate::output::{claim_output, write_atomically};
-use crate::pipeline::{prepare_scene, run_three_p, ThreePRun};
+use crate::scenes::prepare_scene;
 use crate::GIT_REV;
 
 /// Arguments of `vpush map`.
@@ -64,6 +64,8 @@ struct ViewReport<'a> {
     unreachable_because: Option<String>,
     #[serde(flatten)]
     record: Option<&'a ViewRecord>,
+    #[serde(flatten)]
+    timings: Option<&'a ViewTimings>,
 }
 
 fn view_reports(run: &ThreePRun) -> Vec<ViewReport<'_>> {
@@ -81,6 +83,7 @@ fn view_reports(run: &ThreePRun) -> Vec<ViewReport<'_>> {
                 joints,
                 unreachable_because: why,
                 record: v.record.as_ref(),
+                timings: v.timings.as_ref(),
             }
         })
         .collect()
@@ -94,10 +97,13 @@ pub fn run(args: &MapArgs) -> Result<()> {
         return Ok(());
     }
     let t0 = Instant::now();
-    let prepared = prepare_scene(&config, args.seed, args.scene.as_deref())?;
+    let setup = config.setup()?;
+    let prepared = prepare_scene(&setup, args.seed, args.scene.as_deref())?;
     // Claimed once the inputs are known to be good, so that a refused scene leaves nothing behind.
     let _claim = claim_output(&args.out)?;
-    let run = run_three_p(&config, &prepared.scene, args.seed)?;
+    let renderer = setup.renderer(&prepared.scene)?;
+    let arm = setup.arm(&prepared.scene);
+    let run = run_three_p(&setup, &renderer, &arm, args.seed)?;
     let total_ms = t0.elapsed().as_secs_f64() * 1e3;
     let map = &run.map;
     let report = MapReport {
@@ -116,11 +122,11 @@ pub fn run(args: &MapArgs) -> Result<()> {
     };
 
     let out = |name: &str| args.out.join(name);
-    export::occupancy_picture(map).save_png(&out("occupancy.png"))?;
-    export::height_picture(map, 0.25).save_png(&out("height.png"))?;
-    export::label_picture(map, &prepared.scene.label_names()).save_png(&out("labels.png"))?;
+    map_pictures::occupancy_picture(map).save_png(&out("occupancy.png"))?;
+    map_pictures::height_picture(map, 0.25).save_png(&out("height.png"))?;
+    map_pictures::label_picture(map, &prepared.scene.label_names()).save_png(&out("labels.png"))?;
     for (i, image) in run.images.iter().enumerate() {
-        export::depth_picture(image, config.camera.near_m, config.camera.far_m)
+        map_pictures::depth_picture(image, config.camera.near_m, config.camera.far_m)
             .save_png(&out(&format!("depth_{i}.png")))?;
         export::save_depth_png_mm(image, &out(&format!("depth_{i}_mm.png")))?;
     }
@@ -139,16 +145,16 @@ pub fn run(args: &MapArgs) -> Result<()> {
         GIT_REV
     );
     for (i, view) in run.views.iter().enumerate() {
-        match &view.record {
-            Some(v) => println!(
+        match (&view.record, &view.timings) {
+            (Some(v), Some(t)) => println!(
                 "  view {i}: h(M) {:.4}  coverage {:5.1} %  IG {:.4}  render {:6.2} ms  integrate {:6.2} ms",
                 v.entropy,
                 100.0 * v.coverage,
                 v.ig,
-                v.render_ms,
-                v.integrate_ms
+                t.render_ms,
+                t.integrate_ms
             ),
-            None => println!("  view {i}: not taken, the arm cannot get there ({:?})", view.outcome),
+            _ => println!("  view {i}: not taken, the arm cannot get there ({:?})", view.outcome),
         }
     }
     let target = map.unknown_target_m();

@@ -6,7 +6,7 @@ use anyhow::Result;
 use clap::Args;
 
 use crate::config::VpushConfig;
-use crate::pipeline::prepare_scene;
+use crate::scenes::prepare_scene;
 
 /// Arguments of `vpush scene`.
 #[derive(Debug, Args)]
@@ -22,7 +22,7 @@ pub struct SceneArgs {
 /// Prints the scene of a seed (settled, validated) as JSON on stdout.
 pub fn run(args: &SceneArgs) -> Result<()> {
     let config = VpushConfig::load(args.config.as_deref())?;
-    let prepared = prepare_scene(&config, args.seed, None)?;
+    let prepared = prepare_scene(&config.setup()?, args.seed, None)?;
     println!("{}", prepared.scene.to_json());
     Ok(())
 }

@@ -8,7 +8,7 @@ use rayon::prelude::*;
 use serde::Serialize;
 
 use crate::config::VpushConfig;
-use crate::pipeline::{prepare_scene, run_three_p};
+use crate::scenes::prepare_scene;
 use crate::GIT_REV;
 
 /// Arguments of `vpush survey`.
@@ -72,20 +72,27 @@ pub fn run(args: &SurveyArgs) -> Result<()> {
     };
     let seeds =
         vpush_core::SeedRange::bounded(args.seed_start, args.scenes, 1_000_000, "scenes")?.to_vec();
+    let setup = config.setup()?;
+    let setups: Vec<vpush_env::Setup> = resolutions
+        .iter()
+        .map(|&(width, height)| {
+            let mut c = config.clone();
+            c.camera.width = width;
+            c.camera.height = height;
+            c.setup()
+        })
+        .collect::<Result<_>>()?;
     // Scene-major, so each scene is sampled once for all resolutions.
     let per_scene: Vec<Vec<f64>> = seeds
         .par_iter()
         .map(|&seed| -> Result<Vec<f64>> {
-            let prepared = prepare_scene(&config, seed, None)?;
-            let coverages = resolutions
+            let scene = prepare_scene(&setup, seed, None)?.scene;
+            let coverages = setups
                 .iter()
-                .map(|&(width, height)| {
-                    let mut c = config.clone();
-                    c.camera.width = width;
-                    c.camera.height = height;
-                    Ok(f64::from(
-                        run_three_p(&c, &prepared.scene, seed)?.map.coverage(),
-                    ))
+                .map(|s| {
+                    let (renderer, arm) = (s.renderer(&scene)?, s.arm(&scene));
+                    let run = vpush_env::run_three_p(s, &renderer, &arm, seed)?;
+                    Ok(f64::from(run.map.coverage()))
                 })
                 .collect::<Result<Vec<f64>>>()?;
             eprintln!(

@@ -1,0 +1,75 @@
+//! The hot paths of scanning: integrating one frame into the map, and the whole 3P (render and integrate).
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use vpush_env::scan_views;
+use vpush_map::{MapConfig, OccupancyHeightMap};
+use vpush_sim::{
+    sample_scene, CameraConfig, PhysicsConfig, RenderBackend, Renderer, Scene, SceneSamplerConfig,
+    ShelfGeometry, THREE_P_VIEWS,
+};
+
+fn scene() -> Scene {
+    sample_scene(
+        7,
+        &ShelfGeometry::default(),
+        &SceneSamplerConfig::default(),
+        &PhysicsConfig::default(),
+    )
+    .expect("the benchmark scene samples")
+}
+
+fn camera(backend: RenderBackend, width: u32, height: u32) -> CameraConfig {
+    CameraConfig {
+        backend,
+        width,
+        height,
+        ..CameraConfig::default()
+    }
+}
+
+fn integrate(c: &mut Criterion) {
+    let scene = scene();
+    let mut group = c.benchmark_group("integrate");
+    for (w, h) in [(320, 240), (640, 480)] {
+        let renderer =
+            Renderer::new(&scene, &camera(RenderBackend::Raster, w, h)).expect("renderer");
+        let pose = renderer
+            .camera()
+            .world_from_camera(&THREE_P_VIEWS[1])
+            .expect("pose");
+        let image = renderer.render(&pose).expect("renders");
+        let mut map = OccupancyHeightMap::new(MapConfig::default()).expect("map");
+        group.bench_function(format!("{w}x{h}"), |b| {
+            b.iter(|| {
+                map.clear();
+                map.integrate(&image, renderer.intrinsics(), &pose)
+                    .expect("integrates")
+            })
+        });
+    }
+    group.finish();
+}
+
+fn three_p(c: &mut Criterion) {
+    let scene = scene();
+    let mut group = c.benchmark_group("three_p");
+    for (w, h) in [(320, 240), (640, 480)] {
+        let renderer =
+            Renderer::new(&scene, &camera(RenderBackend::Raster, w, h)).expect("renderer");
+        let mut map = OccupancyHeightMap::new(MapConfig::default()).expect("map");
+        group.bench_function(format!("{w}x{h}"), |b| {
+            b.iter(|| {
+                map.clear();
+                scan_views(&renderer, &mut map, &THREE_P_VIEWS, 7).expect("scans")
+            })
+        });
+    }
+    group.finish();
+}
+
+criterion_group! {
+    name = benches;
+    config = Criterion::default().sample_size(30).warm_up_time(std::time::Duration::from_millis(500)).measurement_time(std::time::Duration::from_secs(2));
+    targets = integrate, three_p
+}
+criterion_main!(benches);

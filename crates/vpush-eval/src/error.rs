@@ -1,0 +1,23 @@
+//! The errors of an evaluation.
+
+use thiserror::Error;
+
+/// What can go wrong running an evaluation.
+#[derive(Debug, Error)]
+pub enum EvalError {
+    /// A setting is out of its range; the error names it by its TOML path.
+    #[error(transparent)]
+    Setting(#[from] vpush_core::SettingError),
+    /// An evaluation with nothing to compare (no method, no scene, no push length).
+    #[error("nothing to evaluate: {0}")]
+    Empty(&'static str),
+    /// From the environment (a scene that cannot be sampled, rendered or mapped).
+    #[error(transparent)]
+    Env(#[from] vpush_env::EnvError),
+    /// From viewpoint planning.
+    #[error(transparent)]
+    Plan(#[from] vpush_views::PlanError),
+    /// From the push stage.
+    #[error(transparent)]
+    Push(#[from] vpush_push::PushError),
+}

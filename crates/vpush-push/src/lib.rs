@@ -1,0 +1,32 @@
+//! # vpush-push: pushing what hides the shelf
+//!
+//! Where a push may start and in which direction ([`propose_pushes`]), which of those the arm can execute
+//! ([`executable_pushes`]), the map crop a push scorer sees ([`push_map`]), the scorers ([`PushScorer`]), the
+//! push in physics ([`execute_push`]), what a push does when simulated and whether it is a good one
+//! ([`PushTrial`], [`LabelRule`]), and the viewpoint-push pipeline ([`run_pipeline`]).
+
+#![warn(missing_docs)]
+
+mod arm_path;
+mod error;
+mod execute;
+mod measure;
+mod pipeline;
+mod proposal;
+mod push_map;
+mod scorer;
+
+pub use arm_path::{
+    arm_can_push, executable_pushes, plan_push_approach, push_tool_poses, PushArmConfig,
+};
+pub use error::PushError;
+pub use execute::{execute_push, push_in_env, PushCommand, PushConfig, PushOutcome};
+pub use measure::{
+    measure_scene_pushes, LabelRule, PushMeasurement, PushSample, PushSanity, PushTrial,
+};
+pub use pipeline::{
+    run_pipeline, run_view_phase, PipelineConfig, PipelineOutcome, PipelineTimings, PushRecord,
+};
+pub use proposal::{propose_pushes, PushProposal, PushProposalConfig};
+pub use push_map::{push_map, PushMap, PushMapConfig, PUSH_MAP_CHANNELS};
+pub use scorer::{PushScorer, RandomPushScorer};

@@ -1,0 +1,81 @@
+//! Loading trained models for the commands: the VAE, the learned viewpoint planner and the push scorer, with
+//! errors that say how to make the missing one.
+
+use std::path::Path;
+
+use anyhow::{Context, Result};
+use vpush_env::ActionSpace;
+use vpush_learn::{Learned, LearnedPushScorer, VaeConfig};
+use vpush_views::{make_planner, GainConfig, PlanError, ViewpointPlanner};
+
+use crate::config::VpushConfig;
+
+/// Loads the VAE written by `vpush train vae` (its `vae.json` gives the configuration).
+pub fn load_vae(dir: &Path) -> Result<vpush_learn::Vae> {
+    let meta_path = dir.join("vae.json");
+    let meta: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(&meta_path)
+            .with_context(|| format!("cannot read {}", meta_path.display()))?,
+    )
+    .with_context(|| format!("{} is not JSON", meta_path.display()))?;
+    let config: VaeConfig = serde_json::from_value(meta["config"].clone())
+        .with_context(|| format!("{}: no valid 'config'", meta_path.display()))?;
+    let vae = vpush_learn::Vae::new(config, 0)?;
+    vae.load_weights(&dir.join("vae.safetensors"))?;
+    Ok(vae)
+}
+
+/// Loads the learned viewpoint planner from a model directory.
+pub fn load_learned(dir: &Path, action_space: ActionSpace) -> Result<Learned> {
+    Learned::load(dir, action_space).with_context(|| {
+        format!(
+            "cannot load the learned planner from {} (train one with `vpush train agent`)",
+            dir.display()
+        )
+    })
+}
+
+/// Loads the learned push scorer from a model directory.
+pub fn load_push_scorer(dir: &Path) -> Result<LearnedPushScorer> {
+    LearnedPushScorer::load(dir).with_context(|| {
+        format!(
+            "cannot load the push model from {} (train one with `vpush train push`)",
+            dir.display()
+        )
+    })
+}
+
+/// Viewpoint planners by name: the baselines, and with a loaded model `learned` and `learned-blind` (the
+/// learned actor with its map latent held at zero).
+pub struct ViewPlanners {
+    learned: Option<Learned>,
+    gain: GainConfig,
+}
+
+impl ViewPlanners {
+    /// Loads the learned model from `model` when one of `names` needs it; checks that every name is known.
+    pub fn for_names(names: &[&str], model: &Path, config: &VpushConfig) -> Result<Self> {
+        let learned = if names.iter().any(|n| n.starts_with("learned")) {
+            Some(load_learned(model, config.env.action_space.clone())?)
+        } else {
+            None
+        };
+        let planners = Self {
+            learned,
+            gain: config.eval.gain.clone(),
+        };
+        for name in names {
+            planners.make(name)?;
+        }
+        Ok(planners)
+    }
+
+    /// A fresh planner by name.
+    pub fn make(&self, name: &str) -> Result<Box<dyn ViewpointPlanner>, PlanError> {
+        match (name, &self.learned) {
+            ("learned", Some(model)) => Ok(Box::new(model.clone())),
+            ("learned-blind", Some(model)) => Ok(Box::new(model.clone().blind())),
+            _ => make_planner(name, &self.gain),
+        }
+    }
+}
