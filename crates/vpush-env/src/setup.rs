@@ -63,7 +63,8 @@ impl Setup {
         config.physics.validate()?;
         config.camera.validate()?;
         let shelf = &config.shelf;
-        let inside = |inner: [f32; 2], outer: [f32; 2]| inner[0] >= outer[0] && inner[1] <= outer[1];
+        let inside =
+            |inner: [f32; 2], outer: [f32; 2]| inner[0] >= outer[0] && inner[1] <= outer[1];
         if !inside(shelf.interior_x_m, config.map.x_range_m)
             || !inside(shelf.interior_y_m, config.map.y_range_m)
         {

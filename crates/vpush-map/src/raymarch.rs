@@ -37,6 +37,15 @@ pub enum RayEnd {
     Open,
 }
 
+/// The part of a ray inside a rectangle of cells and a height band: metres along it, and the rectangle's rows
+/// and columns as `[lo, hi)`.
+struct ClippedRay {
+    t0: f32,
+    t1: f32,
+    rows: (i64, i64),
+    cols: (i64, i64),
+}
+
 impl OccupancyHeightMap {
     /// Marches a ray from `origin` along `direction` (need not be unit length) for at most `max_range_m`,
     /// calling `visit` for every cell it passes through, including the cell where it ends. `visit` returns
@@ -77,75 +86,25 @@ impl OccupancyHeightMap {
         let d = direction / length;
         let g = &self.grid;
         let board = self.config.board_top_z_m;
-        if rect.row_begin >= rect.row_end.min(g.rows) || rect.col_begin >= rect.col_end.min(g.cols)
-        {
+        let Some(ClippedRay {
+            t0,
+            t1,
+            rows: (row_lo, row_hi),
+            cols: (col_lo, col_hi),
+        }) = self.clip_ray(rect, ceiling_m, origin, d, max_range_m)
+        else {
             return RayEnd::Open;
-        }
-        let (row_lo, row_hi) = (rect.row_begin as i64, rect.row_end.min(g.rows) as i64);
-        let (col_lo, col_hi) = (rect.col_begin as i64, rect.col_end.min(g.cols) as i64);
-        let (x_lo, x_hi) = (
-            g.x_min_m + col_lo as f32 * g.cell_size_m,
-            g.x_min_m + col_hi as f32 * g.cell_size_m,
-        );
-        let (y_lo, y_hi) = (
-            g.y_min_m + row_lo as f32 * g.cell_size_m,
-            g.y_min_m + row_hi as f32 * g.cell_size_m,
-        );
-        // Clip the ray to the rectangle's xy box (slab test), so that a camera outside it still marches it.
-        let (mut t0, mut t1) = (0.0f32, max_range_m);
-        for (o, dd, lo, hi) in [(origin.x, d.x, x_lo, x_hi), (origin.y, d.y, y_lo, y_hi)] {
-            if dd.abs() < 1e-12 {
-                if o < lo || o >= hi {
-                    return RayEnd::Open;
-                }
-            } else {
-                let (a, b) = ((lo - o) / dd, (hi - o) / dd);
-                t0 = t0.max(a.min(b));
-                t1 = t1.min(a.max(b));
-            }
-        }
-        // And to the band between the board plane (past it the ray is under the board) and the ceiling.
-        if d.z < 0.0 {
-            t1 = t1.min((board - origin.z) / d.z + 1e-6);
-            if ceiling_m.is_finite() {
-                t0 = t0.max((board + ceiling_m - origin.z) / d.z);
-            }
-        } else if origin.z > board + ceiling_m {
-            return RayEnd::Open;
-        }
-        if t0 >= t1 {
-            return RayEnd::Open;
-        }
-        let start = origin + d * (t0 + 1e-6);
-        let inv = 1.0 / g.cell_size_m;
-        let mut col = (((start.x - g.x_min_m) * inv) as i64).clamp(col_lo, col_hi - 1);
-        let mut row = (((start.y - g.y_min_m) * inv) as i64).clamp(row_lo, row_hi - 1);
-        let step_col: i64 = if d.x >= 0.0 { 1 } else { -1 };
-        let step_row: i64 = if d.y >= 0.0 { 1 } else { -1 };
-        let boundary = |cell: i64, step: i64, origin_m: f32| {
-            origin_m + (cell + i64::from(step > 0)) as f32 * g.cell_size_m
         };
-        let t_cross = |o: f32, dd: f32, edge: f32| {
-            if dd.abs() < 1e-12 {
-                f32::INFINITY
-            } else {
-                (edge - o) / dd
-            }
-        };
-        let mut t_next_col = t_cross(origin.x, d.x, boundary(col, step_col, g.x_min_m));
-        let mut t_next_row = t_cross(origin.y, d.y, boundary(row, step_row, g.y_min_m));
-        let (dt_col, dt_row) = (
-            if d.x.abs() < 1e-12 {
-                f32::INFINITY
-            } else {
-                g.cell_size_m / d.x.abs()
-            },
-            if d.y.abs() < 1e-12 {
-                f32::INFINITY
-            } else {
-                g.cell_size_m / d.y.abs()
-            },
-        );
+        let Walk {
+            mut col,
+            mut row,
+            step_col,
+            step_row,
+            mut t_next_col,
+            mut t_next_row,
+            dt_col,
+            dt_row,
+        } = Walk::start(g, origin, d, t0, (row_lo, row_hi), (col_lo, col_hi));
         let mut t_enter = t0;
         loop {
             let t_exit = t_next_col.min(t_next_row).min(t1);
@@ -199,6 +158,131 @@ impl OccupancyHeightMap {
             if col < col_lo || row < row_lo || col >= col_hi || row >= row_hi {
                 return RayEnd::Open;
             }
+        }
+    }
+
+    /// The part of a ray (unit direction `d`) inside `rect` and the band from the board up to `ceiling_m`:
+    /// None when it misses them.
+    #[inline]
+    fn clip_ray(
+        &self,
+        rect: CellRect,
+        ceiling_m: f32,
+        origin: Vec3,
+        d: Vec3,
+        max_range_m: f32,
+    ) -> Option<ClippedRay> {
+        let g = &self.grid;
+        let board = self.config.board_top_z_m;
+        if rect.row_begin >= rect.row_end.min(g.rows) || rect.col_begin >= rect.col_end.min(g.cols)
+        {
+            return None;
+        }
+        let (row_lo, row_hi) = (rect.row_begin as i64, rect.row_end.min(g.rows) as i64);
+        let (col_lo, col_hi) = (rect.col_begin as i64, rect.col_end.min(g.cols) as i64);
+        let (x_lo, x_hi) = (
+            g.x_min_m + col_lo as f32 * g.cell_size_m,
+            g.x_min_m + col_hi as f32 * g.cell_size_m,
+        );
+        let (y_lo, y_hi) = (
+            g.y_min_m + row_lo as f32 * g.cell_size_m,
+            g.y_min_m + row_hi as f32 * g.cell_size_m,
+        );
+        // Clip the ray to the rectangle's xy box (slab test), so that a camera outside it still marches it.
+        let (mut t0, mut t1) = (0.0f32, max_range_m);
+        for (o, dd, lo, hi) in [(origin.x, d.x, x_lo, x_hi), (origin.y, d.y, y_lo, y_hi)] {
+            if dd.abs() < 1e-12 {
+                if o < lo || o >= hi {
+                    return None;
+                }
+            } else {
+                let (a, b) = ((lo - o) / dd, (hi - o) / dd);
+                t0 = t0.max(a.min(b));
+                t1 = t1.min(a.max(b));
+            }
+        }
+        // And to the band between the board plane (past it the ray is under the board) and the ceiling.
+        if d.z < 0.0 {
+            t1 = t1.min((board - origin.z) / d.z + 1e-6);
+            if ceiling_m.is_finite() {
+                t0 = t0.max((board + ceiling_m - origin.z) / d.z);
+            }
+        } else if origin.z > board + ceiling_m {
+            return None;
+        }
+        (t0 < t1).then_some(ClippedRay {
+            t0,
+            t1,
+            rows: (row_lo, row_hi),
+            cols: (col_lo, col_hi),
+        })
+    }
+}
+
+/// The cell-by-cell walk of a ray through the grid (Amanatides and Woo): the current cell, the step direction
+/// along columns and rows, where the ray next crosses a column or row boundary, and the distance between two
+/// boundaries.
+struct Walk {
+    col: i64,
+    row: i64,
+    step_col: i64,
+    step_row: i64,
+    t_next_col: f32,
+    t_next_row: f32,
+    dt_col: f32,
+    dt_row: f32,
+}
+
+impl Walk {
+    /// The walk of the ray (unit direction `d`) from `t0` metres along it, inside `rows` x `cols`.
+    #[inline]
+    fn start(
+        g: &crate::GridGeometry,
+        origin: Vec3,
+        d: Vec3,
+        t0: f32,
+        (row_lo, row_hi): (i64, i64),
+        (col_lo, col_hi): (i64, i64),
+    ) -> Self {
+        let start = origin + d * (t0 + 1e-6);
+        let inv = 1.0 / g.cell_size_m;
+        let col = (((start.x - g.x_min_m) * inv) as i64).clamp(col_lo, col_hi - 1);
+        let row = (((start.y - g.y_min_m) * inv) as i64).clamp(row_lo, row_hi - 1);
+        let step_col: i64 = if d.x >= 0.0 { 1 } else { -1 };
+        let step_row: i64 = if d.y >= 0.0 { 1 } else { -1 };
+        let boundary = |cell: i64, step: i64, origin_m: f32| {
+            origin_m + (cell + i64::from(step > 0)) as f32 * g.cell_size_m
+        };
+        let t_cross = |o: f32, dd: f32, edge: f32| {
+            if dd.abs() < 1e-12 {
+                f32::INFINITY
+            } else {
+                (edge - o) / dd
+            }
+        };
+        let t_next_col = t_cross(origin.x, d.x, boundary(col, step_col, g.x_min_m));
+        let t_next_row = t_cross(origin.y, d.y, boundary(row, step_row, g.y_min_m));
+        let (dt_col, dt_row) = (
+            if d.x.abs() < 1e-12 {
+                f32::INFINITY
+            } else {
+                g.cell_size_m / d.x.abs()
+            },
+            if d.y.abs() < 1e-12 {
+                f32::INFINITY
+            } else {
+                g.cell_size_m / d.y.abs()
+            },
+        );
+        Self {
+            col,
+            row,
+            step_col,
+            step_row,
+            t_next_col,
+            t_next_row,
+            dt_col,
+            dt_row,
         }
     }
 }

@@ -115,22 +115,7 @@ pub fn execute_push(
     push: &PushConfig,
     physics: &PhysicsConfig,
 ) -> Result<(Scene, PushOutcome), PushError> {
-    push.validate()?;
-    check_each("push start_m", &command.start_m, -10.0, 10.0)?;
-    check("push direction_rad", command.direction_rad, -100.0, 100.0)?;
-    check("push length_m", command.length_m, 0.0, 1.0)?;
-    // The drive below takes one physics step per speed * timestep of travel: bound it before it starts.
-    let travel_m = 2.0 * (push.approach_m + command.length_m + push.pusher_size_m[0]);
-    let drive_steps = travel_m / (push.speed_mps * physics.timestep_s);
-    if drive_steps > PushConfig::MAX_DRIVE_STEPS {
-        return Err(PushError::Setting(vpush_core::SettingError::new(format!(
-            "a push of {} m at {} m/s with {} s steps takes {drive_steps:.0} physics steps, more than {}",
-            command.length_m,
-            push.speed_mps,
-            physics.timestep_s,
-            PushConfig::MAX_DRIVE_STEPS
-        ))));
-    }
+    check_command(command, push, physics)?;
     let d = Vec3::new(
         command.direction_rad.cos(),
         command.direction_rad.sin(),
@@ -191,13 +176,59 @@ pub fn execute_push(
     steps += settle_steps;
     let mut after = scene.clone();
     world.write_poses(&mut after);
+    let outcome = outcome_of(
+        scene,
+        &after,
+        &before,
+        &dropped_before,
+        (push, physics),
+        (stalled, steps),
+    )?;
+    Ok((after, outcome))
+}
+
+/// Refuses a push whose numbers are out of range, or whose drive would take more physics steps than allowed
+/// (one per `speed * timestep` of travel), before anything is simulated.
+fn check_command(
+    command: &PushCommand,
+    push: &PushConfig,
+    physics: &PhysicsConfig,
+) -> Result<(), PushError> {
+    push.validate()?;
+    check_each("push start_m", &command.start_m, -10.0, 10.0)?;
+    check("push direction_rad", command.direction_rad, -100.0, 100.0)?;
+    check("push length_m", command.length_m, 0.0, 1.0)?;
+    // The drive below takes one physics step per speed * timestep of travel: bound it before it starts.
+    let travel_m = 2.0 * (push.approach_m + command.length_m + push.pusher_size_m[0]);
+    let drive_steps = travel_m / (push.speed_mps * physics.timestep_s);
+    if drive_steps > PushConfig::MAX_DRIVE_STEPS {
+        return Err(PushError::Setting(vpush_core::SettingError::new(format!(
+            "a push of {} m at {} m/s with {} s steps takes {drive_steps:.0} physics steps, more than {}",
+            command.length_m,
+            push.speed_mps,
+            physics.timestep_s,
+            PushConfig::MAX_DRIVE_STEPS
+        ))));
+    }
+    Ok(())
+}
+
+/// What the push did: displacements, drops it caused, and the physics sanity of the scene after it.
+fn outcome_of(
+    scene: &Scene,
+    after: &Scene,
+    before: &[Vec3],
+    dropped_before: &[usize],
+    (push, physics): (&PushConfig, &PhysicsConfig),
+    (stalled, steps): (bool, usize),
+) -> Result<PushOutcome, PushError> {
     let displacement_m: Vec<f32> = after
         .objects
         .iter()
-        .zip(&before)
+        .zip(before)
         .map(|(o, b)| o.position().distance(*b))
         .collect();
-    let dropped = dropped_objects(&after, physics)
+    let dropped = dropped_objects(after, physics)
         .into_iter()
         .filter(|i| !dropped_before.contains(i))
         .collect();
@@ -219,7 +250,7 @@ pub fn execute_push(
         below_board_m,
         steps,
     };
-    Ok((after, outcome))
+    Ok(outcome)
 }
 
 impl PushOutcome {

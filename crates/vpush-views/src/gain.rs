@@ -216,25 +216,15 @@ fn score_view_with(
     config: &GainConfig,
     want_covered: bool,
 ) -> ViewScore {
-    /// What a ray has accumulated so far.
-    #[derive(Clone, Copy)]
-    struct RayState {
-        /// Probability that nothing hidden has stopped the ray yet.
-        vis: f32,
-        /// Expected unknown cells observed so far on hidden surfaces.
-        revealed: f32,
-        /// RSE: entropy of the current unknown run, its visibility, and whether the ray is in one.
-        run_ig: f32,
-        rse_vis: f32,
-        in_run: bool,
-    }
     let mut score = ViewScore::default();
     let region = map.evaluation_region();
     let g = map.grid();
-    let cell_area = g.cell_size_m * g.cell_size_m;
-    let h_unknown = entropy(0.5);
-    let block = config.coverage_block_cells.max(1);
-    let block_cols = g.cols.div_ceil(block);
+    let constants = RayConstants {
+        hidden_surface_per_m: config.hidden_surface_per_m,
+        h_unknown: entropy(0.5),
+        cell_size_m: g.cell_size_m,
+        rse_visibility_uses_p: config.rse_visibility_uses_p,
+    };
     for &direction in &rays.directions {
         let horizontal = (1.0 - direction.z * direction.z).max(0.0).sqrt();
         let mut state = RayState {
@@ -255,70 +245,34 @@ fn score_view_with(
                 // The end cell is where the ray meets a surface, not a cell it passes through.
                 if visit.ends_here {
                     end_distance = visit.distance_m;
-                    return true;
-                }
-                match probe.cells[visit.index] {
-                    Seen::Outside => {}
-                    Seen::Unknown => {
-                        // 1 - exp(-x) to second order: x stays below 0.02 for 2 mm cells, and exp was a tenth of
-                        // the planning time.
-                        let x = config.hidden_surface_per_m * visit.length_m * horizontal;
-                        let q = (x - 0.5 * x * x).clamp(0.0, 1.0);
-                        state.revealed += state.vis * q;
-                        state.vis *= 1.0 - q;
-                        state.in_run = true;
-                        state.run_ig +=
-                            state.rse_vis * h_unknown * (visit.length_m / g.cell_size_m);
-                        state.rse_vis *= if config.rse_visibility_uses_p {
-                            q
-                        } else {
-                            1.0 - q
-                        };
-                    }
-                    // Air over known cells is free: it ends an unknown run and blocks nothing.
-                    Seen::Known(_) => {
-                        state.in_run = false;
-                        state.run_ig = 0.0;
-                    }
-                }
-                // Flush vanishing visibilities to zero: products of many factors below 1 otherwise sink into
-                // subnormal floats, whose multiplications were a third of the planning time.
-                if state.vis < 1e-20 {
-                    state.vis = 0.0;
-                }
-                if state.rse_vis < 1e-20 {
-                    state.rse_vis = 0.0;
+                } else {
+                    state.pass(
+                        probe.cells[visit.index],
+                        visit.length_m,
+                        horizontal,
+                        &constants,
+                    );
                 }
                 true
             },
         );
         score.revealed += state.revealed;
-        let end_cell = match end {
-            RayEnd::Board(c) | RayEnd::Column(c) => c,
-            RayEnd::Open => continue,
-        };
-        match probe.cells[end_cell] {
-            Seen::Unknown => {
-                // The footprint of the ray on the board: its solid angle at that distance over the incidence.
-                let incidence_cos = direction.z.abs().max(0.05);
-                let d = end_distance;
-                let footprint = (rays.solid_angle_sr * d * d / incidence_cos / cell_area)
-                    .max(1.0)
-                    .min(config.max_footprint_cells.max(1.0));
-                score.revealed += state.vis * footprint;
-                if want_covered && state.vis > config.gmc_min_visibility {
-                    let (row, col) = (end_cell / g.cols, end_cell % g.cols);
-                    score
-                        .covered
-                        .push(((row / block) * block_cols + col / block) as u32);
-                }
-            }
-            Seen::Known(p) => {
-                if state.in_run {
-                    score.rse += state.run_ig + state.rse_vis * entropy(p);
-                }
-            }
-            Seen::Outside => {}
+        if let RayEnd::Board(end_cell) | RayEnd::Column(end_cell) = end {
+            let end = RayEndpoint {
+                cell: end_cell,
+                distance_m: end_distance,
+                incidence_cos: direction.z.abs().max(0.05),
+            };
+            score_end(
+                &mut score,
+                &state,
+                &end,
+                probe,
+                map,
+                rays,
+                config,
+                want_covered,
+            );
         }
     }
     if want_covered {
@@ -326,6 +280,108 @@ fn score_view_with(
         score.covered.dedup();
     }
     score
+}
+
+/// What every ray of a view shares while it accumulates.
+struct RayConstants {
+    hidden_surface_per_m: f32,
+    h_unknown: f32,
+    cell_size_m: f32,
+    rse_visibility_uses_p: bool,
+}
+
+/// What a ray has accumulated so far.
+#[derive(Clone, Copy)]
+struct RayState {
+    /// Probability that nothing hidden has stopped the ray yet.
+    vis: f32,
+    /// Expected unknown cells observed so far on hidden surfaces.
+    revealed: f32,
+    /// RSE: entropy of the current unknown run, its visibility, and whether the ray is in one.
+    run_ig: f32,
+    rse_vis: f32,
+    in_run: bool,
+}
+
+impl RayState {
+    /// The ray passes through a cell for `length_m`; `horizontal` is the horizontal share of its direction.
+    #[inline(always)]
+    fn pass(&mut self, seen: Seen, length_m: f32, horizontal: f32, c: &RayConstants) {
+        match seen {
+            Seen::Outside => {}
+            Seen::Unknown => {
+                // 1 - exp(-x) to second order: x stays below 0.02 for 2 mm cells, and exp was a tenth of the
+                // planning time.
+                let x = c.hidden_surface_per_m * length_m * horizontal;
+                let q = (x - 0.5 * x * x).clamp(0.0, 1.0);
+                self.revealed += self.vis * q;
+                self.vis *= 1.0 - q;
+                self.in_run = true;
+                self.run_ig += self.rse_vis * c.h_unknown * (length_m / c.cell_size_m);
+                self.rse_vis *= if c.rse_visibility_uses_p { q } else { 1.0 - q };
+            }
+            // Air over known cells is free: it ends an unknown run and blocks nothing.
+            Seen::Known(_) => {
+                self.in_run = false;
+                self.run_ig = 0.0;
+            }
+        }
+        // Flush vanishing visibilities to zero: products of many factors below 1 otherwise sink into subnormal
+        // floats, whose multiplications were a third of the planning time.
+        if self.vis < 1e-20 {
+            self.vis = 0.0;
+        }
+        if self.rse_vis < 1e-20 {
+            self.rse_vis = 0.0;
+        }
+    }
+}
+
+/// Where a ray met a surface.
+struct RayEndpoint {
+    cell: usize,
+    distance_m: f32,
+    incidence_cos: f32,
+}
+
+/// What a ray's end adds: an unknown cell it still sees (GMC's revealed area and covered blocks), or the end of
+/// an unknown run against a known surface (RSE).
+#[allow(clippy::too_many_arguments)]
+fn score_end(
+    score: &mut ViewScore,
+    state: &RayState,
+    end: &RayEndpoint,
+    probe: &ProbeGrid,
+    map: &OccupancyHeightMap,
+    rays: &ViewRays,
+    config: &GainConfig,
+    want_covered: bool,
+) {
+    let g = map.grid();
+    match probe.cells[end.cell] {
+        Seen::Unknown => {
+            // The footprint of the ray on the board: its solid angle at that distance over the incidence.
+            let d = end.distance_m;
+            let cell_area = g.cell_size_m * g.cell_size_m;
+            let footprint = (rays.solid_angle_sr * d * d / end.incidence_cos / cell_area)
+                .max(1.0)
+                .min(config.max_footprint_cells.max(1.0));
+            score.revealed += state.vis * footprint;
+            if want_covered && state.vis > config.gmc_min_visibility {
+                let block = config.coverage_block_cells.max(1);
+                let (row, col) = (end.cell / g.cols, end.cell % g.cols);
+                score
+                    .covered
+                    .push(((row / block) * g.cols.div_ceil(block) + col / block) as u32);
+            }
+        }
+        Seen::Known(p) => {
+            if state.in_run {
+                score.rse += state.run_ig + state.rse_vis * entropy(p);
+            }
+        }
+        Seen::Outside => {}
+    }
 }
 
 /// Scores many views in parallel.

@@ -125,8 +125,9 @@ pub(crate) fn best_by(
             best = Some((i, s, c));
         }
     }
-    let (i, _, _) =
-        best.ok_or_else(|| PlanError::Exhausted("every candidate view has been visited"))?;
+    let (i, _, _) = best.ok_or(PlanError::Exhausted(
+        "every candidate view has been visited",
+    ))?;
     Ok(PlannedView {
         pose: context.candidates[i].pose,
         candidate: Some(i),

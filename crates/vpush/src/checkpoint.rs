@@ -109,3 +109,94 @@ pub fn best_in_log(
     }
     best
 }
+
+/// One epoch as the shared epoch loop logs and compares it.
+pub struct EpochOutcome {
+    /// The log row (without the newline).
+    pub row: String,
+    /// The validation score the best weights are chosen by.
+    pub score: f32,
+    /// The line shown to the person at the terminal.
+    pub line: String,
+}
+
+/// A model trained epoch by epoch (the VAE, the push network): what [`run_epochs`] needs of it.
+pub trait EpochTraining {
+    /// Epochs finished so far.
+    fn epoch(&self) -> usize;
+    /// Trains one epoch (reporting progress on `bar`) and validates it.
+    fn train_epoch(&mut self, bar: &indicatif::ProgressBar) -> Result<EpochOutcome>;
+    /// Writes the current weights, the deployable file.
+    fn save_weights(&self, path: &Path) -> Result<()>;
+    /// Writes the trainer's whole state.
+    fn save_state(&self, path: &Path) -> Result<()>;
+    /// Reads the trainer's whole state.
+    fn load_state(&mut self, path: &Path) -> Result<()>;
+}
+
+/// Where an epoch trainer's files go, and how its scores compare.
+pub struct EpochFiles<'a> {
+    /// The checkpoint generations' root.
+    pub checkpoint: &'a Path,
+    /// The deployable best weights.
+    pub best_weights: &'a Path,
+    /// The log beside the checkpoint.
+    pub log_path: &'a Path,
+    /// The log's header line.
+    pub log_header: &'a str,
+    /// The log column of the score, and whether `a` beats `b`.
+    pub score_column: usize,
+    /// Whether score `a` beats score `b`.
+    pub better: fn(f32, f32) -> bool,
+    /// The score before the first epoch (what any epoch beats).
+    pub worst: f32,
+}
+
+/// Trains up to `epochs` epochs (from the newest checkpoint with `resume`): after every epoch the log row, the
+/// best weights when the epoch beat every one before, and a checkpoint generation. Returns the log.
+pub fn run_epochs(
+    model: &mut dyn EpochTraining,
+    files: &EpochFiles<'_>,
+    epochs: usize,
+    resume: bool,
+) -> Result<String> {
+    let mut log = files.log_header.to_string();
+    if resume {
+        log = resume_epoch_trainer(
+            files.checkpoint,
+            |path| model.load_state(path),
+            files.best_weights,
+            files.log_path,
+        )?;
+        eprintln!("continuing at epoch {}", model.epoch());
+    }
+    // The best score so far (the log rounds it, which is close enough for a resumed run).
+    let mut best = best_in_log(&log, files.score_column, files.worst, files.better).1;
+    let bar = crate::ui::progress_bar(
+        epochs.saturating_sub(model.epoch()) as u64,
+        "{elapsed_precise} [{bar:30}] epoch {pos}/{len} {msg}",
+    );
+    while model.epoch() < epochs {
+        let epoch = model.epoch() + 1;
+        let outcome = model.train_epoch(&bar)?;
+        log.push_str(&outcome.row);
+        log.push('\n');
+        // The deployable weights are those of the best validation score so far (later epochs may overfit).
+        if (files.better)(outcome.score, best) {
+            best = outcome.score;
+            model.save_weights(files.best_weights)?;
+        }
+        write_epoch_generation(
+            files.checkpoint,
+            epoch as u64,
+            |path| model.save_state(path),
+            files.best_weights,
+            &log,
+            files.log_path,
+        )?;
+        crate::ui::say(&bar, format!("epoch {epoch}: {}", outcome.line));
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    Ok(log)
+}

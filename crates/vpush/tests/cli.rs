@@ -287,66 +287,32 @@ fn the_learned_planner_trains_and_evaluates_end_to_end() {
         dir.join("agent"),
         dir.join("eval"),
     );
-    let runs: [Vec<String>; 4] = [
-        vec![
-            "dataset".into(),
-            "maps".into(),
-            "--episodes".into(),
-            "10".into(),
-            "--steps".into(),
-            "1".into(),
-            "--config".into(),
-            path(&config),
-            "--out".into(),
-            path(&data),
-        ],
-        vec![
-            "train".into(),
-            "vae".into(),
-            "--data".into(),
-            path(&data),
-            "--epochs".into(),
-            "1".into(),
-            "--out".into(),
-            path(&vae),
-        ],
-        vec![
-            "train".into(),
-            "agent".into(),
-            "--steps".into(),
-            "24".into(),
-            "--vae".into(),
-            path(&vae),
-            "--config".into(),
-            path(&config),
-            "--out".into(),
-            path(&agent),
-        ],
-        vec![
-            "eval".into(),
-            "views".into(),
-            "--planners".into(),
-            "learned,random".into(),
-            "--scenes".into(),
-            "2".into(),
-            "--model".into(),
-            path(&agent),
-            "--config".into(),
-            path(&config),
-            "--out".into(),
-            path(&eval),
-        ],
+    let (config, data, vae, agent, eval_out) = (
+        path(&config),
+        path(&data),
+        path(&vae),
+        path(&agent),
+        path(&eval),
+    );
+    // Temporary paths hold no spaces: each run splits into its words.
+    let runs = [
+        format!("dataset maps --episodes 10 --steps 1 --config {config} --out {data}"),
+        format!("train vae --data {data} --epochs 1 --out {vae}"),
+        format!("train agent --steps 24 --vae {vae} --config {config} --out {agent}"),
+        format!(
+            "eval views --planners learned,random --scenes 2 --model {agent} --config {config} --out {eval_out}"
+        ),
     ];
-    for args in &runs {
-        let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    for run in &runs {
+        let args: Vec<&str> = run.split_whitespace().collect();
         let output = vpush(&args);
         assert!(
             output.status.success(),
-            "vpush {}: {}",
-            args.join(" "),
+            "vpush {run}: {}",
             String::from_utf8_lossy(&output.stderr)
         );
     }
+    let (vae, agent) = (dir.join("vae"), dir.join("agent"));
     for file in [
         "vae.safetensors",
         "vae.json",
@@ -431,14 +397,7 @@ fn the_push_evaluation_writes_table_two_for_the_random_scorer() {
     assert!(report["git_rev"].is_string() && report["config"].is_object());
     let markdown = std::fs::read_to_string(out.join("push-eval.md")).expect("push-eval.md");
     assert!(markdown.contains("| random | 5 |"), "{markdown}");
-    let unknown = vpush(&[
-        "eval",
-        "push",
-        "--pushers",
-        "oracle",
-        "--scenes",
-        "1",
-    ]);
+    let unknown = vpush(&["eval", "push", "--pushers", "oracle", "--scenes", "1"]);
     assert!(!unknown.status.success());
     assert!(String::from_utf8_lossy(&unknown.stderr).contains("oracle"));
 }

@@ -83,6 +83,18 @@ impl Window {
 }
 
 /// The files of a checkpoint generation besides the trainer's own.
+impl Window {
+    /// Opens the window at the trainer's present step, unless it is open.
+    fn open_at(&mut self, trainer: &AgentTrainer) {
+        if !self.open {
+            self.open = true;
+            self.started = Some(Instant::now());
+            self.updates_at_start = trainer.agent().updates();
+            self.env_steps_at_start = trainer.env_steps();
+        }
+    }
+}
+
 const GENERATION_WINDOW: &str = "window.json";
 const GENERATION_RUN: &str = "run.json";
 
@@ -110,8 +122,8 @@ fn make_envs(config: &VpushConfig, vae: &Arc<Vae>, workers: usize) -> Result<Vec
         .collect()
 }
 
-/// Runs `vpush train agent`.
-pub fn run(args: &AgentArgs) -> Result<()> {
+/// The configuration with the command line's overrides, checked.
+fn load_config(args: &AgentArgs) -> Result<VpushConfig> {
     let mut config = VpushConfig::load(args.config.as_deref())?;
     if let Some(steps) = args.steps {
         config.train.steps = steps;
@@ -126,22 +138,26 @@ pub fn run(args: &AgentArgs) -> Result<()> {
     if args.checkpoint_every == 0 || args.log_every == 0 {
         bail!("--checkpoint-every and --log-every must be positive");
     }
+    Ok(config)
+}
+
+/// Runs `vpush train agent`.
+pub fn run(args: &AgentArgs) -> Result<()> {
+    let mut config = load_config(args)?;
     let _claim = claim_output(&args.out)?;
     let vae = Arc::new(load_vae(&args.vae)?);
     let checkpoint = args.out.join("checkpoint");
     let log_path = args.out.join("log.csv");
     let t0 = Instant::now();
-    let (mut trainer, mut log, mut window, wall_before) = if args.resume {
-        let resumed = resume(&checkpoint, &mut config, &vae)?;
-        (resumed.trainer, resumed.log, resumed.window, resumed.wall_s)
+    let Resumed {
+        mut trainer,
+        mut log,
+        mut window,
+        wall_s: wall_before,
+    } = if args.resume {
+        resume(&checkpoint, &mut config, &vae)?
     } else {
-        let envs = make_envs(&config, &vae, config.train.workers)?;
-        (
-            AgentTrainer::new(config.train.clone(), envs)?,
-            LOG_HEADER.to_string(),
-            Window::default(),
-            0.0,
-        )
+        fresh(&config, &vae)?
     };
     let command = std::env::args().collect::<Vec<_>>().join(" ");
     let run_json = |wall_s: f64, steps: u64| {
@@ -166,12 +182,7 @@ pub fn run(args: &AgentArgs) -> Result<()> {
     let mut next_checkpoint =
         (trainer.env_steps() / args.checkpoint_every + 1) * args.checkpoint_every;
     while !trainer.finished() {
-        if !window.open {
-            window.open = true;
-            window.started = Some(Instant::now());
-            window.updates_at_start = trainer.agent().updates();
-            window.env_steps_at_start = trainer.env_steps();
-        }
+        window.open_at(&trainer);
         let report = trainer.iterate()?;
         window.episodes.extend(report.episodes);
         window.updates.extend(report.updates);
@@ -186,17 +197,7 @@ pub fn run(args: &AgentArgs) -> Result<()> {
         if trainer.env_steps() >= next_checkpoint || trainer.finished() {
             let wall = wall_before + t0.elapsed().as_secs_f64();
             let run = serde_json::to_string_pretty(&run_json(wall, trainer.env_steps()))?;
-            let generation = GenerationWriter::begin(&checkpoint, trainer.env_steps())?;
-            trainer.save_checkpoint(generation.dir())?;
-            write_atomically(&generation.dir().join(crate::checkpoint::LOG), &log)?;
-            let mut saved_window = serde_json::to_value(&window)?;
-            saved_window["elapsed_before_s"] = window.elapsed_s().into();
-            write_atomically(
-                &generation.dir().join(GENERATION_WINDOW),
-                &saved_window.to_string(),
-            )?;
-            write_atomically(&generation.dir().join(GENERATION_RUN), &run)?;
-            generation.commit()?;
+            write_checkpoint(&trainer, &window, &log, &run, &checkpoint)?;
             // What the user sees also has the unfinished window's row when the run ends off the log grid;
             // the generation keeps the window open, so a continued run logs exactly what one run would.
             let mut shown = log.clone();
@@ -220,10 +221,21 @@ pub fn run(args: &AgentArgs) -> Result<()> {
     }
     bar.finish_and_clear();
     let wall_s = wall_before + t0.elapsed().as_secs_f64();
+    finish(args, &config, &trainer, &vae, (&command, wall_s))
+}
+
+/// Writes the deployable model and says what was trained.
+fn finish(
+    args: &AgentArgs,
+    config: &VpushConfig,
+    trainer: &AgentTrainer,
+    vae: &Vae,
+    (command, wall_s): (&str, f64),
+) -> Result<()> {
     write_model(
         &args.out,
-        &trainer,
-        &vae,
+        trainer,
+        vae,
         &args.vae,
         json!({
             "command": command,
@@ -242,6 +254,28 @@ pub fn run(args: &AgentArgs) -> Result<()> {
         wall_s,
         args.out.display()
     );
+    Ok(())
+}
+
+/// One checkpoint generation: the trainer (agent, replay, workers), the log, the open log window and the run.
+fn write_checkpoint(
+    trainer: &AgentTrainer,
+    window: &Window,
+    log: &str,
+    run: &str,
+    checkpoint: &Path,
+) -> Result<()> {
+    let generation = GenerationWriter::begin(checkpoint, trainer.env_steps())?;
+    trainer.save_checkpoint(generation.dir())?;
+    write_atomically(&generation.dir().join(crate::checkpoint::LOG), log)?;
+    let mut saved_window = serde_json::to_value(window)?;
+    saved_window["elapsed_before_s"] = window.elapsed_s().into();
+    write_atomically(
+        &generation.dir().join(GENERATION_WINDOW),
+        &saved_window.to_string(),
+    )?;
+    write_atomically(&generation.dir().join(GENERATION_RUN), run)?;
+    generation.commit()?;
     Ok(())
 }
 
@@ -280,11 +314,23 @@ fn log_row(trainer: &AgentTrainer, window: &Window, wall_s: f64) -> (String, Str
 }
 
 /// A run continued from its newest complete checkpoint generation.
+/// Where a run starts: the trainer, the log and the open log window, and the wall time already spent.
 struct Resumed {
     trainer: AgentTrainer,
     log: String,
     window: Window,
     wall_s: f64,
+}
+
+/// A run from the start: new agent and workers, an empty log.
+fn fresh(config: &VpushConfig, vae: &Arc<Vae>) -> Result<Resumed> {
+    let envs = make_envs(config, vae, config.train.workers)?;
+    Ok(Resumed {
+        trainer: AgentTrainer::new(config.train.clone(), envs)?,
+        log: LOG_HEADER.to_string(),
+        window: Window::default(),
+        wall_s: 0.0,
+    })
 }
 
 /// Finds the newest complete generation in `checkpoint` (saying which newer ones were skipped and why) and

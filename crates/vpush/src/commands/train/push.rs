@@ -2,22 +2,20 @@
 //! configuration's label rule; progress bar, CSV log, checkpoints, resume, and the best epoch (by validation
 //! ROC AUC: the scorer ranks proposals, so ranking is what counts) as the deployable weights.
 
-use std::fmt::Write as _;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use clap::Args;
 use serde_json::json;
 use vpush_learn::{
-    load_push_examples, validate_push_net, PushManifest, PushNet, PushTrainer, PushValidation,
-    PUSH_MANIFEST_FILE, PUSH_NET_FILE,
+    load_push_examples, validate_push_net, PushExamples, PushManifest, PushNet, PushTrainer,
+    PushValidation, PUSH_MANIFEST_FILE, PUSH_NET_FILE,
 };
 
-use crate::checkpoint::best_in_log;
+use crate::checkpoint::{best_in_log, run_epochs, EpochFiles, EpochOutcome, EpochTraining};
 use crate::config::VpushConfig;
 use crate::input::dataset_files;
 use crate::output::write_atomically;
-use crate::ui::{progress_bar, say};
 use crate::GIT_REV;
 
 /// Arguments of `vpush train push`.
@@ -66,58 +64,21 @@ pub fn run(args: &PushArgs) -> Result<()> {
     let checkpoint = args.out.join("checkpoint");
     let log_path = args.out.join("push-log.csv");
     let best_path = args.out.join(PUSH_NET_FILE);
-    let mut trainer = PushTrainer::new(net_config.clone(), data.size, args.seed)?;
-    let mut log = String::from(LOG_HEADER);
-    if args.resume {
-        log = crate::checkpoint::resume_epoch_trainer(
-            &checkpoint,
-            |path| Ok(trainer.load_checkpoint(path)?),
-            &best_path,
-            &log_path,
-        )?;
-        eprintln!("continuing at epoch {}", trainer.epoch());
-    }
-    let mut best = best_auc(&log).1;
-    let bar = progress_bar(
-        net_config.epochs.saturating_sub(trainer.epoch()) as u64,
-        "{elapsed_precise} [{bar:30}] epoch {pos}/{len} {msg}",
-    );
-    while trainer.epoch() < net_config.epochs {
-        let epoch = trainer.epoch() + 1;
-        let train_loss = trainer.train_epoch(&data, &mut |done, total, loss| {
-            bar.set_message(format!("batch {done}/{total} loss {loss:.4}"));
-        })?;
-        let val = trainer.validate(&data)?;
-        let _ = writeln!(
-            log,
-            "{epoch},{train_loss:.5},{:.5},{:.5},{:.5},{:.1}",
-            val.loss,
-            val.accuracy,
-            val.roc_auc,
-            t0.elapsed().as_secs_f64()
-        );
-        if val.roc_auc > best {
-            best = val.roc_auc;
-            trainer.net().save(&best_path)?;
-        }
-        crate::checkpoint::write_epoch_generation(
-            &checkpoint,
-            epoch as u64,
-            |path| Ok(trainer.save_checkpoint(path)?),
-            &best_path,
-            &log,
-            &log_path,
-        )?;
-        say(
-            &bar,
-            format!(
-                "epoch {epoch}: train loss {train_loss:.4}, validation loss {:.4}, accuracy {:.3}, ROC AUC {:.3}",
-                val.loss, val.accuracy, val.roc_auc
-            ),
-        );
-        bar.inc(1);
-    }
-    bar.finish_and_clear();
+    let mut run = PushRun {
+        trainer: PushTrainer::new(net_config.clone(), data.size, args.seed)?,
+        data: &data,
+        started: t0,
+    };
+    let epoch_files = EpochFiles {
+        checkpoint: &checkpoint,
+        best_weights: &best_path,
+        log_path: &log_path,
+        log_header: LOG_HEADER,
+        score_column: 4,
+        better: |a, b| a > b,
+        worst: f32::NEG_INFINITY,
+    };
+    let log = run_epochs(&mut run, &epoch_files, net_config.epochs, args.resume)?;
     let best_net = PushNet::new(net_config.clone(), data.size, 0)?;
     best_net
         .load_weights(&args.out.join(PUSH_NET_FILE))
@@ -134,7 +95,7 @@ pub fn run(args: &PushArgs) -> Result<()> {
             "data": files.iter().map(|f| f.display().to_string()).collect::<Vec<_>>(),
             "pushes": data.len(),
             "good_pushes": positives,
-            "epochs": trainer.epoch(),
+            "epochs": run.trainer.epoch(),
             "best_epoch": best_auc(&log).0,
             "wall_s": t0.elapsed().as_secs_f64(),
             "git_rev": GIT_REV,
@@ -157,6 +118,55 @@ pub fn run(args: &PushArgs) -> Result<()> {
         args.out.display()
     );
     Ok(())
+}
+
+/// The push network through the shared epoch loop.
+struct PushRun<'a> {
+    trainer: PushTrainer,
+    data: &'a PushExamples,
+    started: std::time::Instant,
+}
+
+impl EpochTraining for PushRun<'_> {
+    fn epoch(&self) -> usize {
+        self.trainer.epoch()
+    }
+
+    fn train_epoch(&mut self, bar: &indicatif::ProgressBar) -> Result<EpochOutcome> {
+        let epoch = self.trainer.epoch() + 1;
+        let train_loss = self
+            .trainer
+            .train_epoch(self.data, &mut |done, total, loss| {
+                bar.set_message(format!("batch {done}/{total} loss {loss:.4}"));
+            })?;
+        let val = self.trainer.validate(self.data)?;
+        Ok(EpochOutcome {
+            row: format!(
+                "{epoch},{train_loss:.5},{:.5},{:.5},{:.5},{:.1}",
+                val.loss,
+                val.accuracy,
+                val.roc_auc,
+                self.started.elapsed().as_secs_f64()
+            ),
+            score: val.roc_auc,
+            line: format!(
+                "train loss {train_loss:.4}, validation loss {:.4}, accuracy {:.3}, ROC AUC {:.3}",
+                val.loss, val.accuracy, val.roc_auc
+            ),
+        })
+    }
+
+    fn save_weights(&self, path: &Path) -> Result<()> {
+        Ok(self.trainer.net().save(path)?)
+    }
+
+    fn save_state(&self, path: &Path) -> Result<()> {
+        Ok(self.trainer.save_checkpoint(path)?)
+    }
+
+    fn load_state(&mut self, path: &Path) -> Result<()> {
+        Ok(self.trainer.load_checkpoint(path)?)
+    }
 }
 
 /// The epoch and value of the best validation ROC AUC (column 4) so far; minus infinity before the first epoch.

@@ -1,0 +1,170 @@
+//! Pixel footprints: the patch of surface each valid pixel stands for, and the cells whose centres it covers.
+
+use glam::Vec3;
+
+use crate::LABEL_NONE;
+
+/// Decides whether two neighbouring depth points lie on one surface or straddle a depth jump (an occlusion
+/// edge): across a jump the segment between them runs almost along the view ray.
+pub(super) struct SurfaceTest {
+    pub(super) camera_origin: Vec3,
+    /// sin(max_incidence): a segment closer than 90 deg - max_incidence to the ray is a jump.
+    pub(super) max_cos_to_ray: f32,
+    pub(super) max_gap_sq: f32,
+}
+
+impl SurfaceTest {
+    #[inline]
+    pub(super) fn linked(&self, a: Vec3, b: Vec3) -> bool {
+        let gap = b - a;
+        let gap_sq = gap.length_squared();
+        if a.x.is_nan() || b.x.is_nan() || gap_sq > self.max_gap_sq {
+            return false;
+        }
+        let ray = 0.5 * (a + b) - self.camera_origin;
+        let along = gap.dot(ray);
+        along * along <= self.max_cos_to_ray * self.max_cos_to_ray * gap_sq * ray.length_squared()
+    }
+}
+
+/// Rows per parallel task when covering footprints.
+pub(super) const FOOTPRINT_BAND_ROWS: usize = 16;
+
+/// A cell covered by a footprint, at a height, with the pixel's label.
+pub(super) struct CellTouch {
+    pub(super) index: u32,
+    pub(super) z: f32,
+    pub(super) label: u16,
+}
+
+/// What computing a pixel's footprint needs to see.
+pub(super) struct Footprints<'a> {
+    pub(super) grid: crate::GridGeometry,
+    pub(super) region: crate::CellRect,
+    pub(super) inside: &'a [bool],
+    pub(super) points: &'a [Vec3],
+    pub(super) depth: &'a [f32],
+    pub(super) linked_right: &'a [bool],
+    pub(super) linked_down: &'a [bool],
+    pub(super) labels: Option<&'a [u16]>,
+    pub(super) width: usize,
+    pub(super) half_u: Vec3,
+    pub(super) half_v: Vec3,
+}
+
+impl Footprints<'_> {
+    /// Appends the cells whose centres lie under pixel `i`'s footprint.
+    #[inline]
+    pub(super) fn cover(&self, i: usize, out: &mut Vec<CellTouch>) {
+        let p = self.points[i];
+        if p.x.is_nan() {
+            return;
+        }
+        let (w, pts) = (self.width, self.points);
+        let (u, v) = (i % w, i / w);
+        // Half the way to each linked neighbour (a central difference when both sides are linked).
+        let half_step = |back: bool, ahead: bool, before: usize, after: usize, fronto: Vec3| match (
+            back, ahead,
+        ) {
+            (true, true) => 0.25 * (pts[after] - pts[before]),
+            (false, true) => 0.5 * (pts[after] - p),
+            (true, false) => 0.5 * (p - pts[before]),
+            (false, false) => fronto * self.depth[i],
+        };
+        let left = u > 0 && self.linked_right[i - 1];
+        let up = v > 0 && self.linked_down[i - w];
+        let du = half_step(
+            left,
+            self.linked_right[i],
+            i.saturating_sub(1),
+            i + 1,
+            self.half_u,
+        );
+        let dv = half_step(
+            up,
+            self.linked_down[i],
+            i.saturating_sub(w),
+            i + w,
+            self.half_v,
+        );
+        let g = &self.grid;
+        let inv_cell = 1.0 / g.cell_size_m;
+        // Grid coordinates with cell centres at integers.
+        let (gx, gy) = (
+            (p.x - g.x_min_m) * inv_cell - 0.5,
+            (p.y - g.y_min_m) * inv_cell - 0.5,
+        );
+        let ex = (du.x.abs() + dv.x.abs()) * inv_cell;
+        let ey = (du.y.abs() + dv.y.abs()) * inv_cell;
+        // Most footprints hold no cell centre at all: rejected here, before any per-cell work.
+        let (c1, r1) = (floor_i32(gx + ex), floor_i32(gy + ey));
+        if (c1 as f32) < gx - ex || (r1 as f32) < gy - ey {
+            return;
+        }
+        let (c0, r0) = (floor_i32(gx - ex) + 1, floor_i32(gy - ey) + 1);
+        let (c0, r0) = (c0.max(0), r0.max(0));
+        let (c1, r1) = (c1.min(g.cols as i32 - 1), r1.min(g.rows as i32 - 1));
+        let quad = [p - du - dv, p + du - dv, p + du + dv, p - du + dv];
+        let gc = quad.map(|q| {
+            (
+                (q.x - g.x_min_m) * inv_cell - 0.5,
+                (q.y - g.y_min_m) * inv_cell - 0.5,
+            )
+        });
+        let label = self.labels.map_or(LABEL_NONE, |l| l[i]);
+        let inside = self.inside[i];
+        for row in r0..=r1 {
+            for col in c0..=c1 {
+                if self.region.contains(row as usize, col as usize) != inside {
+                    continue;
+                }
+                let c = (col as f32, row as f32);
+                let z = height_in_triangle(&gc, &quad, [0, 1, 2], c)
+                    .or_else(|| height_in_triangle(&gc, &quad, [0, 2, 3], c));
+                if let Some(z) = z {
+                    out.push(CellTouch {
+                        index: g.index(row as usize, col as usize) as u32,
+                        z,
+                        label,
+                    });
+                }
+            }
+        }
+    }
+}
+
+/// `x.floor()` as an integer, without the libm call that `f32::floor` becomes on baseline x86-64 (it was a
+/// sixth of integration time). Saturates outside the `i32` range, where the grid never is.
+#[inline]
+fn floor_i32(x: f32) -> i32 {
+    let t = x as i32;
+    if (t as f32) > x {
+        t - 1
+    } else {
+        t
+    }
+}
+
+/// The height of triangle `t` of a quadrilateral at grid point `c`, if `c` lies inside it (edges included).
+#[inline]
+fn height_in_triangle(
+    gc: &[(f32, f32); 4],
+    q: &[Vec3; 4],
+    t: [usize; 3],
+    c: (f32, f32),
+) -> Option<f32> {
+    let (a, b, d) = (gc[t[0]], gc[t[1]], gc[t[2]]);
+    let edge = |p: (f32, f32), r: (f32, f32), s: (f32, f32)| {
+        (r.0 - p.0) * (s.1 - p.1) - (r.1 - p.1) * (s.0 - p.0)
+    };
+    let area = edge(a, b, d);
+    if area.abs() < 1e-9 {
+        return None;
+    }
+    let (w0, w1, w2) = (
+        edge(b, d, c) / area,
+        edge(d, a, c) / area,
+        edge(a, b, c) / area,
+    );
+    (w0 >= 0.0 && w1 >= 0.0 && w2 >= 0.0).then(|| w0 * q[t[0]].z + w1 * q[t[1]].z + w2 * q[t[2]].z)
+}

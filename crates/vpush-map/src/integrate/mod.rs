@@ -1,0 +1,327 @@
+//! Integration of one depth frame into the map.
+//!
+//! Each valid pixel is a world point and a small patch of surface: its footprint, the quadrilateral spanned by
+//! half the distance to its neighbours on the same surface (or, at an occlusion edge or the image border, half
+//! a pixel's spread at its own depth). A frame observes every cell that holds a point or whose centre lies under
+//! a footprint, once, at the highest height it measured there: more than `occupied_height_m` above the board is
+//! a hit (an object), lower is a miss (the board).
+//!
+//! The footprints make the observed set independent of the image resolution. With points alone, grazing views
+//! of the far board leave holes between rows of points whose size grows as the image shrinks (the reference
+//! code's map has them; at 320 x 240 it loses half its coverage), and a fill from pixel centre to pixel centre
+//! still loses a half-pixel band along every occlusion edge.
+//!
+//! The board's interior (the evaluation region) is bounded by walls whose faces lie on its edges. A point on
+//! a wall's face lies on the boundary of the interior's first column, so rounding alone would put it inside,
+//! and a footprint linked across the crease between board and wall would carry the wall's height onto the
+//! board. So every pixel has a side: inside the interior or not, decided for its point moved a tenth of a
+//! cell further along its ray (a surface seen from inside the interior at its very edge is the wall behind
+//! the edge). A pixel observes only cells on its own side, and two pixels on different sides are never one
+//! surface. The walls stay out of the interior's border.
+//!
+//! Nothing here knows about the simulator: a real camera's frame, intrinsics and `world_from_camera` go through
+//! the same code.
+
+use glam::{Affine3A, Vec3};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+mod footprint;
+mod side;
+#[cfg(test)]
+mod tests;
+
+use footprint::{CellTouch, Footprints, SurfaceTest, FOOTPRINT_BAND_ROWS};
+use side::InteriorSide;
+
+use crate::{DepthImage, MapError, OccupancyHeightMap, PinholeIntrinsics, LABEL_NONE};
+
+/// Per-frame working memory, kept in the map so that integration allocates nothing after the first frame.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct FrameScratch {
+    /// Highest world z seen in each cell during this frame; `-inf` where untouched.
+    top_z: Vec<f32>,
+    /// Label of that highest point.
+    top_label: Vec<u16>,
+    /// Cells touched during this frame, in first-touch order.
+    touched: Vec<u32>,
+    /// World point of each pixel; NaN where the pixel is invalid or outside the z band.
+    points: Vec<Vec3>,
+    /// Whether pixel `i`'s point is on the interior's side of the evaluation region's boundary.
+    inside: Vec<bool>,
+    /// Whether pixel `i` and its right neighbour lie on one surface.
+    linked_right: Vec<bool>,
+    /// Whether pixel `i` and the pixel below it lie on one surface.
+    linked_down: Vec<bool>,
+}
+
+impl FrameScratch {
+    pub(crate) fn new(cells: usize) -> Self {
+        Self {
+            top_z: vec![f32::NEG_INFINITY; cells],
+            top_label: vec![LABEL_NONE; cells],
+            ..Self::default()
+        }
+    }
+
+    /// Applies touches: the two halves of the grid in parallel, each scanning every list in order.
+    fn apply_touches(&mut self, lists: &[&[CellTouch]]) {
+        let mid = self.top_z.len() / 2;
+        let (z_lo, z_hi) = self.top_z.split_at_mut(mid);
+        let (l_lo, l_hi) = self.top_label.split_at_mut(mid);
+        let apply = |top_z: &mut [f32], top_label: &mut [u16], begin: usize| {
+            let end = begin + top_z.len();
+            let mut touched = Vec::new();
+            for touch in lists.iter().flat_map(|l| l.iter()) {
+                let index = touch.index as usize;
+                if index < begin || index >= end {
+                    continue;
+                }
+                let top = &mut top_z[index - begin];
+                if *top == f32::NEG_INFINITY {
+                    touched.push(touch.index);
+                }
+                if touch.z > *top {
+                    *top = touch.z;
+                    top_label[index - begin] = touch.label;
+                }
+            }
+            touched
+        };
+        let (a, b) = rayon::join(|| apply(z_lo, l_lo, 0), || apply(z_hi, l_hi, mid));
+        self.touched.clear();
+        self.touched.extend(a);
+        self.touched.extend(b);
+    }
+}
+
+/// What one frame did to the map.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct FrameIntegration {
+    /// Pixels with a valid depth.
+    pub valid_pixels: usize,
+    /// Pixels skipped: no hit, NaN, infinite or non-positive depth.
+    pub invalid_pixels: usize,
+    /// Valid points that fell inside the grid and its z band.
+    pub points_in_map: usize,
+    /// Cells observed by this frame (each updated once).
+    pub observed_cells: usize,
+    /// Of those, cells updated as hits.
+    pub hit_cells: usize,
+}
+
+impl OccupancyHeightMap {
+    /// Integrates one depth frame taken from `world_from_camera` (optical frame: x right, y down, z forward).
+    ///
+    /// Invalid pixels (NaN, infinite, zero or negative depth) are skipped. A frame that sees nothing of the map
+    /// (a camera looking away from the shelf) changes nothing and reports zero observed cells.
+    pub fn integrate(
+        &mut self,
+        image: &DepthImage,
+        intrinsics: &PinholeIntrinsics,
+        world_from_camera: &Affine3A,
+    ) -> Result<FrameIntegration, MapError> {
+        intrinsics.validate()?;
+        if image.width() != intrinsics.width || image.height() != intrinsics.height {
+            return Err(MapError::InvalidDepthImage(format!(
+                "the image is {} x {} but the intrinsics are for {} x {}",
+                image.width(),
+                image.height(),
+                intrinsics.width,
+                intrinsics.height
+            )));
+        }
+        if !world_from_camera.is_finite() {
+            return Err(MapError::InvalidPose(
+                "world_from_camera has non-finite entries".into(),
+            ));
+        }
+        let mut scratch = std::mem::take(&mut self.scratch);
+        let stats = self.integrate_with(&mut scratch, image, intrinsics, world_from_camera);
+        self.scratch = scratch;
+        Ok(stats)
+    }
+
+    fn integrate_with(
+        &mut self,
+        scratch: &mut FrameScratch,
+        image: &DepthImage,
+        intrinsics: &PinholeIntrinsics,
+        world_from_camera: &Affine3A,
+    ) -> FrameIntegration {
+        let mut stats = FrameIntegration::default();
+        self.world_points(scratch, image, intrinsics, world_from_camera);
+        let depth = image.depth_m();
+        stats.valid_pixels = depth
+            .iter()
+            .filter(|d| DepthImage::is_valid_depth(**d))
+            .count();
+        stats.invalid_pixels = depth.len() - stats.valid_pixels;
+        let point_bands = self.point_touches(scratch, image);
+        stats.points_in_map = point_bands.iter().map(Vec::len).sum();
+        let footprint_bands = if self.config.surface_fill {
+            self.footprint_touches(scratch, image, intrinsics, world_from_camera)
+        } else {
+            Vec::new()
+        };
+        // Every touch of this frame, in a fixed order (points, then footprints, band by band): the highest z of a
+        // cell wins, the first on a tie, whichever thread applies it.
+        let lists: Vec<&[CellTouch]> = point_bands
+            .iter()
+            .chain(&footprint_bands)
+            .map(Vec::as_slice)
+            .collect();
+        scratch.apply_touches(&lists);
+        self.observe_touched(scratch, &mut stats);
+        stats
+    }
+
+    /// Step 1: world points, row by row in parallel; NaN where invalid or outside the z band. And each point's
+    /// side of the interior's boundary (see the module documentation).
+    fn world_points(
+        &self,
+        scratch: &mut FrameScratch,
+        image: &DepthImage,
+        intrinsics: &PinholeIntrinsics,
+        world_from_camera: &Affine3A,
+    ) {
+        let (w, h) = (image.width() as usize, image.height() as usize);
+        let depth = image.depth_m();
+        let [z_lo, z_hi] = self.config.z_range_m;
+        let camera_origin: Vec3 = world_from_camera.translation.into();
+        let side = InteriorSide::new(&self.grid, self.evaluation_region());
+        scratch.points.resize(w * h, Vec3::NAN);
+        scratch.inside.resize(w * h, false);
+        scratch
+            .points
+            .par_chunks_mut(w)
+            .zip(scratch.inside.par_chunks_mut(w))
+            .enumerate()
+            .for_each(|(v, (row, inside))| {
+                for (u, point) in row.iter_mut().enumerate() {
+                    let d = depth[v * w + u];
+                    *point = Vec3::NAN;
+                    inside[u] = false;
+                    if DepthImage::is_valid_depth(d) {
+                        let p = world_from_camera
+                            .transform_point3(intrinsics.ray_through_pixel(u as u32, v as u32) * d);
+                        if p.z >= z_lo && p.z <= z_hi {
+                            *point = p;
+                            inside[u] = side.inside(p, camera_origin);
+                        }
+                    }
+                }
+            });
+    }
+
+    /// Step 2: each point touches the cell it falls in (this is what marks vertical faces, whose footprints have
+    /// no area seen from above); collected per band of rows in parallel.
+    fn point_touches(&self, scratch: &FrameScratch, image: &DepthImage) -> Vec<Vec<CellTouch>> {
+        let w = image.width() as usize;
+        let labels = image.labels();
+        let label_of = |i: usize| labels.map_or(LABEL_NONE, |l| l[i]);
+        let (grid, region) = (self.grid, self.evaluation_region());
+        let inside = &scratch.inside;
+        scratch
+            .points
+            .par_chunks(FOOTPRINT_BAND_ROWS * w)
+            .enumerate()
+            .map(|(band, chunk)| {
+                let first = band * FOOTPRINT_BAND_ROWS * w;
+                let mut out = Vec::with_capacity(chunk.len());
+                for (k, p) in chunk.iter().enumerate() {
+                    let Some((row, col)) = grid.cell_of(p.x, p.y) else {
+                        continue;
+                    };
+                    if region.contains(row, col) == inside[first + k] {
+                        out.push(CellTouch {
+                            index: grid.index(row, col) as u32,
+                            z: p.z,
+                            label: label_of(first + k),
+                        });
+                    }
+                }
+                out
+            })
+            .collect()
+    }
+
+    /// Step 3: pixel footprints, in parallel bands of rows; the cells they cover are merged afterwards.
+    fn footprint_touches(
+        &self,
+        scratch: &mut FrameScratch,
+        image: &DepthImage,
+        intrinsics: &PinholeIntrinsics,
+        world_from_camera: &Affine3A,
+    ) -> Vec<Vec<CellTouch>> {
+        let (w, h) = (image.width() as usize, image.height() as usize);
+        let test = SurfaceTest {
+            camera_origin: world_from_camera.translation.into(),
+            max_cos_to_ray: self.config.max_incidence_deg.to_radians().sin(),
+            max_gap_sq: self.config.max_neighbour_gap_m * self.config.max_neighbour_gap_m,
+        };
+        let points = &scratch.points;
+        let inside = &scratch.inside;
+        let linked =
+            |i: usize, j: usize| inside[i] == inside[j] && test.linked(points[i], points[j]);
+        scratch.linked_right.resize(w * h, false);
+        scratch.linked_down.resize(w * h, false);
+        scratch
+            .linked_right
+            .par_chunks_mut(w)
+            .zip(scratch.linked_down.par_chunks_mut(w))
+            .enumerate()
+            .for_each(|(v, (right, down))| {
+                for u in 0..w {
+                    let i = v * w + u;
+                    right[u] = u + 1 < w && linked(i, i + 1);
+                    down[u] = v + 1 < h && linked(i, i + w);
+                }
+            });
+        let footprints = Footprints {
+            grid: self.grid,
+            region: self.evaluation_region(),
+            inside,
+            points,
+            depth: image.depth_m(),
+            linked_right: &scratch.linked_right,
+            linked_down: &scratch.linked_down,
+            labels: image.labels(),
+            width: w,
+            // Half a pixel at the pixel's own depth, for sides with no neighbour on the same surface.
+            half_u: world_from_camera.transform_vector3(Vec3::new(0.5 / intrinsics.fx, 0.0, 0.0)),
+            half_v: world_from_camera.transform_vector3(Vec3::new(0.0, 0.5 / intrinsics.fy, 0.0)),
+        };
+        (0..h.div_ceil(FOOTPRINT_BAND_ROWS))
+            .into_par_iter()
+            .map(|band| {
+                let rows = band * FOOTPRINT_BAND_ROWS..((band + 1) * FOOTPRINT_BAND_ROWS).min(h);
+                let mut out = Vec::new();
+                for v in rows {
+                    for u in 0..w {
+                        footprints.cover(v * w + u, &mut out);
+                    }
+                }
+                out
+            })
+            .collect()
+    }
+
+    /// Step 4: one update per observed cell, at the highest height the frame measured there.
+    fn observe_touched(&mut self, scratch: &mut FrameScratch, stats: &mut FrameIntegration) {
+        let board = self.config.board_top_z_m;
+        let touched = std::mem::take(&mut scratch.touched);
+        for &index in &touched {
+            let index = index as usize;
+            let top_height = scratch.top_z[index] - board;
+            if top_height > self.config.occupied_height_m {
+                stats.hit_cells += 1;
+            }
+            self.observe_cell(index, top_height, scratch.top_label[index]);
+            scratch.top_z[index] = f32::NEG_INFINITY;
+        }
+        stats.observed_cells = touched.len();
+        scratch.touched = touched;
+        scratch.touched.clear();
+    }
+}

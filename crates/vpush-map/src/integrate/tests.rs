@@ -1,0 +1,113 @@
+//! Frames whose observed cells are known.
+
+use super::*;
+use crate::{CellState, MapConfig};
+use glam::Mat3;
+
+/// A camera 0.4 m above the board looking straight down, image x along world +x.
+fn looking_down(height_m: f32) -> Affine3A {
+    // Optical z = world -z, optical x = world +x, optical y = world -y.
+    let rotation = Mat3::from_cols(Vec3::X, -Vec3::Y, -Vec3::Z);
+    Affine3A::from_mat3_translation(rotation, Vec3::new(0.0, 0.9, 0.915 + height_m))
+}
+
+fn flat_board(k: &PinholeIntrinsics, height_m: f32) -> DepthImage {
+    DepthImage::new(k.width, k.height, vec![height_m; k.pixel_count()], None).expect("sizes match")
+}
+
+#[test]
+fn a_board_seen_from_above_is_observed_and_not_occupied() {
+    let k = PinholeIntrinsics::from_vertical_fov(160, 120, 58f32.to_radians()).expect("valid");
+    let mut map = OccupancyHeightMap::new(MapConfig::default()).expect("valid");
+    let stats = map
+        .integrate(&flat_board(&k, 0.4), &k, &looking_down(0.4))
+        .expect("integrates");
+    assert_eq!(stats.invalid_pixels, 0);
+    assert!(stats.observed_cells > 10_000);
+    assert_eq!(stats.hit_cells, 0);
+    let counts = map.state_counts();
+    assert_eq!(counts.occupied, 0);
+    assert!(counts.uncertain > 10_000);
+}
+
+#[test]
+fn nan_and_infinite_pixels_are_skipped_not_integrated() {
+    let k = PinholeIntrinsics::from_vertical_fov(160, 120, 58f32.to_radians()).expect("valid");
+    let mut image = flat_board(&k, 0.4);
+    let bad = [f32::NAN, f32::INFINITY, f32::NEG_INFINITY, -1.0, 0.0];
+    for (i, d) in image.depth_m_mut().iter_mut().enumerate() {
+        if i % 3 == 0 {
+            *d = bad[i % bad.len()];
+        }
+    }
+    let mut map = OccupancyHeightMap::new(MapConfig::default()).expect("valid");
+    let stats = map
+        .integrate(&image, &k, &looking_down(0.4))
+        .expect("integrates");
+    assert_eq!(stats.invalid_pixels, k.pixel_count().div_ceil(3));
+    assert!(map.log_odds().iter().all(|l| l.is_finite()));
+    assert!(map.height_m().iter().all(|h| h.is_nan() || h.abs() < 1e-3));
+}
+
+#[test]
+fn a_frame_of_invalid_pixels_changes_nothing() {
+    let k = PinholeIntrinsics::from_vertical_fov(64, 48, 1.0).expect("valid");
+    let image = DepthImage::new(64, 48, vec![0.0; 64 * 48], None).expect("sizes");
+    let mut map = OccupancyHeightMap::new(MapConfig::default()).expect("valid");
+    let stats = map
+        .integrate(&image, &k, &looking_down(0.4))
+        .expect("integrates");
+    assert_eq!(stats.observed_cells, 0);
+    assert_eq!(map.entropy(), 1.0);
+}
+
+#[test]
+fn mismatched_sizes_and_bad_poses_are_errors() {
+    let k = PinholeIntrinsics::from_vertical_fov(64, 48, 1.0).expect("valid");
+    let image = DepthImage::new(32, 24, vec![0.5; 32 * 24], None).expect("sizes");
+    let mut map = OccupancyHeightMap::new(MapConfig::default()).expect("valid");
+    assert!(matches!(
+        map.integrate(&image, &k, &looking_down(0.4)),
+        Err(MapError::InvalidDepthImage(_))
+    ));
+    let image = DepthImage::new(64, 48, vec![0.5; 64 * 48], None).expect("sizes");
+    let mut pose = looking_down(0.4);
+    pose.translation.x = f32::NAN;
+    assert!(matches!(
+        map.integrate(&image, &k, &pose),
+        Err(MapError::InvalidPose(_))
+    ));
+    assert!(DepthImage::new(64, 48, vec![0.5; 10], None).is_err());
+}
+
+#[test]
+fn a_step_in_depth_fills_no_cells_between_its_two_sides() {
+    // Left half of the image sees a 10 cm tall plateau, right half the board: the jump between them is an
+    // occlusion edge, and no triangle may span it.
+    let k = PinholeIntrinsics::from_vertical_fov(160, 120, 58f32.to_radians()).expect("valid");
+    let mut image = flat_board(&k, 0.4);
+    for v in 0..120 {
+        for u in 0..80 {
+            image.depth_m_mut()[v * 160 + u] = 0.3;
+        }
+    }
+    let mut map = OccupancyHeightMap::new(MapConfig::default()).expect("valid");
+    map.integrate(&image, &k, &looking_down(0.4))
+        .expect("integrates");
+    let grid = *map.grid();
+    let mut occupied_cols = Vec::new();
+    let row = grid.cell_of(0.0, 0.9).expect("inside").0;
+    for col in 0..grid.cols {
+        if map.state(row, col) == CellState::Occupied {
+            occupied_cols.push(col);
+        }
+    }
+    // The plateau ends at x = 0 (the optical axis); nothing occupied beyond the cell that holds x = 0.
+    let edge_col = grid.cell_of(0.0, 0.9).expect("inside").1;
+    assert!(
+        occupied_cols.iter().all(|&c| c <= edge_col),
+        "{:?}",
+        occupied_cols.last()
+    );
+    assert!(!occupied_cols.is_empty());
+}

@@ -1,0 +1,17 @@
+#!/usr/bin/env bash
+# Re-runs every shipped evaluation in results/ from the same seeds and models, into OUT (default
+# out/reproduce), with the release binary BIN (default target/release/vpush). Compare with
+#   python3 scripts/compare-results.py results OUT
+# which checks everything but timings, git revisions and the charts. About 12 minutes on 2 cores.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+B=${BIN:-target/release/vpush}
+O=${1:-out/reproduce}
+mkdir -p "$O"
+$B eval views --planners random,rse,gmc --scenes 100 --out "$O/eval-100"
+$B eval views --planners learned,gmc,rse,random,learned-blind --scenes 100 --out "$O/eval-learned-100"
+$B eval views --planners learned,random,gmc,rse --scenes 50 --seed-start 900000 --out "$O/learned-validation-alpha0"
+$B eval views --planners learned,random,gmc,rse --scenes 50 --seed-start 900000 --model models/learned-alpha1 --out "$O/learned-validation-alpha1"
+$B eval views --planners learned,learned-blind,random --scenes 50 --seed-start 900000 --model models/learned-alpha1 --out "$O/learned-validation-alpha1-blind"
+$B arm reach --samples 10000 --scenes 100 > "$O/arm-reach.json"
+$B eval push --pushers random,learned --push-length-cm 2,5,7,10 --scenes 100 --out "$O/push-100"
