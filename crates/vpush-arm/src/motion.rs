@@ -1,13 +1,11 @@
 //! Joint-space motion: a straight move when it is free, otherwise RRT-Connect within a time budget, then
 //! shortcutting.
 
-use std::time::Instant;
-
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use vpush_core::setting::{check, check_positive};
+use vpush_core::setting::check;
 
 use crate::{ArmCollisionModel, ArmError, Joints};
 
@@ -15,8 +13,10 @@ use crate::{ArmCollisionModel, ArmError, Joints};
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct MotionConfig {
-    /// Give up after this long, milliseconds.
-    pub budget_ms: f64,
+    /// Give up after this many RRT-Connect iterations. A count, not a wall-clock budget, so that the same seed
+    /// plans the same path however loaded the machine is; 2,000 take about 0.2 s on one core of the
+    /// development machine, and the paths of the evaluations need at most a few hundred.
+    pub max_iterations: usize,
     /// Longest tree edge, radians (largest joint change).
     pub step_rad: f64,
     /// Shortcutting attempts on a found path.
@@ -26,7 +26,7 @@ pub struct MotionConfig {
 impl Default for MotionConfig {
     fn default() -> Self {
         Self {
-            budget_ms: 200.0,
+            max_iterations: 2_000,
             step_rad: 0.3,
             shortcut_tries: 40,
         }
@@ -34,9 +34,14 @@ impl Default for MotionConfig {
 }
 
 impl MotionConfig {
-    /// Checks every value: a positive edge length (zero would never reach anything), a budget that ends.
+    /// Checks every value: a positive edge length (zero would never reach anything), an iteration budget that ends.
     pub fn validate(&self) -> Result<(), ArmError> {
-        check_positive("env.motion.budget_ms", self.budget_ms, 60_000.0)?;
+        check(
+            "env.motion.max_iterations",
+            self.max_iterations,
+            1,
+            1_000_000,
+        )?;
         check(
             "env.motion.step_rad",
             self.step_rad,
@@ -113,7 +118,6 @@ pub fn plan_motion(
             straight: true,
         });
     }
-    let t0 = Instant::now();
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let arm = model.arm();
     // Two trees of (configuration, parent index).
@@ -124,7 +128,7 @@ pub fn plan_motion(
             .unwrap_or(0)
     };
     let mut iterations = 0;
-    while t0.elapsed().as_secs_f64() * 1e3 < config.budget_ms {
+    while iterations < config.max_iterations {
         iterations += 1;
         let sample: Joints = std::array::from_fn(|i| rng.random_range(arm.lower[i]..=arm.upper[i]));
         let (a, b) = if iterations % 2 == 0 { (0, 1) } else { (1, 0) };
@@ -175,8 +179,7 @@ pub fn plan_motion(
         }
     }
     Err(ArmError::NoPath(format!(
-        "none found in {:.0} ms ({iterations} iterations)",
-        config.budget_ms
+        "none found in {iterations} iterations"
     )))
 }
 

@@ -85,7 +85,7 @@ fn a_straight_path_through_a_one_centimetre_wall_is_caught_and_planned_around() 
         "{at} {what}"
     );
     let config = MotionConfig {
-        budget_ms: 5_000.0,
+        max_iterations: 50_000,
         ..MotionConfig::default()
     };
     let path = plan_motion(&model, &a, &b, &config, 3).expect("a way around exists");
@@ -101,5 +101,16 @@ fn a_straight_path_through_a_one_centimetre_wall_is_caught_and_planned_around() 
             .expect("again")
             .waypoints,
         path.waypoints
+    );
+    // The budget is a count of iterations, not of milliseconds: too few fail, and fail the same way on a
+    // loaded machine as on an idle one.
+    let tight = MotionConfig {
+        max_iterations: 1,
+        ..MotionConfig::default()
+    };
+    let failed = plan_motion(&model, &a, &b, &tight, 3).expect_err("one iteration is too few");
+    assert_eq!(
+        failed.to_string(),
+        "no collision-free path: none found in 1 iterations"
     );
 }

@@ -1,41 +1,24 @@
 //! The trained VAE as the environment's map encoder, run as a plain-Rust forward of the encoder half.
 //!
 //! The planning step has a 1 ms budget and candle's CPU convolutions spent 1.06 ms on the encoder's 6.3 M
-//! multiply-adds of one 48 x 96 input (criterion median). This direct loop, 0.32 ms, keeps a block of an output
-//! pixel's channels in registers and reads the weights in the order it uses them.
+//! multiply-adds of one 48 x 96 input (criterion median); the direct kernel of [`crate::conv`], 0.32 ms. The
+//! layers are the VAE's own ([`Vae::encoder_specs`]), packed from its weights.
 
 use std::sync::Arc;
 use vpush_env::{MapEncoder, LATENT_LEN};
 
 use vpush_map::OccupancyHeightMap;
 
+use crate::conv::PackedConv;
 use crate::map_input::{input_from_map, INPUT_COLS, INPUT_LEN, INPUT_ROWS};
 use crate::simd::with_wide_vectors;
 use crate::{LearnError, Vae};
-
-/// Output channels computed together (two AVX registers); the weights are padded to whole blocks.
-const LANES: usize = 16;
-
-/// Taps of a 4 x 4 kernel.
-const TAPS: usize = 16;
-
-/// One stride-2, 4 x 4, padding-1 convolution followed by ReLU.
-#[derive(Clone, Debug)]
-struct ConvLayer {
-    c_in: usize,
-    c_out: usize,
-    /// `[block][ky][kx][c_in][LANES]`: one block's weights in the order the loop reads them, zero in the
-    /// channels past `c_out`.
-    weights: Vec<f32>,
-    /// `[block][LANES]`.
-    bias: Vec<f32>,
-}
 
 /// The encoder half of a [`Vae`] as plain arrays: the latent mean of one map without candle. The same
 /// arithmetic as [`Vae::encode`] up to the order of the sums; a test holds the two together.
 #[derive(Clone, Debug)]
 pub struct VaeEncoderWeights {
-    layers: Vec<ConvLayer>,
+    layers: Vec<PackedConv>,
     latent: usize,
     /// `[row][col][channel][latent]` of the last feature map (candle flattens it channel first).
     to_mean: Vec<f32>,
@@ -45,33 +28,12 @@ pub struct VaeEncoderWeights {
 impl VaeEncoderWeights {
     /// The current weights of a model.
     pub fn of(vae: &Vae) -> Result<Self, LearnError> {
-        let mut layers = Vec::new();
-        let mut c_in = 1;
-        for (w, b) in vae.encoder_weights() {
-            let c_out = w.dims()[0];
-            let blocks = c_out.div_ceil(LANES);
-            let w: Vec<f32> = w.flatten_all()?.to_vec1()?;
-            let b: Vec<f32> = b.to_vec1()?;
-            let mut weights = vec![0.0; blocks * TAPS * c_in * LANES];
-            let mut bias = vec![0.0; blocks * LANES];
-            for o in 0..c_out {
-                let (block, lane) = (o / LANES, o % LANES);
-                bias[o] = b[o];
-                for i in 0..c_in {
-                    for tap in 0..TAPS {
-                        weights[((block * TAPS + tap) * c_in + i) * LANES + lane] =
-                            w[(o * c_in + i) * TAPS + tap];
-                    }
-                }
-            }
-            layers.push(ConvLayer {
-                c_in,
-                c_out,
-                weights,
-                bias,
-            });
-            c_in = c_out;
+        let specs = vae.encoder_specs();
+        let mut layers = Vec::with_capacity(specs.len());
+        for (spec, (w, b)) in specs.iter().zip(vae.encoder_weights()) {
+            layers.push(spec.pack(w, &b.to_vec1::<f32>()?)?);
         }
+        let c_in = specs.last().map_or(1, |s| s.c_out);
         let latent = vae.config().latent;
         let (w, b) = vae.to_latent_weights();
         let outputs = w.dims()[1];
@@ -114,9 +76,10 @@ impl VaeEncoderWeights {
         let (mut rows, mut cols) = (INPUT_ROWS, INPUT_COLS);
         let mut x = input.to_vec();
         for layer in &self.layers {
-            x = layer.forward(&x, rows, cols);
-            rows /= 2;
-            cols /= 2;
+            (x, rows, cols) = layer.forward(&x, rows, cols);
+            for v in &mut x {
+                *v = v.max(0.0);
+            }
         }
         let mut mean = self.mean_bias.clone();
         for (v, w) in x.iter().zip(self.to_mean.chunks_exact(self.latent)) {
@@ -125,56 +88,6 @@ impl VaeEncoderWeights {
             }
         }
         mean
-    }
-}
-
-impl ConvLayer {
-    /// The ReLU feature map `[rows / 2][cols / 2][c_out]` of `x` (`[rows][cols][c_in]`).
-    #[inline(always)]
-    fn forward(&self, x: &[f32], rows: usize, cols: usize) -> Vec<f32> {
-        let (c_in, c_out) = (self.c_in, self.c_out);
-        // Zero padding of one pixel on every side, so the taps need no bounds tests.
-        let (pr, pc) = (rows + 2, cols + 2);
-        let mut padded = vec![0.0f32; pr * pc * c_in];
-        for r in 0..rows {
-            let to = ((r + 1) * pc + 1) * c_in;
-            padded[to..to + cols * c_in]
-                .copy_from_slice(&x[r * cols * c_in..(r + 1) * cols * c_in]);
-        }
-        let (out_rows, out_cols) = (rows / 2, cols / 2);
-        let mut out = vec![0.0f32; out_rows * out_cols * c_out];
-        let block_len = TAPS * c_in * LANES;
-        for (block, (weights, bias)) in self
-            .weights
-            .chunks_exact(block_len)
-            .zip(self.bias.chunks_exact(LANES))
-            .enumerate()
-        {
-            let first = block * LANES;
-            let n = LANES.min(c_out - first);
-            for r in 0..out_rows {
-                for c in 0..out_cols {
-                    let mut acc = [0.0f32; LANES];
-                    acc.copy_from_slice(bias);
-                    let mut taps = weights.chunks_exact(LANES);
-                    for ky in 0..4 {
-                        // The four taps of a kernel row are contiguous in the padded row.
-                        let from = ((2 * r + ky) * pc + 2 * c) * c_in;
-                        for v in &padded[from..from + 4 * c_in] {
-                            let Some(w) = taps.next() else { break };
-                            for (a, w) in acc.iter_mut().zip(w) {
-                                *a += v * w;
-                            }
-                        }
-                    }
-                    let pixel = (r * out_cols + c) * c_out + first;
-                    for (o, a) in out[pixel..pixel + n].iter_mut().zip(acc) {
-                        *o = a.max(0.0);
-                    }
-                }
-            }
-        }
-        out
     }
 }
 

@@ -12,6 +12,7 @@
 mod actor;
 mod adam;
 mod agent_train;
+pub mod conv;
 mod encoder;
 mod error;
 mod learned;

@@ -15,7 +15,9 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
+use crate::conv::{ConvSpec, PackedConv};
 use crate::params::{load_tensors, save_tensors};
+use crate::simd::with_wide_vectors;
 use crate::{LearnError, ParamSet};
 
 /// Blocks of the network (each halves the crop).
@@ -153,6 +155,26 @@ impl PushNet {
         })
     }
 
+    /// The blocks' convolutions: 3 x 3, stride 1, padding 1 (each block's pooling then halves the map).
+    pub fn conv_specs(&self) -> Vec<ConvSpec> {
+        let mut c_in = PUSH_MAP_CHANNELS;
+        self.config
+            .channels
+            .iter()
+            .map(|&c_out| {
+                let spec = ConvSpec {
+                    c_in,
+                    c_out,
+                    kernel: 3,
+                    stride: 1,
+                    padding: 1,
+                };
+                c_in = c_out;
+                spec
+            })
+            .collect()
+    }
+
     /// The configuration.
     pub fn config(&self) -> &PushNetConfig {
         &self.config
@@ -199,10 +221,8 @@ impl PushNet {
     /// running ones; otherwise the running statistics are used, so inference does not depend on the batch.
     pub fn forward(&self, x: &Tensor, training: bool) -> Result<Tensor, LearnError> {
         let mut h = x.clone();
-        for (k, (w, b)) in self.convs.iter().enumerate() {
-            h = h
-                .conv2d(w.as_tensor(), 1, 1, 1, 1)?
-                .broadcast_add(&b.as_tensor().reshape((1, (), 1, 1))?)?;
+        for (k, (spec, (w, b))) in self.conv_specs().iter().zip(&self.convs).enumerate() {
+            h = spec.forward(&h, w.as_tensor(), b.as_tensor())?;
             if let Some((gamma, beta, stats)) = self.norms.get(k) {
                 h = batch_norm(&h, gamma, beta, stats, training)?;
             }
@@ -265,26 +285,24 @@ impl PushNet {
     }
 }
 
-/// One block of [`PushNetWeights`].
+/// One block of [`PushNetWeights`]: the convolution (starting from zero), then per output channel the bias and
+/// BatchNorm folded into one affine map, 2 x 2 max-pooling and ReLU.
 #[derive(Clone, Debug)]
 struct PlainBlock {
-    c_in: usize,
-    c_out: usize,
-    /// (out, in, 3, 3).
-    weights: Vec<f32>,
-    /// Per output channel, applied after the convolution: BatchNorm (or 1) and bias folded in.
+    conv: PackedConv,
     scale: Vec<f32>,
     shift: Vec<f32>,
 }
 
-/// A snapshot of a [`PushNet`]'s weights as plain arrays, with BatchNorm folded into the convolutions, for
-/// inference without candle: candle's CPU convolution and pooling take 36 ms for a scene's 140 push maps
-/// (about 2.7 GMAC/s on these small maps), this batched direct 3 x 3 loop 8.9 ms (criterion medians). The same
-/// arithmetic as [`PushNet::forward`] in inference mode; a test holds the two together.
+/// A snapshot of a [`PushNet`]'s weights for inference without candle, its blocks packed for the direct kernel
+/// of [`crate::conv`] with BatchNorm folded in: candle's CPU convolution and pooling took 36 ms for a scene's
+/// 140 push maps. The same arithmetic as [`PushNet::forward`] in inference mode up to the order of the sums; a
+/// test holds the two together.
 #[derive(Clone, Debug)]
 pub struct PushNetWeights {
     input_size: usize,
     blocks: Vec<PlainBlock>,
+    /// Over the last feature map flattened channel first (candle's order).
     head_weight: Vec<f32>,
     head_bias: f32,
 }
@@ -293,10 +311,8 @@ impl PushNetWeights {
     /// The network's current weights.
     pub fn of(net: &PushNet) -> Result<Self, LearnError> {
         let mut blocks = Vec::new();
-        let mut c_in = PUSH_MAP_CHANNELS;
-        for (k, (w, b)) in net.convs.iter().enumerate() {
-            let c_out = w.dims()[0];
-            let weights: Vec<f32> = w.as_tensor().flatten_all()?.to_vec1()?;
+        for (k, (spec, (w, b))) in net.conv_specs().iter().zip(&net.convs).enumerate() {
+            let c_out = spec.c_out;
             let bias: Vec<f32> = b.as_tensor().to_vec1()?;
             // conv + bias, then BN: (conv + bias - mean) * s + beta = conv * s + shift.
             let (scale, shift) = match net.norms.get(k) {
@@ -317,13 +333,10 @@ impl PushNetWeights {
                 None => (vec![1.0; c_out], bias),
             };
             blocks.push(PlainBlock {
-                c_in,
-                c_out,
-                weights,
+                conv: spec.pack(w.as_tensor(), &vec![0.0; c_out])?,
                 scale,
                 shift,
             });
-            c_in = c_out;
         }
         Ok(Self {
             input_size: net.input_size,
@@ -345,7 +358,7 @@ impl PushNetWeights {
         PUSH_MAP_CHANNELS * self.input_size * self.input_size
     }
 
-    /// Logits of push maps laid out one after another.
+    /// Logits of push maps laid out one after another, in parallel over the maps.
     pub fn logits(&self, maps: &[f32]) -> Result<Vec<f32>, LearnError> {
         let len = self.input_len();
         if maps.is_empty() || !maps.len().is_multiple_of(len) {
@@ -354,107 +367,70 @@ impl PushNetWeights {
                 maps.len()
             )));
         }
-        let mut out = Vec::with_capacity(maps.len() / len);
-        for chunk in maps.chunks(BATCH_CHUNK * len) {
-            out.extend(self.forward_batch(chunk, chunk.len() / len));
-        }
-        Ok(out)
+        Ok(maps
+            .par_chunks(len)
+            .map(|map| {
+                with_wide_vectors(
+                    #[inline(always)]
+                    || self.logit(map),
+                )
+            })
+            .collect())
     }
 
-    /// The forward pass of `batch` maps at once, stored `[channel][row][col][sample]`: the sample index is
-    /// innermost, so every inner loop runs over `pixels x batch` contiguous values and vectorises even on the
-    /// last blocks' 2 x 2 maps. Output channels run in parallel.
-    fn forward_batch(&self, maps: &[f32], batch: usize) -> Vec<f32> {
-        let len = self.input_len();
-        let mut n = self.input_size;
-        let mut x = vec![0.0f32; len * batch];
-        for (s, map) in maps.chunks_exact(len).enumerate() {
-            for (i, v) in map.iter().enumerate() {
-                x[i * batch + s] = *v;
+    /// The logit of one push map (`[channel][row][col]`).
+    #[inline(always)]
+    fn logit(&self, map: &[f32]) -> f32 {
+        let n = self.input_size;
+        // The kernel's layout, `[row][col][channel]`.
+        let mut x = vec![0.0f32; map.len()];
+        for c in 0..PUSH_MAP_CHANNELS {
+            for p in 0..n * n {
+                x[p * PUSH_MAP_CHANNELS + c] = map[c * n * n + p];
             }
         }
+        let (mut rows, mut cols) = (n, n);
         for block in &self.blocks {
-            let PlainBlock {
-                c_in,
-                c_out,
-                weights: w,
-                scale,
-                shift,
-            } = block;
-            let (c_in, c_out) = (*c_in, *c_out);
-            let p = n + 2;
-            let mut padded = vec![0.0f32; c_in * p * p * batch];
-            for c in 0..c_in {
-                for r in 0..n {
-                    let from = (c * n + r) * n * batch;
-                    let to = ((c * p + r + 1) * p + 1) * batch;
-                    padded[to..to + n * batch].copy_from_slice(&x[from..from + n * batch]);
-                }
-            }
-            let half = n / 2;
-            let planes: Vec<Vec<f32>> = (0..c_out)
-                .into_par_iter()
-                .map(|o| {
-                    let mut acc = vec![0.0f32; n * n * batch];
-                    for c in 0..c_in {
-                        for ky in 0..3 {
-                            for kx in 0..3 {
-                                let wv = w[((o * c_in + c) * 3 + ky) * 3 + kx];
-                                for r in 0..n {
-                                    let from = ((c * p + r + ky) * p + kx) * batch;
-                                    let src = &padded[from..from + n * batch];
-                                    let dst = &mut acc[r * n * batch..(r + 1) * n * batch];
-                                    for (d, s) in dst.iter_mut().zip(src) {
-                                        *d += wv * s;
-                                    }
-                                }
-                            }
-                        }
-                    }
-                    let (sc, sh) = (scale[o], shift[o]);
-                    let mut plane = vec![0.0f32; half * half * batch];
-                    for r in 0..half {
-                        for c in 0..half {
-                            let at = |rr: usize, cc: usize| (rr * n + cc) * batch;
-                            let (a, b, d, e) = (
-                                at(2 * r, 2 * c),
-                                at(2 * r, 2 * c + 1),
-                                at(2 * r + 1, 2 * c),
-                                at(2 * r + 1, 2 * c + 1),
-                            );
-                            let dst =
-                                &mut plane[(r * half + c) * batch..(r * half + c + 1) * batch];
-                            for (s, v) in dst.iter_mut().enumerate() {
-                                let m = (acc[a + s] * sc + sh)
-                                    .max(acc[b + s] * sc + sh)
-                                    .max(acc[d + s] * sc + sh)
-                                    .max(acc[e + s] * sc + sh);
-                                *v = m.max(0.0);
-                            }
-                        }
-                    }
-                    plane
-                })
-                .collect();
-            x = planes.concat();
-            n = half;
+            let (conv, r, c) = block.conv.forward(&x, rows, cols);
+            (x, rows, cols) = block.pool(&conv, r, c);
         }
-        (0..batch)
-            .map(|s| {
-                self.head_bias
-                    + self
-                        .head_weight
-                        .iter()
-                        .enumerate()
-                        .map(|(k, w)| w * x[k * batch + s])
-                        .sum::<f32>()
-            })
-            .collect()
+        let channels = self
+            .blocks
+            .last()
+            .map_or(PUSH_MAP_CHANNELS, |b| b.conv.spec().c_out);
+        let pixels = rows * cols;
+        let mut sum = 0.0f32;
+        for (k, w) in self.head_weight.iter().enumerate() {
+            let (c, p) = (k / pixels, k % pixels);
+            sum += w * x[p * channels + c];
+        }
+        self.head_bias + sum
     }
 }
 
-/// Push maps per pass of the plain forward (bounds the working set to a few MB).
-const BATCH_CHUNK: usize = 64;
+impl PlainBlock {
+    /// The affine map, 2 x 2 max-pooling and ReLU of a convolution's output `[rows][cols][c_out]`.
+    #[inline(always)]
+    fn pool(&self, conv: &[f32], rows: usize, cols: usize) -> (Vec<f32>, usize, usize) {
+        let channels = self.scale.len();
+        let (half_r, half_c) = (rows / 2, cols / 2);
+        let mut out = vec![0.0f32; half_r * half_c * channels];
+        for r in 0..half_r {
+            for c in 0..half_c {
+                let at = |rr: usize, cc: usize, o: usize| conv[(rr * cols + cc) * channels + o];
+                for o in 0..channels {
+                    let (sc, sh) = (self.scale[o], self.shift[o]);
+                    let m = (at(2 * r, 2 * c, o) * sc + sh)
+                        .max(at(2 * r, 2 * c + 1, o) * sc + sh)
+                        .max(at(2 * r + 1, 2 * c, o) * sc + sh)
+                        .max(at(2 * r + 1, 2 * c + 1, o) * sc + sh);
+                    out[(r * half_c + c) * channels + o] = m.max(0.0);
+                }
+            }
+        }
+        (out, half_r, half_c)
+    }
+}
 
 fn batch_norm(
     h: &Tensor,

@@ -12,6 +12,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
+use crate::conv::ConvSpec;
 use crate::map_input::{INPUT_COLS, INPUT_LEN, INPUT_ROWS};
 use crate::params::{load_tensors, save_tensors};
 use crate::{LearnError, ParamSet};
@@ -157,6 +158,26 @@ impl Vae {
         &self.params
     }
 
+    /// The encoder's convolutions, first layer first: 4 x 4, stride 2, padding 1, each halving the map.
+    pub fn encoder_specs(&self) -> Vec<ConvSpec> {
+        let mut c_in = 1;
+        self.config
+            .channels
+            .iter()
+            .map(|&c_out| {
+                let spec = ConvSpec {
+                    c_in,
+                    c_out,
+                    kernel: 4,
+                    stride: 2,
+                    padding: 1,
+                };
+                c_in = c_out;
+                spec
+            })
+            .collect()
+    }
+
     /// Weights (out, in, 4, 4) and biases of the encoder's convolutions, first layer first.
     pub(crate) fn encoder_weights(&self) -> impl Iterator<Item = (&Tensor, &Tensor)> {
         self.encoder
@@ -172,10 +193,9 @@ impl Vae {
     /// Latent mean and log-variance of a (batch, 1, rows, cols) input.
     pub fn encode(&self, x: &Tensor, frozen: bool) -> Result<(Tensor, Tensor), LearnError> {
         let mut h = x.clone();
-        for (w, b) in &self.encoder {
-            h = h
-                .conv2d(&detach_if(w, frozen), 1, 2, 1, 1)?
-                .broadcast_add(&detach_if(b, frozen).reshape((1, (), 1, 1))?)?
+        for (spec, (w, b)) in self.encoder_specs().iter().zip(&self.encoder) {
+            h = spec
+                .forward(&h, &detach_if(w, frozen), &detach_if(b, frozen))?
                 .relu()?;
         }
         let h = h.flatten_from(1)?;
