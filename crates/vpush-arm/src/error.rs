@@ -5,6 +5,9 @@ use thiserror::Error;
 /// What can go wrong when moving the arm.
 #[derive(Debug, Error)]
 pub enum ArmError {
+    /// A setting is out of its range; [`vpush_core::SettingError::setting`] names it by its TOML path.
+    #[error(transparent)]
+    Setting(#[from] vpush_core::SettingError),
     /// No joint solution within the limits reaches the pose.
     #[error("unreachable: {0}")]
     Unreachable(String),
@@ -14,10 +17,4 @@ pub enum ArmError {
     /// Bad numbers in a configuration or a request.
     #[error("invalid input: {0}")]
     InvalidInput(String),
-}
-
-impl From<vpush_core::SettingError> for ArmError {
-    fn from(e: vpush_core::SettingError) -> Self {
-        Self::InvalidInput(e.to_string())
-    }
 }

@@ -9,15 +9,26 @@
 
 use std::fmt::Display;
 
-/// A setting outside its interval.
+/// A setting outside its interval: which one (its TOML path, or the flag), and the one-line message.
 #[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
-#[error("{0}")]
-pub struct SettingError(String);
+#[error("{message}")]
+pub struct SettingError {
+    setting: String,
+    message: String,
+}
 
 impl SettingError {
-    /// An error with a message of the caller's (for rules that are not a plain interval).
-    pub fn new(message: impl Into<String>) -> Self {
-        Self(message.into())
+    /// An error about `setting` with a message of the caller's (for rules that are not a plain interval).
+    pub fn new(setting: impl Into<String>, message: impl Into<String>) -> Self {
+        Self {
+            setting: setting.into(),
+            message: message.into(),
+        }
+    }
+
+    /// The setting that is wrong, as its TOML path (`camera.width`, `map.x_range_m[0]`) or flag.
+    pub fn setting(&self) -> &str {
+        &self.setting
     }
 }
 
@@ -44,9 +55,12 @@ pub fn check<T: SettingValue>(name: &str, value: T, min: T, max: T) -> Result<()
     if v.is_finite() && v >= min.as_f64() && v <= max.as_f64() {
         Ok(())
     } else {
-        Err(SettingError(format!(
-            "{name} = {value} is out of range: it must be a finite number in [{min}, {max}]"
-        )))
+        Err(SettingError::new(
+            name,
+            format!(
+                "{name} = {value} is out of range: it must be a finite number in [{min}, {max}]"
+            ),
+        ))
     }
 }
 
@@ -57,9 +71,10 @@ pub fn check_positive<T: SettingValue>(name: &str, value: T, max: T) -> Result<(
     if v.is_finite() && v > 0.0 && v <= max.as_f64() {
         Ok(())
     } else {
-        Err(SettingError(format!(
-            "{name} = {value} is out of range: it must be a finite number in (0, {max}]"
-        )))
+        Err(SettingError::new(
+            name,
+            format!("{name} = {value} is out of range: it must be a finite number in (0, {max}]"),
+        ))
     }
 }
 
@@ -82,10 +97,13 @@ pub fn check_interval<T: SettingValue>(
     if ordered {
         Ok(())
     } else {
-        Err(SettingError(format!(
-            "{name} = [{lo}, {hi}] must have min {} max",
-            if allow_point { "<=" } else { "<" }
-        )))
+        Err(SettingError::new(
+            name,
+            format!(
+                "{name} = [{lo}, {hi}] must have min {} max",
+                if allow_point { "<=" } else { "<" }
+            ),
+        ))
     }
 }
 

@@ -4,8 +4,8 @@ use criterion::{criterion_group, criterion_main, Criterion};
 use vpush_env::scan_views;
 use vpush_map::{MapConfig, OccupancyHeightMap};
 use vpush_sim::{
-    sample_scene, CameraConfig, PhysicsConfig, RenderBackend, Renderer, Scene, SceneSamplerConfig,
-    ShelfGeometry, THREE_P_VIEWS,
+    sample_scene, CameraConfig, PhysicsConfig, Renderer, Scene, SceneSamplerConfig, ShelfGeometry,
+    THREE_P_VIEWS,
 };
 
 fn scene() -> Scene {
@@ -18,21 +18,11 @@ fn scene() -> Scene {
     .expect("the benchmark scene samples")
 }
 
-fn camera(backend: RenderBackend, width: u32, height: u32) -> CameraConfig {
-    CameraConfig {
-        backend,
-        width,
-        height,
-        ..CameraConfig::default()
-    }
-}
-
 fn integrate(c: &mut Criterion) {
     let scene = scene();
     let mut group = c.benchmark_group("integrate");
     for (w, h) in [(320, 240), (640, 480)] {
-        let renderer =
-            Renderer::new(&scene, &camera(RenderBackend::Raster, w, h)).expect("renderer");
+        let renderer = Renderer::new(&scene, &CameraConfig::sized(w, h)).expect("renderer");
         let pose = renderer
             .camera()
             .world_from_camera(&THREE_P_VIEWS[1])
@@ -54,8 +44,7 @@ fn three_p(c: &mut Criterion) {
     let scene = scene();
     let mut group = c.benchmark_group("three_p");
     for (w, h) in [(320, 240), (640, 480)] {
-        let renderer =
-            Renderer::new(&scene, &camera(RenderBackend::Raster, w, h)).expect("renderer");
+        let renderer = Renderer::new(&scene, &CameraConfig::sized(w, h)).expect("renderer");
         let mut map = OccupancyHeightMap::new(MapConfig::default()).expect("map");
         group.bench_function(format!("{w}x{h}"), |b| {
             b.iter(|| {

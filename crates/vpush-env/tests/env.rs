@@ -169,3 +169,23 @@ fn the_home_joints_hold_the_tool_tip_at_the_home_view() {
         "{angle} rad between the URDF home and the reference's home view"
     );
 }
+
+#[test]
+fn a_setting_out_of_range_is_an_error_that_names_it() {
+    let mut config = SetupConfig::default();
+    config.camera.width = 0;
+    match Setup::new(config) {
+        Err(vpush_env::EnvError::Sim(vpush_sim::SimError::Setting(e))) => {
+            assert_eq!(e.setting(), "camera.width");
+        }
+        other => panic!("{other:?}"),
+    }
+    let mut config = SetupConfig::default();
+    config.env.termination.max_steps = 0;
+    match Setup::new(config) {
+        Err(vpush_env::EnvError::Setting(e)) => {
+            assert_eq!(e.setting(), "env.termination.max_steps");
+        }
+        other => panic!("{other:?}"),
+    }
+}

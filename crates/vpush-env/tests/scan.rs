@@ -3,22 +3,12 @@
 use vpush_env::scan_views;
 use vpush_map::{MapConfig, OccupancyHeightMap};
 use vpush_sim::{
-    sample_scene, CameraConfig, PhysicsConfig, RenderBackend, Renderer, Scene, SceneSamplerConfig,
-    ShelfGeometry, THREE_P_VIEWS,
+    sample_scene, CameraConfig, PhysicsConfig, Renderer, Scene, SceneSamplerConfig, ShelfGeometry,
+    THREE_P_VIEWS,
 };
 
-fn camera(backend: RenderBackend, width: u32, height: u32) -> CameraConfig {
-    CameraConfig {
-        backend,
-        width,
-        height,
-        ..CameraConfig::default()
-    }
-}
-
 fn three_p_coverage(scene: &Scene, width: u32, height: u32) -> f32 {
-    let renderer =
-        Renderer::new(scene, &camera(RenderBackend::Raster, width, height)).expect("renderer");
+    let renderer = Renderer::new(scene, &CameraConfig::sized(width, height)).expect("renderer");
     let mut map = OccupancyHeightMap::new(MapConfig::default()).expect("map");
     scan_views(&renderer, &mut map, &THREE_P_VIEWS, 0).expect("scans");
     map.coverage()

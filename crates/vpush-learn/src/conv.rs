@@ -30,6 +30,31 @@ pub struct ConvSpec {
 }
 
 impl ConvSpec {
+    /// A stack of layers of one kernel, stride and padding from `c_in` input channels through `channels`.
+    pub fn stack(
+        c_in: usize,
+        channels: &[usize],
+        kernel: usize,
+        stride: usize,
+        padding: usize,
+    ) -> Vec<Self> {
+        let mut c_in = c_in;
+        channels
+            .iter()
+            .map(|&c_out| {
+                let spec = Self {
+                    c_in,
+                    c_out,
+                    kernel,
+                    stride,
+                    padding,
+                };
+                c_in = c_out;
+                spec
+            })
+            .collect()
+    }
+
     /// The output side of an input side.
     pub fn out_side(&self, side: usize) -> usize {
         (side + 2 * self.padding).saturating_sub(self.kernel) / self.stride.max(1) + 1

@@ -32,7 +32,7 @@ pub enum LearnError {
     Data(String),
     /// A setting is out of its range; the error names it by its TOML path.
     #[error(transparent)]
-    Setting(vpush_core::SettingError),
+    Setting(#[from] vpush_core::SettingError),
     /// The environment failed.
     #[error(transparent)]
     Env(#[from] vpush_env::EnvError),
@@ -63,11 +63,5 @@ impl LearnError {
             path: path.display().to_string(),
             source,
         }
-    }
-}
-
-impl From<vpush_core::SettingError> for LearnError {
-    fn from(e: vpush_core::SettingError) -> Self {
-        Self::Setting(e)
     }
 }

@@ -157,22 +157,7 @@ impl PushNet {
 
     /// The blocks' convolutions: 3 x 3, stride 1, padding 1 (each block's pooling then halves the map).
     pub fn conv_specs(&self) -> Vec<ConvSpec> {
-        let mut c_in = PUSH_MAP_CHANNELS;
-        self.config
-            .channels
-            .iter()
-            .map(|&c_out| {
-                let spec = ConvSpec {
-                    c_in,
-                    c_out,
-                    kernel: 3,
-                    stride: 1,
-                    padding: 1,
-                };
-                c_in = c_out;
-                spec
-            })
-            .collect()
+        ConvSpec::stack(PUSH_MAP_CHANNELS, &self.config.channels, 3, 1, 1)
     }
 
     /// The configuration.

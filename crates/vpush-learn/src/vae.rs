@@ -160,22 +160,7 @@ impl Vae {
 
     /// The encoder's convolutions, first layer first: 4 x 4, stride 2, padding 1, each halving the map.
     pub fn encoder_specs(&self) -> Vec<ConvSpec> {
-        let mut c_in = 1;
-        self.config
-            .channels
-            .iter()
-            .map(|&c_out| {
-                let spec = ConvSpec {
-                    c_in,
-                    c_out,
-                    kernel: 4,
-                    stride: 2,
-                    padding: 1,
-                };
-                c_in = c_out;
-                spec
-            })
-            .collect()
+        ConvSpec::stack(1, &self.config.channels, 4, 2, 1)
     }
 
     /// Weights (out, in, 4, 4) and biases of the encoder's convolutions, first layer first.

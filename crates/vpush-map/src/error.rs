@@ -7,6 +7,9 @@ use thiserror::Error;
 /// Every variant says what was wrong with the input, so a caller can print it as one line.
 #[derive(Debug, Error)]
 pub enum MapError {
+    /// A setting is out of its range; [`vpush_core::SettingError::setting`] names it by its TOML path.
+    #[error(transparent)]
+    Setting(#[from] vpush_core::SettingError),
     /// A configuration value is out of its valid range (for example a non-positive cell size).
     #[error("invalid map configuration: {0}")]
     InvalidConfig(String),
@@ -27,10 +30,4 @@ pub enum MapError {
         /// What the operating system or encoder said.
         message: String,
     },
-}
-
-impl From<vpush_core::SettingError> for MapError {
-    fn from(e: vpush_core::SettingError) -> Self {
-        Self::InvalidConfig(e.to_string())
-    }
 }

@@ -202,7 +202,7 @@ fn check_command(
     let travel_m = 2.0 * (push.approach_m + command.length_m + push.pusher_size_m[0]);
     let drive_steps = travel_m / (push.speed_mps * physics.timestep_s);
     if drive_steps > PushConfig::MAX_DRIVE_STEPS {
-        return Err(PushError::Setting(vpush_core::SettingError::new(format!(
+        return Err(PushError::Setting(vpush_core::SettingError::new("push.pipeline.push.speed_mps", format!(
             "a push of {} m at {} m/s with {} s steps takes {drive_steps:.0} physics steps, more than {}",
             command.length_m,
             push.speed_mps,

@@ -16,15 +16,6 @@ fn scene() -> Scene {
     .expect("the benchmark scene samples")
 }
 
-fn camera(backend: RenderBackend, width: u32, height: u32) -> CameraConfig {
-    CameraConfig {
-        backend,
-        width,
-        height,
-        ..CameraConfig::default()
-    }
-}
-
 fn render(c: &mut Criterion) {
     let scene = scene();
     let mut group = c.benchmark_group("render");
@@ -36,7 +27,8 @@ fn render(c: &mut Criterion) {
         (RenderBackend::Raycast, &[(160, 120), (320, 240)][..]),
     ] {
         for &(w, h) in sizes {
-            let renderer = Renderer::new(&scene, &camera(backend, w, h)).expect("renderer");
+            let renderer = Renderer::new(&scene, &CameraConfig::sized(w, h).with_backend(backend))
+                .expect("renderer");
             let pose = renderer
                 .camera()
                 .world_from_camera(&THREE_P_VIEWS[1])

@@ -217,6 +217,20 @@ impl Default for CameraConfig {
 }
 
 impl CameraConfig {
+    /// The default camera at another resolution (the field of view stays; the pixels change).
+    pub fn sized(width: u32, height: u32) -> Self {
+        Self {
+            width,
+            height,
+            ..Self::default()
+        }
+    }
+
+    /// The same camera drawn by another renderer.
+    pub fn with_backend(self, backend: RenderBackend) -> Self {
+        Self { backend, ..self }
+    }
+
     /// Most pixels of one frame: 4096 x 4096. A frame and the buffers that follow it (depth, labels, the
     /// renderer's z-buffer, the integrator's points) take about 40 bytes a pixel, so this is 640 MB.
     pub const MAX_PIXELS: u64 = 4096 * 4096;

@@ -5,6 +5,9 @@ use thiserror::Error;
 /// Everything that can go wrong when building, loading, sampling, simulating or rendering a scene.
 #[derive(Debug, Error)]
 pub enum SimError {
+    /// A setting is out of its range; [`vpush_core::SettingError::setting`] names it by its TOML path.
+    #[error(transparent)]
+    Setting(#[from] vpush_core::SettingError),
     /// A scene that cannot be a real shelf: overlapping objects, objects outside the shelf, bad numbers.
     #[error("invalid scene: {0}")]
     InvalidScene(String),
@@ -23,10 +26,4 @@ pub enum SimError {
     /// An error from the map crate (intrinsics, depth images, integration).
     #[error(transparent)]
     Map(#[from] vpush_map::MapError),
-}
-
-impl From<vpush_core::SettingError> for SimError {
-    fn from(e: vpush_core::SettingError) -> Self {
-        Self::InvalidConfig(e.to_string())
-    }
 }

@@ -7,15 +7,6 @@ use vpush_sim::{
     ShelfGeometry, ToolTipPose, FIRST_OBJECT_LABEL, LABEL_BOARD, THREE_P_VIEWS,
 };
 
-fn camera(backend: RenderBackend, width: u32, height: u32) -> CameraConfig {
-    CameraConfig {
-        backend,
-        width,
-        height,
-        ..CameraConfig::default()
-    }
-}
-
 /// A camera at `position` looking straight down, image x along world +x.
 fn looking_down(position: Vec3) -> Affine3A {
     Affine3A::from_mat3_translation(Mat3::from_cols(Vec3::X, -Vec3::Y, -Vec3::Z), position)
@@ -42,7 +33,8 @@ fn centre_depth(renderer: &Renderer, world_from_camera: &Affine3A) -> (f32, u16)
 fn centre_depth_of_one_box_matches_the_analytic_distance_within_a_millimetre() {
     let scene = one_box(0.0);
     for backend in [RenderBackend::Raster, RenderBackend::Raycast] {
-        let renderer = Renderer::new(&scene, &camera(backend, 640, 480)).expect("renderer");
+        let renderer = Renderer::new(&scene, &CameraConfig::sized(640, 480).with_backend(backend))
+            .expect("renderer");
         // The home view looks along +y; the box's front face is the plane y = 0.9 - 0.03, facing the camera, so
         // the depth along the optical axis is the same for every pixel on it.
         let world_from_camera = renderer
@@ -72,7 +64,8 @@ fn centre_depth_of_one_can_matches_the_analytic_distance_within_a_millimetre() {
         Scene::from_json(r#"{"objects": [{"name": "master_chef_can", "position_m": [0.0, 0.9]}]}"#)
             .expect("valid scene");
     for backend in [RenderBackend::Raster, RenderBackend::Raycast] {
-        let renderer = Renderer::new(&scene, &camera(backend, 640, 480)).expect("renderer");
+        let renderer = Renderer::new(&scene, &CameraConfig::sized(640, 480).with_backend(backend))
+            .expect("renderer");
         let world_from_camera = renderer
             .camera()
             .world_from_camera(&THREE_P_VIEWS[0])
@@ -90,8 +83,11 @@ fn centre_depth_of_one_can_matches_the_analytic_distance_within_a_millimetre() {
 fn the_map_marks_exactly_the_footprint_of_one_box_occupied_within_one_cell() {
     let yaw = 30f32.to_radians();
     let scene = one_box(30.0);
-    let renderer =
-        Renderer::new(&scene, &camera(RenderBackend::Raster, 640, 480)).expect("renderer");
+    let renderer = Renderer::new(
+        &scene,
+        &CameraConfig::sized(640, 480).with_backend(RenderBackend::Raster),
+    )
+    .expect("renderer");
     let world_from_camera = looking_down(Vec3::new(0.0, 0.9, 1.28));
     let image = renderer.render(&world_from_camera).expect("renders");
     let mut map = OccupancyHeightMap::new(MapConfig::default()).expect("map");
@@ -145,9 +141,16 @@ fn rasteriser_and_ray_caster_agree_on_a_sampled_scene() {
         &PhysicsConfig::default(),
     )
     .expect("scene");
-    let raster = Renderer::new(&scene, &camera(RenderBackend::Raster, 160, 120)).expect("renderer");
-    let raycast =
-        Renderer::new(&scene, &camera(RenderBackend::Raycast, 160, 120)).expect("renderer");
+    let raster = Renderer::new(
+        &scene,
+        &CameraConfig::sized(160, 120).with_backend(RenderBackend::Raster),
+    )
+    .expect("renderer");
+    let raycast = Renderer::new(
+        &scene,
+        &CameraConfig::sized(160, 120).with_backend(RenderBackend::Raycast),
+    )
+    .expect("renderer");
     for view in THREE_P_VIEWS {
         let pose = raster.camera().world_from_camera(&view).expect("pose");
         let a = raster.render(&pose).expect("renders");
@@ -182,8 +185,11 @@ fn rasteriser_and_ray_caster_agree_on_a_sampled_scene() {
 #[test]
 fn a_camera_looking_away_from_the_shelf_observes_nothing_and_breaks_nothing() {
     let scene = one_box(0.0);
-    let renderer =
-        Renderer::new(&scene, &camera(RenderBackend::Raster, 320, 240)).expect("renderer");
+    let renderer = Renderer::new(
+        &scene,
+        &CameraConfig::sized(320, 240).with_backend(RenderBackend::Raster),
+    )
+    .expect("renderer");
     let away = ToolTipPose {
         yaw_deg: 180.0,
         ..THREE_P_VIEWS[0]
@@ -203,7 +209,8 @@ fn a_camera_looking_away_from_the_shelf_observes_nothing_and_breaks_nothing() {
 fn a_camera_inside_an_object_renders_without_panicking() {
     let scene = one_box(0.0);
     for backend in [RenderBackend::Raster, RenderBackend::Raycast] {
-        let renderer = Renderer::new(&scene, &camera(backend, 160, 120)).expect("renderer");
+        let renderer = Renderer::new(&scene, &CameraConfig::sized(160, 120).with_backend(backend))
+            .expect("renderer");
         let pose = looking_down(Vec3::new(0.0, 0.9, 1.0));
         let image = renderer.render(&pose).expect("renders");
         assert!(image.depth_m().iter().all(|d| d.is_finite()));
@@ -216,7 +223,11 @@ fn a_camera_inside_an_object_renders_without_panicking() {
 #[test]
 fn depth_noise_is_off_by_default_and_reproducible_per_seed_when_on() {
     let scene = one_box(0.0);
-    let exact = Renderer::new(&scene, &camera(RenderBackend::Raster, 160, 120)).expect("renderer");
+    let exact = Renderer::new(
+        &scene,
+        &CameraConfig::sized(160, 120).with_backend(RenderBackend::Raster),
+    )
+    .expect("renderer");
     let pose = exact
         .camera()
         .world_from_camera(&THREE_P_VIEWS[0])
@@ -225,7 +236,7 @@ fn depth_noise_is_off_by_default_and_reproducible_per_seed_when_on() {
         exact.capture(&pose, 1).expect("renders"),
         exact.render(&pose).expect("renders")
     );
-    let mut noisy_camera = camera(RenderBackend::Raster, 160, 120);
+    let mut noisy_camera = CameraConfig::sized(160, 120).with_backend(RenderBackend::Raster);
     noisy_camera.noise.enabled = true;
     let noisy = Renderer::new(&scene, &noisy_camera).expect("renderer");
     let (a, b, c) = (
@@ -252,7 +263,8 @@ fn depth_noise_is_off_by_default_and_reproducible_per_seed_when_on() {
 fn the_arm_in_front_of_the_camera_is_masked_not_mapped() {
     let scene = one_box(0.0);
     for backend in [RenderBackend::Raster, RenderBackend::Raycast] {
-        let renderer = Renderer::new(&scene, &camera(backend, 160, 120)).expect("renderer");
+        let renderer = Renderer::new(&scene, &CameraConfig::sized(160, 120).with_backend(backend))
+            .expect("renderer");
         let pose = renderer
             .camera()
             .world_from_camera(&THREE_P_VIEWS[0])

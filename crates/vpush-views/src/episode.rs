@@ -27,7 +27,7 @@ pub fn check_probe_budget(
 ) -> Result<(), PlanError> {
     let rays = candidates as u64 * u64::from(gain.rays_x) * u64::from(gain.rays_y);
     if rays > MAX_PROBE_RAYS_PER_STEP {
-        return Err(PlanError::Setting(vpush_core::SettingError::new(format!(
+        return Err(PlanError::Setting(vpush_core::SettingError::new(name, format!(
             "{name} = {candidates} candidates of {} x {} probe rays cast {rays} rays per planning step, more than {MAX_PROBE_RAYS_PER_STEP}",
             gain.rays_x, gain.rays_y
         ))));
