@@ -218,8 +218,8 @@ fn scene_seed(config: &AgentTrainConfig, worker: usize, episode: u64) -> u64 {
 }
 
 impl AgentTrainer {
-    /// A fresh run over `envs` (one per worker; each must sample its scenes by seed, see
-    /// [`ViewEnv::with_scene_sampling`], and carry the map encoder the agent will be deployed with).
+    /// A fresh run over `envs` (one per worker; each samples its scenes by seed through its setup, see
+    /// [`ViewEnv::reset_seed`], and carries the map encoder the agent will be deployed with).
     pub fn new(config: AgentTrainConfig, envs: Vec<ViewEnv>) -> Result<Self, LearnError> {
         config.validate()?;
         if envs.len() != config.workers {

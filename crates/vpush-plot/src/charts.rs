@@ -5,6 +5,7 @@ use std::sync::OnceLock;
 
 use plotters::coord::Shift;
 use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 use crate::PlotError;
 
@@ -66,7 +67,7 @@ pub struct Bar<'a> {
     pub se: f64,
 }
 
-/// Bars of means with standard-error whiskers, one per method.
+/// Bars of means with standard-error whiskers, one per method, each labelled with its name and value.
 pub fn bar_chart(
     path: &Path,
     title: &str,
@@ -74,56 +75,67 @@ pub fn bar_chart(
     bars: &[Bar<'_>],
 ) -> Result<(), PlotError> {
     let top = bars.iter().map(|b| b.mean + b.se).fold(1.0, f64::max);
-    let y_max = (top / 10.0).ceil() * 10.0;
+    let y_max = (top * 1.1 / 10.0).ceil() * 10.0;
     let n = bars.len().max(1);
-    let width = (160 + 140 * n as u32).max(480);
+    let width = (160 + 130 * n as u32).max(480);
+    let centred = |size: u32| {
+        TextStyle::from((FONT, size).into_font()).pos(Pos::new(HPos::Center, VPos::Bottom))
+    };
+    let name_of = |x: &f64| {
+        let i = x.round();
+        if (x - i).abs() < 1e-6 && i >= 0.0 {
+            bars.get(i as usize)
+                .map_or(String::new(), |b| b.label.to_string())
+        } else {
+            String::new()
+        }
+    };
     render(path, (width, 440), |root| {
         let mut chart = ChartBuilder::on(root)
             .caption(title, (FONT, 18))
             .margin(12)
             .x_label_area_size(36)
             .y_label_area_size(56)
-            .build_cartesian_2d((0..n).into_segmented(), 0f64..y_max)
+            .build_cartesian_2d(-0.5f64..n as f64 - 0.5, 0f64..y_max)
             .map_err(draw_error)?;
         chart
             .configure_mesh()
             .disable_x_mesh()
+            .x_labels(2 * n + 1)
+            .x_label_formatter(&name_of)
             .y_desc(y_label)
-            .x_labels(n)
-            .x_label_formatter(&|v| match v {
-                SegmentValue::CenterOf(i) => bars.get(*i).map_or(String::new(), |b| b.label.into()),
-                _ => String::new(),
-            })
             .label_style((FONT, 14))
             .draw()
             .map_err(draw_error)?;
         for (i, bar) in bars.iter().enumerate() {
-            let colour = PALETTE[i % PALETTE.len()];
+            let (x, colour) = (i as f64, PALETTE[i % PALETTE.len()]);
             let mean = bar.mean.max(0.0);
             chart
                 .draw_series(std::iter::once(Rectangle::new(
-                    [
-                        (SegmentValue::Exact(i), 0.0),
-                        (SegmentValue::Exact(i + 1), mean),
-                    ],
+                    [(x - 0.35, 0.0), (x + 0.35, mean)],
                     colour.mix(0.85).filled(),
                 )))
                 .map_err(draw_error)?;
+            let whisker = [
+                (x - 0.08, bar.mean + bar.se),
+                (x + 0.08, bar.mean + bar.se),
+                (x, bar.mean + bar.se),
+                (x, (bar.mean - bar.se).max(0.0)),
+                (x - 0.08, (bar.mean - bar.se).max(0.0)),
+                (x + 0.08, (bar.mean - bar.se).max(0.0)),
+            ];
             chart
-                .draw_series(std::iter::once(ErrorBar::new_vertical(
-                    SegmentValue::CenterOf(i),
-                    (bar.mean - bar.se).max(0.0),
-                    mean,
-                    bar.mean + bar.se,
+                .draw_series(std::iter::once(PathElement::new(
+                    whisker.to_vec(),
                     BLACK.stroke_width(2),
-                    16,
                 )))
                 .map_err(draw_error)?;
+            let value = format!("{:.1} ± {:.1}", bar.mean, bar.se);
             chart
                 .draw_series(std::iter::once(Text::new(
-                    format!("{:.1} ± {:.1}", bar.mean, bar.se),
-                    (SegmentValue::CenterOf(i), bar.mean + bar.se + 0.02 * y_max),
-                    (FONT, 13),
+                    value,
+                    (x, bar.mean + bar.se + 0.02 * y_max),
+                    centred(13),
                 )))
                 .map_err(draw_error)?;
         }
