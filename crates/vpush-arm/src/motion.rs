@@ -14,8 +14,9 @@ use crate::{ArmCollisionModel, ArmError, Joints};
 #[serde(default, deny_unknown_fields)]
 pub struct MotionConfig {
     /// Give up after this many RRT-Connect iterations. A count, not a wall-clock budget, so that the same seed
-    /// plans the same path however loaded the machine is; 2,000 take about 0.2 s on one core of the
-    /// development machine, and the paths of the evaluations need at most a few hundred.
+    /// plans the same path however loaded the machine is. 5,000 take about 0.2 s on one core of the
+    /// development machine (the time budget this count replaced); the paths of the evaluations need up to about
+    /// 3,000 (measured over 30 scenes of the push evaluation).
     pub max_iterations: usize,
     /// Longest tree edge, radians (largest joint change).
     pub step_rad: f64,
@@ -26,7 +27,7 @@ pub struct MotionConfig {
 impl Default for MotionConfig {
     fn default() -> Self {
         Self {
-            max_iterations: 2_000,
+            max_iterations: 5_000,
             step_rad: 0.3,
             shortcut_tries: 40,
         }
