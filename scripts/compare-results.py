@@ -4,7 +4,8 @@
     python3 scripts/compare-results.py results out/reproduce
 
 Ignored: timings (keys ending in _ms or _us, their _median and _p95, wall_s, and any `timings` record), git revisions,
-and in Markdown the lines that carry them. The recorded configurations are compared separately: their
+and in Markdown the lines that carry them. The recorded configurations (`config`, `pipeline`) are compared
+separately: their
 differences are listed (a redesign may rename or derive a setting) but do not fail the comparison. Charts
 (PNG) are not compared. Exits 1 if any result differs.
 """
@@ -14,7 +15,9 @@ import sys
 from pathlib import Path
 
 TIMING = re.compile(r"(_ms|_us|_ms_median|_us_median|_ms_p95|^wall_s|_wall_s)$")
-SKIP = {"timings", "git_rev", "config"}
+# Recorded configurations (`config`, and push-eval's copy of its pipeline) are compared apart.
+CONFIGS = ("config", "pipeline")
+SKIP = {"timings", "git_rev", *CONFIGS}
 
 
 def strip(value):
@@ -96,8 +99,9 @@ def main(a_root, b_root):
         if a.suffix == ".json":
             ja, jb = json.loads(a.read_text()), json.loads(b.read_text())
             d = first_difference(strip(ja), strip(jb))
-            if isinstance(ja, dict) and "config" in ja and "config" in jb:
-                ca, cb = dict(leaves(ja["config"])), dict(leaves(jb["config"]))
+            if isinstance(ja, dict) and any(k in ja for k in CONFIGS):
+                ca = dict(leaves({k: ja.get(k) for k in CONFIGS if k in ja}))
+                cb = dict(leaves({k: jb.get(k) for k in CONFIGS if k in jb}))
                 changed = sorted(k for k in set(ca) | set(cb) if ca.get(k, "<absent>") != cb.get(k, "<absent>"))
                 if changed:
                     print(f"config    {name}: " + ", ".join(
