@@ -236,7 +236,7 @@ mod tests {
         };
         assert!(matches!(
             sample_scene(0, &shelf, &inverted, &physics),
-            Err(SimError::InvalidConfig(_))
+            Err(SimError::Setting(_))
         ));
         let unknown = SceneSamplerConfig {
             items: vec!["anvil".into()],
