@@ -18,6 +18,7 @@ mod reach;
 mod scan;
 mod setup;
 mod three_p;
+mod truth;
 
 pub use action::ActionSpace;
 pub use config::{EnvConfig, RewardConfig, TerminationConfig, TerminationRule};
@@ -30,3 +31,4 @@ pub use scan::{
 };
 pub use setup::{Setup, SetupConfig, ThreePConfig};
 pub use three_p::{run_three_p, ThreePRun, ThreePView};
+pub use truth::TrueMap;
