@@ -118,10 +118,9 @@ impl Solid {
     fn new(shape: &ObjectShape, centre_m: Vec3, world_from_object: Quat) -> Self {
         let kind = match *shape {
             ObjectShape::Box { size_m } => SolidKind::Box(0.5 * Vec3::from(size_m)),
-            ObjectShape::Cylinder {
-                radius_m,
-                height_m,
-            } => SolidKind::Cylinder(radius_m, 0.5 * height_m),
+            ObjectShape::Cylinder { radius_m, height_m } => {
+                SolidKind::Cylinder(radius_m, 0.5 * height_m)
+            }
         };
         Self {
             kind,
@@ -238,13 +237,19 @@ mod tests {
         .expect("truth");
         let inside = |x: f32, y: f32| {
             let (dx, dy) = (x - cx, y - cy);
-            let (u, v) = (dx * yaw.cos() + dy * yaw.sin(), -dx * yaw.sin() + dy * yaw.cos());
+            let (u, v) = (
+                dx * yaw.cos() + dy * yaw.sin(),
+                -dx * yaw.sin() + dy * yaw.cos(),
+            );
             u.abs() <= 0.05 && v.abs() <= 0.03
         };
         let by_hand = count_by_hand(truth.grid(), inside);
         let found = occupied(&truth);
         // Cells whose centre lies within rounding of the edge may go either way.
-        assert!((found as i64 - by_hand as i64).abs() <= 4, "{found} cells against {by_hand}");
+        assert!(
+            (found as i64 - by_hand as i64).abs() <= 4,
+            "{found} cells against {by_hand}"
+        );
         let centre = truth.grid().cell_of(cx, cy).expect("inside");
         let i = truth.grid().index(centre.0, centre.1);
         assert!((truth.height_m()[i] - 0.2).abs() < 1e-5);
@@ -275,7 +280,10 @@ mod tests {
         let square = |x: f32, y: f32| (x + 0.037).abs() <= 0.03 && (y - 0.9).abs() <= 0.03;
         let by_hand = count_by_hand(truth.grid(), |x, y| disc(x, y) || square(x, y));
         let found = occupied(&truth);
-        assert!((found as i64 - by_hand as i64).abs() <= 6, "{found} cells against {by_hand}");
+        assert!(
+            (found as i64 - by_hand as i64).abs() <= 6,
+            "{found} cells against {by_hand}"
+        );
         let tall = truth.grid().cell_of(-0.1, 0.9).expect("cell");
         let i = truth.grid().index(tall.0, tall.1);
         assert!((truth.height_m()[i] - 0.12).abs() < 1e-5);
@@ -311,9 +319,16 @@ mod tests {
         let [cx, _] = truth.grid().cell_centre(cell.0, cell.1);
         let expected = centre.z + half.z / tilt.cos() + (cx - centre.x) * tilt.tan() - board;
         let i = truth.grid().index(cell.0, cell.1);
-        assert!((truth.height_m()[i] - expected).abs() < 1e-4, "{} against {expected}", truth.height_m()[i]);
+        assert!(
+            (truth.height_m()[i] - expected).abs() < 1e-4,
+            "{} against {expected}",
+            truth.height_m()[i]
+        );
         // Its sides stay inside the tilted footprint, nothing beyond.
-        let far = truth.grid().cell_of(centre.x + 0.08, centre.y).expect("cell");
+        let far = truth
+            .grid()
+            .cell_of(centre.x + 0.08, centre.y)
+            .expect("cell");
         assert!(!truth.is_occupied(truth.grid().index(far.0, far.1)));
     }
 

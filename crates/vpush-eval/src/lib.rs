@@ -9,12 +9,14 @@
 
 #![warn(missing_docs)]
 
+mod accuracy;
 mod error;
 mod harness;
 mod pushes;
 pub mod stats;
 mod views;
 
+pub use accuracy::{map_accuracy, MapAccuracy, ReliabilityBin, CALIBRATION_BINS};
 pub use error::EvalError;
 pub use harness::{Harness, PairComparison};
 pub use pushes::{

@@ -96,6 +96,13 @@ fn two_runs_of_the_same_seed_write_identical_maps_and_reports() {
     let coverage = report["coverage"].as_f64().expect("number");
     let entropy = report["entropy"].as_f64().expect("number");
     assert!((coverage + entropy - 1.0).abs() < 1e-5);
+    // The map is scored against the scene's truth: a 3P map is partly right, and calls no object free.
+    let accuracy = &report["accuracy"];
+    let miou = accuracy["miou"].as_f64().expect("mIoU");
+    assert!(miou > 0.2 && miou < 1.0, "mIoU {miou}");
+    assert!(accuracy["miou_observed"].as_f64().expect("number") >= miou);
+    assert!(accuracy["false_free_rate"].as_f64().expect("number") < 0.05);
+    assert_eq!(accuracy["reliability"].as_array().map(Vec::len), Some(10));
 }
 
 #[test]

@@ -7,7 +7,8 @@ use anyhow::Result;
 use clap::Args;
 use serde::Serialize;
 use vpush_arm::Joints;
-use vpush_env::{run_three_p, MoveOutcome, ThreePRun, ViewRecord, ViewTimings};
+use vpush_env::{run_three_p, MoveOutcome, ThreePRun, TrueMap, ViewRecord, ViewTimings};
+use vpush_eval::{map_accuracy, MapAccuracy};
 use vpush_map::{export, StateCounts, UnknownRegion};
 use vpush_plot::map_pictures;
 
@@ -48,6 +49,8 @@ struct MapReport<'a> {
     entropy: f32,
     state_counts: StateCounts,
     largest_unknown_region: Option<UnknownRegion>,
+    /// The map against the scene's true map (`vpush_eval::MapAccuracy`).
+    accuracy: MapAccuracy,
     views: Vec<ViewReport<'a>>,
     scene_ms: f64,
     total_ms: f64,
@@ -106,6 +109,7 @@ pub fn run(args: &MapArgs) -> Result<()> {
     let run = run_three_p(&setup, &renderer, &arm, args.seed)?;
     let total_ms = t0.elapsed().as_secs_f64() * 1e3;
     let map = &run.map;
+    let accuracy = map_accuracy(map, &TrueMap::of_scene(&prepared.scene, setup.map())?);
     let report = MapReport {
         seed: args.seed,
         git_rev: GIT_REV,
@@ -116,6 +120,7 @@ pub fn run(args: &MapArgs) -> Result<()> {
         entropy: map.entropy(),
         state_counts: map.state_counts(),
         largest_unknown_region: map.largest_unknown_region(),
+        accuracy,
         views: view_reports(&run),
         scene_ms: prepared.prepare_ms,
         total_ms,
@@ -165,6 +170,14 @@ pub fn run(args: &MapArgs) -> Result<()> {
         target[0],
         target[1],
         total_ms
+    );
+    let a = &report.accuracy;
+    println!(
+        "against the true map: mIoU {:.3} ({:.3} over observed cells), ECE {:.3}, false-free {:.1} % of the occupied cells",
+        a.miou,
+        a.miou_observed,
+        a.ece,
+        100.0 * a.false_free_rate
     );
     println!("wrote {}: occupancy.png, height.png, labels.png, depth_*.png, scene.json, config.toml, report.json", args.out.display());
     Ok(())
