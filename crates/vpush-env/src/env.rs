@@ -57,6 +57,18 @@ pub struct StepResult {
     pub info: StepInfo,
 }
 
+/// The simulator behind an episode, for planners allowed to see it (the oracle): what a view from any pose
+/// would show, with the arm where it would be.
+#[derive(Clone, Copy)]
+pub struct World<'a> {
+    /// The renderer of the current scene.
+    pub renderer: &'a Renderer,
+    /// The arm among the current scene.
+    pub arm: &'a ArmInScene,
+    /// The arm's joints now.
+    pub joints: Joints,
+}
+
 /// The home pose the arm starts from and the reference observation's initial last action.
 pub const HOME_POSE: ToolTipPose = THREE_P_VIEWS[0];
 
@@ -262,6 +274,16 @@ impl ViewEnv {
     /// The arm's joints.
     pub fn joints(&self) -> Option<Joints> {
         self.episode.as_ref().map(|e| e.joints)
+    }
+
+    /// What a clairvoyant planner may see of the episode: the renderer of the current scene, the arm among it
+    /// and its joints.
+    pub fn world(&self) -> Option<World<'_>> {
+        self.episode.as_ref().map(|e| World {
+            renderer: &e.renderer,
+            arm: &e.arm,
+            joints: e.joints,
+        })
     }
 
     /// The arm among the current scene.

@@ -47,6 +47,60 @@ fn evaluation_is_deterministic_per_seed() {
         a_timings.episodes[0][0].plan_ms.len(),
         a.episodes[0][0].views
     );
-    assert!(evaluate_views(&harness, &eval, &factory, &["oracle"], &[5]).is_err());
+    assert!(evaluate_views(&harness, &eval, &factory, &["clairvoyant"], &[5]).is_err());
     assert!(evaluate_views(&harness, &eval, &factory, &[], &[5]).is_err());
+}
+
+#[test]
+fn the_oracle_reveals_at_least_as_much_with_its_first_view_as_any_planner() {
+    let setup = Setup::new(SetupConfig {
+        camera: CameraConfig::sized(160, 120),
+        ..SetupConfig::default()
+    })
+    .expect("setup");
+    let gain = vpush_views::GainConfig::default();
+    for seed in [1_000_001, 1_000_002] {
+        let scene = setup.sample_scene(seed).expect("scene");
+        let arm = setup.arm(&scene);
+        let candidates = vpush_views::sample_candidates(
+            24,
+            seed,
+            &setup.env().action_space,
+            setup.camera(),
+            &gain,
+            &arm,
+        )
+        .expect("candidates");
+        let mut env = vpush_env::ViewEnv::new(&setup);
+        let after_one_view = |name: &str, env: &mut vpush_env::ViewEnv| {
+            let mut planner = make_planner(name, &gain).expect("planner");
+            let (outcome, _) =
+                vpush_views::run_episode(env, &scene, seed, planner.as_mut(), &candidates, 1)
+                    .expect("episode");
+            outcome.entropy_final
+        };
+        let oracle = after_one_view("oracle", &mut env);
+        for other in ["random", "rse", "gmc"] {
+            let theirs = after_one_view(other, &mut env);
+            assert!(
+                oracle <= theirs,
+                "seed {seed}: oracle left {oracle}, {other} {theirs}"
+            );
+        }
+    }
+    // Outside an environment it has nothing to see, and says so.
+    let map = setup.new_map().expect("map");
+    let context = vpush_views::PlanContext {
+        map: &map,
+        current: &vpush_env::HOME_POSE,
+        camera: setup.camera(),
+        candidates: &[],
+        visited: &[],
+        step: 0,
+        observation: None,
+        world: None,
+    };
+    let mut oracle = vpush_views::Oracle;
+    use vpush_views::ViewpointPlanner as _;
+    assert!(oracle.plan(&context).is_err());
 }

@@ -38,6 +38,7 @@ fn planners(c: &mut Criterion) {
         visited: &visited,
         step: 0,
         observation: None,
+        world: None,
     };
     let mut group = c.benchmark_group("plan_step");
     let mut boxed: Vec<Box<dyn ViewpointPlanner>> = vec![

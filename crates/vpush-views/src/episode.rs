@@ -8,12 +8,12 @@ use vpush_env::{EnvError, ViewEnv};
 use vpush_sim::{Scene, ToolTipPose};
 
 use crate::{
-    Candidate, GainConfig, Gmc, PlanContext, PlanError, PlannedView, RandomPlanner, Rse,
+    Candidate, GainConfig, Gmc, Oracle, PlanContext, PlanError, PlannedView, RandomPlanner, Rse,
     ViewpointPlanner,
 };
 
 /// The planners `make_planner` knows.
-pub const PLANNER_NAMES: [&str; 3] = ["random", "rse", "gmc"];
+pub const PLANNER_NAMES: [&str; 4] = ["random", "rse", "gmc", "oracle"];
 
 /// Most probe rays one planning step may cast: every candidate view's rays, 100 times the defaults' 55,296.
 pub const MAX_PROBE_RAYS_PER_STEP: u64 = 5_529_600;
@@ -41,6 +41,7 @@ pub fn make_planner(name: &str, gain: &GainConfig) -> Result<Box<dyn ViewpointPl
         "random" => Ok(Box::new(RandomPlanner::new(0))),
         "rse" => Ok(Box::new(Rse::new(gain.clone()))),
         "gmc" => Ok(Box::new(Gmc::new(gain.clone()))),
+        "oracle" => Ok(Box::new(Oracle)),
         other => Err(PlanError::UnknownPlanner {
             name: other.to_string(),
             known: PLANNER_NAMES.join(", "),
@@ -115,6 +116,7 @@ pub fn plan_next(
         visited,
         step,
         observation: env.observation().ok(),
+        world: env.world(),
     };
     let planned = planner.plan(&context)?;
     if let Some(v) = planned.candidate.and_then(|i| visited.get_mut(i)) {

@@ -20,4 +20,4 @@ pub use episode::{
 pub use error::PlanError;
 pub use gain::{score_view, score_views, GainConfig, ViewRays, ViewScore};
 pub use planner::{sample_candidates, Candidate, PlanContext, PlannedView, ViewpointPlanner};
-pub use planners::{Gmc, RandomPlanner, Rse};
+pub use planners::{Gmc, Oracle, RandomPlanner, Rse};

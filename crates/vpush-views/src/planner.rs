@@ -5,7 +5,7 @@ use rand_chacha::ChaCha8Rng;
 use vpush_map::OccupancyHeightMap;
 use vpush_sim::{CameraConfig, ToolTipPose};
 
-use vpush_env::{ActionSpace, ArmInScene, OBSERVATION_LEN};
+use vpush_env::{ActionSpace, ArmInScene, World, OBSERVATION_LEN};
 
 use crate::{GainConfig, PlanError, ViewRays};
 
@@ -64,6 +64,8 @@ pub struct PlanContext<'a> {
     pub step: usize,
     /// The environment's observation (what a learned policy acts on), when an environment runs the episode.
     pub observation: Option<[f32; OBSERVATION_LEN]>,
+    /// The simulator, when an environment runs the episode: only a clairvoyant planner looks at it.
+    pub world: Option<World<'a>>,
 }
 
 /// A planner's choice.

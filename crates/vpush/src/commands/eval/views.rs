@@ -19,8 +19,8 @@ use crate::GIT_REV;
 /// Arguments of `vpush eval views`.
 #[derive(Debug, Args)]
 pub struct ViewsArgs {
-    /// Planners, comma-separated (learned, random, rse, gmc; learned-blind is the learned actor with the map
-    /// latent held at zero). The first learned one runs first on each scene until the environment's
+    /// Planners, comma-separated (learned, random, rse, gmc, oracle; learned-blind is the learned actor with the
+    /// map latent held at zero; oracle renders every candidate and takes the largest true gain, the ceiling). The first learned one runs first on each scene until the environment's
     /// termination rule stops it, and every other planner takes as many views there.
     #[arg(long, value_delimiter = ',', default_value = "random,rse,gmc")]
     pub planners: Vec<String>,
@@ -142,6 +142,12 @@ fn markdown_table(
             m.entropy_reduction_mean, m.entropy_reduction_se
         );
     }
+    if let Some(shares) = oracle_shares(report) {
+        let _ = write!(s, "\n| share of the oracle's gain over random [%] | – |");
+        for share in shares {
+            let _ = write!(s, " {share:.0} |");
+        }
+    }
     let _ = write!(s, "\n| viewpoints | 3 |");
     for m in &report.methods {
         let _ = write!(s, " {:.2} |", m.views_mean);
@@ -178,4 +184,25 @@ fn markdown_table(
     }
     let _ = writeln!(s, "\nWall time: {wall_s:.1} s.");
     s
+}
+
+/// Each planner's share of the oracle's gain over random, (X - random) / (oracle - random), percent; None
+/// unless both ran.
+fn oracle_shares(report: &ViewsReport) -> Option<Vec<f64>> {
+    let mean_of = |name: &str| {
+        report
+            .methods
+            .iter()
+            .find(|m| m.method == name)
+            .map(|m| m.entropy_reduction_mean)
+    };
+    let (oracle, random) = (mean_of("oracle")?, mean_of("random")?);
+    let span = oracle - random;
+    (span.abs() > 1e-12).then(|| {
+        report
+            .methods
+            .iter()
+            .map(|m| 100.0 * (m.entropy_reduction_mean - random) / span)
+            .collect()
+    })
 }
