@@ -90,7 +90,8 @@ impl Overlap {
 pub fn map_accuracy(map: &OccupancyHeightMap, truth: &TrueMap) -> MapAccuracy {
     let region = truth.region();
     let grid = truth.grid();
-    let (mut occ, mut free, mut occ_seen, mut free_seen) = Default::default();
+    let (mut occ, mut free) = (Overlap::default(), Overlap::default());
+    let (mut occ_seen, mut free_seen) = (Overlap::default(), Overlap::default());
     let (mut errors, mut labels_right, mut labels_seen) = (Vec::new(), 0usize, 0usize);
     let (mut truly_occupied, mut called_free) = (0usize, 0usize);
     let mut bins = [(0usize, 0.0f64, 0usize); CALIBRATION_BINS];
@@ -104,16 +105,16 @@ pub fn map_accuracy(map: &OccupancyHeightMap, truth: &TrueMap) -> MapAccuracy {
             let truth_occupied = truth.is_occupied(i);
             let state = map.state_at(i);
             let (map_occupied, map_free) = (state == CellState::Occupied, state == CellState::Free);
-            add_overlap(&mut occ, map_occupied, truth_occupied);
-            add_overlap(&mut free, map_free, !truth_occupied);
+            occ.add(map_occupied, truth_occupied);
+            free.add(map_free, !truth_occupied);
             truly_occupied += usize::from(truth_occupied);
             called_free += usize::from(truth_occupied && map_free);
             if counts[i] == 0 {
                 continue;
             }
             observed += 1;
-            add_overlap(&mut occ_seen, map_occupied, truth_occupied);
-            add_overlap(&mut free_seen, map_free, !truth_occupied);
+            occ_seen.add(map_occupied, truth_occupied);
+            free_seen.add(map_free, !truth_occupied);
             if map_occupied && truth_occupied {
                 errors.push(f64::from((map.height_m()[i] - truth.height_m()[i]).abs()));
             }
@@ -157,10 +158,6 @@ pub fn map_accuracy(map: &OccupancyHeightMap, truth: &TrueMap) -> MapAccuracy {
         false_free_rate: share(called_free, truly_occupied, 0.0),
         reliability,
     }
-}
-
-fn add_overlap(overlap: &mut Overlap, map_says: bool, truth_says: bool) {
-    overlap.add(map_says, truth_says);
 }
 
 fn share_f(sum: f64, n: usize) -> f64 {

@@ -65,8 +65,7 @@ impl VpushConfig {
                 toml::from_str(&text).with_context(|| format!("invalid config {}", p.display()))?
             }
         };
-        config.validate()?;
-        config.map = config.setup()?.map().clone();
+        config.map = config.validate()?.map().clone();
         Ok(config)
     }
 
@@ -83,16 +82,17 @@ impl VpushConfig {
         })?)
     }
 
-    /// Checks every section and that the sections agree with each other. Each error names the setting.
-    pub fn validate(&self) -> Result<()> {
-        self.setup()?;
+    /// Checks every section and that the sections agree with each other, and returns the world of the
+    /// configuration (the check of the world's sections). Each error names the setting.
+    pub fn validate(&self) -> Result<Setup> {
+        let setup = self.setup()?;
         self.eval.validate()?;
         self.train.validate()?;
         self.push.pipeline.validate()?;
         self.push.push_map.validate()?;
         self.push.label.validate()?;
         self.push.net.validate()?;
-        Ok(())
+        Ok(setup)
     }
 
     /// The effective configuration as TOML.
@@ -178,7 +178,7 @@ mod tests {
                             "{setting} = {value}: the message does not name it: {message}"
                         );
                     }
-                    Ok(()) => {
+                    Ok(_) => {
                         // Seeds may be any 64-bit number.
                         assert!(
                             !must_fail || setting.contains("seed"),

@@ -37,7 +37,7 @@ use side::InteriorSide;
 use crate::{DepthImage, MapError, OccupancyHeightMap, PinholeIntrinsics, LABEL_NONE};
 
 /// Per-frame working memory, kept in the map so that integration allocates nothing after the first frame.
-#[derive(Clone, Debug, Default)]
+#[derive(Debug, Default)]
 pub(crate) struct FrameScratch {
     /// Highest world z seen in each cell during this frame; `-inf` where untouched.
     top_z: Vec<f32>,
@@ -53,6 +53,15 @@ pub(crate) struct FrameScratch {
     linked_right: Vec<bool>,
     /// Whether pixel `i` and the pixel below it lie on one surface.
     linked_down: Vec<bool>,
+}
+
+/// A copy of a map gets fresh working memory, not the last frame's pixel buffers: between frames they hold
+/// nothing a later frame reads (it overwrites them), and copying them cost megabytes per copy where maps are
+/// copied per candidate view or per measured push.
+impl Clone for FrameScratch {
+    fn clone(&self) -> Self {
+        Self::new(self.top_z.len())
+    }
 }
 
 impl FrameScratch {

@@ -111,3 +111,33 @@ fn a_step_in_depth_fills_no_cells_between_its_two_sides() {
     );
     assert!(!occupied_cols.is_empty());
 }
+
+#[test]
+fn a_copy_of_a_map_integrates_the_next_frame_as_the_original_does() {
+    let k = PinholeIntrinsics::from_vertical_fov(64, 48, 58f32.to_radians()).expect("intrinsics");
+    let mut map = OccupancyHeightMap::new(MapConfig::default()).expect("map");
+    map.integrate(&flat_board(&k, 0.4), &k, &looking_down(0.4))
+        .expect("first frame");
+    // The copy starts with fresh working memory; the next frame must not see the difference.
+    let mut copy = map.clone();
+    let next = looking_down(0.3);
+    map.integrate(&flat_board(&k, 0.3), &k, &next)
+        .expect("original");
+    copy.integrate(&flat_board(&k, 0.3), &k, &next)
+        .expect("copy");
+    // Bit for bit (unobserved heights are NaN, which `==` never matches).
+    let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<u32>>();
+    assert!(
+        bits(map.log_odds()) == bits(copy.log_odds()),
+        "log-odds differ"
+    );
+    assert!(
+        bits(map.height_m()) == bits(copy.height_m()),
+        "heights differ"
+    );
+    assert!(map.labels() == copy.labels(), "labels differ");
+    assert!(
+        map.observation_counts() == copy.observation_counts(),
+        "counts differ"
+    );
+}
