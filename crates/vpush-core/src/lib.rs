@@ -10,6 +10,7 @@
 //! - [`output`]: durable outputs: unique temporary names, `fsync` of file and directory, rename into place;
 //!   and the lock that claims an output directory or shard for one run.
 //! - [`checksum`]: the CRC-32 that dataset shards and checkpoint generations carry.
+//! - [`stats`]: means, standard errors, percentiles and the paired t-test that every summary uses.
 
 #![warn(missing_docs)]
 
@@ -20,6 +21,7 @@ pub mod memory;
 pub mod output;
 pub mod seeds;
 pub mod setting;
+pub mod stats;
 
 pub use error::CoreError;
 pub use memory::check_allocation;

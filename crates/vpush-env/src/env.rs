@@ -10,9 +10,9 @@ use vpush_map::{information_gain, OccupancyHeightMap};
 use vpush_sim::{Renderer, Scene, ToolTipPose, THREE_P_VIEWS};
 
 use crate::{
-    frame_seed, run_three_p, scan_view_with_robot, ActionSpace, ArmInScene, EnvError, MapEncoder,
-    MoveOutcome, Observation, Setup, TerminationConfig, TerminationRule, ZeroEncoder,
-    OBSERVATION_LEN,
+    frame_seed, map_accuracy, run_three_p, scan_view_with_robot, ActionSpace, ArmInScene, EnvError,
+    MapAccuracy, MapEncoder, MoveOutcome, Observation, Setup, TerminationConfig, TerminationRule,
+    TrueMap, ZeroEncoder, OBSERVATION_LEN,
 };
 
 /// Everything `step` reports besides observation and reward.
@@ -74,6 +74,8 @@ pub const HOME_POSE: ToolTipPose = THREE_P_VIEWS[0];
 
 struct Episode {
     scene: Scene,
+    /// The true map of `scene`, for scoring the map (never seen by a planner).
+    truth: TrueMap,
     renderer: Renderer,
     arm: ArmInScene,
     joints: Joints,
@@ -202,9 +204,11 @@ impl ViewEnv {
         let arm = self.setup.arm(scene);
         let map = run_three_p(&self.setup, &renderer, &arm, seed)?.map;
         let entropy_3p = map.entropy();
+        let truth = TrueMap::of_scene(scene, self.setup.map())?;
         // As in the reference, the arm goes back home after 3P, and the episode starts there.
         self.episode = Some(Episode {
             scene: scene.clone(),
+            truth,
             renderer,
             arm,
             joints: HOME_JOINTS,
@@ -229,10 +233,12 @@ impl ViewEnv {
     }
 
     /// Replaces the episode's scene by `after` (the scene after a push): the renderer and the arm's obstacles
-    /// become those of the new scene; the map is kept as it is (what moved is seen again by later views).
+    /// become those of the new scene, and so does the truth; the map is kept as it is (what moved is seen
+    /// again by later views).
     pub fn replace_scene(&mut self, after: Scene) -> Result<(), EnvError> {
         let renderer = self.setup.renderer(&after)?;
         let arm = self.setup.arm(&after);
+        let truth = TrueMap::of_scene(&after, self.setup.map())?;
         let episode = self
             .episode
             .as_mut()
@@ -240,6 +246,7 @@ impl ViewEnv {
         episode.renderer = renderer;
         episode.arm = arm;
         episode.scene = after;
+        episode.truth = truth;
         Ok(())
     }
 
@@ -259,6 +266,19 @@ impl ViewEnv {
     /// The current map.
     pub fn map(&self) -> Option<&OccupancyHeightMap> {
         self.episode.as_ref().map(|e| &e.map)
+    }
+
+    /// The true map of the scene as it is now.
+    pub fn truth(&self) -> Option<&TrueMap> {
+        self.episode.as_ref().map(|e| &e.truth)
+    }
+
+    /// The map scored against the truth of the scene as it is now (about 1 ms; on demand, so that training
+    /// does not pay for it).
+    pub fn accuracy(&self) -> Option<MapAccuracy> {
+        self.episode
+            .as_ref()
+            .map(|e| map_accuracy(&e.map, &e.truth))
     }
 
     /// h(M) right after 3P.

@@ -9,6 +9,7 @@
 
 #![warn(missing_docs)]
 
+mod accuracy;
 mod action;
 mod config;
 mod env;
@@ -20,6 +21,9 @@ mod setup;
 mod three_p;
 mod truth;
 
+pub use accuracy::{
+    map_accuracy, score_map, MapAccuracy, ReliabilityBin, ScoredMap, CALIBRATION_BINS,
+};
 pub use action::ActionSpace;
 pub use config::{EnvConfig, RewardConfig, TerminationConfig, TerminationRule};
 pub use env::{StepInfo, StepResult, ViewEnv, World, HOME_POSE};

@@ -91,11 +91,33 @@ impl TrueMap {
 
     /// Truly occupied cells of the evaluation region.
     pub fn occupied_count(&self) -> usize {
+        self.region_indices()
+            .filter(|&i| self.is_occupied(i))
+            .count()
+    }
+
+    /// Grid indices of the evaluation region, row by row.
+    fn region_indices(&self) -> impl Iterator<Item = usize> + '_ {
         let r = self.region;
         (r.row_begin..r.row_end)
-            .flat_map(|row| (r.col_begin..r.col_end).map(move |col| (row, col)))
-            .filter(|&(row, col)| self.is_occupied(self.grid.index(row, col)))
-            .count()
+            .flat_map(move |row| (r.col_begin..r.col_end).map(move |col| self.grid.index(row, col)))
+    }
+
+    /// How much of the scene changed from `self` to `after` (the truth after pushes): the cells of the
+    /// evaluation region whose occupancy differs, as a share of the cells occupied in either. 0 when nothing
+    /// moved; 1 when no occupied cell stayed occupied.
+    pub fn occupancy_change(&self, after: &TrueMap) -> f64 {
+        let (mut changed, mut either) = (0usize, 0usize);
+        for i in self.region_indices() {
+            let (before, now) = (self.is_occupied(i), after.is_occupied(i));
+            changed += usize::from(before != now);
+            either += usize::from(before || now);
+        }
+        if either == 0 {
+            0.0
+        } else {
+            changed as f64 / either as f64
+        }
     }
 }
 

@@ -11,6 +11,9 @@ pub enum EvalError {
     /// An evaluation with nothing to compare (no method, no scene, no push length).
     #[error("nothing to evaluate: {0}")]
     Empty(&'static str),
+    /// Parts of an evaluation that do not belong together (shards of different runs).
+    #[error("{0}")]
+    Mismatch(String),
     /// From the environment (a scene that cannot be sampled, rendered or mapped).
     #[error(transparent)]
     Env(#[from] vpush_env::EnvError),

@@ -3,7 +3,7 @@
 //! displacement, pushes, drops, with standard errors and paired t-tests.
 
 use serde::{Deserialize, Serialize};
-use vpush_env::ViewEnv;
+use vpush_env::{MapAccuracy, ViewEnv};
 use vpush_push::{
     run_pipeline, PipelineConfig, PipelineOutcome, PipelineTimings, PushError, PushRecord,
     PushSanity, PushScorer,
@@ -13,7 +13,7 @@ use vpush_views::{GainConfig, PlanError, ViewpointPlanner};
 
 use crate::harness::all_pairs;
 use crate::stats::{mean, paired_t_test, percentile, standard_error};
-use crate::{EvalError, Harness, PairComparison};
+use crate::{AccuracySummary, EvalError, Harness, MeanSe, PairComparison};
 
 /// Per-scorer summary.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -50,6 +50,16 @@ pub struct PushMethodSummary {
     pub displacement_m: Vec<f64>,
     /// Per scene: 1 if an object dropped.
     pub drops: Vec<f64>,
+    /// mIoU after the first viewpoint phase, against the scene before any push.
+    pub miou_after_views: MeanSe,
+    /// mIoU at the end, against the scene after the pushes.
+    pub miou_final: MeanSe,
+    /// The end's map against the truth, in full.
+    pub accuracy_final: AccuracySummary,
+    /// How much the pushes changed the scene ([`PipelineOutcome::truth_change`]).
+    pub truth_change: MeanSe,
+    /// Per scene: the change of mIoU from after the first viewpoint phase to the end.
+    pub miou_change: Vec<f64>,
 }
 
 /// How long a scorer's push decisions took.
@@ -80,6 +90,8 @@ pub struct PushesReport {
     pub displacement_t: Vec<PairComparison>,
     /// Paired t-tests on the drops (a paired test of the per-scene 0/1 outcomes).
     pub drop_t: Vec<PairComparison>,
+    /// Paired t-tests on the change of mIoU.
+    pub miou_change_t: Vec<PairComparison>,
     /// Every pipeline run, per scene, in method order.
     pub runs: Vec<Vec<PipelineOutcome>>,
 }
@@ -111,7 +123,78 @@ pub struct PushesSetup<'a> {
     pub gain: GainConfig,
 }
 
-/// Runs every scorer at every push length on every scene and summarises.
+/// Every (scorer, push length) through the pipeline on a run of scenes: what one shard of a push evaluation
+/// holds, and what its summary is computed from.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PushRuns {
+    /// The viewpoint planner every scorer followed.
+    pub planner: String,
+    /// The (scorer, push length in metres) compared, in order.
+    pub methods: Vec<(String, f32)>,
+    /// Scene seeds, in order.
+    pub seeds: Vec<u64>,
+    /// Per scene, per method.
+    pub runs: Vec<Vec<PipelineOutcome>>,
+    /// Their timings, beside them.
+    pub timings: Vec<Vec<PipelineTimings>>,
+}
+
+impl PushRuns {
+    /// The runs of consecutive shards, in order, as one.
+    pub fn join(parts: Vec<PushRuns>) -> Result<Self, EvalError> {
+        let mut parts = parts.into_iter();
+        let mut all = parts.next().ok_or(EvalError::Empty("no shard to join"))?;
+        for part in parts {
+            if part.planner != all.planner || part.methods != all.methods {
+                return Err(EvalError::Mismatch(format!(
+                    "shards of different methods: {} {:?} and {} {:?}",
+                    all.planner, all.methods, part.planner, part.methods
+                )));
+            }
+            all.seeds.extend(part.seeds);
+            all.runs.extend(part.runs);
+            all.timings.extend(part.timings);
+        }
+        Ok(all)
+    }
+
+    /// The report and its timings.
+    pub fn summarise(&self) -> (PushesReport, PushesTimings) {
+        let mut methods = Vec::with_capacity(self.methods.len());
+        let mut timings = PushesTimings::default();
+        for (k, (name, length)) in self.methods.iter().enumerate() {
+            let scene_runs: Vec<&PipelineOutcome> = self.runs.iter().map(|r| &r[k]).collect();
+            methods.push(summarise(name, *length, &scene_runs));
+            let decisions: Vec<f64> = self
+                .timings
+                .iter()
+                .flat_map(|r| r[k].decision_ms.iter().copied())
+                .collect();
+            timings.methods.push(PushMethodTimings {
+                method: name.clone(),
+                length_m: *length,
+                decision_ms_median: percentile(&decisions, 50.0),
+                decision_ms_p95: percentile(&decisions, 95.0),
+            });
+        }
+        timings.runs = self.timings.clone();
+        let name = |m: &PushMethodSummary| format!("{}@{:.0}cm", m.method, 100.0 * m.length_m);
+        let report = PushesReport {
+            seeds: self.seeds.clone(),
+            planner: self.planner.clone(),
+            entropy_t: all_pairs(&methods, name, |m| &m.entropy_reduction),
+            displacement_t: all_pairs(&methods, name, |m| &m.displacement_m),
+            drop_t: all_pairs(&methods, name, |m| &m.drops),
+            miou_change_t: all_pairs(&methods, name, |m| &m.miou_change),
+            methods,
+            runs: self.runs.clone(),
+        };
+        (report, timings)
+    }
+}
+
+/// Runs every scorer at every push length on every scene and summarises: [`run_push_scenes`], then
+/// [`PushRuns::summarise`].
 pub fn evaluate_pushes(
     harness: &Harness<'_>,
     setup: &PushesSetup<'_>,
@@ -120,6 +203,18 @@ pub fn evaluate_pushes(
     lengths_m: &[f32],
     seeds: &[u64],
 ) -> Result<(PushesReport, PushesTimings), EvalError> {
+    Ok(run_push_scenes(harness, setup, planner_name, scorers, lengths_m, seeds)?.summarise())
+}
+
+/// Runs every scorer at every push length on every scene.
+pub fn run_push_scenes(
+    harness: &Harness<'_>,
+    setup: &PushesSetup<'_>,
+    planner_name: &str,
+    scorers: &[&str],
+    lengths_m: &[f32],
+    seeds: &[u64],
+) -> Result<PushRuns, EvalError> {
     if scorers.is_empty() || lengths_m.is_empty() || seeds.is_empty() {
         return Err(EvalError::Empty(
             "need at least one scorer, one push length and one scene",
@@ -132,38 +227,17 @@ pub fn evaluate_pushes(
     let per_scene = harness.run_scenes(seeds, |seed, scene| {
         scene_runs(harness, setup, &combos, seed, scene)
     })?;
-    let (runs, run_timings): (Vec<Vec<_>>, Vec<Vec<_>>) = per_scene
+    let (runs, timings): (Vec<Vec<_>>, Vec<Vec<_>>) = per_scene
         .into_iter()
         .map(|scene| scene.into_iter().unzip())
         .unzip();
-    let mut methods = Vec::with_capacity(combos.len());
-    let mut timings = PushesTimings::default();
-    for (k, (name, length)) in combos.iter().enumerate() {
-        let scene_runs: Vec<&PipelineOutcome> = runs.iter().map(|r| &r[k]).collect();
-        methods.push(summarise(name, *length, &scene_runs));
-        let decisions: Vec<f64> = run_timings
-            .iter()
-            .flat_map(|r| r[k].decision_ms.iter().copied())
-            .collect();
-        timings.methods.push(PushMethodTimings {
-            method: name.to_string(),
-            length_m: *length,
-            decision_ms_median: percentile(&decisions, 50.0),
-            decision_ms_p95: percentile(&decisions, 95.0),
-        });
-    }
-    timings.runs = run_timings;
-    let name = |m: &PushMethodSummary| format!("{}@{:.0}cm", m.method, 100.0 * m.length_m);
-    let report = PushesReport {
-        seeds: seeds.to_vec(),
+    Ok(PushRuns {
         planner: planner_name.to_string(),
-        entropy_t: all_pairs(&methods, name, |m| &m.entropy_reduction),
-        displacement_t: all_pairs(&methods, name, |m| &m.displacement_m),
-        drop_t: all_pairs(&methods, name, |m| &m.drops),
-        methods,
+        methods: combos.iter().map(|(s, l)| (s.to_string(), *l)).collect(),
+        seeds: seeds.to_vec(),
         runs,
-    };
-    Ok((report, timings))
+        timings,
+    })
 }
 
 /// Every (scorer, length) through the pipeline on one scene.
@@ -211,6 +285,20 @@ fn summarise(name: &str, length_m: f32, scene_runs: &[&PipelineOutcome]) -> Push
         .map(|r| f64::from(u8::from(r.dropped)))
         .collect();
     let pushes: Vec<&PushRecord> = scene_runs.iter().flat_map(|r| &r.pushes).collect();
+    let miou_after_views: Vec<f64> = scene_runs
+        .iter()
+        .map(|r| r.accuracy_after_views.miou)
+        .collect();
+    let finals: Vec<MapAccuracy> = scene_runs
+        .iter()
+        .map(|r| r.views.final_accuracy())
+        .collect();
+    let miou_change: Vec<f64> = finals
+        .iter()
+        .zip(&miou_after_views)
+        .map(|(f, a)| f.miou - a)
+        .collect();
+    let truth_change: Vec<f64> = scene_runs.iter().map(|r| r.truth_change).collect();
     let per_push = |f: fn(&PushRecord) -> usize| -> f64 {
         mean(&pushes.iter().map(|p| f(p) as f64).collect::<Vec<_>>())
     };
@@ -239,5 +327,10 @@ fn summarise(name: &str, length_m: f32, scene_runs: &[&PipelineOutcome]) -> Push
         entropy_reduction: reduction,
         displacement_m: displacement,
         drops,
+        miou_after_views: MeanSe::of(&miou_after_views),
+        miou_final: MeanSe::of(&finals.iter().map(|a| a.miou).collect::<Vec<_>>()),
+        accuracy_final: AccuracySummary::of(finals.iter()),
+        truth_change: MeanSe::of(&truth_change),
+        miou_change,
     }
 }

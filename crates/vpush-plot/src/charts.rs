@@ -10,7 +10,7 @@ use plotters::style::text_anchor::{HPos, Pos, VPos};
 use crate::PlotError;
 
 /// The font every chart uses, registered once from the embedded DejaVu Sans.
-const FONT: &str = "sans-serif";
+pub(crate) const FONT: &str = "sans-serif";
 
 fn register_font() -> Result<(), PlotError> {
     static REGISTERED: OnceLock<bool> = OnceLock::new();
@@ -24,12 +24,12 @@ fn register_font() -> Result<(), PlotError> {
     }
 }
 
-fn draw_error<E: std::fmt::Debug>(e: E) -> PlotError {
+pub(crate) fn draw_error<E: std::fmt::Debug>(e: E) -> PlotError {
     PlotError::Draw(format!("{e:?}"))
 }
 
 /// Draws into a white `width x height` picture with `draw`, then writes it as PNG.
-fn render(
+pub(crate) fn render(
     path: &Path,
     (width, height): (u32, u32),
     draw: impl FnOnce(&DrawingArea<BitMapBackend<'_>, Shift>) -> Result<(), PlotError>,
@@ -48,7 +48,7 @@ fn render(
 }
 
 /// The colours of methods, in order (a colour-blind-safe qualitative palette).
-const PALETTE: [RGBColor; 6] = [
+pub(crate) const PALETTE: [RGBColor; 6] = [
     RGBColor(0, 114, 178),
     RGBColor(230, 159, 0),
     RGBColor(0, 158, 115),
@@ -56,6 +56,18 @@ const PALETTE: [RGBColor; 6] = [
     RGBColor(86, 180, 233),
     RGBColor(120, 120, 120),
 ];
+
+/// The planners and scorers vpush knows, each with its own colour in every chart whatever the order they ran in.
+const KNOWN_METHODS: [&str; 6] = ["random", "rse", "gmc", "learned", "oracle", "learned-blind"];
+
+/// The palette index of a method: its own for the methods vpush knows, else one from its name, so a method
+/// keeps its colour between runs.
+pub fn method_colour(name: &str) -> usize {
+    KNOWN_METHODS
+        .iter()
+        .position(|m| *m == name)
+        .unwrap_or_else(|| name.bytes().map(usize::from).sum::<usize>() % PALETTE.len())
+}
 
 /// One bar: a method's mean with its standard error.
 pub struct Bar<'a> {
@@ -74,10 +86,22 @@ pub fn bar_chart(
     y_label: &str,
     bars: &[Bar<'_>],
 ) -> Result<(), PlotError> {
+    let width = (160 + 130 * bars.len().max(1) as u32).max(480);
+    render(path, (width, 440), |root| {
+        draw_bars(root, title, y_label, bars)
+    })
+}
+
+/// [`bar_chart`] into an area of a larger figure.
+pub(crate) fn draw_bars(
+    root: &DrawingArea<BitMapBackend<'_>, Shift>,
+    title: &str,
+    y_label: &str,
+    bars: &[Bar<'_>],
+) -> Result<(), PlotError> {
     let top = bars.iter().map(|b| b.mean + b.se).fold(1.0, f64::max);
     let y_max = (top * 1.1 / 10.0).ceil() * 10.0;
     let n = bars.len().max(1);
-    let width = (160 + 130 * n as u32).max(480);
     let centred = |size: u32| {
         TextStyle::from((FONT, size).into_font()).pos(Pos::new(HPos::Center, VPos::Bottom))
     };
@@ -90,7 +114,7 @@ pub fn bar_chart(
             String::new()
         }
     };
-    render(path, (width, 440), |root| {
+    {
         let mut chart = ChartBuilder::on(root)
             .caption(title, (FONT, 18))
             .margin(12)
@@ -108,7 +132,7 @@ pub fn bar_chart(
             .draw()
             .map_err(draw_error)?;
         for (i, bar) in bars.iter().enumerate() {
-            let (x, colour) = (i as f64, PALETTE[i % PALETTE.len()]);
+            let (x, colour) = (i as f64, PALETTE[method_colour(bar.label)]);
             let mean = bar.mean.max(0.0);
             chart
                 .draw_series(std::iter::once(Rectangle::new(
@@ -140,7 +164,7 @@ pub fn bar_chart(
                 .map_err(draw_error)?;
         }
         Ok(())
-    })
+    }
 }
 
 /// One point of a trade-off: a method's means and standard errors on both axes.

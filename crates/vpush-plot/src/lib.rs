@@ -10,10 +10,16 @@
 mod canvas;
 mod charts;
 mod error;
+mod lines;
 pub mod map_pictures;
 mod reconstructions;
 
 pub use canvas::{ramp, Canvas, Colour, TURBO, VIRIDIS};
-pub use charts::{bar_chart, curves_chart, trade_off_chart, Bar, Curve, TradeOffPoint};
+pub use charts::{
+    bar_chart, curves_chart, method_colour, trade_off_chart, Bar, Curve, TradeOffPoint,
+};
 pub use error::PlotError;
+pub use lines::{
+    bars_and_lines_chart, line_chart, reliability_chart, LinePanel, ReliabilityPoint, Series,
+};
 pub use reconstructions::reconstruction_picture;

@@ -287,8 +287,7 @@ pub fn measure_scene_pushes(
     let physics = env.setup().physics().clone();
     env.reset(scene, seed)?;
     planner.reset(seed);
-    let entropy_3p = env.entropy_3p().unwrap_or(1.0);
-    let mut views = EpisodeOutcome::after_3p(seed, entropy_3p);
+    let mut views = EpisodeOutcome::after_3p(env, seed)?;
     let mut timings = EpisodeTimings::default();
     run_view_phase(env, planner, &mut views, &mut timings, 0, config, gain)?;
     let (scene, map) = match (env.scene(), env.map()) {

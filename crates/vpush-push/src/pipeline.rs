@@ -6,7 +6,7 @@ use std::time::{Duration, Instant};
 
 use serde::{Deserialize, Serialize};
 use vpush_core::setting::check;
-use vpush_env::{EnvError, MoveOutcome, ViewEnv};
+use vpush_env::{EnvError, MapAccuracy, MoveOutcome, ViewEnv};
 use vpush_sim::Scene;
 use vpush_views::{
     run_views, sample_candidates, EpisodeOutcome, EpisodeTimings, GainConfig, ViewpointPlanner,
@@ -102,6 +102,12 @@ pub struct PipelineOutcome {
     pub views: EpisodeOutcome,
     /// h(M) after the first viewpoint phase (what push reductions are measured from).
     pub entropy_after_views: f32,
+    /// The map's accuracy then, against the scene before any push (the end's is `views.final_accuracy()`,
+    /// against the scene after the pushes).
+    pub accuracy_after_views: MapAccuracy,
+    /// How much the pushes changed the scene: the share of the cells occupied before or after whose true
+    /// occupancy changed ([`vpush_env::TrueMap::occupancy_change`]).
+    pub truth_change: f64,
     /// Every push, in order.
     pub pushes: Vec<PushRecord>,
     /// The pipeline stopped because an object dropped.
@@ -240,7 +246,11 @@ pub fn run_pipeline(
     planner.reset(seed);
     scorer.reset(seed);
     let initial = scene;
-    let mut views = EpisodeOutcome::after_3p(seed, env.entropy_3p().unwrap_or(1.0));
+    let mut views = EpisodeOutcome::after_3p(env, seed)?;
+    let truth_before = env
+        .truth()
+        .ok_or(EnvError::State("no truth after reset"))?
+        .clone();
     let mut timings = PipelineTimings::default();
     run_view_phase(
         env,
@@ -252,6 +262,7 @@ pub fn run_pipeline(
         gain,
     )?;
     let entropy_after_views = views.entropy_final;
+    let accuracy_after_views = views.final_accuracy();
     let mut pushes = Vec::new();
     let mut dropped = false;
     while pushes.len() < config.max_pushes {
@@ -295,6 +306,7 @@ pub fn run_pipeline(
         }
     }
     let last = env.scene().ok_or(EnvError::State("no scene"))?;
+    let truth_after = env.truth().ok_or(EnvError::State("no truth"))?;
     let displacement_m = initial
         .objects
         .iter()
@@ -302,8 +314,10 @@ pub fn run_pipeline(
         .map(|(a, b)| a.position().distance(b.position()))
         .collect();
     let outcome = PipelineOutcome {
+        truth_change: truth_before.occupancy_change(truth_after),
         views,
         entropy_after_views,
+        accuracy_after_views,
         pushes,
         dropped,
         displacement_m,

@@ -4,7 +4,7 @@
 use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
-use vpush_env::{EnvError, ViewEnv};
+use vpush_env::{EnvError, MapAccuracy, ViewEnv};
 use vpush_sim::{Scene, ToolTipPose};
 
 use crate::{
@@ -64,19 +64,56 @@ pub struct EpisodeOutcome {
     pub collisions: usize,
     /// The chosen poses.
     pub poses: Vec<ToolTipPose>,
+    /// The map after 3P, then after every view (refused ones included): h(M) and accuracy against the truth
+    /// of the scene as it was then.
+    pub per_view: Vec<ViewMetrics>,
+}
+
+/// The map at one point of an episode: h(M) and how right it is.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ViewMetrics {
+    /// h(M).
+    pub entropy: f32,
+    /// Against the truth.
+    #[serde(flatten)]
+    pub accuracy: MapAccuracy,
+}
+
+impl ViewMetrics {
+    /// The metrics of the environment's map now.
+    pub fn of(env: &ViewEnv) -> Result<Self, EnvError> {
+        match (env.map(), env.accuracy()) {
+            (Some(map), Some(accuracy)) => Ok(Self {
+                entropy: map.entropy(),
+                accuracy,
+            }),
+            _ => Err(EnvError::State(
+                "the environment has no episode; call reset",
+            )),
+        }
+    }
 }
 
 impl EpisodeOutcome {
-    /// The outcome of an episode that has only run 3P so far.
-    pub fn after_3p(seed: u64, entropy_3p: f32) -> Self {
-        Self {
+    /// The outcome of the environment's episode that has only run 3P so far.
+    pub fn after_3p(env: &ViewEnv, seed: u64) -> Result<Self, EnvError> {
+        let entropy_3p = env.entropy_3p().ok_or(EnvError::State(
+            "the environment has no episode; call reset",
+        ))?;
+        Ok(Self {
             seed,
             entropy_3p,
             entropy_final: entropy_3p,
             views: 0,
             collisions: 0,
             poses: Vec::new(),
-        }
+            per_view: vec![ViewMetrics::of(env)?],
+        })
+    }
+
+    /// The map's accuracy at the end of the episode.
+    pub fn final_accuracy(&self) -> MapAccuracy {
+        self.per_view.last().map(|m| m.accuracy).unwrap_or_default()
     }
 
     /// Entropy reduction relative to 3P, percent.
@@ -136,8 +173,7 @@ pub fn run_episode(
 ) -> Result<(EpisodeOutcome, EpisodeTimings), PlanError> {
     env.reset(scene, seed)?;
     planner.reset(seed);
-    let entropy_3p = env.entropy_3p().unwrap_or(1.0);
-    let mut outcome = EpisodeOutcome::after_3p(seed, entropy_3p);
+    let mut outcome = EpisodeOutcome::after_3p(env, seed)?;
     let mut timings = EpisodeTimings::default();
     run_views(env, planner, candidates, views, &mut outcome, &mut timings)?;
     Ok((outcome, timings))
@@ -163,6 +199,7 @@ pub fn run_views(
         outcome.views += 1;
         outcome.poses.push(planned.pose);
         outcome.entropy_final = result.info.entropy;
+        outcome.per_view.push(ViewMetrics::of(env)?);
         if result.info.collision {
             outcome.collisions += 1;
         }

@@ -15,7 +15,7 @@ mod planners;
 
 pub use episode::{
     check_probe_budget, make_planner, plan_next, run_episode, run_views, EpisodeOutcome,
-    EpisodeTimings, MAX_PROBE_RAYS_PER_STEP, PLANNER_NAMES,
+    EpisodeTimings, ViewMetrics, MAX_PROBE_RAYS_PER_STEP, PLANNER_NAMES,
 };
 pub use error::PlanError;
 pub use gain::{score_view, score_views, GainConfig, ViewRays, ViewScore};

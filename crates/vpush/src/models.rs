@@ -1,9 +1,11 @@
 //! Loading trained models for the commands: the VAE, the learned viewpoint planner and the push scorer, with
 //! errors that say how to make the missing one.
 
+use std::collections::BTreeMap;
 use std::path::Path;
 
 use anyhow::{Context, Result};
+use serde::{Deserialize, Serialize};
 use vpush_env::ActionSpace;
 use vpush_learn::{Learned, LearnedPushScorer, VaeConfig};
 use vpush_views::{make_planner, GainConfig, PlanError, ViewpointPlanner};
@@ -77,5 +79,31 @@ impl ViewPlanners {
             ("learned-blind", Some(model)) => Ok(Box::new(model.clone().blind())),
             _ => make_planner(name, &self.gain),
         }
+    }
+}
+
+/// The files of a model directory by their CRC-32: what an evaluation records of the model it ran, and what
+/// the shards of one evaluation must agree on.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ModelFiles {
+    /// File name to CRC-32 (hex).
+    pub crc32: BTreeMap<String, String>,
+}
+
+impl ModelFiles {
+    /// Every regular file of `dir`.
+    pub fn of_dir(dir: &Path) -> Result<Self> {
+        let mut crc32 = BTreeMap::new();
+        let entries =
+            std::fs::read_dir(dir).with_context(|| format!("cannot list {}", dir.display()))?;
+        for entry in entries {
+            let path = entry?.path();
+            if path.is_file() {
+                let name = path.file_name().map(|n| n.to_string_lossy().into_owned());
+                let value = vpush_core::checksum::crc32_of_file(&path)?;
+                crc32.insert(name.unwrap_or_default(), format!("{value:08x}"));
+            }
+        }
+        Ok(Self { crc32 })
     }
 }

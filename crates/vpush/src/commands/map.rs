@@ -7,8 +7,10 @@ use anyhow::Result;
 use clap::Args;
 use serde::Serialize;
 use vpush_arm::Joints;
-use vpush_env::{run_three_p, MoveOutcome, ThreePRun, TrueMap, ViewRecord, ViewTimings};
-use vpush_eval::{map_accuracy, MapAccuracy};
+use vpush_env::{
+    run_three_p, score_map, MoveOutcome, ScoredMap, ThreePRun, TrueMap, ViewRecord, ViewTimings,
+    CALIBRATION_BINS,
+};
 use vpush_map::{export, StateCounts, UnknownRegion};
 use vpush_plot::map_pictures;
 
@@ -49,8 +51,8 @@ struct MapReport<'a> {
     entropy: f32,
     state_counts: StateCounts,
     largest_unknown_region: Option<UnknownRegion>,
-    /// The map against the scene's true map (`vpush_eval::MapAccuracy`).
-    accuracy: MapAccuracy,
+    /// The map against the scene's true map, with the reliability diagram (`vpush_env::ScoredMap`).
+    accuracy: ScoredMap,
     views: Vec<ViewReport<'a>>,
     scene_ms: f64,
     total_ms: f64,
@@ -109,7 +111,7 @@ pub fn run(args: &MapArgs) -> Result<()> {
     let run = run_three_p(&setup, &renderer, &arm, args.seed)?;
     let total_ms = t0.elapsed().as_secs_f64() * 1e3;
     let map = &run.map;
-    let accuracy = map_accuracy(map, &TrueMap::of_scene(&prepared.scene, setup.map())?);
+    let accuracy = score_map(map, &TrueMap::of_scene(&prepared.scene, setup.map())?);
     let report = MapReport {
         seed: args.seed,
         git_rev: GIT_REV,
@@ -135,6 +137,7 @@ pub fn run(args: &MapArgs) -> Result<()> {
             .save_png(&out(&format!("depth_{i}.png")))?;
         export::save_depth_png_mm(image, &out(&format!("depth_{i}_mm.png")))?;
     }
+    write_reliability(&out("reliability.png"), &report.accuracy, args.seed)?;
     write_atomically(&out("scene.json"), &prepared.scene.to_json())?;
     write_atomically(&out("config.toml"), &config.to_toml()?)?;
     write_atomically(&out("report.json"), &serde_json::to_string_pretty(&report)?)?;
@@ -171,7 +174,7 @@ pub fn run(args: &MapArgs) -> Result<()> {
         target[1],
         total_ms
     );
-    let a = &report.accuracy;
+    let a = &report.accuracy.accuracy;
     println!(
         "against the true map: mIoU {:.3} ({:.3} over observed cells), ECE {:.3}, false-free {:.1} % of the occupied cells",
         a.miou,
@@ -179,6 +182,28 @@ pub fn run(args: &MapArgs) -> Result<()> {
         a.ece,
         100.0 * a.false_free_rate
     );
-    println!("wrote {}: occupancy.png, height.png, labels.png, depth_*.png, scene.json, config.toml, report.json", args.out.display());
+    println!("wrote {}: occupancy.png, height.png, labels.png, reliability.png, depth_*.png, scene.json, config.toml, report.json", args.out.display());
+    Ok(())
+}
+
+/// The reliability diagram of the map's occupancy probabilities against the truth.
+fn write_reliability(path: &std::path::Path, scored: &ScoredMap, seed: u64) -> Result<()> {
+    let width = 1.0 / CALIBRATION_BINS as f64;
+    let points: Vec<vpush_plot::ReliabilityPoint> = scored
+        .reliability
+        .iter()
+        .enumerate()
+        .map(|(k, bin)| vpush_plot::ReliabilityPoint {
+            bin: (k as f64 * width, (k + 1) as f64 * width),
+            cells: bin.cells,
+            mean_probability: bin.mean_probability,
+            occupied_share: bin.occupied_share,
+        })
+        .collect();
+    let title = format!(
+        "Calibration of the map of seed {seed}: ECE {:.3} over {} observed cells",
+        scored.accuracy.ece, scored.accuracy.observed_cells
+    );
+    vpush_plot::reliability_chart(path, &title, &points)?;
     Ok(())
 }

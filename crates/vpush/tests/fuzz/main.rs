@@ -76,13 +76,17 @@ impl Outcome {
     }
 }
 
-const NULLABLE_KEYS: [&str; 16] = [
+const NULLABLE_KEYS: [&str; 19] = [
     // A hand-written scene file has no seed.
     "seed",
     "test",
     "views_set_by",
     "entropy_reduction_p_vs_zero",
     "push_model",
+    // Model files only where a learned model ran; the oracle's share only where the oracle and random ran.
+    "push_model_files",
+    "model",
+    "oracle_share_pct",
     "joints",
     "unreachable_because",
     "largest_unknown_region",

@@ -2,18 +2,20 @@
 //! and Table II (push scorers after a viewpoint planner), as JSON, Markdown and a chart.
 
 pub mod push;
+pub mod shard;
 pub mod views;
 
 use std::path::PathBuf;
 
-use anyhow::Result;
+use anyhow::{Context, Result};
 use clap::{Args, Subcommand};
 use indicatif::ProgressBar;
 use vpush_core::SeedRange;
 use vpush_env::Setup;
-use vpush_eval::{EvalError, Harness};
+use vpush_eval::{EvalError, Harness, PairComparison};
 
 use crate::config::VpushConfig;
+use shard::Shard;
 
 /// Most scenes one evaluation takes: every episode of every method is kept in memory and in the JSON.
 pub const MAX_EVAL_SCENES: u64 = 1_000_000;
@@ -31,6 +33,19 @@ enum EvalCommand {
     Views(views::ViewsArgs),
     /// Compare push scorers on the same scenes after the same viewpoint planner, at one or more push lengths.
     Push(push::PushArgs),
+    /// Join the shard files of one evaluation (`--shard i/n`) into the files an unsharded run writes.
+    Merge(MergeArgs),
+}
+
+/// Arguments of `vpush eval merge`.
+#[derive(Debug, Args)]
+pub struct MergeArgs {
+    /// Shard files, or directories holding them (`shard-*.json`).
+    #[arg(required = true)]
+    pub shards: Vec<PathBuf>,
+    /// Output directory.
+    #[arg(long, default_value = "out/eval")]
+    pub out: PathBuf,
 }
 
 /// Which scenes, which configuration, where the results go: what both evaluations share.
@@ -49,12 +64,30 @@ pub struct EvalScenes {
     /// `vae.safetensors`), for the planners named `learned` and `learned-blind`.
     #[arg(long, default_value = "models/learned")]
     pub model: PathBuf,
+    /// Run only shard i of n (from 0): the i-th of n contiguous slices of the scenes, written as
+    /// `shard-i-of-n.json` into the output directory for `vpush eval merge`.
+    #[arg(long, value_name = "I/N")]
+    pub shard: Option<Shard>,
 }
 
 impl EvalScenes {
-    /// The seeds of the scenes, checked.
+    /// All the evaluation's seeds, checked.
+    pub fn seed_range(&self) -> Result<SeedRange> {
+        Ok(SeedRange::bounded(
+            self.seed_start,
+            self.scenes,
+            MAX_EVAL_SCENES,
+            "scenes",
+        )?)
+    }
+
+    /// The seeds this run takes: all, or its shard's.
     pub fn seeds(&self) -> Result<Vec<u64>> {
-        Ok(SeedRange::bounded(self.seed_start, self.scenes, MAX_EVAL_SCENES, "scenes")?.to_vec())
+        let all = self.seed_range()?;
+        match self.shard {
+            Some(shard) => shard.seeds(&all),
+            None => Ok(all.to_vec()),
+        }
     }
 
     /// The configuration.
@@ -68,17 +101,26 @@ pub fn run(args: &EvalArgs) -> Result<()> {
     match &args.command {
         EvalCommand::Views(views) => views::run(views),
         EvalCommand::Push(push) => push::run(push),
+        EvalCommand::Merge(merge) => {
+            let paths = shard::shard_paths(&merge.shards)?;
+            let first = paths.first().context("no shard files to merge")?;
+            match shard::shard_kind(first)?.as_str() {
+                "views" => views::merge(&paths, &merge.out),
+                "push" => push::merge(&paths, &merge.out),
+                other => anyhow::bail!("{}: unknown shard kind '{other}'", first.display()),
+            }
+        }
     }
 }
 
 /// Runs `evaluate` on a harness whose scenes the setup samples, with a progress bar over the scenes.
 pub fn with_harness<T>(
     setup: &Setup,
-    scenes: u64,
+    scenes: usize,
     evaluate: impl FnOnce(&Harness<'_>) -> Result<T, EvalError>,
 ) -> Result<T> {
     let bar: ProgressBar = crate::ui::progress_bar(
-        scenes,
+        scenes as u64,
         "{elapsed_precise} [{bar:40}] {pos}/{len} scenes, eta {eta}",
     );
     let scene_for = |seed: u64| -> Result<_, EvalError> { Ok(setup.sample_scene(seed)?) };
@@ -91,4 +133,30 @@ pub fn with_harness<T>(
     let result = evaluate(&harness);
     bar.finish_and_clear();
     Ok(result?)
+}
+
+/// A table of paired t-tests, one row per pair, under a heading saying what was tested.
+pub fn write_t_tests(s: &mut String, title: &str, tests: &[PairComparison]) {
+    use std::fmt::Write as _;
+    if tests.is_empty() {
+        return;
+    }
+    let _ = writeln!(
+        s,
+        "\nPaired t-tests on {title}:\n\n| a | b | mean a - b | t | p |\n|---|---|---|---|---|"
+    );
+    for pair in tests {
+        match &pair.test {
+            Some(t) => {
+                let _ = writeln!(
+                    s,
+                    "| {} | {} | {:+.3} | {:.2} | {:.2e} |",
+                    pair.a, pair.b, t.mean_difference, t.t, t.p_value
+                );
+            }
+            None => {
+                let _ = writeln!(s, "| {} | {} | – | – | – |", pair.a, pair.b);
+            }
+        }
+    }
 }

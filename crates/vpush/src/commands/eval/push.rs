@@ -2,19 +2,20 @@
 //! with the push-length ablation; JSON, Markdown and the trade-off chart.
 
 use std::fmt::Write as _;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Result};
 use clap::Args;
-use serde::Serialize;
-use vpush_eval::{evaluate_pushes, PushesReport, PushesSetup, PushesTimings};
+use serde::{Deserialize, Serialize};
+use vpush_eval::{run_push_scenes, MeanSe, PushRuns, PushesReport, PushesSetup, PushesTimings};
 use vpush_learn::{read_push_manifest, LearnedPushScorer, PushManifest};
 use vpush_plot::{trade_off_chart, TradeOffPoint};
 use vpush_push::{PipelineConfig, PushError, PushScorer, RandomPushScorer};
 
-use crate::commands::eval::{with_harness, EvalScenes};
+use crate::commands::eval::shard::{read_shards, write_shard};
+use crate::commands::eval::{with_harness, write_t_tests, EvalScenes};
 use crate::config::VpushConfig;
-use crate::models::{load_push_scorer, ViewPlanners};
+use crate::models::{load_push_scorer, ModelFiles, ViewPlanners};
 use crate::output::{claim_output, write_atomically};
 use crate::GIT_REV;
 
@@ -45,12 +46,23 @@ pub struct PushArgs {
     pub out: PathBuf,
 }
 
+/// What the shards of one push evaluation must share, and what `push-eval.json` records of its inputs.
+#[derive(Serialize, Deserialize)]
+pub struct PushesIdentity {
+    config: VpushConfig,
+    pipeline: PipelineConfig,
+    push_model: Option<PushManifest>,
+    /// The push model's files, when the learned scorer ran.
+    push_model_files: Option<ModelFiles>,
+    /// The learned viewpoint planner's files, when it ran.
+    model: Option<ModelFiles>,
+}
+
 #[derive(Serialize)]
 struct PushEvalFile<'a> {
-    git_rev: &'static str,
-    config: &'a VpushConfig,
-    pipeline: &'a PipelineConfig,
-    push_model: Option<PushManifest>,
+    git_rev: &'a str,
+    #[serde(flatten)]
+    identity: &'a PushesIdentity,
     wall_s: f64,
     #[serde(flatten)]
     report: &'a PushesReport,
@@ -71,9 +83,11 @@ fn push_lengths_m(args: &PushArgs, config: &VpushConfig) -> Result<Vec<f32>> {
     Ok(lengths_cm.iter().map(|c| c / 100.0).collect())
 }
 
-/// Runs the push evaluation and writes `push-eval.json`, `push-eval.md` and `push-eval.png`.
+/// Runs the push evaluation (or its shard) and writes `push-eval.json`, `push-eval.md` and `push-eval.png`
+/// (or the shard file).
 pub fn run(args: &PushArgs) -> Result<()> {
     let config = args.scenes.config()?;
+    let all = args.scenes.seed_range()?;
     let seeds = args.scenes.seeds()?;
     let lengths_m = push_lengths_m(args, &config)?;
     if args.pushers.is_empty() {
@@ -96,7 +110,10 @@ pub fn run(args: &PushArgs) -> Result<()> {
     };
     let planners = ViewPlanners::for_names(&[args.planner.as_str()], &args.scenes.model, &config)?;
     let setup = config.setup()?;
-    let _claim = claim_output(&args.out)?;
+    let _claim = match args.scenes.shard {
+        Some(_) => None,
+        None => Some(claim_output(&args.out)?),
+    };
     let make_planner = || planners.make(&args.planner);
     let make_scorer = |name: &str| -> Result<Box<dyn PushScorer>, PushError> {
         match (name, &learned_scorer) {
@@ -113,33 +130,86 @@ pub fn run(args: &PushArgs) -> Result<()> {
     };
     let names: Vec<&str> = args.pushers.iter().map(String::as_str).collect();
     let t0 = std::time::Instant::now();
-    let (report, timings) = with_harness(&setup, args.scenes.scenes, |harness| {
-        evaluate_pushes(harness, &pushes, &args.planner, &names, &lengths_m, &seeds)
-    })?;
+    let runs = if seeds.is_empty() {
+        PushRuns {
+            planner: args.planner.clone(),
+            methods: names
+                .iter()
+                .flat_map(|n| lengths_m.iter().map(move |l| (n.to_string(), *l)))
+                .collect(),
+            seeds: Vec::new(),
+            runs: Vec::new(),
+            timings: Vec::new(),
+        }
+    } else {
+        with_harness(&setup, seeds.len(), |harness| {
+            run_push_scenes(harness, &pushes, &args.planner, &names, &lengths_m, &seeds)
+        })?
+    };
     let wall_s = t0.elapsed().as_secs_f64();
-    let file = PushEvalFile {
-        git_rev: GIT_REV,
-        config: &config,
-        pipeline: &pipeline,
-        push_model: match learned_scorer {
-            Some(_) => Some(read_push_manifest(&args.push_model)?),
-            None => None,
+    let learned_in_use = learned_scorer.is_some();
+    let identity = PushesIdentity {
+        push_model: if learned_in_use {
+            Some(read_push_manifest(&args.push_model)?)
+        } else {
+            None
         },
+        push_model_files: if learned_in_use {
+            Some(ModelFiles::of_dir(&args.push_model)?)
+        } else {
+            None
+        },
+        model: if args.planner.starts_with("learned") {
+            Some(ModelFiles::of_dir(&args.scenes.model)?)
+        } else {
+            None
+        },
+        config,
+        pipeline,
+    };
+    if let Some(shard) = args.scenes.shard {
+        let path = write_shard(&args.out, "push", shard, &all, &identity, &runs, wall_s)?;
+        println!("wrote {} ({} scenes)", path.display(), seeds.len());
+        return Ok(());
+    }
+    write_outputs(&args.out, GIT_REV, &identity, &runs, wall_s)
+}
+
+/// Joins the shards of one push evaluation into the files an unsharded run writes.
+pub fn merge(paths: &[PathBuf], out: &Path) -> Result<()> {
+    let shards = read_shards::<PushesIdentity, PushRuns>(paths, "push", |r| &r.seeds)?;
+    let runs = PushRuns::join(shards.runs)?;
+    let _claim = claim_output(out)?;
+    write_outputs(out, &shards.git_rev, &shards.identity, &runs, shards.wall_s)
+}
+
+/// `push-eval.json`, `push-eval.md` and `push-eval.png` of the runs of every scene.
+fn write_outputs(
+    out: &Path,
+    git_rev: &str,
+    identity: &PushesIdentity,
+    runs: &PushRuns,
+    wall_s: f64,
+) -> Result<()> {
+    let (report, timings) = runs.summarise();
+    let file = PushEvalFile {
+        git_rev,
+        identity,
         wall_s,
         report: &report,
         timings: &timings,
     };
     write_atomically(
-        &args.out.join("push-eval.json"),
+        &out.join("push-eval.json"),
         &serde_json::to_string_pretty(&file)?,
     )?;
-    write_trade_off(&report, &args.out.join("push-eval.png"))?;
-    let markdown = markdown(&report, &timings, wall_s);
-    write_atomically(&args.out.join("push-eval.md"), &markdown)?;
+    write_trade_off(&report, &out.join("push-eval.png"))?;
+    let markdown = markdown(&report, &timings, git_rev, wall_s);
+    write_atomically(&out.join("push-eval.md"), &markdown)?;
     print!("{markdown}");
     println!(
         "wrote {}: push-eval.json, push-eval.md, push-eval.png",
-        args.out.display()
+        out.display()
     );
     Ok(())
 }
@@ -178,7 +248,7 @@ fn write_trade_off(report: &PushesReport, path: &std::path::Path) -> Result<()> 
     Ok(())
 }
 
-fn markdown(report: &PushesReport, timings: &PushesTimings, wall_s: f64) -> String {
+fn markdown(report: &PushesReport, timings: &PushesTimings, git_rev: &str, wall_s: f64) -> String {
     let mut s = String::new();
     let (first, last) = (
         report.seeds.first().copied().unwrap_or(0),
@@ -186,7 +256,7 @@ fn markdown(report: &PushesReport, timings: &PushesTimings, wall_s: f64) -> Stri
     );
     let _ = writeln!(
         s,
-        "# Push scorers on {} paired scenes (seeds {first}..={last}) after `{}`, git {GIT_REV}\n",
+        "# Push scorers on {} paired scenes (seeds {first}..={last}) after `{}`, git {git_rev}\n",
         report.seeds.len(),
         report.planner
     );
@@ -208,6 +278,32 @@ fn markdown(report: &PushesReport, timings: &PushesTimings, wall_s: f64) -> Stri
             m.displacement_se_m,
             m.pushes_mean,
             m.drop_rate
+        );
+    }
+    let _ = writeln!(
+        s,
+        "\nThe map against the true map: mIoU after the first viewpoint phase (against the scene before any push) \
+         and at the end (against the scene after the pushes), its change, and how much of the scene the pushes \
+         changed (cells whose true occupancy changed, as a share of the cells occupied before or after).\n\n\
+         | scorer | push [cm] | mIoU after views [%] | mIoU at the end [%] | change [pp] | ECE at the end [%] | false-free at the end [%] | scene changed [%] |\n|---|---|---|---|---|---|---|---|"
+    );
+    for m in &report.methods {
+        let change = MeanSe::of(&m.miou_change);
+        let _ = writeln!(
+            s,
+            "| {} | {:.0} | {:.1} ± {:.1} | {:.1} ± {:.1} | {:+.2} ± {:.2} | {:.1} | {:.2} | {:.1} ± {:.1} |",
+            m.method,
+            100.0 * m.length_m,
+            100.0 * m.miou_after_views.mean,
+            100.0 * m.miou_after_views.se,
+            100.0 * m.miou_final.mean,
+            100.0 * m.miou_final.se,
+            100.0 * change.mean,
+            100.0 * change.se,
+            100.0 * m.accuracy_final.ece.mean,
+            100.0 * m.accuracy_final.false_free_rate.mean,
+            100.0 * m.truth_change.mean,
+            100.0 * m.truth_change.se
         );
     }
     let _ = writeln!(
@@ -234,28 +330,9 @@ fn markdown(report: &PushesReport, timings: &PushesTimings, wall_s: f64) -> Stri
         ("entropy reduction", &report.entropy_t),
         ("displacement", &report.displacement_t),
         ("drops", &report.drop_t),
+        ("the change of mIoU", &report.miou_change_t),
     ] {
-        if tests.is_empty() {
-            continue;
-        }
-        let _ = writeln!(
-            s,
-            "\nPaired t-tests on {title}:\n\n| a | b | mean a - b | p |\n|---|---|---|---|"
-        );
-        for pair in tests {
-            match &pair.test {
-                Some(t) => {
-                    let _ = writeln!(
-                        s,
-                        "| {} | {} | {:+.3} | {:.2e} |",
-                        pair.a, pair.b, t.mean_difference, t.p_value
-                    );
-                }
-                None => {
-                    let _ = writeln!(s, "| {} | {} | – | – |", pair.a, pair.b);
-                }
-            }
-        }
+        write_t_tests(&mut s, title, tests);
     }
     let _ = writeln!(s, "\nWall time: {wall_s:.1} s.");
     s

@@ -1,8 +1,7 @@
 //! The truth metrics' hot paths: the true map of a sampled scene, and every metric of its 3P map.
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use vpush_env::{run_three_p, Setup, SetupConfig, TrueMap};
-use vpush_eval::map_accuracy;
+use vpush_env::{map_accuracy, run_three_p, Setup, SetupConfig, TrueMap};
 
 fn truth(c: &mut Criterion) {
     let setup = Setup::new(SetupConfig::default()).expect("setup");

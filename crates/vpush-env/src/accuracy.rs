@@ -1,4 +1,4 @@
-//! How right a map is: its cells against the scene's true map ([`vpush_env::TrueMap`]) over the board interior.
+//! How right a map is: its cells against the scene's true map ([`TrueMap`]) over the board interior.
 //!
 //! A map calls a cell occupied, free, or neither (never observed, or observed but uncertain). Against the truth:
 //! - the IoU of occupied cells and of free cells, and their mean (mIoU), over every cell of the interior, where a
@@ -11,10 +11,10 @@
 //!   drive into an object.
 
 use serde::{Deserialize, Serialize};
-use vpush_env::TrueMap;
+use vpush_core::stats::percentile;
 use vpush_map::{CellState, OccupancyHeightMap};
 
-use crate::stats::percentile;
+use crate::TrueMap;
 
 /// Bins of the calibration error and the reliability diagram.
 pub const CALIBRATION_BINS: usize = 10;
@@ -30,8 +30,8 @@ pub struct ReliabilityBin {
     pub occupied_share: f64,
 }
 
-/// A map's accuracy against the truth.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+/// A map's accuracy against the truth: the scalars an evaluation records after every view.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct MapAccuracy {
     /// Cells of the interior.
     pub cells: usize,
@@ -59,6 +59,14 @@ pub struct MapAccuracy {
     pub ece: f64,
     /// Share of truly occupied cells the map calls free.
     pub false_free_rate: f64,
+}
+
+/// A map's accuracy with the reliability diagram behind its calibration error.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct ScoredMap {
+    /// The scalars.
+    #[serde(flatten)]
+    pub accuracy: MapAccuracy,
     /// The reliability diagram, [`CALIBRATION_BINS`] equal bins of probability.
     pub reliability: Vec<ReliabilityBin>,
 }
@@ -88,6 +96,11 @@ impl Overlap {
 
 /// Scores `map` against `truth` over the truth's evaluation region (the two must share the grid).
 pub fn map_accuracy(map: &OccupancyHeightMap, truth: &TrueMap) -> MapAccuracy {
+    score_map(map, truth).accuracy
+}
+
+/// [`map_accuracy`] with the reliability diagram.
+pub fn score_map(map: &OccupancyHeightMap, truth: &TrueMap) -> ScoredMap {
     let region = truth.region();
     let grid = truth.grid();
     let (mut occ, mut free) = (Overlap::default(), Overlap::default());
@@ -142,7 +155,7 @@ pub fn map_accuracy(map: &OccupancyHeightMap, truth: &TrueMap) -> MapAccuracy {
         .iter()
         .map(|b| share(b.cells, observed, 0.0) * (b.mean_probability - b.occupied_share).abs())
         .sum();
-    MapAccuracy {
+    let accuracy = MapAccuracy {
         cells,
         observed_cells: observed,
         occupied_iou: occ.iou(),
@@ -156,6 +169,9 @@ pub fn map_accuracy(map: &OccupancyHeightMap, truth: &TrueMap) -> MapAccuracy {
         label_accuracy: share(labels_right, labels_seen, 1.0),
         ece,
         false_free_rate: share(called_free, truly_occupied, 0.0),
+    };
+    ScoredMap {
+        accuracy,
         reliability,
     }
 }
@@ -260,7 +276,8 @@ mod tests {
                 map.observe_cell(i, truth.height_m()[i] - 0.02, truth.labels()[i]);
             }
         }
-        let a = map_accuracy(&map, &truth);
+        let scored = score_map(&map, &truth);
+        let a = scored.accuracy;
         let n = box_cells.len() as f64;
         assert!((a.occupied_iou - seen_right.len() as f64 / n).abs() < 1e-12);
         assert!((a.false_free_rate - seen_free.len() as f64 / n).abs() < 1e-12);
@@ -272,7 +289,7 @@ mod tests {
         // Over observed cells alone: every observed cell is truly occupied, half called so.
         assert!((a.occupied_iou_observed - seen_right.len() as f64 / n).abs() < 1e-12);
         assert_eq!(
-            a.reliability.iter().map(|b| b.cells).sum::<usize>(),
+            scored.reliability.iter().map(|b| b.cells).sum::<usize>(),
             box_cells.len()
         );
     }
