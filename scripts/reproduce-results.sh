@@ -8,8 +8,8 @@ cd "$(dirname "$0")/.."
 B=${BIN:-target/release/vpush}
 O=${1:-out/reproduce}
 mkdir -p "$O"
-$B eval views --planners random,rse,gmc --scenes 100 --out "$O/eval-100"
-$B eval views --planners learned,gmc,rse,random,learned-blind --scenes 100 --out "$O/eval-learned-100"
+$B eval views --planners random,rse,gmc,oracle --scenes 100 --out "$O/eval-100"
+$B eval views --planners learned,gmc,rse,random,learned-blind,oracle --scenes 100 --out "$O/eval-learned-100"
 $B eval views --planners learned,random,gmc,rse --scenes 50 --seed-start 900000 --out "$O/learned-validation-alpha0"
 $B eval views --planners learned,random,gmc,rse --scenes 50 --seed-start 900000 --model models/learned-alpha1 --out "$O/learned-validation-alpha1"
 $B eval views --planners learned,learned-blind,random --scenes 50 --seed-start 900000 --model models/learned-alpha1 --out "$O/learned-validation-alpha1-blind"

@@ -236,14 +236,7 @@ impl OccupancyHeightMap {
     /// every observed cell; public for sensors that measure heights directly and for synthetic maps.
     #[inline]
     pub fn observe_cell(&mut self, index: usize, top_height_m: f32, label: u16) {
-        let hit = top_height_m > self.config.occupied_height_m;
-        let step = if hit {
-            self.config.log_odds_hit
-        } else {
-            self.config.log_odds_miss
-        };
-        self.log_odds[index] =
-            (self.log_odds[index] + step).clamp(self.config.log_odds_min, self.config.log_odds_max);
+        self.log_odds[index] = self.observed_log_odds(index, top_height_m);
         self.observations[index] = self.observations[index].saturating_add(1);
         let old = self.height_m[index];
         let replace = match self.config.height_update {
@@ -254,6 +247,18 @@ impl OccupancyHeightMap {
             self.height_m[index] = top_height_m;
             self.labels[index] = label;
         }
+    }
+
+    /// The log-odds of a cell after one more observation at `top_height_m` above the board: a hit above
+    /// `occupied_height_m`, else a miss, clamped.
+    #[inline]
+    pub(crate) fn observed_log_odds(&self, index: usize, top_height_m: f32) -> f32 {
+        let step = if top_height_m > self.config.occupied_height_m {
+            self.config.log_odds_hit
+        } else {
+            self.config.log_odds_miss
+        };
+        (self.log_odds[index] + step).clamp(self.config.log_odds_min, self.config.log_odds_max)
     }
 }
 

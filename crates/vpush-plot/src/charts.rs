@@ -58,7 +58,7 @@ pub(crate) const PALETTE: [RGBColor; 6] = [
 ];
 
 /// The planners and scorers vpush knows, each with its own colour in every chart whatever the order they ran in.
-const KNOWN_METHODS: [&str; 6] = ["random", "rse", "gmc", "learned", "oracle", "learned-blind"];
+const KNOWN_METHODS: [&str; 6] = ["random", "rse", "gmc", "learned", "learned-blind", "oracle"];
 
 /// The palette index of a method: its own for the methods vpush knows, else one from its name, so a method
 /// keeps its colour between runs.

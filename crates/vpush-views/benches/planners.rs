@@ -9,7 +9,7 @@ use vpush_sim::{
     THREE_P_VIEWS,
 };
 use vpush_views::{
-    sample_candidates, score_views, Gmc, PlanContext, RandomPlanner, Rse, ViewpointPlanner,
+    sample_candidates, score_views, Gmc, Oracle, PlanContext, RandomPlanner, Rse, ViewpointPlanner,
 };
 
 fn planners(c: &mut Criterion) {
@@ -51,10 +51,44 @@ fn planners(c: &mut Criterion) {
         group.bench_function(name, |b| b.iter(|| planner.plan(&context).expect("plans")));
     }
     group.finish();
+    oracle(c, &scene, &candidates);
     let rays: Vec<_> = candidates.iter().map(|c| &c.rays).collect();
     c.bench_function("predicted_gain/128_views", |b| {
         b.iter(|| score_views(&map, &rays, &gain, false))
     });
+}
+
+/// The oracle's step over the 128 candidates (each rendered with the arm and counted against the 3P map), at
+/// the camera's two usual resolutions.
+fn oracle(c: &mut Criterion, scene: &vpush_sim::Scene, candidates: &[vpush_views::Candidate]) {
+    let mut group = c.benchmark_group("plan_step");
+    for (w, h) in [(320, 240), (640, 480)] {
+        let camera = CameraConfig::sized(w, h);
+        let renderer = Renderer::new(scene, &camera).expect("renderer");
+        let mut map = OccupancyHeightMap::new(MapConfig::default()).expect("map");
+        scan_views(&renderer, &mut map, &THREE_P_VIEWS, 7).expect("3P");
+        let arm = vpush_env::ArmInScene::new(scene, &camera, Default::default());
+        let visited = vec![false; candidates.len()];
+        let context = PlanContext {
+            map: &map,
+            current: &HOME_POSE,
+            camera: &camera,
+            candidates,
+            visited: &visited,
+            step: 0,
+            observation: None,
+            world: Some(vpush_env::World {
+                renderer: &renderer,
+                arm: &arm,
+                joints: vpush_arm::HOME_JOINTS,
+            }),
+        };
+        let mut oracle = Oracle;
+        group.bench_function(format!("oracle_{w}x{h}"), |b| {
+            b.iter(|| oracle.plan(&context).expect("plans"))
+        });
+    }
+    group.finish();
 }
 
 criterion_group! {

@@ -36,9 +36,10 @@ use side::InteriorSide;
 
 use crate::{DepthImage, MapError, OccupancyHeightMap, PinholeIntrinsics, LABEL_NONE};
 
-/// Per-frame working memory, kept in the map so that integration allocates nothing after the first frame.
+/// Per-frame working memory, kept in the map so that integration allocates nothing after the first frame; and
+/// one per thread for [`OccupancyHeightMap::unknown_revealed_by`], which counts many frames against one map.
 #[derive(Debug, Default)]
-pub(crate) struct FrameScratch {
+pub struct FrameScratch {
     /// Highest world z seen in each cell during this frame; `-inf` where untouched.
     top_z: Vec<f32>,
     /// Label of that highest point.
@@ -65,6 +66,11 @@ impl Clone for FrameScratch {
 }
 
 impl FrameScratch {
+    /// Working memory for frames against `map` (or any map of its grid).
+    pub fn for_map(map: &OccupancyHeightMap) -> Self {
+        Self::new(map.grid.cell_count())
+    }
+
     pub(crate) fn new(cells: usize) -> Self {
         Self {
             top_z: vec![f32::NEG_INFINITY; cells],
@@ -104,6 +110,30 @@ impl FrameScratch {
     }
 }
 
+/// A frame that integration can take: the image of the intrinsics' size, a finite pose.
+fn check_frame(
+    image: &DepthImage,
+    intrinsics: &PinholeIntrinsics,
+    world_from_camera: &Affine3A,
+) -> Result<(), MapError> {
+    intrinsics.validate()?;
+    if image.width() != intrinsics.width || image.height() != intrinsics.height {
+        return Err(MapError::InvalidDepthImage(format!(
+            "the image is {} x {} but the intrinsics are for {} x {}",
+            image.width(),
+            image.height(),
+            intrinsics.width,
+            intrinsics.height
+        )));
+    }
+    if !world_from_camera.is_finite() {
+        return Err(MapError::InvalidPose(
+            "world_from_camera has non-finite entries".into(),
+        ));
+    }
+    Ok(())
+}
+
 /// What one frame did to the map.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct FrameIntegration {
@@ -130,29 +160,55 @@ impl OccupancyHeightMap {
         intrinsics: &PinholeIntrinsics,
         world_from_camera: &Affine3A,
     ) -> Result<FrameIntegration, MapError> {
-        intrinsics.validate()?;
-        if image.width() != intrinsics.width || image.height() != intrinsics.height {
-            return Err(MapError::InvalidDepthImage(format!(
-                "the image is {} x {} but the intrinsics are for {} x {}",
-                image.width(),
-                image.height(),
-                intrinsics.width,
-                intrinsics.height
-            )));
-        }
-        if !world_from_camera.is_finite() {
-            return Err(MapError::InvalidPose(
-                "world_from_camera has non-finite entries".into(),
-            ));
-        }
+        check_frame(image, intrinsics, world_from_camera)?;
         let mut scratch = std::mem::take(&mut self.scratch);
-        let stats = self.integrate_with(&mut scratch, image, intrinsics, world_from_camera);
+        let mut stats = self.touch_frame(&mut scratch, image, intrinsics, world_from_camera);
+        self.observe_touched(&mut scratch, &mut stats);
         self.scratch = scratch;
         Ok(stats)
     }
 
-    fn integrate_with(
-        &mut self,
+    /// How many more cells of the evaluation region would count as known after integrating this frame, without
+    /// changing the map: exactly `unknown_cell_count()` before minus after [`Self::integrate`] on a copy, but
+    /// touching only the cells under the frame (no copy of the map). What a clairvoyant planner or a view-gain
+    /// label counts per candidate; `scratch` is per thread. Negative only where uncertain cells count as
+    /// unknown and the frame makes known cells uncertain.
+    pub fn unknown_revealed_by(
+        &self,
+        scratch: &mut FrameScratch,
+        image: &DepthImage,
+        intrinsics: &PinholeIntrinsics,
+        world_from_camera: &Affine3A,
+    ) -> Result<i64, MapError> {
+        check_frame(image, intrinsics, world_from_camera)?;
+        if scratch.top_z.len() != self.grid.cell_count() {
+            *scratch = FrameScratch::for_map(self);
+        }
+        self.touch_frame(scratch, image, intrinsics, world_from_camera);
+        let board = self.config.board_top_z_m;
+        let cols = self.grid.cols;
+        let mut revealed = 0i64;
+        for &index in &scratch.touched {
+            let i = index as usize;
+            let top_height = scratch.top_z[i] - board;
+            scratch.top_z[i] = f32::NEG_INFINITY;
+            if !self.evaluation.contains(i / cols, i % cols) {
+                continue;
+            }
+            let after = self.counts_as_unknown_of(
+                self.observations[i].saturating_add(1),
+                self.observed_log_odds(i, top_height),
+            );
+            revealed += i64::from(self.counts_as_unknown(i)) - i64::from(after);
+        }
+        scratch.touched.clear();
+        Ok(revealed)
+    }
+
+    /// Steps 1 to 3 and the merge: every cell the frame touches, with the highest z it measured there, in
+    /// `scratch`; the frame's statistics but for the observed cells.
+    fn touch_frame(
+        &self,
         scratch: &mut FrameScratch,
         image: &DepthImage,
         intrinsics: &PinholeIntrinsics,
@@ -181,7 +237,6 @@ impl OccupancyHeightMap {
             .map(Vec::as_slice)
             .collect();
         scratch.apply_touches(&lists);
-        self.observe_touched(scratch, &mut stats);
         stats
     }
 

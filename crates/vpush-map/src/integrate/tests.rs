@@ -141,3 +141,52 @@ fn a_copy_of_a_map_integrates_the_next_frame_as_the_original_does() {
         "counts differ"
     );
 }
+
+#[test]
+fn what_a_frame_would_reveal_is_what_integrating_it_into_a_copy_reveals() {
+    let k = PinholeIntrinsics::from_vertical_fov(96, 72, 58f32.to_radians()).expect("valid");
+    // A board with a raised block in the middle of the image: hits, misses and occlusion edges.
+    let mut image = flat_board(&k, 0.4);
+    for v in 25..45 {
+        for u in 35..60 {
+            image.depth_m_mut()[v * 96 + u] = 0.3;
+        }
+    }
+    let shifted = |dx: f32, dy: f32| {
+        let mut pose = looking_down(0.4);
+        pose.translation += glam::Vec3A::new(dx, dy, 0.0);
+        pose
+    };
+    for uncertain_counts in [false, true] {
+        let config = MapConfig {
+            unknown_counts_uncertain: uncertain_counts,
+            ..MapConfig::default()
+        };
+        let mut map = OccupancyHeightMap::new(config).expect("map");
+        let mut scratch = FrameScratch::for_map(&map);
+        // Each frame overlaps the ones before, so cells go from unknown to known and through the uncertain band.
+        for (step, pose) in [
+            shifted(0.0, 0.0),
+            shifted(0.05, 0.0),
+            shifted(0.0, 0.0),
+            shifted(-0.08, 0.03),
+        ]
+        .iter()
+        .enumerate()
+        {
+            let predicted = map
+                .unknown_revealed_by(&mut scratch, &image, &k, pose)
+                .expect("counts");
+            let before = map.unknown_cell_count() as i64;
+            map.integrate(&image, &k, pose).expect("integrates");
+            let actual = before - map.unknown_cell_count() as i64;
+            assert_eq!(
+                predicted, actual,
+                "frame {step}, uncertain counts {uncertain_counts}"
+            );
+            if step == 0 {
+                assert!(actual > 1000, "the first frame reveals {actual} cells");
+            }
+        }
+    }
+}

@@ -1,11 +1,12 @@
 //! The clairvoyant oracle: the ceiling of greedy viewpoint planning. It may see the simulator: each step it
 //! renders every unvisited candidate (with the arm where it would stand, its pixels masked as in a real view),
-//! integrates each into a copy of the map, and takes the view that reveals the most unknown cells. No planner
+//! counts the unknown cells it would reveal (what integrating it into a copy of the map would, without the
+//! copy: [`vpush_map::OccupancyHeightMap::unknown_revealed_by`]), and takes the view that reveals the most. No planner
 //! that only sees the map can choose better one step ahead; the evaluation reports every planner's share of the
 //! oracle's gain over random.
 
 use rayon::prelude::*;
-use vpush_env::scan_view_with_robot;
+use vpush_map::FrameScratch;
 
 use crate::planner::{best_by, open_candidates};
 use crate::{PlanContext, PlanError, PlannedView, ViewpointPlanner};
@@ -24,20 +25,29 @@ impl ViewpointPlanner for Oracle {
             "the oracle needs the simulator: run it in an environment".into(),
         ))?;
         let open = open_candidates(context);
-        let unknown_now = context.map.unknown_cell_count() as f32;
+        let (renderer, map) = (world.renderer, context.map);
         let gains = open
             .par_iter()
-            .map(|&i| -> Result<f32, PlanError> {
-                let pose = &context.candidates[i].pose;
-                // Where the arm would stand for this view; a view it cannot take reveals nothing.
-                let Some(joints) = world.arm.solve(pose, &world.joints)? else {
-                    return Ok(f32::NEG_INFINITY);
-                };
-                let mut map = context.map.clone();
-                let robot = world.arm.robot_capsules(&joints);
-                scan_view_with_robot(world.renderer, &mut map, pose, &robot, 0)?;
-                Ok(unknown_now - map.unknown_cell_count() as f32)
-            })
+            .map_init(
+                || FrameScratch::for_map(map),
+                |scratch, &i| -> Result<f32, PlanError> {
+                    let pose = &context.candidates[i].pose;
+                    // Where the arm would stand for this view; a view it cannot take reveals nothing.
+                    let Some(joints) = world.arm.solve(pose, &world.joints)? else {
+                        return Ok(f32::NEG_INFINITY);
+                    };
+                    let robot = world.arm.robot_capsules(&joints);
+                    let world_from_camera = renderer.camera().world_from_camera(pose)?;
+                    let image = renderer.capture_with_robot(&world_from_camera, &robot, 0)?;
+                    let revealed = map.unknown_revealed_by(
+                        scratch,
+                        &image,
+                        renderer.intrinsics(),
+                        &world_from_camera,
+                    )?;
+                    Ok(revealed as f32)
+                },
+            )
             .collect::<Result<Vec<f32>, PlanError>>()?;
         best_by(context, &open, &gains)
     }

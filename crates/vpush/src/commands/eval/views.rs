@@ -270,7 +270,7 @@ fn markdown_table(
         pm(m.accuracy.false_free_rate, 100.0, 2)
     });
     row("height error (MAE) [mm]", "–".into(), &|m| {
-        pm(m.accuracy.height_mae_m, 1000.0, 1)
+        pm(m.accuracy.height_mae_m, 1000.0, 2)
     });
     row("label accuracy [%]", "–".into(), &|m| {
         pm(m.accuracy.label_accuracy, 100.0, 1)
