@@ -48,14 +48,25 @@ pub(super) struct Footprints<'a> {
     pub(super) linked_down: &'a [bool],
     pub(super) labels: Option<&'a [u16]>,
     pub(super) width: usize,
+    pub(super) height: usize,
     pub(super) half_u: Vec3,
     pub(super) half_v: Vec3,
 }
 
 impl Footprints<'_> {
-    /// Appends the cells whose centres lie under pixel `i`'s footprint.
+    /// The cells under the footprints of band `band` of [`FOOTPRINT_BAND_ROWS`] image rows, pixel by pixel.
+    pub(super) fn cover_band(&self, band: usize, mut sink: impl FnMut(CellTouch)) {
+        let rows = band * FOOTPRINT_BAND_ROWS..((band + 1) * FOOTPRINT_BAND_ROWS).min(self.height);
+        for v in rows {
+            for u in 0..self.width {
+                self.cover(v * self.width + u, &mut sink);
+            }
+        }
+    }
+
+    /// The cells whose centres lie under pixel `i`'s footprint.
     #[inline]
-    pub(super) fn cover(&self, i: usize, out: &mut Vec<CellTouch>) {
+    fn cover(&self, i: usize, sink: &mut impl FnMut(CellTouch)) {
         let p = self.points[i];
         if p.x.is_nan() {
             return;
@@ -122,7 +133,7 @@ impl Footprints<'_> {
                 let z = height_in_triangle(&gc, &quad, [0, 1, 2], c)
                     .or_else(|| height_in_triangle(&gc, &quad, [0, 2, 3], c));
                 if let Some(z) = z {
-                    out.push(CellTouch {
+                    sink(CellTouch {
                         index: g.index(row as usize, col as usize) as u32,
                         z,
                         label,

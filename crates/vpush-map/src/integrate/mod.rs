@@ -40,12 +40,24 @@ use crate::{DepthImage, MapError, OccupancyHeightMap, PinholeIntrinsics, LABEL_N
 /// one per thread for [`OccupancyHeightMap::unknown_revealed_by`], which counts many frames against one map.
 #[derive(Debug, Default)]
 pub struct FrameScratch {
+    cells: CellTops,
+    pixels: PixelBuffers,
+}
+
+/// What a frame measured per cell.
+#[derive(Debug, Default)]
+struct CellTops {
     /// Highest world z seen in each cell during this frame; `-inf` where untouched.
     top_z: Vec<f32>,
     /// Label of that highest point.
     top_label: Vec<u16>,
     /// Cells touched during this frame, in first-touch order.
     touched: Vec<u32>,
+}
+
+/// Per pixel of a frame.
+#[derive(Debug, Default)]
+struct PixelBuffers {
     /// World point of each pixel; NaN where the pixel is invalid or outside the z band.
     points: Vec<Vec3>,
     /// Whether pixel `i`'s point is on the interior's side of the evaluation region's boundary.
@@ -61,7 +73,7 @@ pub struct FrameScratch {
 /// copied per candidate view or per measured push.
 impl Clone for FrameScratch {
     fn clone(&self) -> Self {
-        Self::new(self.top_z.len())
+        Self::new(self.cells.top_z.len())
     }
 }
 
@@ -73,21 +85,40 @@ impl FrameScratch {
 
     pub(crate) fn new(cells: usize) -> Self {
         Self {
-            top_z: vec![f32::NEG_INFINITY; cells],
-            top_label: vec![LABEL_NONE; cells],
-            ..Self::default()
+            cells: CellTops {
+                top_z: vec![f32::NEG_INFINITY; cells],
+                top_label: vec![LABEL_NONE; cells],
+                touched: Vec::new(),
+            },
+            pixels: PixelBuffers::default(),
+        }
+    }
+}
+
+impl CellTops {
+    /// One touch: the highest z of a cell wins, the first on a tie.
+    #[inline]
+    fn apply(&mut self, touch: CellTouch) {
+        let index = touch.index as usize;
+        let top = &mut self.top_z[index];
+        if *top == f32::NEG_INFINITY {
+            self.touched.push(touch.index);
+        }
+        if touch.z > *top {
+            *top = touch.z;
+            self.top_label[index] = touch.label;
         }
     }
 
-    /// Applies touches: the two halves of the grid in parallel, each scanning every list in order.
-    fn apply_touches(&mut self, lists: &[&[CellTouch]]) {
+    /// Applies lists of touches in order: the two halves of the grid in parallel, each scanning every list.
+    fn apply_lists(&mut self, lists: &[Vec<CellTouch>]) {
         let mid = self.top_z.len() / 2;
         let (z_lo, z_hi) = self.top_z.split_at_mut(mid);
         let (l_lo, l_hi) = self.top_label.split_at_mut(mid);
         let apply = |top_z: &mut [f32], top_label: &mut [u16], begin: usize| {
             let end = begin + top_z.len();
             let mut touched = Vec::new();
-            for touch in lists.iter().flat_map(|l| l.iter()) {
+            for touch in lists.iter().flatten() {
                 let index = touch.index as usize;
                 if index < begin || index >= end {
                     continue;
@@ -181,17 +212,18 @@ impl OccupancyHeightMap {
         world_from_camera: &Affine3A,
     ) -> Result<i64, MapError> {
         check_frame(image, intrinsics, world_from_camera)?;
-        if scratch.top_z.len() != self.grid.cell_count() {
+        if scratch.cells.top_z.len() != self.grid.cell_count() {
             *scratch = FrameScratch::for_map(self);
         }
         self.touch_frame(scratch, image, intrinsics, world_from_camera);
         let board = self.config.board_top_z_m;
         let cols = self.grid.cols;
         let mut revealed = 0i64;
-        for &index in &scratch.touched {
+        let cells = &mut scratch.cells;
+        for &index in &cells.touched {
             let i = index as usize;
-            let top_height = scratch.top_z[i] - board;
-            scratch.top_z[i] = f32::NEG_INFINITY;
+            let top_height = cells.top_z[i] - board;
+            cells.top_z[i] = f32::NEG_INFINITY;
             if !self.evaluation.contains(i / cols, i % cols) {
                 continue;
             }
@@ -201,12 +233,18 @@ impl OccupancyHeightMap {
             );
             revealed += i64::from(self.counts_as_unknown(i)) - i64::from(after);
         }
-        scratch.touched.clear();
+        cells.touched.clear();
         Ok(revealed)
     }
 
     /// Steps 1 to 3 and the merge: every cell the frame touches, with the highest z it measured there, in
     /// `scratch`; the frame's statistics but for the observed cells.
+    ///
+    /// Every touch is applied in one fixed order (points, then footprints, band by band of image rows), so the
+    /// highest z of a cell wins and the first on a tie, however it runs: called from the main thread, the bands
+    /// are collected in parallel and merged by two threads; called from inside a parallel loop (the scenes of
+    /// an evaluation, the candidates of the oracle), the touches go straight into the cells, one band after the
+    /// other, with no lists and no second thread to wait for.
     fn touch_frame(
         &self,
         scratch: &mut FrameScratch,
@@ -215,28 +253,54 @@ impl OccupancyHeightMap {
         world_from_camera: &Affine3A,
     ) -> FrameIntegration {
         let mut stats = FrameIntegration::default();
-        self.world_points(scratch, image, intrinsics, world_from_camera);
+        let FrameScratch { cells, pixels } = scratch;
+        self.world_points(pixels, image, intrinsics, world_from_camera);
         let depth = image.depth_m();
         stats.valid_pixels = depth
             .iter()
             .filter(|d| DepthImage::is_valid_depth(**d))
             .count();
         stats.invalid_pixels = depth.len() - stats.valid_pixels;
-        let point_bands = self.point_touches(scratch, image);
-        stats.points_in_map = point_bands.iter().map(Vec::len).sum();
-        let footprint_bands = if self.config.surface_fill {
-            self.footprint_touches(scratch, image, intrinsics, world_from_camera)
-        } else {
-            Vec::new()
-        };
-        // Every touch of this frame, in a fixed order (points, then footprints, band by band): the highest z of a
-        // cell wins, the first on a tie, whichever thread applies it.
-        let lists: Vec<&[CellTouch]> = point_bands
-            .iter()
-            .chain(&footprint_bands)
-            .map(Vec::as_slice)
+        if self.config.surface_fill {
+            self.link_pixels(pixels, image, world_from_camera);
+        }
+        let pixels = &*pixels;
+        let footprints = self
+            .config
+            .surface_fill
+            .then(|| self.footprints(pixels, image, intrinsics, world_from_camera));
+        let bands = (image.height() as usize).div_ceil(FOOTPRINT_BAND_ROWS);
+        if rayon::current_thread_index().is_some() {
+            for band in 0..bands {
+                self.band_points(pixels, image, band, |t| {
+                    stats.points_in_map += 1;
+                    cells.apply(t);
+                });
+            }
+            if let Some(footprints) = &footprints {
+                for band in 0..bands {
+                    footprints.cover_band(band, |t| cells.apply(t));
+                }
+            }
+            return stats;
+        }
+        let mut lists: Vec<Vec<CellTouch>> = (0..bands)
+            .into_par_iter()
+            .map(|band| {
+                let mut out = Vec::new();
+                self.band_points(pixels, image, band, |t| out.push(t));
+                out
+            })
             .collect();
-        scratch.apply_touches(&lists);
+        stats.points_in_map = lists.iter().map(Vec::len).sum();
+        if let Some(footprints) = &footprints {
+            lists.par_extend((0..bands).into_par_iter().map(|band| {
+                let mut out = Vec::new();
+                footprints.cover_band(band, |t| out.push(t));
+                out
+            }));
+        }
+        cells.apply_lists(&lists);
         stats
     }
 
@@ -244,7 +308,7 @@ impl OccupancyHeightMap {
     /// side of the interior's boundary (see the module documentation).
     fn world_points(
         &self,
-        scratch: &mut FrameScratch,
+        pixels: &mut PixelBuffers,
         image: &DepthImage,
         intrinsics: &PinholeIntrinsics,
         world_from_camera: &Affine3A,
@@ -254,12 +318,12 @@ impl OccupancyHeightMap {
         let [z_lo, z_hi] = self.config.z_range_m;
         let camera_origin: Vec3 = world_from_camera.translation.into();
         let side = InteriorSide::new(&self.grid, self.evaluation_region());
-        scratch.points.resize(w * h, Vec3::NAN);
-        scratch.inside.resize(w * h, false);
-        scratch
+        pixels.points.resize(w * h, Vec3::NAN);
+        pixels.inside.resize(w * h, false);
+        pixels
             .points
             .par_chunks_mut(w)
-            .zip(scratch.inside.par_chunks_mut(w))
+            .zip(pixels.inside.par_chunks_mut(w))
             .enumerate()
             .for_each(|(v, (row, inside))| {
                 for (u, point) in row.iter_mut().enumerate() {
@@ -278,62 +342,61 @@ impl OccupancyHeightMap {
             });
     }
 
-    /// Step 2: each point touches the cell it falls in (this is what marks vertical faces, whose footprints have
-    /// no area seen from above); collected per band of rows in parallel.
-    fn point_touches(&self, scratch: &FrameScratch, image: &DepthImage) -> Vec<Vec<CellTouch>> {
+    /// Step 2: each point of band `band` (of [`FOOTPRINT_BAND_ROWS`] image rows) touches the cell it falls in
+    /// (this is what marks vertical faces, whose footprints have no area seen from above).
+    fn band_points(
+        &self,
+        pixels: &PixelBuffers,
+        image: &DepthImage,
+        band: usize,
+        mut sink: impl FnMut(CellTouch),
+    ) {
         let w = image.width() as usize;
         let labels = image.labels();
-        let label_of = |i: usize| labels.map_or(LABEL_NONE, |l| l[i]);
         let (grid, region) = (self.grid, self.evaluation_region());
-        let inside = &scratch.inside;
-        scratch
-            .points
-            .par_chunks(FOOTPRINT_BAND_ROWS * w)
-            .enumerate()
-            .map(|(band, chunk)| {
-                let first = band * FOOTPRINT_BAND_ROWS * w;
-                let mut out = Vec::with_capacity(chunk.len());
-                for (k, p) in chunk.iter().enumerate() {
-                    let Some((row, col)) = grid.cell_of(p.x, p.y) else {
-                        continue;
-                    };
-                    if region.contains(row, col) == inside[first + k] {
-                        out.push(CellTouch {
-                            index: grid.index(row, col) as u32,
-                            z: p.z,
-                            label: label_of(first + k),
-                        });
-                    }
-                }
-                out
-            })
-            .collect()
+        let first = band * FOOTPRINT_BAND_ROWS * w;
+        let last = (first + FOOTPRINT_BAND_ROWS * w).min(pixels.points.len());
+        for i in first..last {
+            let p = pixels.points[i];
+            let Some((row, col)) = grid.cell_of(p.x, p.y) else {
+                continue;
+            };
+            if region.contains(row, col) == pixels.inside[i] {
+                sink(CellTouch {
+                    index: grid.index(row, col) as u32,
+                    z: p.z,
+                    label: labels.map_or(LABEL_NONE, |l| l[i]),
+                });
+            }
+        }
     }
 
-    /// Step 3: pixel footprints, in parallel bands of rows; the cells they cover are merged afterwards.
-    fn footprint_touches(
+    /// Step 3a: which neighbouring pixels lie on one surface, row by row in parallel.
+    fn link_pixels(
         &self,
-        scratch: &mut FrameScratch,
+        pixels: &mut PixelBuffers,
         image: &DepthImage,
-        intrinsics: &PinholeIntrinsics,
         world_from_camera: &Affine3A,
-    ) -> Vec<Vec<CellTouch>> {
+    ) {
         let (w, h) = (image.width() as usize, image.height() as usize);
         let test = SurfaceTest {
             camera_origin: world_from_camera.translation.into(),
             max_cos_to_ray: self.config.max_incidence_deg.to_radians().sin(),
             max_gap_sq: self.config.max_neighbour_gap_m * self.config.max_neighbour_gap_m,
         };
-        let points = &scratch.points;
-        let inside = &scratch.inside;
+        let PixelBuffers {
+            points,
+            inside,
+            linked_right,
+            linked_down,
+        } = pixels;
         let linked =
             |i: usize, j: usize| inside[i] == inside[j] && test.linked(points[i], points[j]);
-        scratch.linked_right.resize(w * h, false);
-        scratch.linked_down.resize(w * h, false);
-        scratch
-            .linked_right
+        linked_right.resize(w * h, false);
+        linked_down.resize(w * h, false);
+        linked_right
             .par_chunks_mut(w)
-            .zip(scratch.linked_down.par_chunks_mut(w))
+            .zip(linked_down.par_chunks_mut(w))
             .enumerate()
             .for_each(|(v, (right, down))| {
                 for u in 0..w {
@@ -342,50 +405,47 @@ impl OccupancyHeightMap {
                     down[u] = v + 1 < h && linked(i, i + w);
                 }
             });
-        let footprints = Footprints {
+    }
+
+    /// Step 3b: the pixel footprints of a linked frame.
+    fn footprints<'a>(
+        &self,
+        pixels: &'a PixelBuffers,
+        image: &'a DepthImage,
+        intrinsics: &PinholeIntrinsics,
+        world_from_camera: &Affine3A,
+    ) -> Footprints<'a> {
+        Footprints {
             grid: self.grid,
             region: self.evaluation_region(),
-            inside,
-            points,
+            inside: &pixels.inside,
+            points: &pixels.points,
             depth: image.depth_m(),
-            linked_right: &scratch.linked_right,
-            linked_down: &scratch.linked_down,
+            linked_right: &pixels.linked_right,
+            linked_down: &pixels.linked_down,
             labels: image.labels(),
-            width: w,
+            width: image.width() as usize,
+            height: image.height() as usize,
             // Half a pixel at the pixel's own depth, for sides with no neighbour on the same surface.
             half_u: world_from_camera.transform_vector3(Vec3::new(0.5 / intrinsics.fx, 0.0, 0.0)),
             half_v: world_from_camera.transform_vector3(Vec3::new(0.0, 0.5 / intrinsics.fy, 0.0)),
-        };
-        (0..h.div_ceil(FOOTPRINT_BAND_ROWS))
-            .into_par_iter()
-            .map(|band| {
-                let rows = band * FOOTPRINT_BAND_ROWS..((band + 1) * FOOTPRINT_BAND_ROWS).min(h);
-                let mut out = Vec::new();
-                for v in rows {
-                    for u in 0..w {
-                        footprints.cover(v * w + u, &mut out);
-                    }
-                }
-                out
-            })
-            .collect()
+        }
     }
 
     /// Step 4: one update per observed cell, at the highest height the frame measured there.
     fn observe_touched(&mut self, scratch: &mut FrameScratch, stats: &mut FrameIntegration) {
         let board = self.config.board_top_z_m;
-        let touched = std::mem::take(&mut scratch.touched);
-        for &index in &touched {
+        let cells = &mut scratch.cells;
+        for &index in &cells.touched {
             let index = index as usize;
-            let top_height = scratch.top_z[index] - board;
+            let top_height = cells.top_z[index] - board;
             if top_height > self.config.occupied_height_m {
                 stats.hit_cells += 1;
             }
-            self.observe_cell(index, top_height, scratch.top_label[index]);
-            scratch.top_z[index] = f32::NEG_INFINITY;
+            self.observe_cell(index, top_height, cells.top_label[index]);
+            cells.top_z[index] = f32::NEG_INFINITY;
         }
-        stats.observed_cells = touched.len();
-        scratch.touched = touched;
-        scratch.touched.clear();
+        stats.observed_cells = cells.touched.len();
+        cells.touched.clear();
     }
 }

@@ -190,3 +190,45 @@ fn what_a_frame_would_reveal_is_what_integrating_it_into_a_copy_reveals() {
         }
     }
 }
+
+#[test]
+fn a_frame_integrated_inside_a_parallel_loop_gives_the_map_of_the_main_thread() {
+    let k = PinholeIntrinsics::from_vertical_fov(96, 72, 58f32.to_radians()).expect("valid");
+    let mut image = flat_board(&k, 0.4);
+    for (i, d) in image.depth_m_mut().iter_mut().enumerate() {
+        // Steps of height and a few holes: ties, occlusion edges and invalid pixels.
+        *d = match i % 97 {
+            0 => 0.0,
+            n if n < 30 => 0.33,
+            _ => 0.4,
+        };
+    }
+    let poses = [looking_down(0.4), looking_down(0.35)];
+    let mut on_main = OccupancyHeightMap::new(MapConfig::default()).expect("map");
+    let main_stats: Vec<FrameIntegration> = poses
+        .iter()
+        .map(|pose| on_main.integrate(&image, &k, pose).expect("integrates"))
+        .collect();
+    // Inside a pool's worker the touches go straight into the cells, band after band.
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(2)
+        .build()
+        .expect("pool");
+    let (in_loop, loop_stats) = pool.install(|| {
+        assert!(rayon::current_thread_index().is_some());
+        let mut map = OccupancyHeightMap::new(MapConfig::default()).expect("map");
+        let stats: Vec<FrameIntegration> = poses
+            .iter()
+            .map(|pose| map.integrate(&image, &k, pose).expect("integrates"))
+            .collect();
+        (map, stats)
+    });
+    assert_eq!(main_stats, loop_stats);
+    assert!(main_stats[0].observed_cells > 1000);
+    assert_eq!(on_main.log_odds(), in_loop.log_odds());
+    assert_eq!(on_main.observation_counts(), in_loop.observation_counts());
+    assert_eq!(on_main.labels(), in_loop.labels());
+    let heights =
+        |m: &OccupancyHeightMap| m.height_m().iter().map(|h| h.to_bits()).collect::<Vec<_>>();
+    assert_eq!(heights(&on_main), heights(&in_loop));
+}
