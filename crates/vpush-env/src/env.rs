@@ -6,11 +6,11 @@ use std::collections::VecDeque;
 use glam::Vec3;
 use serde::{Deserialize, Serialize};
 use vpush_arm::{Joints, HOME_JOINTS};
-use vpush_map::{information_gain, OccupancyHeightMap};
+use vpush_map::{information_gain, DepthImage, OccupancyHeightMap};
 use vpush_sim::{Renderer, Scene, ToolTipPose, THREE_P_VIEWS};
 
 use crate::{
-    frame_seed, map_accuracy, run_three_p, scan_view_with_robot, ActionSpace, ArmInScene, EnvError,
+    frame_seed, map_accuracy, run_three_p, scan_view_into, ActionSpace, ArmInScene, EnvError,
     MapAccuracy, MapEncoder, MoveOutcome, Observation, Setup, TerminationConfig, TerminationRule,
     TrueMap, ZeroEncoder, OBSERVATION_LEN,
 };
@@ -90,6 +90,8 @@ struct Episode {
     entropy_changes: VecDeque<f32>,
     entropy_3p: f32,
     done: bool,
+    /// The depth image every step draws into.
+    image: DepthImage,
 }
 
 impl Episode {
@@ -100,14 +102,21 @@ impl Episode {
         let unknown_before = self.map.unknown_cell_count();
         let entropy_before = self.map.entropy();
         let robot = self.arm.robot_capsules(&self.joints);
-        let scan = scan_view_with_robot(&self.renderer, &mut self.map, pose, &robot, noise_seed)?;
-        let motion = Vec3::from(scan.record.camera_position_m).distance(before.translation.into());
+        let (record, _) = scan_view_into(
+            &self.renderer,
+            &mut self.map,
+            pose,
+            &robot,
+            noise_seed,
+            &mut self.image,
+        )?;
+        let motion = Vec3::from(record.camera_position_m).distance(before.translation.into());
         self.pose = *pose;
         if self.entropy_changes.len() == 3 {
             self.entropy_changes.pop_front();
         }
         self.entropy_changes
-            .push_back(entropy_before - scan.record.entropy);
+            .push_back(entropy_before - record.entropy);
         let ig = information_gain(unknown_before, self.map.unknown_cell_count());
         Ok((ig, motion))
     }
@@ -223,6 +232,7 @@ impl ViewEnv {
             entropy_changes: VecDeque::with_capacity(3),
             entropy_3p,
             done: false,
+            image: DepthImage::blank(1, 1, true)?,
         });
         self.observation()
     }

@@ -31,7 +31,8 @@ pub use error::EnvError;
 pub use observation::{MapEncoder, Observation, ZeroEncoder, LATENT_LEN, OBSERVATION_LEN};
 pub use reach::{scene_obstacles, tool_boxes, world_from_tip, ArmInScene, MoveOutcome};
 pub use scan::{
-    frame_seed, scan_view, scan_view_with_robot, scan_views, ViewRecord, ViewScan, ViewTimings,
+    frame_seed, scan_view, scan_view_into, scan_view_with_robot, scan_views, ViewRecord, ViewScan,
+    ViewTimings,
 };
 pub use setup::{Setup, SetupConfig, ThreePConfig};
 pub use three_p::{run_three_p, ThreePRun, ThreePView};

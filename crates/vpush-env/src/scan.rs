@@ -76,13 +76,33 @@ pub fn scan_view_with_robot(
     robot: &[RobotCapsule],
     noise_seed: u64,
 ) -> Result<ViewScan, EnvError> {
+    let k = renderer.intrinsics();
+    let mut image = DepthImage::blank(k.width, k.height, true)?;
+    let (record, timings) = scan_view_into(renderer, map, pose, robot, noise_seed, &mut image)?;
+    Ok(ViewScan {
+        record,
+        timings,
+        image,
+    })
+}
+
+/// [`scan_view_with_robot`] into an image the caller keeps, so that a loop of views allocates no image per
+/// view (the environment's steps).
+pub fn scan_view_into(
+    renderer: &Renderer,
+    map: &mut OccupancyHeightMap,
+    pose: &ToolTipPose,
+    robot: &[RobotCapsule],
+    noise_seed: u64,
+    image: &mut DepthImage,
+) -> Result<(ViewRecord, ViewTimings), EnvError> {
     let world_from_camera = renderer.camera().world_from_camera(pose)?;
     let unknown_before = map.unknown_cell_count();
     let t0 = Instant::now();
-    let image = renderer.capture_with_robot(&world_from_camera, robot, noise_seed)?;
+    renderer.capture_into(&world_from_camera, robot, noise_seed, image)?;
     let render_ms = t0.elapsed().as_secs_f64() * 1e3;
     let t1 = Instant::now();
-    let stats = map.integrate(&image, renderer.intrinsics(), &world_from_camera)?;
+    let stats = map.integrate(image, renderer.intrinsics(), &world_from_camera)?;
     let integrate_ms = t1.elapsed().as_secs_f64() * 1e3;
     let unknown_after = map.unknown_cell_count();
     let record = ViewRecord {
@@ -94,14 +114,11 @@ pub fn scan_view_with_robot(
         valid_pixels: stats.valid_pixels,
         observed_cells: stats.observed_cells,
     };
-    Ok(ViewScan {
-        record,
-        timings: ViewTimings {
-            render_ms,
-            integrate_ms,
-        },
-        image,
-    })
+    let timings = ViewTimings {
+        render_ms,
+        integrate_ms,
+    };
+    Ok((record, timings))
 }
 
 /// Maps a scene from `views` in order; view `i` uses noise seed `frame_seed(seed, i)`.

@@ -53,6 +53,23 @@ impl DepthImage {
         })
     }
 
+    /// A `width x height` image of invalid pixels, with a label image when `labels`: a buffer for renderers
+    /// that draw into an image they are given ([`Self::buffers_mut`]).
+    pub fn blank(width: u32, height: u32, labels: bool) -> Result<Self, MapError> {
+        let n = width as usize * height as usize;
+        Self::new(
+            width,
+            height,
+            vec![0.0; n],
+            labels.then(|| vec![LABEL_NONE; n]),
+        )
+    }
+
+    /// The depth and label buffers, to draw into.
+    pub fn buffers_mut(&mut self) -> (&mut [f32], Option<&mut [u16]>) {
+        (&mut self.depth_m, self.labels.as_deref_mut())
+    }
+
     /// Width in pixels.
     pub fn width(&self) -> u32 {
         self.width

@@ -135,14 +135,31 @@ impl Renderer {
         world_from_camera: &Affine3A,
         robot: &[RobotCapsule],
     ) -> Result<DepthImage, SimError> {
+        let k = &self.intrinsics;
+        let mut image = DepthImage::blank(k.width, k.height, true)?;
+        self.render_into(world_from_camera, robot, &mut image)?;
+        Ok(image)
+    }
+
+    /// [`Self::render_with_robot`] into `image`, which is made the camera's size with labels if it is not
+    /// already: a caller that renders many frames keeps one image and allocates nothing per frame.
+    pub fn render_into(
+        &self,
+        world_from_camera: &Affine3A,
+        robot: &[RobotCapsule],
+        image: &mut DepthImage,
+    ) -> Result<(), SimError> {
         if !world_from_camera.is_finite() {
             return Err(SimError::InvalidPose(
                 "world_from_camera has non-finite entries".into(),
             ));
         }
         let k = &self.intrinsics;
-        let n = k.pixel_count();
-        let (mut depth, mut labels) = (vec![0.0f32; n], vec![0u16; n]);
+        if image.width() != k.width || image.height() != k.height || image.labels().is_none() {
+            *image = DepthImage::blank(k.width, k.height, true)?;
+        }
+        let (depth, labels) = image.buffers_mut();
+        let labels = labels.ok_or_else(|| SimError::InvalidPose("no label buffer".into()))?;
         // Geometry is drawn from just in front of the camera, not from `near_m`: a surface closer than the
         // sensor's minimum range still hides what is behind it (it reads as no measurement below), and the
         // gripper, most of which is closer than `near_m`, masks its pixels by its geometry alone.
@@ -179,8 +196,8 @@ impl Renderer {
                     near,
                     far,
                     world_from_camera,
-                    &mut depth,
-                    &mut labels,
+                    depth,
+                    labels,
                 )
             }
             Geometry::Shapes(shapes) => {
@@ -197,8 +214,8 @@ impl Renderer {
                     near,
                     far,
                     world_from_camera,
-                    &mut depth,
-                    &mut labels,
+                    depth,
+                    labels,
                 )
             }
         }
@@ -213,7 +230,7 @@ impl Renderer {
                 *l = LABEL_NONE;
             }
         }
-        Ok(DepthImage::new(k.width, k.height, depth, Some(labels))?)
+        Ok(())
     }
 
     /// What the sensor returns: the exact image, plus noise when the noise model is enabled. `frame_seed`
@@ -233,11 +250,25 @@ impl Renderer {
         robot: &[RobotCapsule],
         frame_seed: u64,
     ) -> Result<DepthImage, SimError> {
-        let mut image = self.render_with_robot(world_from_camera, robot)?;
-        if self.camera.noise.enabled {
-            apply_noise(&mut image, &self.camera.noise, frame_seed);
-        }
+        let k = &self.intrinsics;
+        let mut image = DepthImage::blank(k.width, k.height, true)?;
+        self.capture_into(world_from_camera, robot, frame_seed, &mut image)?;
         Ok(image)
+    }
+
+    /// [`Self::capture_with_robot`] into `image` (see [`Self::render_into`]).
+    pub fn capture_into(
+        &self,
+        world_from_camera: &Affine3A,
+        robot: &[RobotCapsule],
+        frame_seed: u64,
+        image: &mut DepthImage,
+    ) -> Result<(), SimError> {
+        self.render_into(world_from_camera, robot, image)?;
+        if self.camera.noise.enabled {
+            apply_noise(image, &self.camera.noise, frame_seed);
+        }
+        Ok(())
     }
 }
 

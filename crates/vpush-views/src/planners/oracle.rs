@@ -6,7 +6,7 @@
 //! oracle's gain over random.
 
 use rayon::prelude::*;
-use vpush_map::FrameScratch;
+use vpush_map::{DepthImage, FrameScratch};
 
 use crate::planner::{best_by, open_candidates};
 use crate::{PlanContext, PlanError, PlannedView, ViewpointPlanner};
@@ -29,8 +29,8 @@ impl ViewpointPlanner for Oracle {
         let gains = open
             .par_iter()
             .map_init(
-                || FrameScratch::for_map(map),
-                |scratch, &i| -> Result<f32, PlanError> {
+                || (FrameScratch::for_map(map), None::<DepthImage>),
+                |(scratch, buffer), &i| -> Result<f32, PlanError> {
                     let pose = &context.candidates[i].pose;
                     // Where the arm would stand for this view; a view it cannot take reveals nothing.
                     let Some(joints) = world.arm.solve(pose, &world.joints)? else {
@@ -38,10 +38,21 @@ impl ViewpointPlanner for Oracle {
                     };
                     let robot = world.arm.robot_capsules(&joints);
                     let world_from_camera = renderer.camera().world_from_camera(pose)?;
-                    let image = renderer.capture_with_robot(&world_from_camera, &robot, 0)?;
+                    // One image per thread, drawn into again for every candidate it takes.
+                    let image = match buffer {
+                        Some(image) => {
+                            renderer.capture_into(&world_from_camera, &robot, 0, image)?;
+                            image
+                        }
+                        None => buffer.insert(renderer.capture_with_robot(
+                            &world_from_camera,
+                            &robot,
+                            0,
+                        )?),
+                    };
                     let revealed = map.unknown_revealed_by(
                         scratch,
-                        &image,
+                        image,
                         renderer.intrinsics(),
                         &world_from_camera,
                     )?;
