@@ -2,7 +2,8 @@
 # Re-runs every shipped evaluation in results/ from the same seeds and models, into OUT (default
 # out/reproduce), with the release binary BIN (default target/release/vpush). Compare with
 #   python3 scripts/compare-results.py results OUT
-# which checks everything but timings, git revisions and the charts. About 12 minutes on 2 cores.
+# which checks everything but timings, git revisions and the charts. About an hour on 2 cores, most of it the
+# oracle's.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 B=${BIN:-target/release/vpush}
@@ -15,3 +16,4 @@ $B eval views --planners learned,random,gmc,rse --scenes 50 --seed-start 900000 
 $B eval views --planners learned,learned-blind,random --scenes 50 --seed-start 900000 --model models/learned-alpha1 --out "$O/learned-validation-alpha1-blind"
 $B arm reach --samples 10000 --scenes 100 > "$O/arm-reach.json"
 $B eval push --pushers random,learned --push-length-cm 2,5,7,10 --scenes 100 --out "$O/push-100"
+$B eval push --pushers random,learned --planner oracle --scenes 20 --out "$O/push-oracle-20"
