@@ -31,6 +31,7 @@ impl SurfaceTest {
 pub(super) const FOOTPRINT_BAND_ROWS: usize = 16;
 
 /// A cell covered by a footprint, at a height, with the pixel's label.
+#[derive(Clone, Copy, Debug)]
 pub(super) struct CellTouch {
     pub(super) index: u32,
     pub(super) z: f32,
@@ -55,18 +56,24 @@ pub(super) struct Footprints<'a> {
 
 impl Footprints<'_> {
     /// The cells under the footprints of band `band` of [`FOOTPRINT_BAND_ROWS`] image rows, pixel by pixel.
-    pub(super) fn cover_band(&self, band: usize, mut sink: impl FnMut(CellTouch)) {
+    /// Only cells that `wanted` accepts are tested and touched.
+    pub(super) fn cover_band(
+        &self,
+        band: usize,
+        wanted: &impl Fn(u32) -> bool,
+        mut sink: impl FnMut(CellTouch),
+    ) {
         let rows = band * FOOTPRINT_BAND_ROWS..((band + 1) * FOOTPRINT_BAND_ROWS).min(self.height);
         for v in rows {
             for u in 0..self.width {
-                self.cover(v * self.width + u, &mut sink);
+                self.cover(v * self.width + u, wanted, &mut sink);
             }
         }
     }
 
     /// The cells whose centres lie under pixel `i`'s footprint.
     #[inline]
-    fn cover(&self, i: usize, sink: &mut impl FnMut(CellTouch)) {
+    fn cover(&self, i: usize, wanted: &impl Fn(u32) -> bool, sink: &mut impl FnMut(CellTouch)) {
         let p = self.points[i];
         if p.x.is_nan() {
             return;
@@ -126,18 +133,15 @@ impl Footprints<'_> {
         let inside = self.inside[i];
         for row in r0..=r1 {
             for col in c0..=c1 {
-                if self.region.contains(row as usize, col as usize) != inside {
+                let index = g.index(row as usize, col as usize) as u32;
+                if self.region.contains(row as usize, col as usize) != inside || !wanted(index) {
                     continue;
                 }
                 let c = (col as f32, row as f32);
                 let z = height_in_triangle(&gc, &quad, [0, 1, 2], c)
                     .or_else(|| height_in_triangle(&gc, &quad, [0, 2, 3], c));
                 if let Some(z) = z {
-                    sink(CellTouch {
-                        index: g.index(row as usize, col as usize) as u32,
-                        z,
-                        label,
-                    });
+                    sink(CellTouch { index, z, label });
                 }
             }
         }
@@ -157,6 +161,10 @@ fn floor_i32(x: f32) -> i32 {
 }
 
 /// The height of triangle `t` of a quadrilateral at grid point `c`, if `c` lies inside it (edges included).
+///
+/// Most cells of a footprint's bounding box lie outside one of its triangles, so the signs of the edge
+/// functions reject them before the three divisions; the weights of the cells inside are the same quotients
+/// as ever, so the heights are unchanged to the bit.
 #[inline]
 fn height_in_triangle(
     gc: &[(f32, f32); 4],
@@ -172,10 +180,13 @@ fn height_in_triangle(
     if area.abs() < 1e-9 {
         return None;
     }
-    let (w0, w1, w2) = (
-        edge(b, d, c) / area,
-        edge(d, a, c) / area,
-        edge(a, b, c) / area,
-    );
+    let (e0, e1, e2) = (edge(b, d, c), edge(d, a, c), edge(a, b, c));
+    // An edge function of the opposite sign to the area, and too large for its quotient to underflow to -0,
+    // is a negative weight for certain.
+    let surely_outside = |e: f32| e * area < 0.0 && e.abs() > 1e-30 * area.abs();
+    if surely_outside(e0) || surely_outside(e1) || surely_outside(e2) {
+        return None;
+    }
+    let (w0, w1, w2) = (e0 / area, e1 / area, e2 / area);
     (w0 >= 0.0 && w1 >= 0.0 && w2 >= 0.0).then(|| w0 * q[t[0]].z + w1 * q[t[1]].z + w2 * q[t[2]].z)
 }

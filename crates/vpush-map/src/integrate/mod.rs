@@ -42,6 +42,8 @@ use crate::{DepthImage, MapError, OccupancyHeightMap, PinholeIntrinsics, LABEL_N
 pub struct FrameScratch {
     cells: CellTops,
     pixels: PixelBuffers,
+    /// The touches of each band of rows, collected in parallel on the main thread; kept, not reallocated.
+    band_touches: Vec<Vec<CellTouch>>,
 }
 
 /// What a frame measured per cell.
@@ -58,6 +60,10 @@ struct CellTops {
 /// Per pixel of a frame.
 #[derive(Debug, Default)]
 struct PixelBuffers {
+    /// The optical-frame ray of each pixel (z = 1) and the intrinsics they are for: the two divisions per
+    /// pixel are paid once per camera, not once per frame.
+    rays: Vec<Vec3>,
+    rays_for: Option<PinholeIntrinsics>,
     /// World point of each pixel; NaN where the pixel is invalid or outside the z band.
     points: Vec<Vec3>,
     /// Whether pixel `i`'s point is on the interior's side of the evaluation region's boundary.
@@ -91,6 +97,7 @@ impl FrameScratch {
                 touched: Vec::new(),
             },
             pixels: PixelBuffers::default(),
+            band_touches: Vec::new(),
         }
     }
 }
@@ -193,7 +200,8 @@ impl OccupancyHeightMap {
     ) -> Result<FrameIntegration, MapError> {
         check_frame(image, intrinsics, world_from_camera)?;
         let mut scratch = std::mem::take(&mut self.scratch);
-        let mut stats = self.touch_frame(&mut scratch, image, intrinsics, world_from_camera);
+        let mut stats =
+            self.touch_frame(&mut scratch, image, intrinsics, world_from_camera, |_| true);
         self.observe_touched(&mut scratch, &mut stats);
         self.scratch = scratch;
         Ok(stats)
@@ -215,7 +223,27 @@ impl OccupancyHeightMap {
         if scratch.cells.top_z.len() != self.grid.cell_count() {
             *scratch = FrameScratch::for_map(self);
         }
-        self.touch_frame(scratch, image, intrinsics, world_from_camera);
+        if !self.config.unknown_counts_uncertain {
+            // Only never-observed cells count as unknown, so a cell is revealed exactly when the frame touches
+            // it: the frame's cells are filtered before any per-cell work (most are known), and the count is
+            // how many it touched.
+            let wanted = |index: u32| {
+                let i = index as usize;
+                self.observations[i] == 0
+                    && self
+                        .evaluation
+                        .contains(i / self.grid.cols, i % self.grid.cols)
+            };
+            self.touch_frame(scratch, image, intrinsics, world_from_camera, wanted);
+            let cells = &mut scratch.cells;
+            for &index in &cells.touched {
+                cells.top_z[index as usize] = f32::NEG_INFINITY;
+            }
+            let revealed = cells.touched.len() as i64;
+            cells.touched.clear();
+            return Ok(revealed);
+        }
+        self.touch_frame(scratch, image, intrinsics, world_from_camera, |_| true);
         let board = self.config.board_top_z_m;
         let cols = self.grid.cols;
         let mut revealed = 0i64;
@@ -237,8 +265,9 @@ impl OccupancyHeightMap {
         Ok(revealed)
     }
 
-    /// Steps 1 to 3 and the merge: every cell the frame touches, with the highest z it measured there, in
-    /// `scratch`; the frame's statistics but for the observed cells.
+    /// Steps 1 to 3 and the merge: every cell the frame touches and `wanted` accepts, with the highest z it
+    /// measured there, in `scratch`; the frame's statistics but for the observed cells. `wanted` is asked before
+    /// any per-cell work, so a caller that needs only some cells pays only for those.
     ///
     /// Every touch is applied in one fixed order (points, then footprints, band by band of image rows), so the
     /// highest z of a cell wins and the first on a tie, however it runs: called from the main thread, the bands
@@ -251,9 +280,14 @@ impl OccupancyHeightMap {
         image: &DepthImage,
         intrinsics: &PinholeIntrinsics,
         world_from_camera: &Affine3A,
+        wanted: impl Fn(u32) -> bool + Sync,
     ) -> FrameIntegration {
         let mut stats = FrameIntegration::default();
-        let FrameScratch { cells, pixels } = scratch;
+        let FrameScratch {
+            cells,
+            pixels,
+            band_touches,
+        } = scratch;
         self.world_points(pixels, image, intrinsics, world_from_camera);
         let depth = image.depth_m();
         stats.valid_pixels = depth
@@ -270,37 +304,48 @@ impl OccupancyHeightMap {
             .surface_fill
             .then(|| self.footprints(pixels, image, intrinsics, world_from_camera));
         let bands = (image.height() as usize).div_ceil(FOOTPRINT_BAND_ROWS);
-        if rayon::current_thread_index().is_some() {
+        // With one thread to run on (inside a parallel loop, or a pool of one), lists and a merge are pure
+        // overhead.
+        if rayon::current_thread_index().is_some() || rayon::current_num_threads() == 1 {
             for band in 0..bands {
-                self.band_points(pixels, image, band, |t| {
+                self.band_points(pixels, image, band, &wanted, |t| {
                     stats.points_in_map += 1;
                     cells.apply(t);
                 });
             }
             if let Some(footprints) = &footprints {
                 for band in 0..bands {
-                    footprints.cover_band(band, |t| cells.apply(t));
+                    footprints.cover_band(band, &wanted, |t| cells.apply(t));
                 }
             }
             return stats;
         }
-        let mut lists: Vec<Vec<CellTouch>> = (0..bands)
-            .into_par_iter()
-            .map(|band| {
-                let mut out = Vec::new();
-                self.band_points(pixels, image, band, |t| out.push(t));
-                out
-            })
-            .collect();
-        stats.points_in_map = lists.iter().map(Vec::len).sum();
+        let lists = if footprints.is_some() {
+            2 * bands
+        } else {
+            bands
+        };
+        band_touches.resize_with(lists, Vec::new);
+        band_touches.truncate(lists);
+        let (point_lists, footprint_lists) = band_touches.split_at_mut(bands);
+        point_lists
+            .par_iter_mut()
+            .enumerate()
+            .for_each(|(band, out)| {
+                out.clear();
+                self.band_points(pixels, image, band, &wanted, |t| out.push(t));
+            });
+        stats.points_in_map = point_lists.iter().map(Vec::len).sum();
         if let Some(footprints) = &footprints {
-            lists.par_extend((0..bands).into_par_iter().map(|band| {
-                let mut out = Vec::new();
-                footprints.cover_band(band, |t| out.push(t));
-                out
-            }));
+            footprint_lists
+                .par_iter_mut()
+                .enumerate()
+                .for_each(|(band, out)| {
+                    out.clear();
+                    footprints.cover_band(band, &wanted, |t| out.push(t));
+                });
         }
-        cells.apply_lists(&lists);
+        cells.apply_lists(band_touches);
         stats
     }
 
@@ -318,8 +363,17 @@ impl OccupancyHeightMap {
         let [z_lo, z_hi] = self.config.z_range_m;
         let camera_origin: Vec3 = world_from_camera.translation.into();
         let side = InteriorSide::new(&self.grid, self.evaluation_region());
+        if pixels.rays_for != Some(*intrinsics) || pixels.rays.len() != w * h {
+            pixels.rays.clear();
+            pixels.rays.extend(
+                (0..h as u32)
+                    .flat_map(|v| (0..w as u32).map(move |u| intrinsics.ray_through_pixel(u, v))),
+            );
+            pixels.rays_for = Some(*intrinsics);
+        }
         pixels.points.resize(w * h, Vec3::NAN);
         pixels.inside.resize(w * h, false);
+        let rays = &pixels.rays;
         pixels
             .points
             .par_chunks_mut(w)
@@ -331,8 +385,7 @@ impl OccupancyHeightMap {
                     *point = Vec3::NAN;
                     inside[u] = false;
                     if DepthImage::is_valid_depth(d) {
-                        let p = world_from_camera
-                            .transform_point3(intrinsics.ray_through_pixel(u as u32, v as u32) * d);
+                        let p = world_from_camera.transform_point3(rays[v * w + u] * d);
                         if p.z >= z_lo && p.z <= z_hi {
                             *point = p;
                             inside[u] = side.inside(p, camera_origin);
@@ -349,6 +402,7 @@ impl OccupancyHeightMap {
         pixels: &PixelBuffers,
         image: &DepthImage,
         band: usize,
+        wanted: &impl Fn(u32) -> bool,
         mut sink: impl FnMut(CellTouch),
     ) {
         let w = image.width() as usize;
@@ -361,9 +415,10 @@ impl OccupancyHeightMap {
             let Some((row, col)) = grid.cell_of(p.x, p.y) else {
                 continue;
             };
-            if region.contains(row, col) == pixels.inside[i] {
+            let index = grid.index(row, col) as u32;
+            if region.contains(row, col) == pixels.inside[i] && wanted(index) {
                 sink(CellTouch {
-                    index: grid.index(row, col) as u32,
+                    index,
                     z: p.z,
                     label: labels.map_or(LABEL_NONE, |l| l[i]),
                 });
@@ -389,6 +444,7 @@ impl OccupancyHeightMap {
             inside,
             linked_right,
             linked_down,
+            ..
         } = pixels;
         let linked =
             |i: usize, j: usize| inside[i] == inside[j] && test.linked(points[i], points[j]);
