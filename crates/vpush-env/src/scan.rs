@@ -16,6 +16,9 @@ pub struct ViewRecord {
     pub pose: ToolTipPose,
     /// World position of the camera, metres.
     pub camera_position_m: [f32; 3],
+    /// Rotation of `world_from_camera` (optical frame: x right, y down, z forward) as a quaternion, so that a
+    /// record holds the whole camera pose and another renderer can take the same view.
+    pub camera_orientation_xyzw: [f32; 4],
     /// h(M) after the view.
     pub entropy: f32,
     /// Coverage after the view.
@@ -108,6 +111,7 @@ pub fn scan_view_into(
     let record = ViewRecord {
         pose: *pose,
         camera_position_m: world_from_camera.translation.to_array(),
+        camera_orientation_xyzw: glam::Quat::from_mat3a(&world_from_camera.matrix3).to_array(),
         entropy: map.entropy(),
         coverage: map.coverage(),
         ig: information_gain(unknown_before, unknown_after),
