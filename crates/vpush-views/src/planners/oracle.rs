@@ -15,12 +15,14 @@ use crate::{PlanContext, PlanError, PlannedView, ViewpointPlanner};
 #[derive(Clone, Copy, Debug, Default)]
 pub struct Oracle;
 
-impl ViewpointPlanner for Oracle {
-    fn name(&self) -> &str {
-        "oracle"
-    }
-
-    fn plan(&mut self, context: &PlanContext<'_>) -> Result<PlannedView, PlanError> {
+impl Oracle {
+    /// The true gain of every open candidate (unvisited, in index order): the unknown cells of the board
+    /// interior that taking it would reveal, the arm standing where it would (a view it cannot reach reveals
+    /// nothing: `-inf`). What the oracle maximises, and the label a view-gain predictor learns.
+    pub fn candidate_gains(
+        &self,
+        context: &PlanContext<'_>,
+    ) -> Result<(Vec<usize>, Vec<f32>), PlanError> {
         let world = context.world.ok_or(PlanError::Planner(
             "the oracle needs the simulator: run it in an environment".into(),
         ))?;
@@ -60,6 +62,17 @@ impl ViewpointPlanner for Oracle {
                 },
             )
             .collect::<Result<Vec<f32>, PlanError>>()?;
+        Ok((open, gains))
+    }
+}
+
+impl ViewpointPlanner for Oracle {
+    fn name(&self) -> &str {
+        "oracle"
+    }
+
+    fn plan(&mut self, context: &PlanContext<'_>) -> Result<PlannedView, PlanError> {
+        let (open, gains) = self.candidate_gains(context)?;
         best_by(context, &open, &gains)
     }
 }
