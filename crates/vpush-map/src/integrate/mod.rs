@@ -229,7 +229,7 @@ impl OccupancyHeightMap {
             // how many it touched.
             let wanted = |index: u32| {
                 let i = index as usize;
-                self.observations[i] == 0
+                self.counts_as_unknown(i)
                     && self
                         .evaluation
                         .contains(i / self.grid.cols, i % self.grid.cols)
@@ -326,7 +326,6 @@ impl OccupancyHeightMap {
             bands
         };
         band_touches.resize_with(lists, Vec::new);
-        band_touches.truncate(lists);
         let (point_lists, footprint_lists) = band_touches.split_at_mut(bands);
         point_lists
             .par_iter_mut()
