@@ -11,7 +11,11 @@ mod error;
 pub mod framing;
 mod maps;
 mod pushes;
+mod view_gains;
 
 pub use error::FormatError;
 pub use maps::{DatasetHeader, DatasetReader, DatasetWriter, MapSnapshot, DATASET_MAGIC};
 pub use pushes::{PushDatasetHeader, PushDatasetReader, PushDatasetWriter, PUSH_DATASET_MAGIC};
+pub use view_gains::{
+    ViewGainHeader, ViewGainReader, ViewGainSample, ViewGainStep, ViewGainWriter, VIEW_GAIN_MAGIC,
+};

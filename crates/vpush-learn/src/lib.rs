@@ -30,6 +30,7 @@ mod tqc;
 mod training;
 mod vae;
 mod vae_train;
+pub mod view_gain_input;
 
 pub use actor::{Actor, FrozenActor};
 pub use adam::Adam;

@@ -1,6 +1,7 @@
 //! `vpush dataset maps`: maps recorded from episodes (random actions, and other planners for variety), sharded by
 //! seed range, in the compact `vpush-maps/1` format. `vpush dataset pushes`: every push proposal of a scene
-//! simulated after viewpoint planning and measured, in the `vpush-pushes/1` format.
+//! simulated after viewpoint planning and measured, in the `vpush-pushes/1` format. `vpush dataset views`
+//! ([`views`]): the true gain of every candidate view, in the `vpush-view-gains/1` format.
 
 use std::path::{Path, PathBuf};
 use vpush_env::{Setup, ViewEnv};
@@ -23,6 +24,8 @@ use crate::config::VpushConfig;
 use crate::ui::progress_bar;
 use crate::GIT_REV;
 
+mod views;
+
 /// `vpush dataset ...`.
 #[derive(Debug, Args)]
 pub struct DatasetArgs {
@@ -36,6 +39,8 @@ enum DatasetCommand {
     Maps(MapsArgs),
     /// Simulate and measure every push proposal of scenes after viewpoint planning, into a shard file.
     Pushes(PushesArgs),
+    /// Label every candidate view of scenes with the unknown cells it reveals, into a shard file.
+    Views(views::ViewsArgs),
 }
 
 /// Arguments of `vpush dataset pushes`.
@@ -160,6 +165,7 @@ pub fn run(args: &DatasetArgs) -> Result<()> {
     match &args.command {
         DatasetCommand::Maps(maps) => run_maps(maps),
         DatasetCommand::Pushes(pushes) => run_pushes(pushes),
+        DatasetCommand::Views(views) => views::run(views),
     }
 }
 

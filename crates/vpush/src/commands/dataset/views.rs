@@ -1,0 +1,228 @@
+//! `vpush dataset views`: self-supervised view-gain labels. On each scene an episode runs from 3P; at every step
+//! every reachable unvisited candidate is rendered (the arm where it would stand) and the unknown cells its view
+//! would reveal are counted, exactly what the environment would measure; the step's map input, the candidates
+//! and their gains go to the shard file. The episode goes on with the best candidate, or with probability
+//! `--explore` a random one, so the maps cover more than the oracle's path.
+
+use std::path::PathBuf;
+
+use anyhow::{bail, Context, Result};
+use clap::Args;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+use serde_json::json;
+use vpush_env::{Setup, TerminationConfig, ViewEnv, World};
+use vpush_formats::{ViewGainHeader, ViewGainSample, ViewGainStep, ViewGainWriter};
+use vpush_learn::map_input::{INPUT_COLS, INPUT_ROWS};
+use vpush_learn::view_gain_input::{gain_input_from_map, pose_values, GAIN_INPUT_CHANNELS};
+use vpush_sim::Renderer;
+use vpush_views::{sample_candidates, Oracle, PlanContext};
+
+use super::{create_shard, finish_shard, parse_shard, shard_seeds};
+use crate::config::VpushConfig;
+use crate::ui::progress_bar;
+use crate::GIT_REV;
+
+/// Arguments of `vpush dataset views`.
+#[derive(Debug, Args)]
+pub struct ViewsArgs {
+    /// Scenes in the whole dataset (over all shards).
+    #[arg(long, default_value_t = 20)]
+    pub scenes: u64,
+    /// Seed of the first scene. Keep training seeds apart from the evaluation's (which start at 1000000).
+    #[arg(long, default_value_t = 0)]
+    pub seed_start: u64,
+    /// This process's shard, as i/n: it labels the i-th of n contiguous seed ranges.
+    #[arg(long, default_value = "0/1")]
+    pub shard: String,
+    /// Labelled steps per scene after 3P.
+    #[arg(long, default_value_t = 6)]
+    pub steps: usize,
+    /// Probability that the episode goes on with a random candidate instead of the best one.
+    #[arg(long, default_value_t = 0.3)]
+    pub explore: f64,
+    /// The candidates are rendered at the camera's resolution divided by this (1: exactly the gain the
+    /// environment measures; 2 at 320 x 240 ranks the candidates as 320 x 240 does, Spearman 0.98, at a third
+    /// of the cost).
+    #[arg(long, default_value_t = 1)]
+    pub label_scale: u32,
+    /// TOML configuration over the embedded defaults.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Output directory.
+    #[arg(long, default_value = "out/view-gains")]
+    pub out: PathBuf,
+}
+
+/// Runs `vpush dataset views`.
+pub fn run(args: &ViewsArgs) -> Result<()> {
+    let config = VpushConfig::load(args.config.as_deref())?;
+    let (index, count) = parse_shard(&args.shard)?;
+    if !(0.0..=1.0).contains(&args.explore) {
+        bail!("--explore {} is not a probability", args.explore);
+    }
+    if !(1..=8).contains(&args.label_scale) {
+        bail!("--label-scale {} is not between 1 and 8", args.label_scale);
+    }
+    if !(1..=1000).contains(&args.steps) {
+        bail!("--steps {} is not between 1 and 1000", args.steps);
+    }
+    let setup = config.setup()?;
+    let mut label_camera = setup.camera().clone();
+    label_camera.width /= args.label_scale;
+    label_camera.height /= args.label_scale;
+    label_camera
+        .validate()
+        .with_context(|| format!("--label-scale {}", args.label_scale))?;
+    let range = shard_seeds(args.seed_start, args.scenes, index, count)?;
+    let seeds = range.half_open();
+    let source = json!({
+        "policy": {"best_with_probability": 1.0 - args.explore, "else": "random"},
+        "steps": args.steps, "label_camera": [label_camera.width, label_camera.height],
+        "shard": [index, count], "scenes": args.scenes, "config": config,
+    });
+    let header = ViewGainHeader::new(
+        [GAIN_INPUT_CHANNELS, INPUT_ROWS, INPUT_COLS],
+        seeds,
+        source,
+        GIT_REV,
+    );
+    let mut shard = create_shard(&args.out, "view-gains", index, count, "vpgains")?;
+    let mut writer = ViewGainWriter::new(&mut shard.file, header)?;
+    let t0 = std::time::Instant::now();
+    let all: Vec<u64> = range.to_vec();
+    let bar = progress_bar(
+        all.len() as u64,
+        "{elapsed_precise} [{bar:40}] {pos}/{len} scenes, eta {eta}",
+    );
+    let job = LabelJob {
+        config: &config,
+        setup: &setup,
+        label_camera: &label_camera,
+        steps: args.steps,
+        explore: args.explore,
+    };
+    let mut candidates = 0usize;
+    // Scenes in parallel (each step's candidates too), written in seed order, a batch at a time.
+    for batch in all.chunks(8) {
+        let scenes = batch
+            .par_iter()
+            .map(|&seed| {
+                let steps = job
+                    .label_scene(seed)
+                    .with_context(|| format!("labelling the views of scene {seed}"));
+                bar.inc(1);
+                steps
+            })
+            .collect::<Result<Vec<_>>>()?;
+        for sample in scenes.iter().flatten() {
+            writer.write(sample)?;
+            candidates += sample.step.gains.len();
+        }
+    }
+    bar.finish_and_clear();
+    let records = writer.finish()?;
+    finish_shard(
+        shard,
+        json!({
+            "seeds": seeds,
+            "records": records,
+            "labelled_candidates": candidates,
+            "wall_s": t0.elapsed().as_secs_f64(),
+        }),
+    )
+}
+
+/// What labelling one scene needs.
+struct LabelJob<'a> {
+    config: &'a VpushConfig,
+    setup: &'a Setup,
+    label_camera: &'a vpush_sim::CameraConfig,
+    steps: usize,
+    explore: f64,
+}
+
+impl LabelJob<'_> {
+    /// The labelled steps of one scene's episode.
+    fn label_scene(&self, seed: u64) -> Result<Vec<ViewGainSample>> {
+        let setup = self.setup;
+        let scene = setup.sample_scene(seed)?;
+        let fixed = TerminationConfig {
+            min_steps: usize::MAX,
+            max_steps: self.steps,
+            ..setup.env().termination.clone()
+        };
+        let mut env = ViewEnv::new(setup).with_termination(fixed)?;
+        env.reset(&scene, seed)?;
+        let arm = setup.arm(&scene);
+        let eval = &self.config.eval;
+        let candidates = sample_candidates(
+            eval.candidates,
+            seed,
+            env.action_space(),
+            setup.camera(),
+            &eval.gain,
+            &arm,
+        )?;
+        let label_renderer = Renderer::new(&scene, self.label_camera)?;
+        let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x71E3_6A1B);
+        let mut visited = vec![false; candidates.len()];
+        let mut out = Vec::new();
+        for step in 0..self.steps {
+            let (map, current, world) = match (env.map(), env.pose(), env.world()) {
+                (Some(m), Some(p), Some(w)) => (m, p, w),
+                _ => bail!("the environment lost its episode"),
+            };
+            let context = PlanContext {
+                map,
+                current: &current,
+                camera: setup.camera(),
+                candidates: &candidates,
+                visited: &visited,
+                step,
+                observation: None,
+                world: Some(World {
+                    renderer: &label_renderer,
+                    ..world
+                }),
+            };
+            let (open, gains) = Oracle.candidate_gains(&context)?;
+            let reachable: Vec<(usize, f32)> = open
+                .into_iter()
+                .zip(gains)
+                .filter(|(_, g)| g.is_finite())
+                .collect();
+            let Some(&best) = reachable
+                .iter()
+                .max_by(|a, b| a.1.total_cmp(&b.1).then(b.0.cmp(&a.0)))
+            else {
+                break;
+            };
+            out.push(ViewGainSample {
+                step: ViewGainStep {
+                    seed,
+                    step: step as u16,
+                    poses: reachable
+                        .iter()
+                        .map(|&(i, _)| pose_values(&candidates[i].pose))
+                        .collect(),
+                    gains: reachable.iter().map(|&(_, g)| g).collect(),
+                },
+                input: gain_input_from_map(map),
+            });
+            let chosen = if rng.random::<f64>() < self.explore {
+                reachable[rng.random_range(0..reachable.len())].0
+            } else {
+                best.0
+            };
+            visited[chosen] = true;
+            let action = env.action_space().to_action(&candidates[chosen].pose);
+            let result = env.step(&action)?;
+            if result.terminated || result.truncated {
+                break;
+            }
+        }
+        Ok(out)
+    }
+}
