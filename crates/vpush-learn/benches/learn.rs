@@ -109,6 +109,49 @@ fn learned_planner(c: &mut Criterion) {
     group.finish();
 }
 
+/// One planning step of the view-gain planner over 128 candidates: the map input, the feature tables and every
+/// candidate's rays.
+fn view_gain_planner(c: &mut Criterion) {
+    use vpush_learn::{ViewGainConfig, ViewGainNet, ViewGainPlanner};
+    use vpush_sim::{CameraConfig, THREE_P_VIEWS};
+    use vpush_views::{Candidate, GainConfig, PlanContext, ViewRays, ViewpointPlanner};
+    let (_, map) = scene_after_3p();
+    let camera = CameraConfig::default();
+    let candidates: Vec<Candidate> = (0..128)
+        .map(|k| {
+            let p = THREE_P_VIEWS[k % 3];
+            let pose = vpush_sim::ToolTipPose {
+                x_m: p.x_m + 0.002 * k as f32,
+                pitch_deg: p.pitch_deg + 0.2 * k as f32,
+                ..p
+            };
+            Candidate {
+                rays: ViewRays::new(&camera, &pose, &GainConfig::default()).expect("rays"),
+                pose,
+            }
+        })
+        .collect();
+    let visited = vec![false; candidates.len()];
+    let net = ViewGainNet::new(ViewGainConfig::default(), 1).expect("net");
+    let mut planner = ViewGainPlanner::new(&net).expect("planner");
+    let current = THREE_P_VIEWS[0];
+    let context = PlanContext {
+        map: &map,
+        current: &current,
+        camera: &camera,
+        candidates: &candidates,
+        visited: &visited,
+        step: 0,
+        observation: None,
+        world: None,
+    };
+    let mut group = c.benchmark_group("learned");
+    group.bench_function("view_gain_plan_step_128_candidates", |b| {
+        b.iter(|| planner.plan(&context).expect("plan"))
+    });
+    group.finish();
+}
+
 /// The push decision of the pipeline on a 3P map: proposals, their push maps, the network's logits, argmax.
 fn push_decision(c: &mut Criterion) {
     use vpush_learn::{LearnedPushScorer, PushNet, PushNetConfig};
@@ -187,5 +230,11 @@ fn push_decision(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, tqc, learned_planner, push_decision);
+criterion_group!(
+    benches,
+    tqc,
+    learned_planner,
+    view_gain_planner,
+    push_decision
+);
 criterion_main!(benches);

@@ -1,4 +1,5 @@
-//! The learned viewpoint planner: the VAE latent of the map in the observation, the TQC actor's mean action out.
+//! The paper's learned viewpoint planner (`paper`): the VAE latent of the map in the observation, the TQC actor's
+//! mean action out.
 
 use std::path::Path;
 use std::sync::Arc;
@@ -56,7 +57,7 @@ impl Learned {
     }
 
     /// The same actor with the map latent held at zero: an ablation that measures how much the policy uses
-    /// the map (reported as "learned-blind").
+    /// the map (reported as "paper-blind").
     pub fn blind(mut self) -> Self {
         self.blind = true;
         self
@@ -110,9 +111,9 @@ pub fn read_manifest(dir: &Path) -> Result<LearnedManifest, LearnError> {
 impl ViewpointPlanner for Learned {
     fn name(&self) -> &str {
         if self.blind {
-            "learned-blind"
+            "paper-blind"
         } else {
-            "learned"
+            "paper"
         }
     }
 

@@ -31,6 +31,9 @@ mod training;
 mod vae;
 mod vae_train;
 pub mod view_gain_input;
+mod view_gain_net;
+mod view_gain_planner;
+mod view_gain_train;
 
 pub use actor::{Actor, FrozenActor};
 pub use adam::Adam;
@@ -55,4 +58,12 @@ pub use tqc::{Tqc, TqcConfig, UpdateStats};
 pub use vae::{Vae, VaeConfig, VaeLoss};
 pub use vae_train::{
     is_validation_seed, load_map_inputs, validation_reconstructions, MapInputs, VaeTrainer,
+};
+pub use view_gain_net::{ViewGainBatch, ViewGainConfig, ViewGainNet, ViewGainWeights};
+pub use view_gain_planner::{
+    ViewGainManifest, ViewGainPlanner, VIEW_GAIN_MANIFEST_FILE, VIEW_GAIN_NET_FILE,
+};
+pub use view_gain_train::{
+    load_view_gain_examples, spearman, validate_view_gain_net, ViewGainExamples, ViewGainTrainer,
+    ViewGainValidation,
 };

@@ -94,7 +94,7 @@ pub struct ViewRayLookups {
     pub pixels: Vec<u32>,
     /// Per ray, [`RAY_GEOMETRY_LEN`] values.
     pub geometry: Vec<f32>,
-    /// Per ray, the cells of its footprint on the board (0 for a ray that does not reach it).
+    /// Per ray, the cells of its footprint on the board (0 for a ray that does not reach the interior).
     pub footprint_cells: Vec<f32>,
 }
 
@@ -170,7 +170,8 @@ impl RegionFrame {
                 }
             }
             let incidence = d.z.abs().max(0.05);
-            let footprint = if board_distance > 0.0 {
+            // Only the board interior counts: a ray that meets the board outside it reveals nothing there.
+            let footprint = if board_distance > 0.0 && inside[0] > 0.0 {
                 (rays.solid_angle_sr * board_distance * board_distance
                     / incidence
                     / self.cell_area_m2)
@@ -252,7 +253,14 @@ mod tests {
         };
         let lookups = frame.lookups(&camera, &pose).expect("lookups");
         assert_eq!(lookups.footprint_cells.len(), RAYS_PER_VIEW);
-        assert!(lookups.footprint_cells.iter().all(|&f| f >= 1.0));
+        for (k, &f) in lookups.footprint_cells.iter().enumerate() {
+            let inside = lookups.pixels[k * PLANES] < FEATURE_PIXELS as u32;
+            assert_eq!(
+                f >= 1.0,
+                inside,
+                "ray {k}: a footprint exactly where it meets the interior"
+            );
+        }
         let on_board = (0..RAYS_PER_VIEW)
             .filter(|&k| lookups.pixels[k * PLANES] < FEATURE_PIXELS as u32)
             .count();

@@ -48,17 +48,28 @@ pub(crate) fn render(
 }
 
 /// The colours of methods, in order (a colour-blind-safe qualitative palette).
-pub(crate) const PALETTE: [RGBColor; 6] = [
+pub(crate) const PALETTE: [RGBColor; 8] = [
     RGBColor(0, 114, 178),
     RGBColor(230, 159, 0),
     RGBColor(0, 158, 115),
     RGBColor(204, 121, 167),
     RGBColor(86, 180, 233),
     RGBColor(120, 120, 120),
+    RGBColor(213, 94, 0),
+    RGBColor(0, 0, 0),
 ];
 
 /// The planners and scorers vpush knows, each with its own colour in every chart whatever the order they ran in.
-const KNOWN_METHODS: [&str; 6] = ["random", "rse", "gmc", "learned", "learned-blind", "oracle"];
+const KNOWN_METHODS: [&str; PALETTE.len()] = [
+    "random",
+    "rse",
+    "gmc",
+    "learned",
+    "learned-blind",
+    "oracle",
+    "paper",
+    "paper-blind",
+];
 
 /// The palette index of a method: its own for the methods vpush knows, else one from its name, so a method
 /// keeps its colour between runs.

@@ -19,5 +19,8 @@ pub use episode::{
 };
 pub use error::PlanError;
 pub use gain::{score_view, score_views, GainConfig, ViewRays, ViewScore};
-pub use planner::{sample_candidates, Candidate, PlanContext, PlannedView, ViewpointPlanner};
+pub use planner::{
+    best_by, open_candidates, sample_candidates, Candidate, PlanContext, PlannedView,
+    ViewpointPlanner,
+};
 pub use planners::{Gmc, Oracle, RandomPlanner, Rse};

@@ -95,14 +95,14 @@ pub trait ViewpointPlanner: Send {
 }
 
 /// Indices of the candidates not yet visited.
-pub(crate) fn open_candidates(context: &PlanContext<'_>) -> Vec<usize> {
+pub fn open_candidates(context: &PlanContext<'_>) -> Vec<usize> {
     (0..context.candidates.len())
         .filter(|&i| !context.visited.get(i).copied().unwrap_or(false))
         .collect()
 }
 
 /// The best open candidate by a score (higher is better; ties to the lower motion cost, then the lower index).
-pub(crate) fn best_by(
+pub fn best_by(
     context: &PlanContext<'_>,
     open: &[usize],
     scores: &[f32],

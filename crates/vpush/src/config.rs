@@ -38,6 +38,16 @@ pub struct VpushConfig {
     pub train: vpush_learn::AgentTrainConfig,
     /// Pushing: the pipeline, the push maps, the label rule of measured pushes.
     pub push: PushSection,
+    /// The learned viewpoint planner: the view-gain predictor.
+    pub views: ViewsSection,
+}
+
+/// The learned viewpoint planner's settings.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ViewsSection {
+    /// The view-gain network and its training schedule.
+    pub net: vpush_learn::ViewGainConfig,
 }
 
 /// The push stage's settings.
@@ -92,6 +102,7 @@ impl VpushConfig {
         self.push.push_map.validate()?;
         self.push.label.validate()?;
         self.push.net.validate()?;
+        self.views.net.validate()?;
         Ok(setup)
     }
 

@@ -7,7 +7,7 @@ use std::path::Path;
 use anyhow::{Context, Result};
 use serde::{Deserialize, Serialize};
 use vpush_env::ActionSpace;
-use vpush_learn::{Learned, LearnedPushScorer, VaeConfig};
+use vpush_learn::{Learned, LearnedPushScorer, VaeConfig, ViewGainPlanner};
 use vpush_views::{make_planner, GainConfig, PlanError, ViewpointPlanner};
 
 use crate::config::VpushConfig;
@@ -27,11 +27,21 @@ pub fn load_vae(dir: &Path) -> Result<vpush_learn::Vae> {
     Ok(vae)
 }
 
-/// Loads the learned viewpoint planner from a model directory.
+/// Loads the learned viewpoint planner (the view-gain predictor) from a model directory.
+pub fn load_view_gain(dir: &Path) -> Result<ViewGainPlanner> {
+    ViewGainPlanner::load(dir).with_context(|| {
+        format!(
+            "cannot load the view-gain model from {} (train one with `vpush train views`)",
+            dir.display()
+        )
+    })
+}
+
+/// Loads the paper's VAE + TQC agent from a model directory.
 pub fn load_learned(dir: &Path, action_space: ActionSpace) -> Result<Learned> {
     Learned::load(dir, action_space).with_context(|| {
         format!(
-            "cannot load the learned planner from {} (train one with `vpush train agent`)",
+            "cannot load the paper's agent from {} (train one with `vpush train agent`)",
             dir.display()
         )
     })
@@ -47,23 +57,49 @@ pub fn load_push_scorer(dir: &Path) -> Result<LearnedPushScorer> {
     })
 }
 
-/// Viewpoint planners by name: the baselines, and with a loaded model `learned` and `learned-blind` (the
-/// learned actor with its map latent held at zero).
+/// Viewpoint planners by name: the baselines; with a loaded view-gain model `learned` and `learned-blind` (its
+/// map input zeroed); with a loaded paper agent `paper` and `paper-blind` (its map latent held at zero).
 pub struct ViewPlanners {
-    learned: Option<Learned>,
+    learned: Option<ViewGainPlanner>,
+    paper: Option<Learned>,
     gain: GainConfig,
 }
 
+/// Where the learned planners' models are.
+#[derive(Clone, Copy, Debug)]
+pub struct ModelDirs<'a> {
+    /// The view-gain model of `learned`.
+    pub learned: &'a Path,
+    /// The VAE + TQC agent of `paper`.
+    pub paper: &'a Path,
+}
+
+/// Whether a planner name needs the view-gain model.
+pub fn needs_learned(name: &str) -> bool {
+    name == "learned" || name == "learned-blind"
+}
+
+/// Whether a planner name needs the paper's agent.
+pub fn needs_paper(name: &str) -> bool {
+    name == "paper" || name == "paper-blind"
+}
+
 impl ViewPlanners {
-    /// Loads the learned model from `model` when one of `names` needs it; checks that every name is known.
-    pub fn for_names(names: &[&str], model: &Path, config: &VpushConfig) -> Result<Self> {
-        let learned = if names.iter().any(|n| n.starts_with("learned")) {
-            Some(load_learned(model, config.env.action_space.clone())?)
+    /// Loads the models that `names` need; checks that every name is known.
+    pub fn for_names(names: &[&str], models: ModelDirs<'_>, config: &VpushConfig) -> Result<Self> {
+        let learned = if names.iter().any(|n| needs_learned(n)) {
+            Some(load_view_gain(models.learned)?)
+        } else {
+            None
+        };
+        let paper = if names.iter().any(|n| needs_paper(n)) {
+            Some(load_learned(models.paper, config.env.action_space.clone())?)
         } else {
             None
         };
         let planners = Self {
             learned,
+            paper,
             gain: config.eval.gain.clone(),
         };
         for name in names {
@@ -74,11 +110,41 @@ impl ViewPlanners {
 
     /// A fresh planner by name.
     pub fn make(&self, name: &str) -> Result<Box<dyn ViewpointPlanner>, PlanError> {
-        match (name, &self.learned) {
-            ("learned", Some(model)) => Ok(Box::new(model.clone())),
-            ("learned-blind", Some(model)) => Ok(Box::new(model.clone().blind())),
+        match (name, &self.learned, &self.paper) {
+            ("learned", Some(model), _) => Ok(Box::new(model.clone())),
+            ("learned-blind", Some(model), _) => Ok(Box::new(model.clone().blind())),
+            ("paper", _, Some(agent)) => Ok(Box::new(agent.clone())),
+            ("paper-blind", _, Some(agent)) => Ok(Box::new(agent.clone().blind())),
             _ => make_planner(name, &self.gain),
         }
+    }
+}
+
+/// The files of the models an evaluation ran, by planner family: what its result records and what its shards
+/// must agree on.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct UsedModels {
+    /// The view-gain model, when `learned` or `learned-blind` ran.
+    pub model: Option<ModelFiles>,
+    /// The paper's agent, when `paper` or `paper-blind` ran.
+    pub paper_model: Option<ModelFiles>,
+}
+
+impl UsedModels {
+    /// The models that `names` use, from `dirs`.
+    pub fn of(names: &[&str], dirs: ModelDirs<'_>) -> Result<Self> {
+        Ok(Self {
+            model: if names.iter().any(|n| needs_learned(n)) {
+                Some(ModelFiles::of_dir(dirs.learned)?)
+            } else {
+                None
+            },
+            paper_model: if names.iter().any(|n| needs_paper(n)) {
+                Some(ModelFiles::of_dir(dirs.paper)?)
+            } else {
+                None
+            },
+        })
     }
 }
 

@@ -279,7 +279,7 @@ fn dataset_maps_writes_a_readable_deterministic_shard() {
 }
 
 #[test]
-fn the_learned_planner_trains_and_evaluates_end_to_end() {
+fn the_paper_agent_trains_and_evaluates_end_to_end() {
     let dir = temp_dir("learned");
     let config = dir.join("tiny.toml");
     std::fs::write(
@@ -307,7 +307,7 @@ fn the_learned_planner_trains_and_evaluates_end_to_end() {
         format!("train vae --data {data} --epochs 1 --out {vae}"),
         format!("train agent --steps 24 --vae {vae} --config {config} --out {agent}"),
         format!(
-            "eval views --planners learned,random --scenes 2 --model {agent} --config {config} --out {eval_out}"
+            "eval views --planners paper,random --scenes 2 --paper-model {agent} --config {config} --out {eval_out}"
         ),
     ];
     for run in &runs {

@@ -385,15 +385,26 @@ pub(crate) fn mutate_safetensors(rng: &mut ChaCha8Rng, bytes: &[u8]) -> (Vec<u8>
 
 pub(crate) fn model_case(rng: &mut ChaCha8Rng) -> Case {
     let models = models();
-    let push = rng.random_bool(0.4);
-    let (dir, manifest, weights) = if push {
-        ("push", "push.json", vec!["push.safetensors"])
-    } else {
-        (
+    // The push scorer, the view-gain planner, the paper's agent; each with the run that loads it.
+    let (dir, manifest, weights, args) = match rng.random_range(0..3) {
+        0 => (
+            "push",
+            "push.json",
+            vec!["push.safetensors"],
+            "eval push --pushers learned --push-model m --scenes 1 --out out",
+        ),
+        1 => (
             "learned",
+            "view-gain.json",
+            vec!["view-gain.safetensors"],
+            "eval views --planners learned --model m --scenes 1 --views 1 --out out",
+        ),
+        _ => (
+            "paper",
             "learned.json",
             vec!["actor.safetensors", "vae.safetensors"],
-        )
+            "eval views --planners paper --paper-model m --scenes 1 --views 1 --out out",
+        ),
     };
     let mut files = Vec::new();
     let what;
@@ -433,11 +444,6 @@ pub(crate) fn model_case(rng: &mut ChaCha8Rng) -> Case {
         what = format!("{dir}/{name}: {how}");
         files.push((format!("m/{name}"), mutated));
     }
-    let args = if push {
-        "eval push --pushers learned --push-model m --scenes 1 --out out"
-    } else {
-        "eval views --planners learned --model m --scenes 1 --views 1 --out out"
-    };
     Case {
         family: "model",
         what,

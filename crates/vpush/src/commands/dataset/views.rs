@@ -226,3 +226,77 @@ impl LabelJob<'_> {
         Ok(out)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use vpush_sim::CameraConfig;
+
+    /// A label job at 160 x 120 that always goes on with the best candidate.
+    fn job_config() -> VpushConfig {
+        let mut config = VpushConfig {
+            camera: CameraConfig::sized(160, 120),
+            ..VpushConfig::default()
+        };
+        config.eval.candidates = 24;
+        config
+    }
+
+    #[test]
+    fn a_label_is_the_gain_the_environment_measures_when_it_takes_that_view() {
+        let config = job_config();
+        let setup = config.setup().expect("setup");
+        let job = LabelJob {
+            config: &config,
+            setup: &setup,
+            label_camera: setup.camera(),
+            steps: 3,
+            explore: 0.0,
+        };
+        let seed = 5;
+        let labelled = job.label_scene(seed).expect("labels");
+        assert!(labelled.len() >= 2, "{} steps labelled", labelled.len());
+        // Replay the episode: each step takes the best labelled candidate, and the map must lose exactly as
+        // many unknown cells as its label says.
+        let scene = setup.sample_scene(seed).expect("scene");
+        let mut env = ViewEnv::new(&setup);
+        env.reset(&scene, seed).expect("reset");
+        for sample in &labelled {
+            let step = &sample.step;
+            assert_eq!(sample.input, gain_input_from_map(env.map().expect("map")));
+            let best = (0..step.gains.len())
+                .max_by(|&a, &b| step.gains[a].total_cmp(&step.gains[b]).then(b.cmp(&a)))
+                .expect("a candidate");
+            let pose = vpush_learn::view_gain_input::pose_of_values(&step.poses[best]);
+            let before = env.map().expect("map").unknown_cell_count() as i64;
+            let result = env
+                .step(&env.action_space().to_action(&pose))
+                .expect("steps");
+            assert!(!result.info.collision, "step {} collided", step.step);
+            let after = env.map().expect("map").unknown_cell_count() as i64;
+            assert_eq!(
+                step.gains[best] as i64,
+                before - after,
+                "step {}",
+                step.step
+            );
+        }
+    }
+
+    #[test]
+    fn the_same_seed_gives_the_same_labels() {
+        let config = job_config();
+        let setup = config.setup().expect("setup");
+        let job = LabelJob {
+            config: &config,
+            setup: &setup,
+            label_camera: setup.camera(),
+            steps: 2,
+            explore: 0.5,
+        };
+        assert_eq!(
+            job.label_scene(8).expect("labels"),
+            job.label_scene(8).expect("labels")
+        );
+    }
+}

@@ -60,10 +60,14 @@ pub struct EvalScenes {
     /// TOML configuration over the embedded defaults.
     #[arg(long)]
     pub config: Option<PathBuf>,
-    /// The learned viewpoint planner's model directory (`learned.json`, `actor.safetensors`,
-    /// `vae.safetensors`), for the planners named `learned` and `learned-blind`.
+    /// The learned viewpoint planner's model directory (`view-gain.json`, `view-gain.safetensors`), for the
+    /// planners named `learned` and `learned-blind`.
     #[arg(long, default_value = "models/learned")]
     pub model: PathBuf,
+    /// The paper's agent (`learned.json`, `actor.safetensors`, `vae.safetensors`), for the planners named
+    /// `paper` and `paper-blind`.
+    #[arg(long, default_value = "models/paper")]
+    pub paper_model: PathBuf,
     /// Run only shard i of n (from 0): the i-th of n contiguous slices of the scenes, written as
     /// `shard-i-of-n.json` into the output directory for `vpush eval merge`.
     #[arg(long, value_name = "I/N")]
@@ -71,6 +75,14 @@ pub struct EvalScenes {
 }
 
 impl EvalScenes {
+    /// Where the learned planners' models are.
+    pub fn model_dirs(&self) -> crate::models::ModelDirs<'_> {
+        crate::models::ModelDirs {
+            learned: &self.model,
+            paper: &self.paper_model,
+        }
+    }
+
     /// All the evaluation's seeds, checked.
     pub fn seed_range(&self) -> Result<SeedRange> {
         Ok(SeedRange::bounded(

@@ -15,7 +15,7 @@ use vpush_push::{PipelineConfig, PushError, PushScorer, RandomPushScorer};
 use crate::commands::eval::shard::{read_shards, write_shard};
 use crate::commands::eval::{with_harness, write_t_tests, EvalScenes};
 use crate::config::VpushConfig;
-use crate::models::{load_push_scorer, ModelFiles, ViewPlanners};
+use crate::models::{load_push_scorer, ModelFiles, UsedModels, ViewPlanners};
 use crate::output::{claim_output, write_atomically};
 use crate::GIT_REV;
 
@@ -54,8 +54,9 @@ pub struct PushesIdentity {
     push_model: Option<PushManifest>,
     /// The push model's files, when the learned scorer ran.
     push_model_files: Option<ModelFiles>,
-    /// The learned viewpoint planner's files, when it ran.
-    model: Option<ModelFiles>,
+    /// The learned viewpoint planners' files, when one ran.
+    #[serde(flatten)]
+    models: UsedModels,
 }
 
 #[derive(Serialize)]
@@ -108,7 +109,8 @@ pub fn run(args: &PushArgs) -> Result<()> {
     } else {
         None
     };
-    let planners = ViewPlanners::for_names(&[args.planner.as_str()], &args.scenes.model, &config)?;
+    let planners =
+        ViewPlanners::for_names(&[args.planner.as_str()], args.scenes.model_dirs(), &config)?;
     let setup = config.setup()?;
     let _claim = match args.scenes.shard {
         Some(_) => None,
@@ -159,11 +161,7 @@ pub fn run(args: &PushArgs) -> Result<()> {
         } else {
             None
         },
-        model: if args.planner.starts_with("learned") {
-            Some(ModelFiles::of_dir(&args.scenes.model)?)
-        } else {
-            None
-        },
+        models: UsedModels::of(&[args.planner.as_str()], args.scenes.model_dirs())?,
         config,
         pipeline,
     };

@@ -15,16 +15,18 @@ use vpush_plot::{bars_and_lines_chart, Bar, LinePanel, Series};
 use crate::commands::eval::shard::{read_shards, write_shard};
 use crate::commands::eval::{with_harness, write_t_tests, EvalScenes};
 use crate::config::VpushConfig;
-use crate::models::{ModelFiles, ViewPlanners};
+use crate::models::{UsedModels, ViewPlanners};
 use crate::output::{claim_output, write_atomically};
 use crate::GIT_REV;
 
 /// Arguments of `vpush eval views`.
 #[derive(Debug, Args)]
 pub struct ViewsArgs {
-    /// Planners, comma-separated (learned, random, rse, gmc, oracle; learned-blind is the learned actor with the
-    /// map latent held at zero; oracle renders every candidate and takes the largest true gain, the ceiling). The first learned one runs first on each scene until the environment's
-    /// termination rule stops it, and every other planner takes as many views there.
+    /// Planners, comma-separated: random, rse, gmc, oracle (renders every candidate and takes the largest true
+    /// gain: the ceiling of greedy planning), learned (greedy on the view-gain model's predicted gains),
+    /// learned-blind (the same with its map input zeroed), paper (the paper's VAE + TQC agent), paper-blind (its
+    /// map latent held at zero). A paper agent runs first on each scene until the environment's termination
+    /// rule stops it, and every other planner takes as many views there.
     #[arg(long, value_delimiter = ',', default_value = "random,rse,gmc")]
     pub planners: Vec<String>,
     /// Views per episode after 3P (overrides `eval.views`).
@@ -43,8 +45,9 @@ pub struct ViewsArgs {
 pub struct ViewsIdentity {
     config: VpushConfig,
     planners: Vec<String>,
-    /// The learned planner's files, when one ran.
-    model: Option<ModelFiles>,
+    /// The learned planners' files, when they ran.
+    #[serde(flatten)]
+    models: UsedModels,
 }
 
 #[derive(Serialize)]
@@ -68,12 +71,8 @@ pub fn run(args: &ViewsArgs) -> Result<()> {
     let all = args.scenes.seed_range()?;
     let seeds = args.scenes.seeds()?;
     let names: Vec<&str> = args.planners.iter().map(String::as_str).collect();
-    let planners = ViewPlanners::for_names(&names, &args.scenes.model, &config)?;
-    let model = if names.iter().any(|n| n.starts_with("learned")) {
-        Some(ModelFiles::of_dir(&args.scenes.model)?)
-    } else {
-        None
-    };
+    let planners = ViewPlanners::for_names(&names, args.scenes.model_dirs(), &config)?;
+    let models = UsedModels::of(&names, args.scenes.model_dirs())?;
     let setup = config.setup()?;
     let _claim = match args.scenes.shard {
         Some(_) => None,
@@ -98,7 +97,7 @@ pub fn run(args: &ViewsArgs) -> Result<()> {
     let identity = ViewsIdentity {
         config,
         planners: args.planners.clone(),
-        model,
+        models,
     };
     if let Some(shard) = args.scenes.shard {
         let path = write_shard(&args.out, "views", shard, &all, &identity, &runs, wall_s)?;

@@ -1,9 +1,10 @@
-//! `vpush train ...`: the VAE map encoder, the TQC agent and the push network, with progress bars, logs,
+//! `vpush train ...`: the VAE map encoder, the TQC agent, the push network and the view-gain predictor, with progress bars, logs,
 //! checkpoints and resume. One module per model.
 
 pub mod agent;
 pub mod push;
 pub mod vae;
+pub mod views;
 
 use anyhow::Result;
 use clap::{Args, Subcommand};
@@ -23,6 +24,8 @@ enum TrainCommand {
     Agent(agent::AgentArgs),
     /// Train the push network on pushes measured by `vpush dataset pushes`.
     Push(push::PushArgs),
+    /// Train the view-gain predictor of the learned viewpoint planner on labels from `vpush dataset views`.
+    Views(views::ViewsArgs),
 }
 
 /// Runs `vpush train ...`.
@@ -31,5 +34,6 @@ pub fn run(args: &TrainArgs) -> Result<()> {
         TrainCommand::Vae(vae) => vae::run(vae),
         TrainCommand::Agent(agent) => agent::run(agent),
         TrainCommand::Push(push) => push::run(push),
+        TrainCommand::Views(views) => views::run(views),
     }
 }
