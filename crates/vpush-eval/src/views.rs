@@ -21,6 +21,9 @@ use crate::{EvalError, Harness, PairComparison};
 pub struct EvalConfig {
     /// Views after 3P per episode (the paper's agent used 4.94 on average).
     pub views: usize,
+    /// A planner that stops by itself (the paper's agent) sets the number of views of every planner on each
+    /// scene; when false, every planner, that one too, takes `views` views.
+    pub views_set_by_stopping_planner: bool,
     /// Candidate views sampled per scene, shared by every planner.
     pub candidates: usize,
     /// The probe rays of predicted gain.
@@ -31,6 +34,7 @@ impl Default for EvalConfig {
     fn default() -> Self {
         Self {
             views: 5,
+            views_set_by_stopping_planner: true,
             candidates: 128,
             gain: GainConfig::default(),
         }
@@ -350,7 +354,7 @@ pub fn run_view_scenes(
     }
     let mut leader = None;
     for (k, name) in planners.iter().enumerate() {
-        if factory(name)?.stops_itself() && leader.is_none() {
+        if factory(name)?.stops_itself() && leader.is_none() && eval.views_set_by_stopping_planner {
             leader = Some(k);
         }
     }

@@ -83,7 +83,7 @@ pub fn resume_epoch_trainer(
 }
 
 /// The `(epoch, value)` pairs of column `col` of a training log (header skipped, unparsable rows left out).
-fn log_column(log: &str, col: usize) -> Vec<(usize, f32)> {
+pub fn log_column(log: &str, col: usize) -> Vec<(usize, f32)> {
     log.lines()
         .skip(1)
         .filter_map(|l| {

@@ -485,3 +485,51 @@ fn push_labels_train_the_push_network_which_then_scores_pushes() {
     assert!(markdown.contains("| learned | 5 |"), "{markdown}");
     assert!(out.join("push-eval.png").exists());
 }
+
+#[test]
+fn the_view_gain_planner_labels_trains_resumes_and_evaluates_end_to_end() {
+    let dir = temp_dir("view-gain");
+    let config = dir.join("tiny.toml");
+    std::fs::write(
+        &config,
+        "[camera]\nwidth = 160\nheight = 120\n\n[eval]\ncandidates = 16\n\n[views.net]\nchannels = [4, 4]\nhidden = 8\nbatch = 2\n",
+    )
+    .expect("write config");
+    let path = |p: &Path| p.to_str().expect("utf-8").to_string();
+    let (config, labels, model, eval) = (
+        path(&config),
+        path(&dir.join("labels")),
+        path(&dir.join("model")),
+        path(&dir.join("eval")),
+    );
+    // Scenes 7 to 9: seed 9 is in the validation split.
+    let runs = [
+        format!("dataset views --scenes 3 --seed-start 7 --steps 2 --config {config} --out {labels}"),
+        format!("train views --data {labels} --epochs 1 --config {config} --out {model}"),
+        format!("train views --data {labels} --epochs 2 --resume --config {config} --out {model}"),
+        format!(
+            "eval views --planners learned,learned-blind,random --scenes 1 --views 1 --model {model} --config {config} --out {eval}"
+        ),
+    ];
+    for run in &runs {
+        let args: Vec<&str> = run.split_whitespace().collect();
+        vpush_ok(&args);
+    }
+    let model = dir.join("model");
+    for file in [
+        "view-gain.json",
+        "view-gain.safetensors",
+        "view-gain-log.csv",
+        "curves.png",
+    ] {
+        assert!(model.join(file).exists(), "{file}");
+    }
+    let log = std::fs::read_to_string(model.join("view-gain-log.csv")).expect("log");
+    assert_eq!(log.lines().count(), 3, "a header and two epochs: {log}");
+    let report: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.join("eval").join("eval.json")).expect("eval.json"),
+    )
+    .expect("json");
+    assert!(report["model"]["crc32"]["view-gain.safetensors"].is_string());
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -32,6 +32,10 @@ pub struct ViewsArgs {
     /// Views per episode after 3P (overrides `eval.views`).
     #[arg(long)]
     pub views: Option<usize>,
+    /// Every planner, the paper's agent too, takes exactly `eval.views` views (sets
+    /// `eval.views_set_by_stopping_planner = false`).
+    #[arg(long)]
+    pub fixed_views: bool,
     /// Scenes, configuration and model.
     #[command(flatten)]
     pub scenes: EvalScenes,
@@ -67,6 +71,9 @@ pub fn run(args: &ViewsArgs) -> Result<()> {
     if let Some(views) = args.views {
         config.eval.views = views;
         config.validate()?;
+    }
+    if args.fixed_views {
+        config.eval.views_set_by_stopping_planner = false;
     }
     let all = args.scenes.seed_range()?;
     let seeds = args.scenes.seeds()?;

@@ -12,11 +12,14 @@ use vpush_learn::{
     ViewGainNet, ViewGainTrainer, VIEW_GAIN_MANIFEST_FILE, VIEW_GAIN_NET_FILE,
 };
 
-use crate::checkpoint::{best_in_log, run_epochs, EpochFiles, EpochOutcome, EpochTraining};
+use crate::checkpoint::{
+    best_in_log, log_column, run_epochs, EpochFiles, EpochOutcome, EpochTraining,
+};
 use crate::config::VpushConfig;
 use crate::input::dataset_files;
 use crate::output::write_atomically;
 use crate::GIT_REV;
+use vpush_plot::{curves_chart, Curve};
 
 /// Arguments of `vpush train views`.
 #[derive(Debug, Args)]
@@ -37,7 +40,8 @@ pub struct ViewsArgs {
     /// Continue from the newest complete generation in `OUT/checkpoint/`.
     #[arg(long)]
     pub resume: bool,
-    /// Output directory: `view-gain.safetensors`, `view-gain.json`, `checkpoint/`, `view-gain-log.csv`.
+    /// Output directory: `view-gain.safetensors`, `view-gain.json`, `checkpoint/`, `view-gain-log.csv`,
+    /// `curves.png`.
     #[arg(long, default_value = "out/learned")]
     pub out: PathBuf,
 }
@@ -82,6 +86,7 @@ pub fn run(args: &ViewsArgs) -> Result<()> {
         worst: f32::NEG_INFINITY,
     };
     let log = run_epochs(&mut run, &epoch_files, net_config.epochs, args.resume)?;
+    write_curves(&log, &args.out.join("curves.png"))?;
     let best_net = ViewGainNet::new(net_config.clone(), 0)?;
     best_net
         .load_weights(&best_path)
@@ -118,7 +123,7 @@ pub fn run(args: &ViewsArgs) -> Result<()> {
         blind.chosen_share
     );
     println!(
-        "wrote {}: {VIEW_GAIN_NET_FILE}, {VIEW_GAIN_MANIFEST_FILE}, checkpoint/, view-gain-log.csv",
+        "wrote {}: {VIEW_GAIN_NET_FILE}, {VIEW_GAIN_MANIFEST_FILE}, checkpoint/, view-gain-log.csv, curves.png",
         args.out.display()
     );
     Ok(())
@@ -171,4 +176,34 @@ impl EpochTraining for ViewsRun<'_> {
     fn load_state(&mut self, path: &Path) -> Result<()> {
         Ok(self.trainer.load_checkpoint(path)?)
     }
+}
+
+/// Learning curves from the log: the losses, and how well the validation steps' candidates are ranked.
+fn write_curves(log: &str, path: &Path) -> Result<()> {
+    let points = |col: usize| -> Vec<(f64, f64)> {
+        log_column(log, col)
+            .into_iter()
+            .map(|(epoch, v)| (epoch as f64, f64::from(v)))
+            .collect()
+    };
+    let curves = [
+        Curve {
+            title: "training loss",
+            points: points(1),
+        },
+        Curve {
+            title: "validation loss",
+            points: points(2),
+        },
+        Curve {
+            title: "validation Spearman of predicted and true gains",
+            points: points(3),
+        },
+        Curve {
+            title: "validation share of the best gain greedy planning keeps",
+            points: points(SCORE_COLUMN),
+        },
+    ];
+    curves_chart(path, "epoch", &curves)?;
+    Ok(())
 }
