@@ -6,12 +6,13 @@
 //! tallest occupied cell's height over [`HEIGHT_SCALE_M`]. Each is quantised to a byte, so the stored
 //! training input and the live planner's input are one computation.
 //!
-//! A candidate is [`RAYS_X`] x [`RAYS_Y`] rays through its image. Each ray is looked up where it crosses the
+//! A candidate is a [`ProbeFan`] of rays through its image. Each ray is looked up where it crosses the
 //! horizontal planes [`PLANE_HEIGHTS_M`] above the board, on the network's feature grid (half the input's
 //! resolution): the higher crossings say what stands in front of the board point the ray would see. What a
 //! ray can reveal is at most its footprint on the board (its solid angle at that distance over the
 //! incidence, in cells); the network predicts which share of it is revealed.
 
+use serde::{Deserialize, Serialize};
 use vpush_map::{CellState, OccupancyHeightMap};
 use vpush_sim::{CameraConfig, ToolTipPose};
 use vpush_views::{GainConfig, ViewRays};
@@ -25,12 +26,31 @@ pub const GAIN_INPUT_CHANNELS: usize = 3;
 pub const GAIN_INPUT_LEN: usize = GAIN_INPUT_CHANNELS * INPUT_ROWS * INPUT_COLS;
 /// The height that maps to 255 in the height channel (above the tallest objects of the catalogue).
 pub const HEIGHT_SCALE_M: f32 = 0.3;
-/// Probe rays across a candidate's image.
-pub const RAYS_X: u32 = 8;
-/// Probe rays down a candidate's image.
-pub const RAYS_Y: u32 = 6;
-/// Rays per candidate.
-pub const RAYS_PER_VIEW: usize = (RAYS_X * RAYS_Y) as usize;
+/// The probe rays of a candidate: a grid across and down its image. Part of a model (its per-ray share is
+/// learned for rays of this solid angle), so recorded with it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct ProbeFan {
+    /// Rays across the image.
+    pub rays_x: u32,
+    /// Rays down the image.
+    pub rays_y: u32,
+}
+
+impl Default for ProbeFan {
+    fn default() -> Self {
+        Self {
+            rays_x: 8,
+            rays_y: 6,
+        }
+    }
+}
+
+impl ProbeFan {
+    /// Rays per candidate.
+    pub fn rays(&self) -> usize {
+        (self.rays_x * self.rays_y) as usize
+    }
+}
 /// Heights above the board at which each ray is looked up, metres.
 pub const PLANE_HEIGHTS_M: [f32; 4] = [0.0, 0.04, 0.08, 0.16];
 /// Planes per ray.
@@ -136,18 +156,19 @@ impl RegionFrame {
         &self,
         camera: &CameraConfig,
         pose: &ToolTipPose,
+        fan: ProbeFan,
     ) -> Result<ViewRayLookups, LearnError> {
         let probe = GainConfig {
-            rays_x: RAYS_X,
-            rays_y: RAYS_Y,
+            rays_x: fan.rays_x,
+            rays_y: fan.rays_y,
             ..GainConfig::default()
         };
         let rays = ViewRays::new(camera, pose, &probe)
             .map_err(|e| LearnError::Data(format!("candidate view: {e}")))?;
         let mut out = ViewRayLookups {
-            pixels: Vec::with_capacity(RAYS_PER_VIEW * PLANES),
-            geometry: Vec::with_capacity(RAYS_PER_VIEW * RAY_GEOMETRY_LEN),
-            footprint_cells: Vec::with_capacity(RAYS_PER_VIEW),
+            pixels: Vec::with_capacity(fan.rays() * PLANES),
+            geometry: Vec::with_capacity(fan.rays() * RAY_GEOMETRY_LEN),
+            footprint_cells: Vec::with_capacity(fan.rays()),
         };
         let o = rays.origin;
         for d in &rays.directions {
@@ -251,8 +272,9 @@ mod tests {
             yaw_deg: 0.0,
             pitch_deg: 90.0,
         };
-        let lookups = frame.lookups(&camera, &pose).expect("lookups");
-        assert_eq!(lookups.footprint_cells.len(), RAYS_PER_VIEW);
+        let fan = ProbeFan::default();
+        let lookups = frame.lookups(&camera, &pose, fan).expect("lookups");
+        assert_eq!(lookups.footprint_cells.len(), fan.rays());
         for (k, &f) in lookups.footprint_cells.iter().enumerate() {
             let inside = lookups.pixels[k * PLANES] < FEATURE_PIXELS as u32;
             assert_eq!(
@@ -261,15 +283,12 @@ mod tests {
                 "ray {k}: a footprint exactly where it meets the interior"
             );
         }
-        let on_board = (0..RAYS_PER_VIEW)
+        let on_board = (0..fan.rays())
             .filter(|&k| lookups.pixels[k * PLANES] < FEATURE_PIXELS as u32)
             .count();
-        assert!(
-            on_board >= RAYS_PER_VIEW / 2,
-            "{on_board} rays on the board"
-        );
+        assert!(on_board >= fan.rays() / 2, "{on_board} rays on the board");
         // The inside flags say the same as the pixels.
-        for k in 0..RAYS_PER_VIEW * PLANES {
+        for k in 0..fan.rays() * PLANES {
             let inside = lookups.geometry[(k / PLANES) * RAY_GEOMETRY_LEN + 2 + k % PLANES];
             assert_eq!(inside == 1.0, lookups.pixels[k] < FEATURE_PIXELS as u32);
         }
@@ -278,7 +297,7 @@ mod tests {
             pitch_deg: -60.0,
             ..pose
         };
-        let lookups = frame.lookups(&camera, &up).expect("lookups");
+        let lookups = frame.lookups(&camera, &up, fan).expect("lookups");
         assert!(lookups.footprint_cells.iter().all(|&f| f == 0.0));
         assert!(lookups.pixels.iter().all(|&p| p == FEATURE_PIXELS as u32));
     }

@@ -25,7 +25,7 @@ use crate::map_input::{INPUT_COLS, INPUT_ROWS};
 use crate::params::{load_tensors, save_tensors};
 use crate::simd::with_wide_vectors;
 use crate::view_gain_input::{
-    ViewRayLookups, FEATURE_PIXELS, GAIN_INPUT_CHANNELS, GAIN_INPUT_LEN, PLANES, RAYS_PER_VIEW,
+    ProbeFan, ViewRayLookups, FEATURE_PIXELS, GAIN_INPUT_CHANNELS, GAIN_INPUT_LEN, PLANES,
     RAY_GEOMETRY_LEN,
 };
 use crate::{LearnError, ParamSet};
@@ -34,6 +34,8 @@ use crate::{LearnError, ParamSet};
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct ViewGainConfig {
+    /// The probe rays of a candidate.
+    pub fan: ProbeFan,
     /// Output channels of the convolutions (the first at stride 2).
     pub channels: Vec<usize>,
     /// Width of the per-ray MLP's hidden layer.
@@ -54,6 +56,7 @@ pub struct ViewGainConfig {
 impl Default for ViewGainConfig {
     fn default() -> Self {
         Self {
+            fan: ProbeFan::default(),
             channels: vec![16, 16, 16],
             hidden: 32,
             learning_rate: 1e-3,
@@ -68,6 +71,8 @@ impl Default for ViewGainConfig {
 impl ViewGainConfig {
     /// Checks the ranges.
     pub fn validate(&self) -> Result<(), LearnError> {
+        check("views.net.fan.rays_x", self.fan.rays_x, 1, 64)?;
+        check("views.net.fan.rays_y", self.fan.rays_y, 1, 64)?;
         check("views.net.channels (layers)", self.channels.len(), 1, 16)?;
         check_each("views.net.channels", &self.channels, 1, 256)?;
         check("views.net.hidden", self.hidden, 1, 1024)?;
@@ -97,7 +102,7 @@ pub struct ViewGainBatch {
     pub geometry: Vec<f32>,
     /// Per ray, its board footprint in cells.
     pub footprint_cells: Vec<f32>,
-    /// Candidates in the batch (rays / [`RAYS_PER_VIEW`]).
+    /// Candidates in the batch.
     pub candidates: usize,
 }
 
@@ -202,10 +207,8 @@ impl ViewGainNet {
         let dev = &Device::Cpu;
         let maps = batch.maps();
         let rays = batch.footprint_cells.len();
-        if maps == 0
-            || rays != batch.candidates * RAYS_PER_VIEW
-            || batch.rows.len() != rays * PLANES
-        {
+        let fan = self.config.fan.rays();
+        if maps == 0 || rays != batch.candidates * fan || batch.rows.len() != rays * PLANES {
             return Err(LearnError::Data(format!(
                 "a batch of {maps} maps, {} candidates, {rays} rays and {} lookups does not fit together",
                 batch.candidates,
@@ -240,7 +243,7 @@ impl ViewGainNet {
         let share = (logit.neg()?.exp()? + 1.0)?.recip()?;
         let footprint = Tensor::from_slice(&batch.footprint_cells, rays, dev)?;
         Ok((share * footprint)?
-            .reshape((batch.candidates, RAYS_PER_VIEW))?
+            .reshape((batch.candidates, fan))?
             .sum(1)?)
     }
 
@@ -434,7 +437,11 @@ mod tests {
         let at = batch.push_map(&input).expect("map");
         let lookups: Vec<_> = THREE_P_VIEWS
             .iter()
-            .map(|pose| frame.lookups(&camera, pose).expect("lookups"))
+            .map(|pose| {
+                frame
+                    .lookups(&camera, pose, net.config().fan)
+                    .expect("lookups")
+            })
             .collect();
         for l in &lookups {
             batch.push_candidate(at, l);

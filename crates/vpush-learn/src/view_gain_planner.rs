@@ -9,7 +9,7 @@ use vpush_views::{
     best_by, open_candidates, PlanContext, PlanError, PlannedView, ViewpointPlanner,
 };
 
-use crate::view_gain_input::{gain_input_from_map, RegionFrame, GAIN_INPUT_LEN};
+use crate::view_gain_input::{gain_input_from_map, ProbeFan, RegionFrame, GAIN_INPUT_LEN};
 use crate::{LearnError, ViewGainConfig, ViewGainNet, ViewGainValidation, ViewGainWeights};
 
 /// What `view-gain.json` beside the weights records.
@@ -32,6 +32,7 @@ pub const VIEW_GAIN_NET_FILE: &str = "view-gain.safetensors";
 #[derive(Clone, Debug)]
 pub struct ViewGainPlanner {
     weights: Arc<ViewGainWeights>,
+    fan: ProbeFan,
     blind: bool,
 }
 
@@ -40,6 +41,7 @@ impl ViewGainPlanner {
     pub fn new(net: &ViewGainNet) -> Result<Self, LearnError> {
         Ok(Self {
             weights: Arc::new(ViewGainWeights::of(net)?),
+            fan: net.config().fan,
             blind: false,
         })
     }
@@ -77,7 +79,8 @@ impl ViewGainPlanner {
         let frame = RegionFrame::of_map(context.map);
         open.iter()
             .map(|&i| {
-                let lookups = frame.lookups(context.camera, &context.candidates[i].pose)?;
+                let lookups =
+                    frame.lookups(context.camera, &context.candidates[i].pose, self.fan)?;
                 Ok(self.weights.gain(&tables, &lookups))
             })
             .collect()

@@ -14,7 +14,9 @@ use vpush_sim::CameraConfig;
 
 use crate::map_input::{INPUT_COLS, INPUT_ROWS};
 use crate::training::{load_checkpoint, save_checkpoint, shuffle};
-use crate::view_gain_input::{pose_of_values, RegionFrame, GAIN_INPUT_CHANNELS, GAIN_INPUT_LEN};
+use crate::view_gain_input::{
+    pose_of_values, ProbeFan, RegionFrame, GAIN_INPUT_CHANNELS, GAIN_INPUT_LEN,
+};
 use crate::{
     is_validation_seed, Adam, LearnError, ViewGainBatch, ViewGainConfig, ViewGainNet,
     ViewGainWeights,
@@ -84,6 +86,7 @@ impl ViewGainExamples {
         i: usize,
         which: Option<&[usize]>,
         blind: bool,
+        fan: ProbeFan,
         batch: &mut ViewGainBatch,
     ) -> Result<Vec<f32>, LearnError> {
         let input = &self.inputs[i * GAIN_INPUT_LEN..(i + 1) * GAIN_INPUT_LEN];
@@ -100,7 +103,9 @@ impl ViewGainExamples {
             let (Some(pose), Some(&gain)) = (step.poses.get(k), step.gains.get(k)) else {
                 return Err(LearnError::Data(format!("step {i} has no candidate {k}")));
             };
-            let lookups = self.frame.lookups(&self.camera, &pose_of_values(pose))?;
+            let lookups = self
+                .frame
+                .lookups(&self.camera, &pose_of_values(pose), fan)?;
             batch.push_candidate(map, &lookups);
             gains.push(gain);
         }
@@ -218,7 +223,9 @@ pub fn validate_view_gain_net(
         let tables = weights.tables(&input)?;
         let mut predicted = Vec::with_capacity(step.poses.len());
         for pose in &step.poses {
-            let lookups = data.frame.lookups(&data.camera, &pose_of_values(pose))?;
+            let lookups =
+                data.frame
+                    .lookups(&data.camera, &pose_of_values(pose), net.config().fan)?;
             predicted.push(weights.gain(&tables, &lookups));
         }
         for (p, g) in predicted.iter().zip(&step.gains) {
@@ -300,7 +307,8 @@ impl ViewGainTrainer {
                 let mut which: Vec<usize> = (0..data.steps[i].poses.len()).collect();
                 shuffle(&mut self.rng, &mut which);
                 which.truncate(self.net.config().candidates_per_step);
-                targets.extend(data.append(i, Some(&which), false, &mut batch)?);
+                let fan = self.net.config().fan;
+                targets.extend(data.append(i, Some(&which), false, fan, &mut batch)?);
             }
             let loss = self.net.loss(&batch, &targets)?;
             self.adam.step(&loss.backward()?)?;
