@@ -10,6 +10,8 @@ B=${BIN:-target/release/vpush}
 O=${1:-out/reproduce}
 mkdir -p "$O"
 $B eval views --planners random,rse,gmc,oracle --scenes 100 --out "$O/eval-100"
+$B eval views --planners learned,learned-blind,paper,oracle,gmc,rse,random --scenes 100 --fixed-views --out "$O/table1-100"
+# The next four predate the rename of the paper's agent from learned to paper: their files call it learned.
 $B eval views --planners paper,gmc,rse,random,paper-blind,oracle --scenes 100 --out "$O/eval-learned-100"
 $B eval views --planners paper,random,gmc,rse --scenes 50 --seed-start 900000 --out "$O/learned-validation-alpha0"
 $B eval views --planners paper,random,gmc,rse --scenes 50 --seed-start 900000 --paper-model models/paper-alpha1 --out "$O/learned-validation-alpha1"
