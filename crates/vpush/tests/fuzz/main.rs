@@ -76,7 +76,7 @@ impl Outcome {
     }
 }
 
-const NULLABLE_KEYS: [&str; 19] = [
+const NULLABLE_KEYS: [&str; 20] = [
     // A hand-written scene file has no seed.
     "seed",
     "test",
@@ -86,6 +86,7 @@ const NULLABLE_KEYS: [&str; 19] = [
     // Model files only where a learned model ran; the oracle's share only where the oracle and random ran.
     "push_model_files",
     "model",
+    "paper_model",
     "oracle_share_pct",
     "joints",
     "unreachable_because",
