@@ -79,22 +79,16 @@ impl ViewGainExamples {
         is_validation_seed(self.steps[i].seed)
     }
 
-    /// Appends step `i` (its map zeroed when `blind`) and the candidates `which` of it (all when `None`) to a
-    /// batch; returns their gains.
+    /// Appends step `i` and the candidates `which` of it (all when `None`) to a batch; returns their gains.
     pub fn append(
         &self,
         i: usize,
         which: Option<&[usize]>,
-        blind: bool,
         fan: ProbeFan,
         batch: &mut ViewGainBatch,
     ) -> Result<Vec<f32>, LearnError> {
         let input = &self.inputs[i * GAIN_INPUT_LEN..(i + 1) * GAIN_INPUT_LEN];
-        let map = if blind {
-            batch.push_map(&[0; GAIN_INPUT_LEN])?
-        } else {
-            batch.push_map(input)?
-        };
+        let map = batch.push_map(input)?;
         let step = &self.steps[i];
         let all: Vec<usize> = (0..step.poses.len()).collect();
         let which = which.unwrap_or(&all);
@@ -308,7 +302,7 @@ impl ViewGainTrainer {
                 shuffle(&mut self.rng, &mut which);
                 which.truncate(self.net.config().candidates_per_step);
                 let fan = self.net.config().fan;
-                targets.extend(data.append(i, Some(&which), false, fan, &mut batch)?);
+                targets.extend(data.append(i, Some(&which), fan, &mut batch)?);
             }
             let loss = self.net.loss(&batch, &targets)?;
             self.adam.step(&loss.backward()?)?;
