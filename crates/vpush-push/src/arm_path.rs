@@ -12,6 +12,7 @@ use vpush_arm::Joints;
 use vpush_env::{ArmInScene, MoveOutcome};
 use vpush_sim::ToolTipPose;
 
+use crate::pusher::tool_pose_along;
 use crate::{PushError, PushProposal};
 
 /// How the gripper is held during a push.
@@ -44,17 +45,8 @@ pub fn push_tool_poses(
     arm: &PushArmConfig,
     board_top_z_m: f32,
 ) -> [ToolTipPose; 2] {
-    let [dx, dy] = proposal.direction();
-    // Yaw 0 points the tool along +y; the tool's approach is (-sin yaw, cos yaw).
-    let yaw_deg = proposal.direction_rad.to_degrees() - 90.0;
-    let z_m = board_top_z_m + arm.tip_height_m;
-    let at = |along: f32| ToolTipPose {
-        x_m: proposal.start_m[0] + dx * along,
-        y_m: proposal.start_m[1] + dy * along,
-        z_m,
-        yaw_deg,
-        pitch_deg: arm.pitch_deg,
-    };
+    let command = proposal.command();
+    let at = |along_m: f32| tool_pose_along(&command, along_m, arm, board_top_z_m);
     [at(-push.approach_m), at(proposal.length_m)]
 }
 

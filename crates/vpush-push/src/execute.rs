@@ -1,30 +1,43 @@
-//! Executing a push in physics: a kinematic box standing in for the gripper's closed fingers approaches behind
-//! the start just above the board, pushes the given length along the direction (or until it stalls at its
-//! stand-in for a force limit), retreats, and the objects settle. What it did is measured per object:
-//! displacement of the centre, drops, and the deepest interpenetration left behind (a physics sanity check).
+//! Executing a push in physics: the robot's parts (the whole gripper on the arm, or a lone finger box; see
+//! [`crate::Pusher`]) come in along the push line from behind the start, push the given length along the
+//! direction (or until a contact stalls them at the stand-in for a force limit), retreat, and the objects
+//! settle. What it did is measured per object: displacement of the centre, drops, and the deepest
+//! interpenetration left behind (a physics sanity check).
 
 use glam::Vec3;
 use serde::{Deserialize, Serialize};
 
 use vpush_core::setting::{check, check_each, check_positive};
 
+use vpush_arm::{Joints, HOME_JOINTS};
 use vpush_env::{EnvError, ViewEnv};
-use vpush_sim::{dropped_objects, ObjectShape, PhysicsConfig, Scene, SceneObject, SceneWorld};
+use vpush_sim::{dropped_objects, PhysicsConfig, Scene, SceneWorld};
 
-use crate::PushError;
+use crate::pusher::trapezoid_positions;
+use crate::{PushArmConfig, PushError, Pusher, PusherBody};
 
 /// The pusher and how it moves.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct PushConfig {
+    /// What pushes: the whole gripper on the arm, or a lone finger box.
+    pub body: PusherBody,
     /// Full size of the pusher box: along the push, across it, and up, metres (the closed 2F-85 fingers).
     pub pusher_size_m: [f32; 3],
-    /// Gap between the board and the pusher's bottom, metres.
+    /// Gap between the board and the finger box's bottom, metres (the whole gripper is held at
+    /// `push.pipeline.arm.tip_height_m`).
     pub clearance_m: f32,
-    /// How far behind the start the pusher's front face begins, metres.
+    /// How far behind the start the pusher's front is at the approach pose the arm plans to, metres.
     pub approach_m: f32,
-    /// Pusher speed, metres per second.
+    /// How far behind the approach pose the simulated motion begins, metres: the last straight stretch of
+    /// the arm's way in, where the gripper can brush past the neighbours of the pushed object.
+    pub lead_in_m: f32,
+    /// Tool speed in and through the push, metres per second.
     pub speed_mps: f32,
+    /// Tool speed of the retreat, metres per second.
+    pub retreat_speed_mps: f32,
+    /// Tool acceleration of every straight move, m/s^2 (a UR5's linear moves default to 1.2).
+    pub accel_mps2: f32,
     /// An object whose centre moved more than this counts as moved, metres.
     pub moved_threshold_m: f32,
     /// The pusher stops advancing (and retreats) once any contact penetrates deeper than this, metres: the
@@ -37,10 +50,14 @@ pub struct PushConfig {
 impl Default for PushConfig {
     fn default() -> Self {
         Self {
+            body: PusherBody::Gripper,
             pusher_size_m: [0.02, 0.05, 0.04],
             clearance_m: 0.005,
             approach_m: 0.03,
+            lead_in_m: 0.05,
             speed_mps: 0.1,
+            retreat_speed_mps: 0.25,
+            accel_mps2: 1.2,
             moved_threshold_m: 0.005,
             stall_penetration_m: 0.003,
         }
@@ -59,7 +76,20 @@ impl PushConfig {
         }
         check("push.pipeline.push.clearance_m", self.clearance_m, 0.0, 0.2)?;
         check("push.pipeline.push.approach_m", self.approach_m, 0.0, 0.5)?;
+        check("push.pipeline.push.lead_in_m", self.lead_in_m, 0.0, 0.5)?;
         check("push.pipeline.push.speed_mps", self.speed_mps, 1e-3, 5.0)?;
+        check(
+            "push.pipeline.push.retreat_speed_mps",
+            self.retreat_speed_mps,
+            1e-3,
+            5.0,
+        )?;
+        check(
+            "push.pipeline.push.accel_mps2",
+            self.accel_mps2,
+            0.01,
+            100.0,
+        )?;
         check_positive(
             "push.pipeline.push.moved_threshold_m",
             self.moved_threshold_m,
@@ -108,70 +138,65 @@ pub struct PushOutcome {
     pub steps: usize,
 }
 
-/// Executes a push on a copy of the scene: returns the scene after the push, settled, and what happened.
+/// Executes a push on a copy of the scene with `pusher`, the arm starting from the configuration nearest
+/// `from_joints` (the whole gripper; the finger ignores it): returns the scene after the push, settled, and
+/// what happened.
 pub fn execute_push(
     scene: &Scene,
     command: &PushCommand,
-    push: &PushConfig,
+    pusher: &Pusher,
     physics: &PhysicsConfig,
+    from_joints: &Joints,
 ) -> Result<(Scene, PushOutcome), PushError> {
+    let push = pusher.config();
     check_command(command, push, physics)?;
-    let d = Vec3::new(
-        command.direction_rad.cos(),
-        command.direction_rad.sin(),
-        0.0,
-    );
-    let half = 0.5 * Vec3::from(push.pusher_size_m);
-    let z = scene.shelf.board_top_z_m + push.clearance_m + half.z;
-    let start = Vec3::new(command.start_m[0], command.start_m[1], z);
-    // The pusher's centre sits half its thickness behind its front face.
-    let from = start - d * (push.approach_m + half.x);
-    let to = start + d * (command.length_m - half.x);
-    let before: Vec<Vec3> = scene.objects.iter().map(|o| o.position()).collect();
+    let before: Vec<glam::Vec3> = scene.objects.iter().map(|o| o.position()).collect();
     let dropped_before = dropped_objects(scene, physics);
-
     let mut world = SceneWorld::new(scene, physics)?;
-    // Blocked when the pusher would start inside an object: the gripper cannot stand there.
-    let mut probe = scene.clone();
-    probe.objects.push(SceneObject {
-        name: "pusher".into(),
-        shape: ObjectShape::Box {
-            size_m: push.pusher_size_m,
-        },
-        mass_kg: 1.0,
-        position_m: from.to_array(),
-        orientation_xyzw: glam::Quat::from_rotation_z(command.direction_rad).to_array(),
-    });
-    let pusher_index = probe.objects.len() - 1;
-    if let Some((i, j, depth)) = probe.deepest_overlap()? {
-        if depth > 0.0 && (i == pusher_index || j == pusher_index) {
-            return Ok((scene.clone(), PushOutcome::nothing(scene, true)));
+    // Blocked when the robot cannot stand at the start of the line: out of reach, or inside something.
+    let Some(mut placed) = pusher.place(&mut world, scene, command, from_joints)? else {
+        return Ok((scene.clone(), PushOutcome::nothing(scene, true)));
+    };
+    let dt = physics.timestep_s;
+    let line_start = pusher.line_start_m();
+    let mut steps = 0usize;
+    // In and through the push until the full length, a stall, or a pose the arm cannot reach.
+    let mut reached = line_start;
+    let mut stalled = false;
+    for ds in trapezoid_positions(
+        command.length_m - line_start,
+        push.speed_mps,
+        push.accel_mps2,
+        dt,
+    ) {
+        if !pusher.move_to(&mut world, &mut placed, scene, command, line_start + ds)? {
+            stalled = true;
+            break;
+        }
+        world.step();
+        steps += 1;
+        reached = line_start + ds;
+        if world.deepest_contact_m() > push.stall_penetration_m {
+            stalled = true;
+            break;
         }
     }
-    let pusher = world.add_kinematic_box(half, from, command.direction_rad);
-    let dt = physics.timestep_s;
-    let step_m = push.speed_mps * dt;
-    let mut steps = 0usize;
-    // Drives the pusher from a to b; with a limit, it stops at the first step whose deepest contact exceeds it.
-    // Returns where the pusher got and whether it stopped short.
-    let mut drive = |world: &mut SceneWorld, a: Vec3, b: Vec3, limit: Option<f32>| {
-        let n = ((b - a).length() / step_m).ceil().max(1.0) as usize;
-        let mut at = a;
-        for k in 1..=n {
-            at = a.lerp(b, k as f32 / n as f32);
-            world.move_kinematic(pusher, at);
-            world.step();
-            steps += 1;
-            if limit.is_some_and(|l| world.deepest_contact_m() > l) {
-                return (at, true);
-            }
+    // Back out along the line to where it came in.
+    for ds in trapezoid_positions(
+        reached - line_start,
+        push.retreat_speed_mps,
+        push.accel_mps2,
+        dt,
+    ) {
+        if !pusher.move_to(&mut world, &mut placed, scene, command, reached - ds)? {
+            break;
         }
-        (at, false)
-    };
-    // Forward until the full length or a stall, then back to where it started.
-    let (reached, stalled) = drive(&mut world, from, to, Some(push.stall_penetration_m));
-    drive(&mut world, reached, from, None);
-    world.remove_body(pusher);
+        world.step();
+        steps += 1;
+    }
+    for body in placed.bodies.drain(..) {
+        world.remove_body(body);
+    }
     let (settle_steps, _) = world.settle();
     steps += settle_steps;
     let mut after = scene.clone();
@@ -187,20 +212,21 @@ pub fn execute_push(
     Ok((after, outcome))
 }
 
-/// Refuses a push whose numbers are out of range, or whose drive would take more physics steps than allowed
-/// (one per `speed * timestep` of travel), before anything is simulated.
+/// Refuses a push whose numbers are out of range, or whose drive would take more physics steps than allowed,
+/// before anything is simulated.
 fn check_command(
     command: &PushCommand,
     push: &PushConfig,
     physics: &PhysicsConfig,
 ) -> Result<(), PushError> {
-    push.validate()?;
     check_each("push start_m", &command.start_m, -10.0, 10.0)?;
     check("push direction_rad", command.direction_rad, -100.0, 100.0)?;
     check("push length_m", command.length_m, 0.0, 1.0)?;
-    // The drive below takes one physics step per speed * timestep of travel: bound it before it starts.
-    let travel_m = 2.0 * (push.approach_m + command.length_m + push.pusher_size_m[0]);
-    let drive_steps = travel_m / (push.speed_mps * physics.timestep_s);
+    // One physics step per timestep of the moves in and out: bound them before they start.
+    let line_m = push.approach_m + push.lead_in_m + command.length_m;
+    let move_s = |speed: f32| line_m / speed + speed / push.accel_mps2;
+    let drive_steps =
+        (move_s(push.speed_mps) + move_s(push.retreat_speed_mps)) / physics.timestep_s;
     if drive_steps > PushConfig::MAX_DRIVE_STEPS {
         return Err(PushError::Setting(vpush_core::SettingError::new("push.pipeline.push.speed_mps", format!(
             "a push of {} m at {} m/s with {} s steps takes {drive_steps:.0} physics steps, more than {}",
@@ -269,15 +295,20 @@ impl PushOutcome {
     }
 }
 
-/// Executes a push in physics on the environment's current scene. Unless the push was blocked, the
-/// environment goes on in the pushed scene (renderer and arm obstacles anew, the map kept as it is).
+/// Executes a push in physics on the environment's current scene, the arm starting from where it stands, with
+/// the pusher `push.body` names, held as `hold` says. Unless the push was blocked, the environment goes on in
+/// the pushed scene (renderer and arm obstacles anew, the map kept as it is).
 pub fn push_in_env(
     env: &mut ViewEnv,
     command: &PushCommand,
     push: &PushConfig,
+    hold: &PushArmConfig,
 ) -> Result<PushOutcome, PushError> {
     let scene = env.scene().ok_or(EnvError::State("push before reset"))?;
-    let (after, outcome) = execute_push(scene, command, push, env.setup().physics())?;
+    let pusher = Pusher::new(push, hold, env.setup().camera())?;
+    let from_joints = env.joints().unwrap_or(HOME_JOINTS);
+    let (after, outcome) =
+        execute_push(scene, command, &pusher, env.setup().physics(), &from_joints)?;
     if !outcome.blocked {
         env.replace_scene(after)?;
     }

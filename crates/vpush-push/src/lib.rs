@@ -14,6 +14,7 @@ mod measure;
 mod pipeline;
 mod proposal;
 mod push_map;
+mod pusher;
 mod scorer;
 
 pub use arm_path::{
@@ -29,4 +30,5 @@ pub use pipeline::{
 };
 pub use proposal::{propose_pushes, PushProposal, PushProposalConfig};
 pub use push_map::{push_map, PushMap, PushMapConfig, PUSH_MAP_CHANNELS};
+pub use pusher::{trapezoid_positions, Pusher, PusherBody};
 pub use scorer::{PushScorer, RandomPushScorer};

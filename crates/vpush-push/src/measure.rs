@@ -7,6 +7,7 @@
 //! second look alone reveals (the arm was masked in the first look, sensor noise) is not credited to the push.
 
 use serde::{Deserialize, Serialize};
+use vpush_arm::{Joints, HOME_JOINTS};
 use vpush_core::setting::check;
 use vpush_env::{frame_seed, scan_view, EnvError, ViewEnv};
 use vpush_map::OccupancyHeightMap;
@@ -14,8 +15,8 @@ use vpush_sim::{CameraConfig, PhysicsConfig, Renderer, Scene, ToolTipPose};
 use vpush_views::{EpisodeOutcome, EpisodeTimings, GainConfig, ViewpointPlanner};
 
 use crate::{
-    execute_push, propose_pushes, push_map, run_view_phase, PipelineConfig, PushConfig, PushError,
-    PushMap, PushMapConfig, PushOutcome, PushProposal,
+    execute_push, propose_pushes, push_map, run_view_phase, PipelineConfig, PushError, PushMap,
+    PushMapConfig, PushOutcome, PushProposal, Pusher,
 };
 
 /// What one simulated push did.
@@ -245,10 +246,17 @@ impl<'a> PushTrial<'a> {
         &self,
         index: usize,
         proposal: &PushProposal,
-        push: &PushConfig,
+        pusher: &Pusher,
         physics: &PhysicsConfig,
+        from_joints: &Joints,
     ) -> Result<PushMeasurement, PushError> {
-        let (after, outcome) = execute_push(self.scene, &proposal.command(), push, physics)?;
+        let (after, outcome) = execute_push(
+            self.scene,
+            &proposal.command(),
+            pusher,
+            physics,
+            from_joints,
+        )?;
         let entropy_after = if outcome.blocked {
             self.baseline_entropy
         } else {
@@ -290,6 +298,7 @@ pub fn measure_scene_pushes(
     let mut views = EpisodeOutcome::after_3p(env, seed)?;
     let mut timings = EpisodeTimings::default();
     run_view_phase(env, planner, &mut views, &mut timings, 0, config, gain)?;
+    let from_joints = env.joints().unwrap_or(HOME_JOINTS);
     let (scene, map) = match (env.scene(), env.map()) {
         (Some(scene), Some(map)) => (scene, map),
         _ => return Err(EnvError::State("no scene or map after reset").into()),
@@ -303,12 +312,13 @@ pub fn measure_scene_pushes(
         .collect();
     let proposals = propose_pushes(map, &config.proposals, config.push.approach_m)?;
     let trial = PushTrial::new(scene, map, &poses, setup.camera(), seed)?;
+    let pusher = Pusher::new(&config.push, &config.arm, setup.camera())?;
     proposals
         .iter()
         .enumerate()
         .map(|(index, proposal)| {
             Ok(PushSample {
-                measurement: trial.measure(index, proposal, &config.push, &physics)?,
+                measurement: trial.measure(index, proposal, &pusher, &physics, &from_joints)?,
                 push_map: push_map(map, proposal, push_map_config)?,
             })
         })

@@ -272,7 +272,7 @@ pub fn run_pipeline(
         };
         timings.decision_ms.push(decision.decision_ms);
         let entropy_before = env.map().map_or(1.0, |m| m.entropy());
-        let outcome = push_in_env(env, &chosen.command(), &config.push)?;
+        let outcome = push_in_env(env, &chosen.command(), &config.push, &config.arm)?;
         dropped = !outcome.dropped.is_empty();
         let mut record = PushRecord {
             proposal: chosen,

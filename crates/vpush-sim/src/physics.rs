@@ -1,7 +1,10 @@
 //! Rigid-body physics with rapier3d: settling a scene until it is at rest.
 
 use glam::{Quat, Vec3};
-use rapier3d::prelude::{ColliderBuilder, PhysicsWorld, Pose, RigidBodyBuilder, RigidBodyHandle};
+use rapier3d::prelude::{
+    ActiveCollisionTypes, ColliderBuilder, FrictionModel, PhysicsWorld, Pose, RigidBodyBuilder,
+    RigidBodyHandle,
+};
 use serde::{Deserialize, Serialize};
 
 use vpush_core::setting::{check, check_positive};
@@ -22,8 +25,10 @@ pub struct PhysicsConfig {
     pub rest_angular_radps: f32,
     /// Every object must be at rest for this many consecutive steps.
     pub rest_steps: usize,
-    /// Coulomb friction of every contact (the reference's lateral friction).
+    /// Friction coefficient of every contact (the reference's lateral friction).
     pub friction: f32,
+    /// How contact friction is solved.
+    pub friction_model: FrictionChoice,
     /// Restitution of every contact.
     pub restitution: f32,
     /// An object tilted more than this from upright counts as dropped, degrees.
@@ -39,6 +44,7 @@ impl Default for PhysicsConfig {
             rest_angular_radps: 0.02,
             rest_steps: 24,
             friction: 0.5,
+            friction_model: FrictionChoice::Coulomb,
             restitution: 0.0,
             drop_tilt_deg: 45.0,
         }
@@ -71,6 +77,20 @@ impl PhysicsConfig {
     }
 }
 
+/// How contact friction is solved.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum FrictionChoice {
+    /// One Coulomb cone per contact point, as PyBullet solves it. An off-centre push turns an object about
+    /// the contact, because sliding and turning share one friction budget.
+    #[default]
+    Coulomb,
+    /// rapier's default: one friction constraint per manifold plus a separate twist constraint. Cheaper, but
+    /// it limits sliding and turning apart, so an off-centre push translates an object instead of turning it
+    /// (13 % more displacement per push than PyBullet over 800 first pushes).
+    Simplified,
+}
+
 /// What settling did.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SettleReport {
@@ -82,7 +102,33 @@ pub struct SettleReport {
     pub dropped: Vec<usize>,
 }
 
-/// A kinematic body added to a [`SceneWorld`] (the pusher), by handle.
+/// The shape of a part of a kinematic body.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum KinematicShape {
+    /// A box, by its half side lengths, metres.
+    Cuboid {
+        /// Half side lengths along the part's axes, metres.
+        half_extents_m: Vec3,
+    },
+    /// A capsule along the part's z axis, centred on its origin.
+    CapsuleZ {
+        /// Half the length of its axis segment, metres.
+        half_length_m: f32,
+        /// Radius, metres.
+        radius_m: f32,
+    },
+}
+
+/// A part of a kinematic body: a shape at a pose in the body's frame (`body_from_part`: position, orientation).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct KinematicPart {
+    /// Its shape.
+    pub shape: KinematicShape,
+    /// Its pose in the body's frame.
+    pub body_from_part: (Vec3, Quat),
+}
+
+/// A kinematic body added to a [`SceneWorld`] (a robot part that pushes), by handle.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct KinematicBody(RigidBodyHandle);
 
@@ -100,6 +146,10 @@ impl SceneWorld {
         let mut world = PhysicsWorld::new();
         world.gravity = Vec3::new(0.0, 0.0, -9.81);
         world.integration_parameters.dt = config.timestep_s;
+        world.integration_parameters.friction_model = match config.friction_model {
+            FrictionChoice::Coulomb => FrictionModel::Coulomb,
+            FrictionChoice::Simplified => FrictionModel::Simplified,
+        };
         // rapier 0.36 reuses a contact pair's manifold while the pair's relative pose drifts less than 5 cm
         // (0.05 x length_unit): far more than our 7 cm cans, so a can tipping against a box sank 2.3 cm into
         // it without a contact being generated. Every pair is updated every step instead.
@@ -137,28 +187,43 @@ impl SceneWorld {
         self.world.step();
     }
 
-    /// Adds a kinematic (position-driven) box, the pusher: `half_extents_m` in its frame, placed at `centre_m`
-    /// turned by `yaw_rad` about z.
-    pub fn add_kinematic_box(
-        &mut self,
-        half_extents_m: Vec3,
-        centre_m: Vec3,
-        yaw_rad: f32,
-    ) -> KinematicBody {
-        let body = RigidBodyBuilder::kinematic_position_based()
-            .pose(Pose::from_parts(centre_m, Quat::from_rotation_z(yaw_rad)));
-        let collider =
-            ColliderBuilder::cuboid(half_extents_m.x, half_extents_m.y, half_extents_m.z)
+    /// Adds a kinematic (position-driven) body made of `parts`, placed at `pose` (world position and
+    /// orientation): a robot part that pushes. Its contacts with the shelf count too (rapier skips
+    /// kinematic-fixed pairs by default), so a gripper driven into a wall shows in [`Self::deepest_contact_m`].
+    pub fn add_kinematic(&mut self, parts: &[KinematicPart], pose: (Vec3, Quat)) -> KinematicBody {
+        let body = self.world.insert_body(
+            RigidBodyBuilder::kinematic_position_based().pose(Pose::from_parts(pose.0, pose.1)),
+        );
+        for part in parts {
+            let builder = match part.shape {
+                KinematicShape::Cuboid { half_extents_m: h } => {
+                    ColliderBuilder::cuboid(h.x, h.y, h.z)
+                }
+                KinematicShape::CapsuleZ {
+                    half_length_m,
+                    radius_m,
+                } => ColliderBuilder::capsule_z(half_length_m, radius_m),
+            };
+            let collider = builder
+                .position(Pose::from_parts(
+                    part.body_from_part.0,
+                    part.body_from_part.1,
+                ))
                 .friction(self.config.friction)
-                .restitution(self.config.restitution);
-        KinematicBody(self.world.insert(body, collider).0)
+                .restitution(self.config.restitution)
+                .active_collision_types(
+                    ActiveCollisionTypes::default() | ActiveCollisionTypes::KINEMATIC_FIXED,
+                );
+            self.world.insert_collider(collider, Some(body));
+        }
+        KinematicBody(body)
     }
 
-    /// Drives a kinematic body to `centre_m` over the next step, and wakes every object: rapier lets a kinematic
+    /// Drives a kinematic body to `pose` over the next step, and wakes every object: rapier lets a kinematic
     /// body pass through sleeping ones.
-    pub fn move_kinematic(&mut self, handle: KinematicBody, centre_m: Vec3) {
+    pub fn move_kinematic(&mut self, handle: KinematicBody, pose: (Vec3, Quat)) {
         if let Some(body) = self.world.bodies.get_mut(handle.0) {
-            body.set_next_kinematic_translation(centre_m);
+            body.set_next_kinematic_position(Pose::from_parts(pose.0, pose.1));
         }
         self.world.wake_up_all(true);
     }
@@ -174,7 +239,7 @@ impl SceneWorld {
             .fold(0.0, f32::max)
     }
 
-    /// Removes a body added with [`Self::add_kinematic_box`].
+    /// Removes a body added with [`Self::add_kinematic`], with its colliders.
     pub fn remove_body(&mut self, handle: KinematicBody) {
         let _ = self.world.remove_body(handle.0);
     }
