@@ -46,12 +46,16 @@ pub use error::LearnError;
 pub use learned::{read_manifest, Learned, LearnedManifest, ACTOR_FILE, MANIFEST_FILE, VAE_FILE};
 pub use mlp::{Mlp, MlpWeights};
 pub use params::{load_tensors, save_tensors, ParamSet};
-pub use push_net::{bce_with_logits, PushNet, PushNetConfig, PushNetWeights, PUSH_NET_BLOCKS};
+pub use push_net::{
+    bce_with_logits, objective_loss, PushNet, PushNetConfig, PushNetWeights, PushObjective,
+    PUSH_NET_BLOCKS, UTILITY_TARGET_SCALE,
+};
 pub use push_scorer::{
     read_push_manifest, LearnedPushScorer, PushManifest, PUSH_MANIFEST_FILE, PUSH_NET_FILE,
 };
 pub use push_train::{
-    load_push_examples, roc_auc, validate_push_net, PushExamples, PushTrainer, PushValidation,
+    load_push_examples, roc_auc, validate_push_net, ChoiceValidation, PushExamples, PushTrainer,
+    PushValidation,
 };
 pub use replay::{Batch, ReplayBuffer};
 pub use tqc::{Tqc, TqcConfig, UpdateStats};

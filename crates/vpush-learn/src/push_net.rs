@@ -1,5 +1,7 @@
 //! The push network (the paper's sec. III-D): five blocks of a 3 x 3 convolution, optional BatchNorm, ReLU and
-//! 2 x 2 max-pooling, then one logit: how likely a push map shows a good push.
+//! 2 x 2 max-pooling, then one output: the logit of a good push under the label rule (the paper's objective),
+//! or the push's predicted utility ([`PushObjective`]). Either way the scorer pushes the proposal that scores
+//! highest.
 //!
 //! The reference network had 32 to 64 channels on 400 x 400 crops (about 111 k weights, 0.1 s per scene on a
 //! GPU). On 32 x 32 crops and 8 to 32 channels it scores a scene's 130 proposals within the 20 ms decision
@@ -39,7 +41,26 @@ pub struct PushNetConfig {
     pub epochs: usize,
     /// Also train on push maps mirrored across the push axis (the physics of a mirrored scene is the mirror).
     pub mirror: bool,
+    /// What the output is trained to be.
+    pub objective: PushObjective,
 }
+
+/// What the push network's one output learns.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum PushObjective {
+    /// The paper's: the logit of a good push under `[push.label]` (binary cross-entropy). A scorer trained so
+    /// learns which pushes are gentle enough, not which uncover the most.
+    Label,
+    /// The push's measured utility under `[push.utility]` in percent of the region (squared error): how much
+    /// it uncovers less what it disturbs, so the highest-scoring push is the best trade-off, not merely an
+    /// acceptable one.
+    #[default]
+    Utility,
+}
+
+/// Utility targets are trained in percent of the region, so they span about the range of a logit.
+pub const UTILITY_TARGET_SCALE: f32 = 100.0;
 
 impl Default for PushNetConfig {
     fn default() -> Self {
@@ -50,6 +71,7 @@ impl Default for PushNetConfig {
             batch: 32,
             epochs: 12,
             mirror: true,
+            objective: PushObjective::Utility,
         }
     }
 }
@@ -221,18 +243,18 @@ impl PushNet {
 
     /// Mean binary cross-entropy (with logits) of a batch of push maps against 0/1 labels, as a tensor to
     /// backpropagate (training mode).
-    pub fn loss(&self, maps: &[f32], labels: &[f32]) -> Result<Tensor, LearnError> {
+    pub fn loss(&self, maps: &[f32], targets: &[f32]) -> Result<Tensor, LearnError> {
         let x = self.batch_tensor(maps)?;
         let n = x.dim(0)?;
-        if labels.len() != n {
+        if targets.len() != n {
             return Err(LearnError::Data(format!(
-                "{} labels for {n} push maps",
-                labels.len()
+                "{} targets for {n} push maps",
+                targets.len()
             )));
         }
-        let logits = self.forward(&x, true)?;
-        let t = Tensor::from_slice(labels, n, &Device::Cpu)?;
-        bce_with_logits(&logits, &t)
+        let outputs = self.forward(&x, true)?;
+        let t = Tensor::from_slice(targets, n, &Device::Cpu)?;
+        objective_loss(self.config.objective, &outputs, &t)
     }
 
     /// Logits of push maps (inference: running statistics, no gradient).
@@ -454,6 +476,18 @@ fn batch_norm(
     Ok(normed
         .broadcast_mul(&gamma.as_tensor().reshape((1, (), 1, 1))?)?
         .broadcast_add(&beta.as_tensor().reshape((1, (), 1, 1))?)?)
+}
+
+/// The training loss of `objective`: binary cross-entropy on logits, or the mean squared error.
+pub fn objective_loss(
+    objective: PushObjective,
+    outputs: &Tensor,
+    targets: &Tensor,
+) -> Result<Tensor, LearnError> {
+    match objective {
+        PushObjective::Label => bce_with_logits(outputs, targets),
+        PushObjective::Utility => Ok((outputs - targets)?.sqr()?.mean_all()?),
+    }
 }
 
 /// Mean of the numerically stable BCE with logits: max(l, 0) - l t + ln(1 + e^{-|l|}).

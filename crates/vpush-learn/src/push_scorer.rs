@@ -1,9 +1,9 @@
-//! The learned push scorer: the push network's logit for every proposal's push map, and the best one is pushed
-//! (the paper's argmax). The push maps are quantised exactly as the training data was stored.
+//! The learned push scorer: the push network's output for every proposal's push map (a logit of a good push,
+//! or a predicted utility), and the best one is pushed (the paper's argmax). The push maps are quantised exactly as the training data was stored.
 
 use std::path::{Path, PathBuf};
 use vpush_push::PushError;
-use vpush_push::{push_map, LabelRule, PushMapConfig, PushProposal, PushScorer};
+use vpush_push::{push_map, LabelRule, PushMapConfig, PushProposal, PushScorer, PushUtility};
 
 use serde::{Deserialize, Serialize};
 use vpush_map::OccupancyHeightMap;
@@ -24,6 +24,9 @@ pub struct PushManifest {
     pub push_map: PushMapConfig,
     /// The rule its training labels came from.
     pub label: LabelRule,
+    /// The trade-off its utility targets came from (`net.objective = "utility"`).
+    #[serde(default)]
+    pub utility: PushUtility,
     /// Its validation figures.
     pub validation: PushValidation,
     /// How it was made: command, seed, data, epochs, wall time, git revision.
@@ -41,7 +44,8 @@ pub fn read_push_manifest(dir: &Path) -> Result<PushManifest, LearnError> {
         .net
         .validate()
         .and_then(|()| Ok(manifest.push_map.validate()?))
-        .and_then(|()| Ok(manifest.label.validate()?));
+        .and_then(|()| Ok(manifest.label.validate()?))
+        .and_then(|()| Ok(manifest.utility.validate()?));
     checked.map_err(|e| LearnError::checkpoint(&path, e))?;
     Ok(manifest)
 }

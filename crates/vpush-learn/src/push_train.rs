@@ -1,11 +1,12 @@
 //! Training the push network on measured pushes: loading `vpush-pushes/1` files and labelling them with a
-//! [`LabelRule`] (so a new rule needs no new simulation), a split by scene seed, epochs of Adam on BCE,
-//! validation accuracy and ROC AUC, checkpoints that resume exactly.
+//! [`LabelRule`] and a [`PushUtility`] (so a new rule needs no new simulation), a split by scene seed, epochs of
+//! Adam on the objective's loss, validation (accuracy and ROC AUC against the label; what the greedy choice in
+//! each validation scene uncovers and moves against a random choice), checkpoints that resume exactly.
 
 use std::io::BufReader;
 use std::path::{Path, PathBuf};
 use vpush_formats::PushDatasetReader;
-use vpush_push::{LabelRule, PushMapConfig, PushMeasurement, PUSH_MAP_CHANNELS};
+use vpush_push::{LabelRule, PushMapConfig, PushMeasurement, PushUtility, PUSH_MAP_CHANNELS};
 
 use candle_core::{Device, Tensor};
 use rand::{Rng, SeedableRng};
@@ -13,7 +14,10 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::training::{load_checkpoint, save_checkpoint, shuffle};
-use crate::{bce_with_logits, is_validation_seed, Adam, LearnError, PushNet, PushNetConfig};
+use crate::{
+    is_validation_seed, objective_loss, Adam, LearnError, PushNet, PushNetConfig, PushObjective,
+    UTILITY_TARGET_SCALE,
+};
 
 /// Labelled push maps.
 #[derive(Clone, Debug, Default)]
@@ -26,6 +30,8 @@ pub struct PushExamples {
     pub maps: Vec<u8>,
     /// 1 for a good push under the rule.
     pub labels: Vec<u8>,
+    /// The utility of each, in percent of the region ([`UTILITY_TARGET_SCALE`]).
+    pub utilities: Vec<f32>,
     /// The raw measurement of each.
     pub measurements: Vec<PushMeasurement>,
 }
@@ -39,6 +45,14 @@ impl PushExamples {
     /// Whether there are none.
     pub fn is_empty(&self) -> bool {
         self.labels.is_empty()
+    }
+
+    /// The training target of example `i` under `objective`.
+    fn target(&self, i: usize, objective: PushObjective) -> f32 {
+        match objective {
+            PushObjective::Label => f32::from(self.labels[i]),
+            PushObjective::Utility => self.utilities[i],
+        }
     }
 
     fn map_len(&self) -> usize {
@@ -64,10 +78,15 @@ impl PushExamples {
     }
 }
 
-/// Reads every sample of the given files (in order) and labels it with `rule`. All files must share one
-/// push-map geometry.
-pub fn load_push_examples(paths: &[PathBuf], rule: &LabelRule) -> Result<PushExamples, LearnError> {
+/// Reads every sample of the given files (in order), labels it with `rule` and values it with `utility`. All
+/// files must share one push-map geometry.
+pub fn load_push_examples(
+    paths: &[PathBuf],
+    rule: &LabelRule,
+    utility: &PushUtility,
+) -> Result<PushExamples, LearnError> {
     rule.validate()?;
+    utility.validate()?;
     let mut out = PushExamples::default();
     for path in paths {
         let file = std::fs::File::open(path).map_err(|e| LearnError::io(path, e))?;
@@ -86,6 +105,8 @@ pub fn load_push_examples(paths: &[PathBuf], rule: &LabelRule) -> Result<PushExa
         for sample in reader.read_all()? {
             out.maps.extend(sample.push_map.to_bytes());
             out.labels.push(u8::from(rule.label(&sample.measurement)));
+            out.utilities
+                .push(UTILITY_TARGET_SCALE * utility.of(&sample.measurement));
             out.measurements.push(sample.measurement);
         }
     }
@@ -95,19 +116,45 @@ pub fn load_push_examples(paths: &[PathBuf], rule: &LabelRule) -> Result<PushExa
     Ok(out)
 }
 
-/// How well the network separates good pushes from bad ones on the validation split.
+/// How well the network scores the pushes of the validation split.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
 pub struct PushValidation {
     /// Validation examples.
     pub count: usize,
     /// Of them good.
     pub positives: usize,
-    /// Mean BCE.
+    /// Mean loss of the objective.
     pub loss: f32,
-    /// Share classified correctly at logit 0 (probability 0.5).
+    /// Share classified correctly at output 0 (as a logit: probability 0.5), against the label.
     pub accuracy: f32,
-    /// Area under the ROC curve (0.5 is chance).
+    /// Area under the ROC curve of the output against the label (0.5 is chance).
     pub roc_auc: f32,
+    /// The greedy choice against a random one, scene by scene.
+    pub choice: ChoiceValidation,
+}
+
+/// What the highest-scoring push of each validation scene did, against the mean of the scene's pushes (a
+/// random choice) and the push of the highest measured utility (a clairvoyant choice); means over scenes,
+/// blocked pushes left out as the arm leaves them out.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct ChoiceValidation {
+    /// Validation scenes with at least one push that could start.
+    pub scenes: usize,
+    /// h(M) uncovered by the chosen push (fraction of the region).
+    pub chosen_gain: f32,
+    /// Mean h(M) uncovered by the scene's pushes.
+    pub random_gain: f32,
+    /// h(M) uncovered by the push of the highest measured utility.
+    pub best_gain: f32,
+    /// Summed displacement of the chosen push, metres.
+    pub chosen_displacement_m: f32,
+    /// Mean summed displacement of the scene's pushes, metres.
+    pub random_displacement_m: f32,
+    /// Utility of the chosen push, percent of the region.
+    pub chosen_utility: f32,
+    /// Mean utility of the scene's pushes, percent of the region.
+    pub random_utility: f32,
 }
 
 /// Area under the ROC curve of scores against 0/1 labels: the probability that a random positive scores above
@@ -198,7 +245,7 @@ impl PushTrainer {
             for &i in chunk {
                 let mirror = self.net.config().mirror && self.rng.random::<bool>();
                 data.append_input(i, mirror, &mut inputs);
-                labels.push(f32::from(data.labels[i]));
+                labels.push(data.target(i, self.net.config().objective));
             }
             let loss = self.net.loss(&inputs, &labels)?;
             self.adam.step(&loss.backward()?)?;
@@ -210,7 +257,7 @@ impl PushTrainer {
         Ok((sum / total as f64) as f32)
     }
 
-    /// Loss, accuracy and ROC AUC on the validation split.
+    /// Loss, accuracy, ROC AUC and the greedy choice on the validation split.
     pub fn validate(&self, data: &PushExamples) -> Result<PushValidation, LearnError> {
         validate_push_net(&self.net, data)
     }
@@ -259,8 +306,10 @@ pub fn validate_push_net(net: &PushNet, data: &PushExamples) -> Result<PushValid
         .filter(|&(&l, &t)| (l > 0.0) == (t != 0))
         .count();
     let n = idx.len();
-    let targets: Vec<f32> = labels.iter().map(|&t| f32::from(t)).collect();
-    let loss = bce_with_logits(
+    let objective = net.config().objective;
+    let targets: Vec<f32> = idx.iter().map(|&i| data.target(i, objective)).collect();
+    let loss = objective_loss(
+        objective,
         &Tensor::from_slice(&scores, n, &Device::Cpu)?,
         &Tensor::from_slice(&targets, n, &Device::Cpu)?,
     )?
@@ -271,7 +320,52 @@ pub fn validate_push_net(net: &PushNet, data: &PushExamples) -> Result<PushValid
         loss,
         accuracy: correct as f32 / n as f32,
         roc_auc: roc_auc(&scores, &labels).unwrap_or(0.5),
+        choice: choice_validation(data, &idx, &scores),
     })
+}
+
+/// [`ChoiceValidation`] of `scores` for the examples `idx` (grouped by scene seed, in any order).
+fn choice_validation(data: &PushExamples, idx: &[usize], scores: &[f32]) -> ChoiceValidation {
+    let mut by_scene: std::collections::BTreeMap<u64, Vec<(usize, f32)>> = Default::default();
+    for (&i, &score) in idx.iter().zip(scores) {
+        if !data.measurements[i].blocked {
+            by_scene
+                .entry(data.measurements[i].seed)
+                .or_default()
+                .push((i, score));
+        }
+    }
+    let mut out = ChoiceValidation {
+        scenes: by_scene.len(),
+        ..ChoiceValidation::default()
+    };
+    if by_scene.is_empty() {
+        return out;
+    }
+    let scenes = by_scene.len() as f32;
+    for pushes in by_scene.values() {
+        let by = |key: &dyn Fn(&(usize, f32)) -> f32| {
+            pushes
+                .iter()
+                .max_by(|a, b| key(a).total_cmp(&key(b)))
+                .map_or(0, |p| p.0)
+        };
+        let chosen = by(&|p| p.1);
+        let best = by(&|p| data.utilities[p.0]);
+        let mean = |f: &dyn Fn(usize) -> f32| {
+            pushes.iter().map(|p| f(p.0)).sum::<f32>() / pushes.len() as f32
+        };
+        let gain = |i: usize| data.measurements[i].entropy_gain();
+        let displacement = |i: usize| data.measurements[i].total_displacement_m;
+        out.chosen_gain += gain(chosen) / scenes;
+        out.best_gain += gain(best) / scenes;
+        out.random_gain += mean(&gain) / scenes;
+        out.chosen_displacement_m += displacement(chosen) / scenes;
+        out.random_displacement_m += mean(&displacement) / scenes;
+        out.chosen_utility += data.utilities[chosen] / scenes;
+        out.random_utility += mean(&|i| data.utilities[i]) / scenes;
+    }
+    out
 }
 
 #[cfg(test)]

@@ -126,8 +126,12 @@ pub struct PushOutcome {
     pub moved: Vec<usize>,
     /// Objects that dropped (tilted past the limit or left the board) in this push.
     pub dropped: Vec<usize>,
-    /// The pusher's start pose overlapped an object: nothing was executed.
+    /// Nothing was executed: the robot could not stand at the start of the push line, or the simulation of
+    /// the push blew up (`unstable`).
     pub blocked: bool,
+    /// The simulation threw an object out of any valid pose; the push counts as blocked.
+    #[serde(default)]
+    pub unstable: bool,
     /// The pusher stopped short of the full length because a contact penetrated past the stall limit.
     pub stalled: bool,
     /// Deepest interpenetration of two objects after the push, metres (0 when none touch).
@@ -201,6 +205,15 @@ pub fn execute_push(
     steps += settle_steps;
     let mut after = scene.clone();
     world.write_poses(&mut after);
+    // The solver can still throw an object (a rolling can's growing precession): such a push did not
+    // happen as simulated, so it is reported and the scene stays as it was.
+    if after.validate_values().is_err() {
+        let outcome = PushOutcome {
+            unstable: true,
+            ..PushOutcome::nothing(scene, true)
+        };
+        return Ok((scene.clone(), outcome));
+    }
     let outcome = outcome_of(
         scene,
         &after,
@@ -271,6 +284,7 @@ fn outcome_of(
         displacement_m,
         dropped,
         blocked: false,
+        unstable: false,
         stalled,
         deepest_overlap_m: after.deepest_overlap()?.map_or(0.0, |(_, _, d)| d.max(0.0)),
         below_board_m,
@@ -287,6 +301,7 @@ impl PushOutcome {
             moved: Vec::new(),
             dropped: Vec::new(),
             blocked,
+            unstable: false,
             stalled: false,
             deepest_overlap_m: 0.0,
             below_board_m: 0.0,

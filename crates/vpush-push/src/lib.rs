@@ -24,6 +24,7 @@ pub use error::PushError;
 pub use execute::{execute_push, push_in_env, PushCommand, PushConfig, PushOutcome};
 pub use measure::{
     measure_scene_pushes, LabelRule, PushMeasurement, PushSample, PushSanity, PushTrial,
+    PushUtility,
 };
 pub use pipeline::{
     run_pipeline, run_view_phase, PipelineConfig, PipelineOutcome, PipelineTimings, PushRecord,

@@ -169,6 +169,51 @@ impl LabelRule {
     }
 }
 
+/// What a measured push is worth, as one number: the h(M) it uncovered less what it disturbed. The explicit
+/// trade-off the utility-trained scorer learns to predict (`[push.utility]`): a push that uncovers 1 % of the
+/// region is worth as much as `0.01 / displacement_weight_per_m` metres of summed displacement, and a drop
+/// costs `drop_weight` (fractions of the region). A blocked push is worth nothing: nothing happens.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PushUtility {
+    /// h(M) given up per metre of summed object displacement.
+    pub displacement_weight_per_m: f32,
+    /// h(M) given up for a push that drops an object.
+    pub drop_weight: f32,
+}
+
+impl Default for PushUtility {
+    fn default() -> Self {
+        Self {
+            displacement_weight_per_m: 0.2,
+            drop_weight: 0.1,
+        }
+    }
+}
+
+impl PushUtility {
+    /// Checks the ranges.
+    pub fn validate(&self) -> Result<(), PushError> {
+        check(
+            "push.utility.displacement_weight_per_m",
+            self.displacement_weight_per_m,
+            0.0,
+            100.0,
+        )?;
+        check("push.utility.drop_weight", self.drop_weight, 0.0, 100.0)?;
+        Ok(())
+    }
+
+    /// The worth of a measured push (fraction of the evaluation region).
+    pub fn of(&self, m: &PushMeasurement) -> f32 {
+        if m.blocked {
+            return 0.0;
+        }
+        let dropped = if m.dropped > 0 { self.drop_weight } else { 0.0 };
+        m.entropy_gain() - self.displacement_weight_per_m * m.total_displacement_m - dropped
+    }
+}
+
 /// One measured push and the push map of its proposal: a training example of the push scorer.
 #[derive(Clone, Debug, PartialEq)]
 pub struct PushSample {

@@ -31,6 +31,11 @@ pub struct PhysicsConfig {
     pub friction_model: FrictionChoice,
     /// Restitution of every contact.
     pub restitution: f32,
+    /// Linear damping of every object, 1/s (PyBullet's default, which the reference code keeps).
+    pub linear_damping: f32,
+    /// Angular damping of every object, 1/s (PyBullet's default). Without any, a tall can knocked onto its
+    /// rim can roll on it in a precession that grows until the solver throws the can off the shelf.
+    pub angular_damping: f32,
     /// An object tilted more than this from upright counts as dropped, degrees.
     pub drop_tilt_deg: f32,
 }
@@ -46,6 +51,8 @@ impl Default for PhysicsConfig {
             friction: 0.5,
             friction_model: FrictionChoice::Coulomb,
             restitution: 0.0,
+            linear_damping: 0.04,
+            angular_damping: 0.04,
             drop_tilt_deg: 45.0,
         }
     }
@@ -72,6 +79,8 @@ impl PhysicsConfig {
         check("physics.rest_steps", self.rest_steps, 1, 10_000)?;
         check("physics.friction", self.friction, 0.0, 10.0)?;
         check("physics.restitution", self.restitution, 0.0, 1.0)?;
+        check("physics.linear_damping", self.linear_damping, 0.0, 100.0)?;
+        check("physics.angular_damping", self.angular_damping, 0.0, 100.0)?;
         check_positive("physics.drop_tilt_deg", self.drop_tilt_deg, 180.0)?;
         Ok(())
     }
@@ -166,7 +175,9 @@ impl SceneWorld {
         for object in &scene.objects {
             let (shape, object_from_shape) = object.shape.parry_shape();
             let body = RigidBodyBuilder::dynamic()
-                .pose(Pose::from_parts(object.position(), object.orientation()));
+                .pose(Pose::from_parts(object.position(), object.orientation()))
+                .linear_damping(config.linear_damping)
+                .angular_damping(config.angular_damping);
             let collider = ColliderBuilder::new(shape)
                 .position(Pose::from_parts(Vec3::ZERO, object_from_shape))
                 .mass(object.mass_kg)

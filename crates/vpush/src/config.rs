@@ -60,6 +60,8 @@ pub struct PushSection {
     pub push_map: vpush_push::PushMapConfig,
     /// Which measured pushes are good ones (applied when the data is read: change it without simulating).
     pub label: vpush_push::LabelRule,
+    /// What a measured push is worth to the utility-trained scorer (`push.net.objective = "utility"`).
+    pub utility: vpush_push::PushUtility,
     /// The push network and its training schedule.
     pub net: vpush_learn::PushNetConfig,
 }
@@ -101,6 +103,7 @@ impl VpushConfig {
         self.push.pipeline.validate()?;
         self.push.push_map.validate()?;
         self.push.label.validate()?;
+        self.push.utility.validate()?;
         self.push.net.validate()?;
         self.views.net.validate()?;
         Ok(setup)

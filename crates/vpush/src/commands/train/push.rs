@@ -1,6 +1,8 @@
 //! `vpush train push`: the push network on pushes measured by `vpush dataset pushes`, labelled by the
-//! configuration's label rule; progress bar, CSV log, checkpoints, resume, and the best epoch (by validation
-//! ROC AUC: the scorer ranks proposals, so ranking is what counts) as the deployable weights.
+//! configuration's label rule and valued by its utility; progress bar, CSV log, checkpoints, resume, and the
+//! best epoch as the deployable weights: by the utility of the push it would choose in each validation scene
+//! for the utility objective, by validation ROC AUC for the label (the scorer ranks proposals, so ranking is
+//! what counts).
 
 use std::path::{Path, PathBuf};
 
@@ -8,8 +10,8 @@ use anyhow::{Context, Result};
 use clap::Args;
 use serde_json::json;
 use vpush_learn::{
-    load_push_examples, validate_push_net, PushExamples, PushManifest, PushNet, PushTrainer,
-    PushValidation, PUSH_MANIFEST_FILE, PUSH_NET_FILE,
+    load_push_examples, validate_push_net, PushExamples, PushManifest, PushNet, PushObjective,
+    PushTrainer, PushValidation, PUSH_MANIFEST_FILE, PUSH_NET_FILE,
 };
 
 use crate::checkpoint::{best_in_log, run_epochs, EpochFiles, EpochOutcome, EpochTraining};
@@ -30,7 +32,7 @@ pub struct PushArgs {
     /// Seed of the initial weights, the batch order and the mirroring.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// TOML configuration over the embedded defaults (`[push.net]`, `[push.label]`).
+    /// TOML configuration over the embedded defaults (`[push.net]`, `[push.label]`, `[push.utility]`).
     #[arg(long)]
     pub config: Option<PathBuf>,
     /// Continue from the newest complete generation in `OUT/checkpoint/`.
@@ -41,7 +43,15 @@ pub struct PushArgs {
     pub out: PathBuf,
 }
 
-const LOG_HEADER: &str = "epoch,train_loss,val_loss,val_accuracy,val_roc_auc,wall_s\n";
+const LOG_HEADER: &str = "epoch,train_loss,val_loss,val_accuracy,val_roc_auc,val_chosen_utility,val_chosen_gain,val_chosen_displacement_m,wall_s\n";
+
+/// The log's column of the model-selection score of an objective.
+fn score_column(objective: PushObjective) -> usize {
+    match objective {
+        PushObjective::Label => 4,
+        PushObjective::Utility => 5,
+    }
+}
 
 /// Runs `vpush train push`.
 pub fn run(args: &PushArgs) -> Result<()> {
@@ -52,7 +62,7 @@ pub fn run(args: &PushArgs) -> Result<()> {
     }
     let files = dataset_files(&args.data, "vppush")?;
     let t0 = std::time::Instant::now();
-    let data = load_push_examples(&files, &config.push.label)?;
+    let data = load_push_examples(&files, &config.push.label, &config.push.utility)?;
     let positives = data.labels.iter().filter(|&&l| l != 0).count();
     eprintln!(
         "loaded {} pushes ({positives} good under the label rule) from {} file(s) in {:.1} s",
@@ -74,7 +84,7 @@ pub fn run(args: &PushArgs) -> Result<()> {
         best_weights: &best_path,
         log_path: &log_path,
         log_header: LOG_HEADER,
-        score_column: 4,
+        score_column: score_column(net_config.objective),
         better: |a, b| a > b,
         worst: f32::NEG_INFINITY,
     };
@@ -84,10 +94,18 @@ pub fn run(args: &PushArgs) -> Result<()> {
         .load_weights(&args.out.join(PUSH_NET_FILE))
         .context("no epoch finished; nothing to ship")?;
     let validation: PushValidation = validate_push_net(&best_net, &data)?;
+    let best_epoch = best_in_log(
+        &log,
+        score_column(net_config.objective),
+        f32::NEG_INFINITY,
+        |a, b| a > b,
+    )
+    .0;
     let manifest = PushManifest {
         net: net_config,
         push_map: data.push_map.clone(),
         label: config.push.label.clone(),
+        utility: config.push.utility.clone(),
         validation: validation.clone(),
         provenance: json!({
             "command": std::env::args().collect::<Vec<_>>().join(" "),
@@ -96,7 +114,7 @@ pub fn run(args: &PushArgs) -> Result<()> {
             "pushes": data.len(),
             "good_pushes": positives,
             "epochs": run.trainer.epoch(),
-            "best_epoch": best_auc(&log).0,
+            "best_epoch": best_epoch,
             "wall_s": t0.elapsed().as_secs_f64(),
             "git_rev": GIT_REV,
         }),
@@ -105,13 +123,21 @@ pub fn run(args: &PushArgs) -> Result<()> {
         &args.out.join(PUSH_MANIFEST_FILE),
         &serde_json::to_string_pretty(&manifest)?,
     )?;
+    let choice = &validation.choice;
     println!(
-        "validation ({} pushes, {} good): accuracy {:.3}, ROC AUC {:.3}, loss {:.4}",
+        "validation ({} pushes, {} good): accuracy {:.3}, ROC AUC {:.3}, loss {:.4}; in {} scenes the chosen push \
+         uncovers {:.4} (random {:.4}, best by utility {:.4}) and moves {:.3} m (random {:.3} m)",
         validation.count,
         validation.positives,
         validation.accuracy,
         validation.roc_auc,
-        validation.loss
+        validation.loss,
+        choice.scenes,
+        choice.chosen_gain,
+        choice.random_gain,
+        choice.best_gain,
+        choice.chosen_displacement_m,
+        choice.random_displacement_m
     );
     println!(
         "wrote {}: {PUSH_NET_FILE}, {PUSH_MANIFEST_FILE}, checkpoint/, push-log.csv",
@@ -140,18 +166,33 @@ impl EpochTraining for PushRun<'_> {
                 bar.set_message(format!("batch {done}/{total} loss {loss:.4}"));
             })?;
         let val = self.trainer.validate(self.data)?;
+        let choice = &val.choice;
         Ok(EpochOutcome {
             row: format!(
-                "{epoch},{train_loss:.5},{:.5},{:.5},{:.5},{:.1}",
+                "{epoch},{train_loss:.5},{:.5},{:.5},{:.5},{:.5},{:.5},{:.5},{:.1}",
                 val.loss,
                 val.accuracy,
                 val.roc_auc,
+                choice.chosen_utility,
+                choice.chosen_gain,
+                choice.chosen_displacement_m,
                 self.started.elapsed().as_secs_f64()
             ),
-            score: val.roc_auc,
+            score: match self.trainer.net().config().objective {
+                PushObjective::Label => val.roc_auc,
+                PushObjective::Utility => choice.chosen_utility,
+            },
             line: format!(
-                "train loss {train_loss:.4}, validation loss {:.4}, accuracy {:.3}, ROC AUC {:.3}",
-                val.loss, val.accuracy, val.roc_auc
+                "train loss {train_loss:.4}, validation loss {:.4}, ROC AUC {:.3}, chosen push: utility {:.3} \
+                 (random {:.3}), gain {:.4} (random {:.4}), displacement {:.3} m (random {:.3} m)",
+                val.loss,
+                val.roc_auc,
+                choice.chosen_utility,
+                choice.random_utility,
+                choice.chosen_gain,
+                choice.random_gain,
+                choice.chosen_displacement_m,
+                choice.random_displacement_m
             ),
         })
     }
@@ -167,9 +208,4 @@ impl EpochTraining for PushRun<'_> {
     fn load_state(&mut self, path: &Path) -> Result<()> {
         Ok(self.trainer.load_checkpoint(path)?)
     }
-}
-
-/// The epoch and value of the best validation ROC AUC (column 4) so far; minus infinity before the first epoch.
-fn best_auc(log: &str) -> (usize, f32) {
-    best_in_log(log, 4, f32::NEG_INFINITY, |a, b| a > b)
 }
