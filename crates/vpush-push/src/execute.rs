@@ -11,9 +11,9 @@ use vpush_core::setting::{check, check_each, check_positive};
 
 use vpush_arm::{Joints, HOME_JOINTS};
 use vpush_env::{EnvError, ViewEnv};
-use vpush_sim::{dropped_objects, PhysicsConfig, Scene, SceneWorld};
+use vpush_sim::{dropped_objects, KinematicShape, PhysicsConfig, Scene, SceneWorld};
 
-use crate::pusher::trapezoid_positions;
+use crate::pusher::{trapezoid_positions, PlacedPusher};
 use crate::{PushArmConfig, PushError, Pusher, PusherBody};
 
 /// The pusher and how it moves.
@@ -152,6 +152,107 @@ pub fn execute_push(
     physics: &PhysicsConfig,
     from_joints: &Joints,
 ) -> Result<(Scene, PushOutcome), PushError> {
+    simulate_push(scene, command, pusher, physics, from_joints, None)
+}
+
+/// [`execute_push`], recording the robot's motion: what another simulator needs to replay the same push.
+pub fn execute_push_traced(
+    scene: &Scene,
+    command: &PushCommand,
+    pusher: &Pusher,
+    physics: &PhysicsConfig,
+    from_joints: &Joints,
+) -> Result<(Scene, PushOutcome, PushTrace), PushError> {
+    let mut trace = PushTrace {
+        timestep_s: physics.timestep_s,
+        ..PushTrace::default()
+    };
+    let (after, outcome) = simulate_push(
+        scene,
+        command,
+        pusher,
+        physics,
+        from_joints,
+        Some(&mut trace),
+    )?;
+    Ok((after, outcome, trace))
+}
+
+/// The robot's motion during a simulated push: every kinematic body's parts, and the pose it was driven to at
+/// every physics step of the way in and out (the objects then settle without it).
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct PushTrace {
+    /// Physics step, seconds.
+    pub timestep_s: f32,
+    /// The parts of each body, in the body's frame.
+    pub bodies: Vec<Vec<TracedPart>>,
+    /// Per step, per body: world position and orientation, `[x, y, z, qx, qy, qz, qw]`.
+    pub steps: Vec<Vec<[f32; 7]>>,
+}
+
+/// A part of a traced body.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct TracedPart {
+    /// `box` (half extents) or `capsule_z` (radius and half length of its axis along the part's z).
+    pub shape: &'static str,
+    /// Half side lengths of a box; `[radius, radius, half_length]` of a capsule; metres.
+    pub half_extents_m: [f32; 3],
+    /// Position in the body's frame, metres.
+    pub position_m: [f32; 3],
+    /// Orientation in the body's frame.
+    pub orientation_xyzw: [f32; 4],
+}
+
+impl PushTrace {
+    fn start(&mut self, placed: &PlacedPusher) {
+        self.bodies = placed
+            .parts
+            .iter()
+            .map(|parts| {
+                parts
+                    .iter()
+                    .map(|part| {
+                        let (shape, half_extents_m) = match part.shape {
+                            KinematicShape::Cuboid { half_extents_m } => {
+                                ("box", half_extents_m.to_array())
+                            }
+                            KinematicShape::CapsuleZ {
+                                half_length_m,
+                                radius_m,
+                            } => ("capsule_z", [radius_m, radius_m, half_length_m]),
+                        };
+                        TracedPart {
+                            shape,
+                            half_extents_m,
+                            position_m: part.body_from_part.0.to_array(),
+                            orientation_xyzw: part.body_from_part.1.to_array(),
+                        }
+                    })
+                    .collect()
+            })
+            .collect();
+    }
+
+    fn record(&mut self, placed: &PlacedPusher) {
+        self.steps.push(
+            placed
+                .poses
+                .iter()
+                .map(|(p, q)| [p.x, p.y, p.z, q.x, q.y, q.z, q.w])
+                .collect(),
+        );
+    }
+}
+
+/// One push in physics; `trace`, when given, records the robot's motion.
+fn simulate_push(
+    scene: &Scene,
+    command: &PushCommand,
+    pusher: &Pusher,
+    physics: &PhysicsConfig,
+    from_joints: &Joints,
+    mut trace: Option<&mut PushTrace>,
+) -> Result<(Scene, PushOutcome), PushError> {
     let push = pusher.config();
     check_command(command, push, physics)?;
     let before: Vec<glam::Vec3> = scene.objects.iter().map(|o| o.position()).collect();
@@ -161,6 +262,9 @@ pub fn execute_push(
     let Some(mut placed) = pusher.place(&mut world, scene, command, from_joints)? else {
         return Ok((scene.clone(), PushOutcome::nothing(scene, true)));
     };
+    if let Some(trace) = trace.as_deref_mut() {
+        trace.start(&placed);
+    }
     let dt = physics.timestep_s;
     let line_start = pusher.line_start_m();
     let mut steps = 0usize;
@@ -179,6 +283,9 @@ pub fn execute_push(
         }
         world.step();
         steps += 1;
+        if let Some(trace) = trace.as_deref_mut() {
+            trace.record(&placed);
+        }
         reached = line_start + ds;
         if world.deepest_contact_m() > push.stall_penetration_m {
             stalled = true;
@@ -197,6 +304,9 @@ pub fn execute_push(
         }
         world.step();
         steps += 1;
+        if let Some(trace) = trace.as_deref_mut() {
+            trace.record(&placed);
+        }
     }
     for body in placed.bodies.drain(..) {
         world.remove_body(body);

@@ -21,7 +21,10 @@ pub use arm_path::{
     arm_can_push, executable_pushes, plan_push_approach, push_tool_poses, PushArmConfig,
 };
 pub use error::PushError;
-pub use execute::{execute_push, push_in_env, PushCommand, PushConfig, PushOutcome};
+pub use execute::{
+    execute_push, execute_push_traced, push_in_env, PushCommand, PushConfig, PushOutcome,
+    PushTrace, TracedPart,
+};
 pub use measure::{
     measure_scene_pushes, LabelRule, PushMeasurement, PushSample, PushSanity, PushTrial,
     PushUtility,

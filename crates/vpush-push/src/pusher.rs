@@ -145,11 +145,9 @@ impl Pusher {
                     },
                     body_from_part: (Vec3::ZERO, Quat::IDENTITY),
                 };
-                let body = world.add_kinematic(&[part], pose);
-                Ok(Some(PlacedPusher {
-                    bodies: vec![body],
-                    joints: None,
-                }))
+                let mut placed = PlacedPusher::default();
+                placed.add(world, vec![part], pose);
+                Ok(Some(placed))
             }
             Rig::Gripper(rig) => {
                 let tip = world_from_tip(&rig.tool_pose(scene, command, along_m))?;
@@ -164,15 +162,16 @@ impl Pusher {
                 if model.check(&q).is_some() {
                     return Ok(None);
                 }
-                let mut bodies = vec![world.add_kinematic(&rig.tool_parts, affine_pose(&tip))];
+                let mut placed = PlacedPusher {
+                    joints: Some(q),
+                    ..PlacedPusher::default()
+                };
+                placed.add(world, rig.tool_parts.clone(), affine_pose(&tip));
                 for (a, b, radius_m) in rig.link_segments(&q) {
                     let (pose, part) = link_body(a, b, radius_m);
-                    bodies.push(world.add_kinematic(&[part], pose));
+                    placed.add(world, vec![part], pose);
                 }
-                Ok(Some(PlacedPusher {
-                    bodies,
-                    joints: Some(q),
-                }))
+                Ok(Some(placed))
             }
         }
     }
@@ -194,16 +193,17 @@ impl Pusher {
                     return Ok(false);
                 };
                 *joints = q;
-                world.move_kinematic(placed.bodies[0], affine_pose(&tip));
-                for (body, (a, b, radius_m)) in placed.bodies[1..].iter().zip(rig.link_segments(&q))
+                placed.poses[0] = affine_pose(&tip);
+                for (pose, (a, b, radius_m)) in
+                    placed.poses[1..].iter_mut().zip(rig.link_segments(&q))
                 {
-                    world.move_kinematic(*body, link_body(a, b, radius_m).0);
+                    *pose = link_body(a, b, radius_m).0;
                 }
             }
-            _ => {
-                let pose = self.finger_pose(scene, command, along_m);
-                world.move_kinematic(placed.bodies[0], pose);
-            }
+            _ => placed.poses[0] = self.finger_pose(scene, command, along_m),
+        }
+        for (body, pose) in placed.bodies.iter().zip(&placed.poses) {
+            world.move_kinematic(*body, *pose);
         }
         Ok(true)
     }
@@ -258,10 +258,22 @@ pub(crate) fn tool_pose_along(
     }
 }
 
-/// The robot's bodies in a physics world, and the arm's joints where the whole gripper pushes.
+/// The robot's bodies in a physics world (their parts and the poses they were last driven to), and the arm's
+/// joints where the whole gripper pushes.
+#[derive(Default)]
 pub(crate) struct PlacedPusher {
     pub(crate) bodies: Vec<KinematicBody>,
+    pub(crate) parts: Vec<Vec<KinematicPart>>,
+    pub(crate) poses: Vec<(Vec3, Quat)>,
     joints: Option<Joints>,
+}
+
+impl PlacedPusher {
+    fn add(&mut self, world: &mut SceneWorld, parts: Vec<KinematicPart>, pose: (Vec3, Quat)) {
+        self.bodies.push(world.add_kinematic(&parts, pose));
+        self.parts.push(parts);
+        self.poses.push(pose);
+    }
 }
 
 /// Whether the finger box at `pose` overlaps an object of the scene.
