@@ -42,7 +42,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let gain = |i: usize| m[i].entropy_gain();
     let disp = |i: usize| m[i].total_displacement_m;
     println!("trade-off (per m, drop)  best/random gain  best/random displacement  best drops");
-    for w in [0.0f32, 0.05, 0.1, 0.2, 0.3, 0.5, 1.0] {
+    for w in [0.0f32, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 1.0] {
         let utility = PushUtility {
             displacement_weight_per_m: w,
             drop_weight: 0.1,

@@ -183,9 +183,12 @@ pub struct PushUtility {
 }
 
 impl Default for PushUtility {
+    /// On the 400 label scenes of seeds 0..400 (training seeds only), the clairvoyant choice by this utility
+    /// uncovers 1.90 x what a random choice does per push for 0.78 x its displacement (0.2 per metre:
+    /// 2.47 x for 1.36 x; 1.0: 0.67 x for 0.21 x), and never drops (`push_data_stats` example).
     fn default() -> Self {
         Self {
-            displacement_weight_per_m: 0.2,
+            displacement_weight_per_m: 0.5,
             drop_weight: 0.1,
         }
     }

@@ -461,6 +461,12 @@ fn push_labels_train_the_push_network_which_then_scores_pushes() {
             .expect("JSON");
     let auc = manifest["validation"]["roc_auc"].as_f64().expect("AUC");
     assert!((0.0..=1.0).contains(&auc), "{manifest}");
+    assert_eq!(
+        manifest["validation"]["choice"]["scenes"].as_u64(),
+        Some(1),
+        "the validation scene's greedy choice is scored: {manifest}"
+    );
+    assert_eq!(manifest["net"]["objective"], "utility", "{manifest}");
     assert!(manifest["provenance"]["git_rev"].is_string());
     let log = std::fs::read_to_string(model.join("push-log.csv")).expect("log");
     assert_eq!(log.lines().count(), 3, "a header and two epochs: {log}");
