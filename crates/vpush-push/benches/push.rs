@@ -23,14 +23,19 @@ fn push_physics(c: &mut Criterion) {
         .iter()
         .min_by(|a, b| a.position_m[1].total_cmp(&b.position_m[1]))
         .expect("objects");
-    let (min, _) = target.shape.world_aabb(target.position(), target.orientation());
+    let (min, _) = target
+        .shape
+        .world_aabb(target.position(), target.orientation());
     let command = PushCommand {
         start_m: [target.position_m[0], min.y],
         direction_rad: std::f32::consts::FRAC_PI_2,
         length_m: 0.05,
     };
     let mut group = c.benchmark_group("push");
-    for (name, body) in [("gripper", PusherBody::Gripper), ("finger", PusherBody::Finger)] {
+    for (name, body) in [
+        ("gripper", PusherBody::Gripper),
+        ("finger", PusherBody::Finger),
+    ] {
         let push = PushConfig {
             body,
             ..PushConfig::default()
@@ -39,7 +44,10 @@ fn push_physics(c: &mut Criterion) {
             .expect("pusher");
         let (_, outcome) =
             execute_push(&scene, &command, &pusher, &physics, &HOME_JOINTS).expect("push runs");
-        assert!(!outcome.blocked && !outcome.moved.is_empty(), "{name}: {outcome:?}");
+        assert!(
+            !outcome.blocked && !outcome.moved.is_empty(),
+            "{name}: {outcome:?}"
+        );
         group.bench_function(format!("physics_5cm_{name}"), |b| {
             b.iter(|| execute_push(&scene, &command, &pusher, &physics, &HOME_JOINTS))
         });

@@ -380,7 +380,7 @@ mod tests {
             for (k, &s) in positions.iter().enumerate() {
                 let v = (s - last) / dt;
                 assert!(
-                    v >= -1e-4 && v <= 0.1 + 1e-3,
+                    (-1e-4..=0.1 + 1e-3).contains(&v),
                     "{distance} m, step {k}: {v} m/s"
                 );
                 last = s;
