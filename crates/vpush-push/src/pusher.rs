@@ -15,7 +15,7 @@
 use glam::{DAffine3, DVec3, Quat, Vec3};
 use serde::{Deserialize, Serialize};
 
-use vpush_arm::{urdf_joint_origins, ArmCollisionModel, Joints, ToolBox, Ur5};
+use vpush_arm::{link_capsules, ArmCollisionModel, Joints, ToolBox, Ur5};
 use vpush_env::{scene_obstacles, tool_boxes, world_from_tip};
 use vpush_sim::{
     CameraConfig, KinematicBody, KinematicPart, KinematicShape, ObjectShape, Scene, SceneObject,
@@ -57,8 +57,6 @@ struct GripperRig {
 /// The first link the physics carries: the base stands on the table below the board, the others can reach
 /// into the shelf.
 const FIRST_SIMULATED_LINK: usize = 1;
-/// Link radii of [`vpush_arm`]'s collision capsules, base first.
-const LINK_RADII_M: [f32; 7] = [0.06, 0.06, 0.054, 0.045, 0.04, 0.04, 0.04];
 
 impl Pusher {
     /// The pusher `push.body` names: the whole gripper held as `hold` says, with the camera's housing and
@@ -233,9 +231,11 @@ impl GripperRig {
 
     /// The simulated links' axis segments (world, metres) and radii in configuration `q`.
     fn link_segments(&self, q: &Joints) -> impl Iterator<Item = (Vec3, Vec3, f32)> {
-        let origins = urdf_joint_origins(&self.arm, q);
-        (FIRST_SIMULATED_LINK..7)
-            .map(move |k| (to_f32(origins[k]), to_f32(origins[k + 1]), LINK_RADII_M[k]))
+        // The arm's own collision capsules: the physics pushes with what the planner checks.
+        link_capsules(&self.arm, q)
+            .into_iter()
+            .skip(FIRST_SIMULATED_LINK)
+            .map(|(a, b, radius_m)| (to_f32(a), to_f32(b), radius_m as f32))
     }
 }
 
