@@ -41,11 +41,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     );
     let gain = |i: usize| m[i].entropy_gain();
     let disp = |i: usize| m[i].total_displacement_m;
+    let drop_weight = PushUtility::default().drop_weight;
     println!("trade-off (per m, drop)  best/random gain  best/random displacement  best drops");
     for w in [0.0f32, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 1.0] {
         let utility = PushUtility {
             displacement_weight_per_m: w,
-            drop_weight: 0.1,
+            ..PushUtility::default()
         };
         let (mut g_best, mut g_rand, mut d_best, mut d_rand, mut dropped) = (0.0, 0.0, 0.0, 0.0, 0);
         for (seed, pushes) in &scenes {
@@ -65,7 +66,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             d_rand += pushes.iter().map(|&i| disp(i)).sum::<f32>() / n;
         }
         println!(
-            "{w:>6.2} m^-1, 0.1        {:.2}              {:.2}                      {dropped}",
+            "{w:>6.2} m^-1, {drop_weight}        {:.2}              {:.2}                      {dropped}",
             g_best / g_rand,
             d_best / d_rand
         );
