@@ -55,6 +55,47 @@ pub struct PairedT {
     pub p_value: f64,
 }
 
+/// Ranks of values from 0, ties sharing the mean of their ranks.
+pub fn ranks(values: &[f64]) -> Vec<f64> {
+    let mut order: Vec<usize> = (0..values.len()).collect();
+    order.sort_by(|&a, &b| values[a].total_cmp(&values[b]));
+    let mut out = vec![0.0; values.len()];
+    let mut k = 0;
+    while k < order.len() {
+        let mut end = k + 1;
+        while end < order.len() && values[order[end]] == values[order[k]] {
+            end += 1;
+        }
+        let rank = (k + end - 1) as f64 / 2.0;
+        for &i in &order[k..end] {
+            out[i] = rank;
+        }
+        k = end;
+    }
+    out
+}
+
+/// Spearman's rank correlation of two equally long series; 0 when either is constant or shorter than 2.
+pub fn spearman(a: &[f64], b: &[f64]) -> f64 {
+    let (ra, rb) = (ranks(a), ranks(b));
+    let n = ra.len().min(rb.len()) as f64;
+    if n < 2.0 {
+        return 0.0;
+    }
+    let (ma, mb) = (ra.iter().sum::<f64>() / n, rb.iter().sum::<f64>() / n);
+    let (mut sab, mut saa, mut sbb) = (0.0, 0.0, 0.0);
+    for (x, y) in ra.iter().zip(&rb) {
+        sab += (x - ma) * (y - mb);
+        saa += (x - ma) * (x - ma);
+        sbb += (y - mb) * (y - mb);
+    }
+    if saa <= 0.0 || sbb <= 0.0 {
+        0.0
+    } else {
+        sab / (saa * sbb).sqrt()
+    }
+}
+
 /// Paired two-sided t-test of `a` against `b` (same length, same scenes in the same order).
 pub fn paired_t_test(a: &[f64], b: &[f64]) -> Option<PairedT> {
     if a.len() != b.len() || a.len() < 2 {

@@ -224,7 +224,12 @@ fn push_decision(c: &mut Criterion) {
                 map.config().board_top_z_m,
             )
             .expect("arm check");
-            scorer.choose(&map, &executable).expect("choice")
+            let context = vpush_push::PushContext {
+                map: &map,
+                proposals: &executable,
+                views: &[],
+            };
+            scorer.choose(&context).expect("choice")
         })
     });
     group.finish();

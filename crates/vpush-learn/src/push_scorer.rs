@@ -3,12 +3,17 @@
 
 use std::path::{Path, PathBuf};
 use vpush_push::PushError;
-use vpush_push::{push_map, LabelRule, PushMapConfig, PushProposal, PushScorer, PushUtility};
+use vpush_push::{
+    best_value, push_map, LabelRule, PushContext, PushMapConfig, PushProposal, PushScorer,
+    PushUtility, PushValue,
+};
 
 use serde::{Deserialize, Serialize};
 use vpush_map::OccupancyHeightMap;
 
-use crate::{LearnError, PushNet, PushNetConfig, PushNetWeights, PushValidation};
+use crate::{
+    LearnError, PushNet, PushNetConfig, PushNetWeights, PushValidation, UTILITY_TARGET_SCALE,
+};
 
 /// File name of the push network's weights in a model directory.
 pub const PUSH_NET_FILE: &str = "push.safetensors";
@@ -111,29 +116,23 @@ impl LearnedPushScorer {
     }
 }
 
+impl PushValue for LearnedPushScorer {
+    /// The network's outputs in the utility's units: a utility-trained network predicts the utility in
+    /// percent of the region ([`UTILITY_TARGET_SCALE`]); a label-trained one's logits are divided alike.
+    fn values(&mut self, context: &PushContext<'_>) -> Result<Vec<f32>, PushError> {
+        let logits = self
+            .logits(context.map, context.proposals)
+            .map_err(|e| PushError::Scorer(format!("push network: {e}")))?;
+        Ok(logits.iter().map(|l| l / UTILITY_TARGET_SCALE).collect())
+    }
+}
+
 impl PushScorer for LearnedPushScorer {
     fn name(&self) -> &str {
         "learned"
     }
 
-    fn choose(
-        &mut self,
-        map: &OccupancyHeightMap,
-        proposals: &[PushProposal],
-    ) -> Result<usize, PushError> {
-        if proposals.is_empty() {
-            return Err(PushError::Scorer("no push proposals to choose from".into()));
-        }
-        let logits = self
-            .logits(map, proposals)
-            .map_err(|e| PushError::Scorer(format!("push network: {e}")))?;
-        // The first of equal maxima, so the choice is deterministic.
-        let mut best = 0;
-        for (i, &l) in logits.iter().enumerate() {
-            if l > logits[best] {
-                best = i;
-            }
-        }
-        Ok(best)
+    fn choose(&mut self, context: &PushContext<'_>) -> Result<Option<usize>, PushError> {
+        best_value(&self.values(context)?).map(Some)
     }
 }

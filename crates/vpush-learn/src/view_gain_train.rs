@@ -156,45 +156,11 @@ pub struct ViewGainValidation {
     pub chosen_share: f32,
 }
 
-/// Ranks of values (ties get the mean of their ranks).
-fn ranks(values: &[f32]) -> Vec<f64> {
-    let mut order: Vec<usize> = (0..values.len()).collect();
-    order.sort_by(|&a, &b| values[a].total_cmp(&values[b]));
-    let mut out = vec![0.0; values.len()];
-    let mut k = 0;
-    while k < order.len() {
-        let mut end = k + 1;
-        while end < order.len() && values[order[end]] == values[order[k]] {
-            end += 1;
-        }
-        let rank = (k + end - 1) as f64 / 2.0;
-        for &i in &order[k..end] {
-            out[i] = rank;
-        }
-        k = end;
-    }
-    out
-}
-
-/// Spearman's rank correlation; 0 when either side is constant.
+/// Spearman's rank correlation of two f32 series ([`vpush_core::stats::spearman`]); 0 when either side is
+/// constant.
 pub fn spearman(a: &[f32], b: &[f32]) -> f64 {
-    let (ra, rb) = (ranks(a), ranks(b));
-    let n = ra.len() as f64;
-    if n < 2.0 {
-        return 0.0;
-    }
-    let (ma, mb) = (ra.iter().sum::<f64>() / n, rb.iter().sum::<f64>() / n);
-    let (mut sab, mut saa, mut sbb) = (0.0, 0.0, 0.0);
-    for (x, y) in ra.iter().zip(&rb) {
-        sab += (x - ma) * (y - mb);
-        saa += (x - ma) * (x - ma);
-        sbb += (y - mb) * (y - mb);
-    }
-    if saa <= 0.0 || sbb <= 0.0 {
-        0.0
-    } else {
-        sab / (saa * sbb).sqrt()
-    }
+    let widen = |v: &[f32]| v.iter().map(|&x| f64::from(x)).collect::<Vec<_>>();
+    vpush_core::stats::spearman(&widen(a), &widen(b))
 }
 
 /// Validation of any network on the validation split (its map zeroed when `blind`).
@@ -449,6 +415,9 @@ mod tests {
         assert!((spearman(&a, &[10.0, 50.0, 30.0, 20.0]) - 1.0).abs() < 1e-12);
         assert!((spearman(&a, &[4.0, 0.0, 2.0, 3.0]) + 1.0).abs() < 1e-12);
         assert_eq!(spearman(&a, &[1.0; 4]), 0.0);
-        assert_eq!(ranks(&[2.0, 1.0, 2.0]), vec![1.5, 0.0, 1.5]);
+        assert_eq!(
+            vpush_core::stats::ranks(&[2.0, 1.0, 2.0]),
+            vec![1.5, 0.0, 1.5]
+        );
     }
 }

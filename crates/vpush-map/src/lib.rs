@@ -44,7 +44,8 @@ pub use grid::{CellRect, GridGeometry};
 pub use integrate::{FrameIntegration, FrameScratch};
 pub use intrinsics::PinholeIntrinsics;
 pub use map::{
-    information_gain, probability_of_log_odds, CellState, OccupancyHeightMap, StateCounts,
+    information_gain, probability_of_log_odds, CellRecord, CellState, OccupancyHeightMap,
+    StateCounts,
 };
 pub use raymarch::{CellVisit, RayEnd};
 pub use region::UnknownRegion;

@@ -38,6 +38,20 @@ impl StateCounts {
     }
 }
 
+/// One cell of the map, all layers: what [`OccupancyHeightMap::cell_record`] reads and
+/// [`OccupancyHeightMap::set_cell_record`] writes.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CellRecord {
+    /// Log-odds of occupancy (0 where never observed).
+    pub log_odds: f32,
+    /// Frames that observed the cell (0: unknown).
+    pub observations: u16,
+    /// Height above the board top, metres (NaN where never observed).
+    pub height_m: f32,
+    /// Label of the highest hit.
+    pub label: u16,
+}
+
 /// The map: square cells, OctoMap log-odds, max height, label of the highest hit.
 #[derive(Clone, Debug)]
 pub struct OccupancyHeightMap {
@@ -229,6 +243,28 @@ impl OccupancyHeightMap {
     /// Coverage: the fraction of the evaluation region that is known, 1 - h(M).
     pub fn coverage(&self) -> f32 {
         1.0 - self.entropy()
+    }
+
+    /// Everything the map holds about one cell, by index: to copy it, or to put it back after an edit.
+    #[inline]
+    pub fn cell_record(&self, index: usize) -> CellRecord {
+        CellRecord {
+            log_odds: self.log_odds[index],
+            observations: self.observations[index],
+            height_m: self.height_m[index],
+            label: self.labels[index],
+        }
+    }
+
+    /// Overwrites one cell by index with a record: how a prediction edits a copy of the map (an object moved
+    /// by a push) and how it restores the cell afterwards. The record is taken as it is; a NaN height marks an
+    /// unobserved cell only together with zero observations.
+    #[inline]
+    pub fn set_cell_record(&mut self, index: usize, record: CellRecord) {
+        self.log_odds[index] = record.log_odds;
+        self.observations[index] = record.observations;
+        self.height_m[index] = record.height_m;
+        self.labels[index] = record.label;
     }
 
     /// Applies one observation to one cell by index: a hit when `top_height_m` (above the board) exceeds

@@ -1,7 +1,7 @@
 //! # vpush-push: pushing what hides the shelf
 //!
 //! Where a push may start and in which direction ([`propose_pushes`]), which of those the arm can execute
-//! ([`executable_pushes`]), the map crop a push scorer sees ([`push_map`]), the scorers ([`PushScorer`]), the
+//! ([`executable_pushes`]), the map crop a push scorer sees ([`push_map`]), the scorers ([`PushScorer`]; [`LookaheadPushScorer`] looks one push ahead in the map), the
 //! push in physics ([`execute_push`]), what a push does when simulated and whether it is a good one
 //! ([`PushTrial`], [`LabelRule`]), and the viewpoint-push pipeline ([`run_pipeline`]).
 
@@ -10,6 +10,7 @@
 mod arm_path;
 mod error;
 mod execute;
+mod lookahead;
 mod measure;
 mod pipeline;
 mod proposal;
@@ -25,14 +26,18 @@ pub use execute::{
     execute_push, execute_push_traced, push_in_env, PushCommand, PushConfig, PushOutcome,
     PushTrace, TracedPart,
 };
+pub use lookahead::{LookaheadConfig, LookaheadPushScorer, PushForecast};
 pub use measure::{
     measure_scene_pushes, LabelRule, PushMeasurement, PushSample, PushSanity, PushTrial,
     PushUtility,
 };
 pub use pipeline::{
-    run_pipeline, run_view_phase, PipelineConfig, PipelineOutcome, PipelineTimings, PushRecord,
+    episode_poses, run_first_views, run_pipeline, run_view_phase, PipelineConfig, PipelineOutcome,
+    PipelineTimings, PushRecord,
 };
 pub use proposal::{propose_pushes, PushProposal, PushProposalConfig};
 pub use push_map::{push_map, PushMap, PushMapConfig, PUSH_MAP_CHANNELS};
 pub use pusher::{trapezoid_positions, Pusher, PusherBody};
-pub use scorer::{PushScorer, RandomPushScorer};
+pub use scorer::{
+    best_value, BlendedPushScorer, PushContext, PushScorer, PushValue, RandomPushScorer,
+};

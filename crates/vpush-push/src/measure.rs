@@ -12,11 +12,11 @@ use vpush_core::setting::check;
 use vpush_env::{frame_seed, scan_view, EnvError, ViewEnv};
 use vpush_map::OccupancyHeightMap;
 use vpush_sim::{CameraConfig, PhysicsConfig, Renderer, Scene, ToolTipPose};
-use vpush_views::{EpisodeOutcome, EpisodeTimings, GainConfig, ViewpointPlanner};
+use vpush_views::{GainConfig, ViewpointPlanner};
 
 use crate::{
-    execute_push, propose_pushes, push_map, run_view_phase, PipelineConfig, PushError, PushMap,
-    PushMapConfig, PushOutcome, PushProposal, Pusher,
+    episode_poses, execute_push, propose_pushes, push_map, run_first_views, PipelineConfig,
+    PushError, PushMap, PushMapConfig, PushOutcome, PushProposal, Pusher,
 };
 
 /// What one simulated push did.
@@ -341,23 +341,14 @@ pub fn measure_scene_pushes(
     push_map_config: &PushMapConfig,
 ) -> Result<Vec<PushSample>, PushError> {
     let physics = env.setup().physics().clone();
-    env.reset(scene, seed)?;
-    planner.reset(seed);
-    let mut views = EpisodeOutcome::after_3p(env, seed)?;
-    let mut timings = EpisodeTimings::default();
-    run_view_phase(env, planner, &mut views, &mut timings, 0, config, gain)?;
+    let (views, _) = run_first_views(env, scene, seed, planner, config, gain)?;
     let from_joints = env.joints().unwrap_or(HOME_JOINTS);
     let (scene, map) = match (env.scene(), env.map()) {
         (Some(scene), Some(map)) => (scene, map),
         _ => return Err(EnvError::State("no scene or map after reset").into()),
     };
     let setup = env.setup();
-    let poses: Vec<ToolTipPose> = setup
-        .views_3p()
-        .iter()
-        .chain(&views.poses)
-        .copied()
-        .collect();
+    let poses = episode_poses(setup, &views);
     let proposals = propose_pushes(map, &config.proposals, config.push.approach_m)?;
     let trial = PushTrial::new(scene, map, &poses, setup.camera(), seed)?;
     let pusher = Pusher::new(&config.push, &config.arm, setup.camera())?;

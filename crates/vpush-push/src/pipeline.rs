@@ -14,7 +14,7 @@ use vpush_views::{
 
 use crate::{
     executable_pushes, plan_push_approach, propose_pushes, push_in_env, PushArmConfig, PushConfig,
-    PushError, PushOutcome, PushProposal, PushProposalConfig, PushScorer,
+    PushContext, PushError, PushOutcome, PushProposal, PushProposalConfig, PushScorer,
 };
 
 /// How the pipeline runs.
@@ -112,7 +112,10 @@ pub struct PipelineOutcome {
     pub pushes: Vec<PushRecord>,
     /// The pipeline stopped because an object dropped.
     pub dropped: bool,
-    /// Euclidean distance of each object's centre between the start and the end of the pipeline, metres.
+    /// Distance each object's centre moved in the board plane (x, y) between the start and the end of the
+    /// pipeline, metres: how far the arrangement was disturbed. Height is left out so that an object pushed off
+    /// the board (a drop, reported apart) counts for how far it was pushed, not for its fall through the
+    /// floorless world.
     pub displacement_m: Vec<f32>,
 }
 
@@ -166,6 +169,37 @@ pub fn run_view_phase(
     Ok(run_views(env, planner, &candidates, count, views, timings)?)
 }
 
+/// The start of the pipeline on `scene` (episode seed `seed`): reset, the 3P views, and the first viewpoint
+/// phase. What push labels are measured after, and where a push scorer is first asked.
+pub fn run_first_views(
+    env: &mut ViewEnv,
+    scene: &Scene,
+    seed: u64,
+    planner: &mut dyn ViewpointPlanner,
+    config: &PipelineConfig,
+    gain: &GainConfig,
+) -> Result<(EpisodeOutcome, EpisodeTimings), PushError> {
+    env.reset(scene, seed)?;
+    planner.reset(seed);
+    let mut views = EpisodeOutcome::after_3p(env, seed)?;
+    let mut timings = EpisodeTimings::default();
+    run_view_phase(env, planner, &mut views, &mut timings, 0, config, gain)?;
+    Ok((views, timings))
+}
+
+/// Every view of an episode: the setup's 3P views, then the planners' (`views.poses`).
+pub fn episode_poses(
+    setup: &vpush_env::Setup,
+    views: &EpisodeOutcome,
+) -> Vec<vpush_sim::ToolTipPose> {
+    setup
+        .views_3p()
+        .iter()
+        .chain(&views.poses)
+        .copied()
+        .collect()
+}
+
 /// What was decided before a push.
 struct PushDecision {
     /// The proposal and the length of the arm's approach to it (None with the arm check off); None when no
@@ -180,6 +214,7 @@ struct PushDecision {
 /// no path to the choice, the scorer's next choice among the rest.
 fn decide_push(
     env: &ViewEnv,
+    views: &[vpush_sim::ToolTipPose],
     scorer: &mut dyn PushScorer,
     config: &PipelineConfig,
     motion_seed: u64,
@@ -198,7 +233,14 @@ fn decide_push(
     let mut chosen = None;
     let mut planning = Duration::ZERO;
     while !executable.is_empty() {
-        let pick = scorer.choose(map, &executable)?;
+        let context = PushContext {
+            map,
+            proposals: &executable,
+            views,
+        };
+        let Some(pick) = scorer.choose(&context)? else {
+            break;
+        };
         if !config.arm.enabled {
             chosen = Some((executable[pick], None));
             break;
@@ -242,31 +284,29 @@ pub fn run_pipeline(
     config: &PipelineConfig,
     gain: &GainConfig,
 ) -> Result<(PipelineOutcome, PipelineTimings), PushError> {
-    env.reset(scene, seed)?;
-    planner.reset(seed);
     scorer.reset(seed);
     let initial = scene;
-    let mut views = EpisodeOutcome::after_3p(env, seed)?;
+    let (mut views, view_timings) = run_first_views(env, scene, seed, planner, config, gain)?;
     let truth_before = env
         .truth()
         .ok_or(EnvError::State("no truth after reset"))?
         .clone();
-    let mut timings = PipelineTimings::default();
-    run_view_phase(
-        env,
-        planner,
-        &mut views,
-        &mut timings.views,
-        0,
-        config,
-        gain,
-    )?;
+    let mut timings = PipelineTimings {
+        views: view_timings,
+        ..PipelineTimings::default()
+    };
     let entropy_after_views = views.entropy_final;
     let accuracy_after_views = views.final_accuracy();
     let mut pushes = Vec::new();
     let mut dropped = false;
     while pushes.len() < config.max_pushes {
-        let decision = decide_push(env, scorer, config, seed.wrapping_add(pushes.len() as u64))?;
+        let decision = decide_push(
+            env,
+            &views.poses,
+            scorer,
+            config,
+            seed.wrapping_add(pushes.len() as u64),
+        )?;
         let Some((chosen, approach_rad)) = decision.chosen else {
             break;
         };
@@ -311,7 +351,7 @@ pub fn run_pipeline(
         .objects
         .iter()
         .zip(&last.objects)
-        .map(|(a, b)| a.position().distance(b.position()))
+        .map(|(a, b)| a.position().truncate().distance(b.position().truncate()))
         .collect();
     let outcome = PipelineOutcome {
         truth_change: truth_before.occupancy_change(truth_after),

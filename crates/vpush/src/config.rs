@@ -62,6 +62,8 @@ pub struct PushSection {
     pub label: vpush_push::LabelRule,
     /// What a measured push is worth to the utility-trained scorer (`push.net.objective = "utility"`).
     pub utility: vpush_push::PushUtility,
+    /// The one-push-ahead scorer (`--pushers lookahead`): how far it forecasts what a push uncovers.
+    pub lookahead: vpush_push::LookaheadConfig,
     /// The push network and its training schedule.
     pub net: vpush_learn::PushNetConfig,
 }
@@ -104,6 +106,7 @@ impl VpushConfig {
         self.push.push_map.validate()?;
         self.push.label.validate()?;
         self.push.utility.validate()?;
+        self.push.lookahead.validate()?;
         self.push.net.validate()?;
         self.views.net.validate()?;
         Ok(setup)

@@ -7,6 +7,7 @@ mod input;
 mod models;
 mod output;
 mod scenes;
+mod shipped;
 mod ui;
 
 use clap::{Parser, Subcommand};

@@ -11,6 +11,7 @@ use vpush_learn::{Learned, LearnedPushScorer, VaeConfig, ViewGainPlanner};
 use vpush_views::{make_planner, GainConfig, PlanError, ViewpointPlanner};
 
 use crate::config::VpushConfig;
+use crate::shipped::{model_dir, Shipped};
 
 /// Loads the VAE written by `vpush train vae` (its `vae.json` gives the configuration).
 pub fn load_vae(dir: &Path) -> Result<vpush_learn::Vae> {
@@ -65,13 +66,13 @@ pub struct ViewPlanners {
     gain: GainConfig,
 }
 
-/// Where the learned planners' models are.
+/// Where the learned planners' models are (`None`: the shipped one).
 #[derive(Clone, Copy, Debug)]
 pub struct ModelDirs<'a> {
     /// The view-gain model of `learned`.
-    pub learned: &'a Path,
+    pub learned: Option<&'a Path>,
     /// The VAE + TQC agent of `paper`.
-    pub paper: &'a Path,
+    pub paper: Option<&'a Path>,
 }
 
 /// Whether a planner name needs the view-gain model.
@@ -88,12 +89,18 @@ impl ViewPlanners {
     /// Loads the models that `names` need; checks that every name is known.
     pub fn for_names(names: &[&str], models: ModelDirs<'_>, config: &VpushConfig) -> Result<Self> {
         let learned = if names.iter().any(|n| needs_learned(n)) {
-            Some(load_view_gain(models.learned)?)
+            Some(load_view_gain(&model_dir(
+                models.learned,
+                Shipped::ViewGain,
+            )?)?)
         } else {
             None
         };
         let paper = if names.iter().any(|n| needs_paper(n)) {
-            Some(load_learned(models.paper, config.env.action_space.clone())?)
+            Some(load_learned(
+                &model_dir(models.paper, Shipped::Paper)?,
+                config.env.action_space.clone(),
+            )?)
         } else {
             None
         };
@@ -135,12 +142,15 @@ impl UsedModels {
     pub fn of(names: &[&str], dirs: ModelDirs<'_>) -> Result<Self> {
         Ok(Self {
             model: if names.iter().any(|n| needs_learned(n)) {
-                Some(ModelFiles::of_dir(dirs.learned)?)
+                Some(ModelFiles::of_dir(&model_dir(
+                    dirs.learned,
+                    Shipped::ViewGain,
+                )?)?)
             } else {
                 None
             },
             paper_model: if names.iter().any(|n| needs_paper(n)) {
-                Some(ModelFiles::of_dir(dirs.paper)?)
+                Some(ModelFiles::of_dir(&model_dir(dirs.paper, Shipped::Paper)?)?)
             } else {
                 None
             },
@@ -157,14 +167,18 @@ pub struct ModelFiles {
 }
 
 impl ModelFiles {
-    /// Every regular file of `dir`.
+    /// Every manifest and weight file of `dir` (JSON and safetensors; logs and charts are not the model).
     pub fn of_dir(dir: &Path) -> Result<Self> {
         let mut crc32 = BTreeMap::new();
         let entries =
             std::fs::read_dir(dir).with_context(|| format!("cannot list {}", dir.display()))?;
         for entry in entries {
             let path = entry?.path();
-            if path.is_file() {
+            let model_file = matches!(
+                path.extension().and_then(|e| e.to_str()),
+                Some("json" | "safetensors")
+            );
+            if path.is_file() && model_file {
                 let name = path.file_name().map(|n| n.to_string_lossy().into_owned());
                 let value = vpush_core::checksum::crc32_of_file(&path)?;
                 crc32.insert(name.unwrap_or_default(), format!("{value:08x}"));

@@ -475,7 +475,7 @@ fn push_labels_train_the_push_network_which_then_scores_pushes() {
         "eval",
         "push",
         "--pushers",
-        "random,learned",
+        "random,learned,lookahead,learned+lookahead",
         "--push-model",
         model.to_str().expect("utf-8"),
         "--planner",
@@ -488,7 +488,9 @@ fn push_labels_train_the_push_network_which_then_scores_pushes() {
         out.to_str().expect("utf-8"),
     ]);
     let markdown = std::fs::read_to_string(out.join("push-eval.md")).expect("push-eval.md");
-    assert!(markdown.contains("| learned | 5 |"), "{markdown}");
+    for scorer in ["learned", "lookahead", "learned+lookahead"] {
+        assert!(markdown.contains(&format!("| {scorer} | 5 |")), "{markdown}");
+    }
     assert!(out.join("push-eval.png").exists());
 }
 

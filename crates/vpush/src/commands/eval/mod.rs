@@ -61,13 +61,13 @@ pub struct EvalScenes {
     #[arg(long)]
     pub config: Option<PathBuf>,
     /// The learned viewpoint planner's model directory (`view-gain.json`, `view-gain.safetensors`), for the
-    /// planners named `learned` and `learned-blind`.
-    #[arg(long, default_value = "models/learned")]
-    pub model: PathBuf,
+    /// planners named `learned` and `learned-blind` [default: the shipped model, embedded in vpush]
+    #[arg(long)]
+    pub model: Option<PathBuf>,
     /// The paper's agent (`learned.json`, `actor.safetensors`, `vae.safetensors`), for the planners named
-    /// `paper` and `paper-blind`.
-    #[arg(long, default_value = "models/paper")]
-    pub paper_model: PathBuf,
+    /// `paper` and `paper-blind` [default: the shipped model, embedded in vpush]
+    #[arg(long)]
+    pub paper_model: Option<PathBuf>,
     /// Run only shard i of n (from 0): the i-th of n contiguous slices of the scenes, written as
     /// `shard-i-of-n.json` into the output directory for `vpush eval merge`.
     #[arg(long, value_name = "I/N")]
@@ -75,11 +75,11 @@ pub struct EvalScenes {
 }
 
 impl EvalScenes {
-    /// Where the learned planners' models are.
+    /// Where the learned planners' models are: the flags' directories, or the shipped models.
     pub fn model_dirs(&self) -> crate::models::ModelDirs<'_> {
         crate::models::ModelDirs {
-            learned: &self.model,
-            paper: &self.paper_model,
+            learned: self.model.as_deref(),
+            paper: self.paper_model.as_deref(),
         }
     }
 

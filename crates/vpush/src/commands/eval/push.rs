@@ -10,27 +10,33 @@ use serde::{Deserialize, Serialize};
 use vpush_eval::{run_push_scenes, MeanSe, PushRuns, PushesReport, PushesSetup, PushesTimings};
 use vpush_learn::{read_push_manifest, LearnedPushScorer, PushManifest};
 use vpush_plot::{trade_off_chart, TradeOffPoint};
-use vpush_push::{PipelineConfig, PushError, PushScorer, RandomPushScorer};
+use vpush_push::{
+    BlendedPushScorer, LookaheadPushScorer, PipelineConfig, PushError, PushScorer, PushUtility,
+    PushValue, RandomPushScorer,
+};
 
 use crate::commands::eval::shard::{read_shards, write_shard};
 use crate::commands::eval::{with_harness, write_t_tests, EvalScenes};
 use crate::config::VpushConfig;
 use crate::models::{load_push_scorer, ModelFiles, UsedModels, ViewPlanners};
 use crate::output::{claim_output, write_atomically};
+use crate::shipped::{model_dir, Shipped};
 use crate::GIT_REV;
+use vpush_env::Setup;
 
 /// The push scorers there are.
-const SCORER_NAMES: [&str; 2] = ["random", "learned"];
+const SCORER_NAMES: [&str; 4] = ["random", "learned", "lookahead", "learned+lookahead"];
 
 /// Arguments of `vpush eval push`.
 #[derive(Debug, Args)]
 pub struct PushArgs {
-    /// The push scorers, comma-separated (random, learned).
+    /// The push scorers, comma-separated (random, learned, lookahead, learned+lookahead).
     #[arg(long, value_delimiter = ',', default_value = "random")]
     pub pushers: Vec<String>,
-    /// The push model directory (`push.json`, `push.safetensors`), for the scorer named `learned`.
-    #[arg(long, default_value = "models/push")]
-    pub push_model: PathBuf,
+    /// The push model directory (`push.json`, `push.safetensors`), for the scorers named `learned` and
+    /// `learned+lookahead` [default: the shipped model, embedded in vpush]
+    #[arg(long)]
+    pub push_model: Option<PathBuf>,
     /// Push lengths in centimetres, comma-separated (2,5,7,10 gives the ablation); without it, the one of
     /// `push.pipeline.proposals.length_m`.
     #[arg(long, value_delimiter = ',')]
@@ -84,6 +90,49 @@ fn push_lengths_m(args: &PushArgs, config: &VpushConfig) -> Result<Vec<f32>> {
     Ok(lengths_cm.iter().map(|c| c / 100.0).collect())
 }
 
+/// The push scorers by name, for each scene anew.
+struct Scorers<'a> {
+    config: &'a VpushConfig,
+    setup: &'a Setup,
+    learned: Option<&'a LearnedPushScorer>,
+}
+
+impl Scorers<'_> {
+    fn lookahead(&self, utility: PushUtility) -> Result<LookaheadPushScorer, PushError> {
+        LookaheadPushScorer::new(
+            self.config.push.lookahead.clone(),
+            utility,
+            &self.config.eval.gain,
+            self.setup.camera(),
+            self.setup.views_3p(),
+        )
+    }
+
+    fn make(&self, name: &str) -> Result<Box<dyn PushScorer>, PushError> {
+        let utility = &self.config.push.utility;
+        match (name, self.learned) {
+            ("learned", Some(scorer)) => Ok(Box::new(scorer.clone())),
+            ("lookahead", _) => Ok(Box::new(self.lookahead(utility.clone())?)),
+            ("learned+lookahead", Some(scorer)) => {
+                // The network's utility prices displacement, so the forecast adds its gain alone.
+                let gain_only = PushUtility {
+                    displacement_weight_per_m: 0.0,
+                    ..utility.clone()
+                };
+                let parts: Vec<(f32, Box<dyn PushValue>)> = vec![
+                    (1.0, Box::new(self.lookahead(gain_only)?)),
+                    (
+                        self.config.push.lookahead.learned_weight,
+                        Box::new(scorer.clone()),
+                    ),
+                ];
+                Ok(Box::new(BlendedPushScorer::new(name, parts)?))
+            }
+            _ => Ok(Box::new(RandomPushScorer::new(0))),
+        }
+    }
+}
+
 /// Runs the push evaluation (or its shard) and writes `push-eval.json`, `push-eval.md` and `push-eval.png`
 /// (or the shard file).
 pub fn run(args: &PushArgs) -> Result<()> {
@@ -104,11 +153,13 @@ pub fn run(args: &PushArgs) -> Result<()> {
             SCORER_NAMES.join(", ")
         );
     }
-    let learned_scorer: Option<LearnedPushScorer> = if args.pushers.iter().any(|n| n == "learned") {
-        Some(load_push_scorer(&args.push_model)?)
+    let push_model = if args.pushers.iter().any(|n| n.contains("learned")) {
+        Some(model_dir(args.push_model.as_deref(), Shipped::Push)?)
     } else {
         None
     };
+    let learned_scorer: Option<LearnedPushScorer> =
+        push_model.as_deref().map(load_push_scorer).transpose()?;
     let planners =
         ViewPlanners::for_names(&[args.planner.as_str()], args.scenes.model_dirs(), &config)?;
     let setup = config.setup()?;
@@ -117,12 +168,12 @@ pub fn run(args: &PushArgs) -> Result<()> {
         None => Some(claim_output(&args.out)?),
     };
     let make_planner = || planners.make(&args.planner);
-    let make_scorer = |name: &str| -> Result<Box<dyn PushScorer>, PushError> {
-        match (name, &learned_scorer) {
-            ("learned", Some(scorer)) => Ok(Box::new(scorer.clone())),
-            _ => Ok(Box::new(RandomPushScorer::new(0))),
-        }
+    let scorers = Scorers {
+        config: &config,
+        setup: &setup,
+        learned: learned_scorer.as_ref(),
     };
+    let make_scorer = |name: &str| scorers.make(name);
     let pipeline = config.push.pipeline.clone();
     let pushes = PushesSetup {
         make_planner: &make_planner,
@@ -149,18 +200,9 @@ pub fn run(args: &PushArgs) -> Result<()> {
         })?
     };
     let wall_s = t0.elapsed().as_secs_f64();
-    let learned_in_use = learned_scorer.is_some();
     let identity = PushesIdentity {
-        push_model: if learned_in_use {
-            Some(read_push_manifest(&args.push_model)?)
-        } else {
-            None
-        },
-        push_model_files: if learned_in_use {
-            Some(ModelFiles::of_dir(&args.push_model)?)
-        } else {
-            None
-        },
+        push_model: push_model.as_deref().map(read_push_manifest).transpose()?,
+        push_model_files: push_model.as_deref().map(ModelFiles::of_dir).transpose()?,
         models: UsedModels::of(&[args.planner.as_str()], args.scenes.model_dirs())?,
         config,
         pipeline,
