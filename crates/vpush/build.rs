@@ -1,6 +1,10 @@
-//! Records the git revision the binary was built from, for result files.
+//! Records the git revision the binary was built from, for result files, and the doc comments of the
+//! configuration's settings, for `vpush config`.
 
 use std::process::Command;
+
+#[path = "build/config_docs.rs"]
+mod config_docs;
 
 fn git(args: &[&str]) -> Option<String> {
     let out = Command::new("git").args(args).output().ok()?;
@@ -27,4 +31,10 @@ fn main() {
     println!("cargo:rerun-if-changed=../../crates");
     println!("cargo:rerun-if-changed=../../Cargo.toml");
     println!("cargo:rerun-if-changed=build.rs");
+    println!("cargo:rerun-if-changed=build/config_docs.rs");
+    let out = std::path::PathBuf::from(std::env::var_os("OUT_DIR").unwrap_or_default());
+    let docs = config_docs::generate(std::path::Path::new("../../crates"));
+    if let Err(e) = std::fs::write(out.join("config_docs.rs"), docs) {
+        println!("cargo:warning=cannot write the settings' docs: {e}");
+    }
 }

@@ -48,7 +48,7 @@ pub(crate) fn render(
 }
 
 /// The colours of methods, in order (a colour-blind-safe qualitative palette).
-pub(crate) const PALETTE: [RGBColor; 8] = [
+pub(crate) const PALETTE: [RGBColor; 10] = [
     RGBColor(0, 114, 178),
     RGBColor(230, 159, 0),
     RGBColor(0, 158, 115),
@@ -57,6 +57,8 @@ pub(crate) const PALETTE: [RGBColor; 8] = [
     RGBColor(120, 120, 120),
     RGBColor(213, 94, 0),
     RGBColor(0, 0, 0),
+    RGBColor(140, 86, 75),
+    RGBColor(148, 103, 189),
 ];
 
 /// The planners and scorers vpush knows, each with its own colour in every chart whatever the order they ran in.
@@ -69,6 +71,8 @@ const KNOWN_METHODS: [&str; PALETTE.len()] = [
     "oracle",
     "paper",
     "paper-blind",
+    "lookahead",
+    "learned+lookahead",
 ];
 
 /// The palette index of a method: its own for the methods vpush knows, else one from its name, so a method

@@ -53,8 +53,56 @@ pub fn catalogue_item(name: &str) -> Option<&'static CatalogueItem> {
     YCB_CATALOGUE.iter().find(|item| item.name == name)
 }
 
+/// What to say about a name that is not in the catalogue: the closest item's name when one is close (a typo),
+/// else the list of items.
+pub fn catalogue_hint(name: &str) -> String {
+    let distance = |a: &str, b: &str| {
+        // Levenshtein distance over bytes: names are ASCII identifiers.
+        let b = b.as_bytes();
+        let mut row: Vec<usize> = (0..=b.len()).collect();
+        for (i, ca) in a.bytes().enumerate() {
+            let mut diagonal = row[0];
+            row[0] = i + 1;
+            for (j, &cb) in b.iter().enumerate() {
+                let substitution = diagonal + usize::from(ca != cb);
+                diagonal = row[j + 1];
+                row[j + 1] = substitution.min(row[j] + 1).min(row[j + 1] + 1);
+            }
+        }
+        row[b.len()]
+    };
+    let closest = YCB_CATALOGUE
+        .iter()
+        .map(|item| (distance(name, item.name), item.name))
+        .min();
+    match closest {
+        Some((d, item)) if d <= 3.max(name.len() / 4) => format!("did you mean '{item}'?"),
+        _ => format!(
+            "the catalogue: {}",
+            YCB_CATALOGUE
+                .iter()
+                .map(|i| i.name)
+                .collect::<Vec<_>>()
+                .join(", ")
+        ),
+    }
+}
+
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn a_misspelt_item_gets_the_right_name_suggested_and_nonsense_the_list() {
+        assert_eq!(
+            super::catalogue_hint("tomato_sup_can"),
+            "did you mean 'tomato_soup_can'?"
+        );
+        let list = super::catalogue_hint("zzzzzzzzzzzzzzzzzzzzzzzzzzzz");
+        assert!(
+            list.starts_with("the catalogue: ") && list.contains("tomato_soup_can"),
+            "{list}"
+        );
+    }
+
     use super::*;
 
     #[test]

@@ -33,7 +33,7 @@ pub use camera::{
     CameraConfig, DepthNoiseConfig, GripperConfig, GripperPart, RenderBackend, ToolTipPose,
     THREE_P_VIEWS,
 };
-pub use catalogue::{catalogue_item, CatalogueItem, YCB_CATALOGUE};
+pub use catalogue::{catalogue_hint, catalogue_item, CatalogueItem, YCB_CATALOGUE};
 pub use error::SimError;
 pub use physics::{
     dropped_objects, settle, FrictionChoice, KinematicBody, KinematicPart, KinematicShape,

@@ -76,7 +76,10 @@ impl SceneSamplerConfig {
             .iter()
             .map(|name| {
                 crate::catalogue_item(name).copied().ok_or_else(|| {
-                    SimError::InvalidConfig(format!("'{name}' is not a catalogue item"))
+                    SimError::InvalidConfig(format!(
+                        "scene.items: '{name}' is not a catalogue item; {}",
+                        crate::catalogue_hint(name)
+                    ))
                 })
             })
             .collect()

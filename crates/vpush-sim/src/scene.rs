@@ -50,8 +50,9 @@ impl TryFrom<SceneObjectFile> for SceneObject {
         let item = catalogue_item(&file.name);
         let shape = file.shape.or(item.map(|i| i.shape)).ok_or_else(|| {
             format!(
-                "object '{}' is not in the catalogue, so it needs a 'shape'",
-                file.name
+                "object '{}' is not in the catalogue, so it needs a 'shape' ({})",
+                file.name,
+                crate::catalogue_hint(&file.name)
             )
         })?;
         let mass_kg = file.mass_kg.or(item.map(|i| i.mass_kg)).ok_or_else(|| {

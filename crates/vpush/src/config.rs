@@ -40,6 +40,8 @@ pub struct VpushConfig {
     pub push: PushSection,
     /// The learned viewpoint planner: the view-gain predictor.
     pub views: ViewsSection,
+    /// The paper's VAE map encoder: its shape and training schedule (`vpush train vae`).
+    pub vae: vpush_learn::VaeConfig,
 }
 
 /// The learned viewpoint planner's settings.
@@ -109,18 +111,134 @@ impl VpushConfig {
         self.push.lookahead.validate()?;
         self.push.net.validate()?;
         self.views.net.validate()?;
+        self.vae.validate()?;
         Ok(setup)
     }
 
-    /// The effective configuration as TOML.
+    /// The effective configuration as TOML with every setting's doc comment (from its definition) above it:
+    /// what `vpush config` prints.
+    pub fn to_documented_toml(&self) -> Result<String> {
+        let mut value = toml::Value::try_from(self)?;
+        shorten_floats(&mut value);
+        let mut out = String::from(
+            "# The effective vpush configuration: pass a file with any part of it as --config; missing keys keep\n# these values.\n",
+        );
+        if let Some(table) = value.as_table() {
+            write_documented_table(&mut out, "", "VpushConfig", table);
+        }
+        Ok(out)
+    }
+
+    /// The effective configuration as TOML, each number as it is written in a configuration (0.39, not the
+    /// 0.38999998569488525 of an f32 widened to f64).
     pub fn to_toml(&self) -> Result<String> {
-        Ok(toml::to_string(self)?)
+        let mut value = toml::Value::try_from(self)?;
+        shorten_floats(&mut value);
+        Ok(toml::to_string(&value)?)
+    }
+}
+
+include!(concat!(env!("OUT_DIR"), "/config_docs.rs"));
+
+/// The type and doc comment of a field of a configuration struct.
+fn field_doc(owner: &str, field: &str) -> Option<(&'static str, &'static str)> {
+    FIELD_DOCS
+        .iter()
+        .find(|(o, f, _, _)| *o == owner && *f == field)
+        .map(|(_, _, ty, doc)| (*ty, *doc))
+}
+
+/// A doc comment as TOML comment lines of at most 110 characters.
+fn write_comment(out: &mut String, doc: &str) {
+    let mut line = String::from("#");
+    for word in doc.split_whitespace() {
+        if line.len() + 1 + word.len() > 110 && line.len() > 1 {
+            out.push_str(&line);
+            out.push('\n');
+            line = String::from("#");
+        }
+        line.push(' ');
+        line.push_str(word);
+    }
+    if line.len() > 1 {
+        out.push_str(&line);
+        out.push('\n');
+    }
+}
+
+/// One table of the configuration: its plain settings, then its sub-tables, each with its doc comment.
+fn write_documented_table(out: &mut String, path: &str, owner: &str, table: &toml::Table) {
+    for (key, value) in table.iter().filter(|(_, v)| !v.is_table()) {
+        if let Some((_, doc)) = field_doc(owner, key) {
+            write_comment(out, doc);
+        }
+        out.push_str(&format!("{key} = {value}\n"));
+    }
+    for (key, value) in table {
+        let Some(sub) = value.as_table() else {
+            continue;
+        };
+        let sub_path = if path.is_empty() {
+            key.clone()
+        } else {
+            format!("{path}.{key}")
+        };
+        out.push('\n');
+        let ty = match field_doc(owner, key) {
+            Some((ty, doc)) => {
+                write_comment(out, doc);
+                ty
+            }
+            None => "",
+        };
+        out.push_str(&format!("[{sub_path}]\n"));
+        write_documented_table(out, &sub_path, ty, sub);
+    }
+}
+
+/// Rewrites every float that is an f32 widened to f64 as the shortest decimal that reads back as the same f32.
+fn shorten_floats(value: &mut toml::Value) {
+    match value {
+        toml::Value::Float(v) => {
+            let narrow = *v as f32;
+            if f64::from(narrow) == *v {
+                if let Ok(short) = narrow.to_string().parse::<f64>() {
+                    *v = short;
+                }
+            }
+        }
+        toml::Value::Array(items) => items.iter_mut().for_each(shorten_floats),
+        toml::Value::Table(table) => table.iter_mut().for_each(|(_, v)| shorten_floats(v)),
+        _ => {}
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_documented_defaults_parse_back_and_carry_each_settings_comment() {
+        let text = VpushConfig::default()
+            .to_documented_toml()
+            .expect("serialises");
+        let parsed: VpushConfig = toml::from_str(&text).expect("parses");
+        assert_eq!(parsed, VpushConfig::default());
+        assert!(text.contains("[push.lookahead]"), "{text}");
+        assert!(
+            text.contains("\nhidden_surface_per_m = 6.7\n"),
+            "as written: {text}"
+        );
+        assert!(!text.contains("0.38999998"), "{text}");
+        // Every setting line has its definition's comment right above it.
+        let lines: Vec<&str> = text.lines().collect();
+        let bare: Vec<&str> = lines
+            .windows(2)
+            .filter(|w| !w[1].starts_with('#') && w[1].contains(" = ") && !w[0].starts_with('#'))
+            .map(|w| w[1])
+            .collect();
+        assert!(bare.is_empty(), "settings without a comment: {bare:?}");
+    }
 
     #[test]
     fn printed_defaults_parse_back_to_the_defaults() {

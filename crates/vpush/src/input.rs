@@ -41,3 +41,14 @@ pub fn dataset_files(inputs: &[PathBuf], ext: &str) -> Result<Vec<PathBuf>> {
     }
     Ok(files)
 }
+
+/// Parses a seed from the command line: a whole number from 0 to 2^64 - 1. Without it clap reads `-1` as an
+/// unknown flag ("unexpected argument '-1'").
+pub fn parse_seed(text: &str) -> std::result::Result<u64, String> {
+    text.trim().parse::<u64>().map_err(|_| {
+        format!(
+            "'{text}' is not a seed: seeds are whole numbers from 0 to {}",
+            u64::MAX
+        )
+    })
+}

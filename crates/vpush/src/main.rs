@@ -27,6 +27,10 @@ struct Cli {
 enum Command {
     /// Sample (or load) a scene, map it from the three initial views, write pictures and a report.
     Map(commands::map::MapArgs),
+    /// Map a directory of real depth images (16-bit PNGs) with the camera's intrinsics and poses.
+    MapDepth(commands::map_depth::MapDepthArgs),
+    /// Print the effective configuration as TOML, every setting with its doc comment.
+    Config(commands::config::ConfigArgs),
     /// Sample the scene of a seed and print it as JSON.
     Scene(commands::scene::SceneArgs),
     /// 3P coverage over many scenes, optionally at several resolutions, as JSON.
@@ -59,6 +63,8 @@ fn main() {
     };
     let result = match &cli.command {
         Command::Map(args) => commands::map::run(args),
+        Command::Config(args) => commands::config::run(args),
+        Command::MapDepth(args) => commands::map_depth::run(args),
         Command::Scene(args) => commands::scene::run(args),
         Command::Survey(args) => commands::survey::run(args),
         Command::Eval(args) => commands::eval::run(args),

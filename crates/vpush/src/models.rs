@@ -75,6 +75,19 @@ pub struct ModelDirs<'a> {
     pub paper: Option<&'a Path>,
 }
 
+/// Every viewpoint planner the commands know: the baselines, the learned planner and the paper's agent, each
+/// with its blind variant.
+pub const ALL_PLANNERS: [&str; 8] = [
+    "random",
+    "rse",
+    "gmc",
+    "oracle",
+    "learned",
+    "learned-blind",
+    "paper",
+    "paper-blind",
+];
+
 /// Whether a planner name needs the view-gain model.
 pub fn needs_learned(name: &str) -> bool {
     name == "learned" || name == "learned-blind"
@@ -88,6 +101,12 @@ pub fn needs_paper(name: &str) -> bool {
 impl ViewPlanners {
     /// Loads the models that `names` need; checks that every name is known.
     pub fn for_names(names: &[&str], models: ModelDirs<'_>, config: &VpushConfig) -> Result<Self> {
+        if let Some(unknown) = names.iter().find(|n| !ALL_PLANNERS.contains(n)) {
+            anyhow::bail!(
+                "unknown planner '{unknown}'; known: {}",
+                ALL_PLANNERS.join(", ")
+            );
+        }
         let learned = if names.iter().any(|n| needs_learned(n)) {
             Some(load_view_gain(&model_dir(
                 models.learned,

@@ -9,6 +9,12 @@ use vpush_core::OutputLock;
 /// a message naming the lock, instead of mixing its files with this one's. Held until the value is dropped;
 /// the operating system releases it when the process ends, however it ends.
 pub fn claim_output(dir: &Path) -> Result<OutputLock> {
+    if dir.exists() && !dir.is_dir() {
+        anyhow::bail!(
+            "--out {}: is a file, not a directory; name a directory (it is created if missing)",
+            dir.display()
+        );
+    }
     OutputLock::directory(dir)
         .with_context(|| format!("cannot claim the output directory {}", dir.display()))
 }

@@ -489,7 +489,10 @@ fn push_labels_train_the_push_network_which_then_scores_pushes() {
     ]);
     let markdown = std::fs::read_to_string(out.join("push-eval.md")).expect("push-eval.md");
     for scorer in ["learned", "lookahead", "learned+lookahead"] {
-        assert!(markdown.contains(&format!("| {scorer} | 5 |")), "{markdown}");
+        assert!(
+            markdown.contains(&format!("| {scorer} | 5 |")),
+            "{markdown}"
+        );
     }
     assert!(out.join("push-eval.png").exists());
 }

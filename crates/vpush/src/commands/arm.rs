@@ -38,7 +38,7 @@ pub struct ReachArgs {
     #[arg(long, default_value_t = 100)]
     pub scenes: u64,
     /// Seed of the samples and of the first scene.
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, value_parser = crate::input::parse_seed, allow_hyphen_values = true, default_value_t = 0)]
     pub seed: u64,
     /// TOML configuration over the embedded defaults.
     #[arg(long)]
@@ -77,6 +77,12 @@ pub fn run(args: &ArmArgs) -> Result<()> {
 }
 
 fn run_reach(args: &ReachArgs) -> Result<()> {
+    if args.samples == 0 {
+        anyhow::bail!("--samples must be at least 1");
+    }
+    if args.scenes == 0 {
+        anyhow::bail!("--scenes must be at least 1");
+    }
     let config = VpushConfig::load(args.config.as_deref())?;
     let space = &config.env.action_space;
     let mut rng = ChaCha8Rng::seed_from_u64(args.seed);

@@ -23,7 +23,7 @@ use crate::GIT_REV;
 #[derive(Debug, Args)]
 pub struct MapArgs {
     /// Scene seed (also seeds the depth noise when it is enabled).
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, value_parser = crate::input::parse_seed, allow_hyphen_values = true, default_value_t = 0)]
     pub seed: u64,
     /// Map this scene file instead of sampling one (see `vpush scene` for the format).
     #[arg(long)]
@@ -98,7 +98,7 @@ fn view_reports(run: &ThreePRun) -> Vec<ViewReport<'_>> {
 pub fn run(args: &MapArgs) -> Result<()> {
     let config = VpushConfig::load(args.config.as_deref())?;
     if args.print_config {
-        print!("{}", config.to_toml()?);
+        print!("{}", config.to_documented_toml()?);
         return Ok(());
     }
     let t0 = Instant::now();
@@ -132,19 +132,18 @@ pub fn run(args: &MapArgs) -> Result<()> {
     map_pictures::occupancy_picture(map).save_png(&out("occupancy.png"))?;
     map_pictures::height_picture(map, 0.25).save_png(&out("height.png"))?;
     map_pictures::label_picture(map, &prepared.scene.label_names()).save_png(&out("labels.png"))?;
-    for (i, image) in run.images.iter().enumerate() {
-        map_pictures::depth_picture(image, config.camera.near_m, config.camera.far_m)
-            .save_png(&out(&format!("depth_{i}.png")))?;
-        export::save_depth_png_mm(image, &out(&format!("depth_{i}_mm.png")))?;
-    }
+    write_view_files(&args.out, &config, &run)?;
     write_reliability(&out("reliability.png"), &report.accuracy, args.seed)?;
     write_atomically(&out("scene.json"), &prepared.scene.to_json())?;
     write_atomically(&out("config.toml"), &config.to_toml()?)?;
     write_atomically(&out("report.json"), &serde_json::to_string_pretty(&report)?)?;
 
+    let scene_name = match &args.scene {
+        Some(path) => format!("scene {}", path.display()),
+        None => format!("seed {}", args.seed),
+    };
     println!(
-        "vpush map: seed {}, {} objects ({}), {} x {}, {} views, git {}",
-        args.seed,
+        "vpush map: {scene_name}, {} objects ({}), {} x {}, {} views, git {}",
         report.objects,
         prepared.source,
         config.camera.width,
@@ -206,4 +205,38 @@ fn write_reliability(path: &std::path::Path, scored: &ScoredMap, seed: u64) -> R
     );
     vpush_plot::reliability_chart(path, &title, &points)?;
     Ok(())
+}
+
+/// Per view taken: its depth picture (titled with the view), its 16-bit millimetre PNG, and the intrinsics and
+/// poses that let `vpush map-depth` map the PNGs again.
+fn write_view_files(out: &std::path::Path, config: &VpushConfig, run: &ThreePRun) -> Result<()> {
+    let taken: Vec<_> = run.views.iter().filter(|v| v.record.is_some()).collect();
+    let mut world_from_camera = Vec::with_capacity(taken.len());
+    for (i, (view, image)) in taken.iter().zip(&run.images).enumerate() {
+        let pose = &view.pose;
+        let side = match pose.x_m {
+            x if x < -0.05 => "left",
+            x if x > 0.05 => "right",
+            _ => "centre",
+        };
+        let title = format!(
+            "3P view {i} ({side}): tool tip at x {:.2}, y {:.2}, z {:.2} m, yaw {:.0}, pitch {:.0} deg",
+            pose.x_m, pose.y_m, pose.z_m, pose.yaw_deg, pose.pitch_deg
+        );
+        map_pictures::depth_picture(
+            image,
+            config.camera.near_m,
+            config.camera.far_m,
+            &title,
+            vpush_sim::LABEL_ROBOT,
+        )
+        .save_png(&out.join(format!("depth_{i}.png")))?;
+        export::save_depth_png_mm(image, &out.join(format!("depth_{i}_mm.png")))?;
+        world_from_camera.push(config.camera.world_from_camera(pose)?);
+    }
+    crate::commands::map_depth::write_camera_files(
+        out,
+        config.camera.intrinsics()?,
+        &world_from_camera,
+    )
 }

@@ -1,9 +1,11 @@
 //! One module per subcommand; `eval` and `train` have one per sub-subcommand.
 
 pub mod arm;
+pub mod config;
 pub mod dataset;
 pub mod eval;
 pub mod map;
+pub mod map_depth;
 pub mod scene;
 pub mod survey;
 pub mod train;

@@ -12,7 +12,7 @@ use crate::scenes::prepare_scene;
 #[derive(Debug, Args)]
 pub struct SceneArgs {
     /// Scene seed.
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, value_parser = crate::input::parse_seed, allow_hyphen_values = true, default_value_t = 0)]
     pub seed: u64,
     /// TOML configuration over the embedded defaults.
     #[arg(long)]

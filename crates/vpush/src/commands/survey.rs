@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use anyhow::{bail, Context, Result};
+use anyhow::{bail, Result};
 use clap::Args;
 use rayon::prelude::*;
 use serde::Serialize;
@@ -18,7 +18,7 @@ pub struct SurveyArgs {
     #[arg(long, default_value_t = 20)]
     pub scenes: u64,
     /// Seed of the first scene; scene i has seed `seed_start + i`.
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, value_parser = crate::input::parse_seed, allow_hyphen_values = true, default_value_t = 0)]
     pub seed_start: u64,
     /// Render resolutions to compare, as WIDTHxHEIGHT, comma-separated (default: the configured one).
     #[arg(long, value_delimiter = ',')]
@@ -50,10 +50,20 @@ struct SurveyReport {
 }
 
 fn parse_resolution(text: &str) -> Result<(u32, u32)> {
-    let (w, h) = text
-        .split_once('x')
-        .with_context(|| format!("resolution '{text}' is not WIDTHxHEIGHT"))?;
-    Ok((w.trim().parse()?, h.trim().parse()?))
+    let bad = || {
+        anyhow::anyhow!(
+            "--resolutions: '{text}' is not WIDTHxHEIGHT in whole pixels (for example 640x480)"
+        )
+    };
+    let (w, h) = text.split_once('x').ok_or_else(bad)?;
+    let (w, h): (u32, u32) = (
+        w.trim().parse().map_err(|_| bad())?,
+        h.trim().parse().map_err(|_| bad())?,
+    );
+    if w == 0 || h == 0 {
+        return Err(bad());
+    }
+    Ok((w, h))
 }
 
 /// Runs 3P on every scene at every resolution and prints the report as JSON.
@@ -95,16 +105,17 @@ pub fn run(args: &SurveyArgs) -> Result<()> {
                     Ok(f64::from(run.map.coverage()))
                 })
                 .collect::<Result<Vec<f64>>>()?;
-            eprintln!(
-                "seed {seed}: coverage {:?}",
-                coverages
-                    .iter()
-                    .map(|c| format!("{:.2} %", 100.0 * c))
-                    .collect::<Vec<_>>()
-            );
             Ok(coverages)
         })
         .collect::<Result<_>>()?;
+    // In seed order, after the parallel part; the JSON report goes to stdout.
+    for (seed, coverages) in seeds.iter().zip(&per_scene) {
+        let text: Vec<String> = coverages
+            .iter()
+            .map(|c| format!("{:.2} %", 100.0 * c))
+            .collect();
+        eprintln!("seed {seed}: 3P coverage {}", text.join(", "));
+    }
     let summaries: Vec<ResolutionSummary> = resolutions
         .iter()
         .enumerate()

@@ -50,7 +50,7 @@ pub struct PushesArgs {
     #[arg(long, default_value_t = 20)]
     pub scenes: u64,
     /// Seed of the first scene. Keep training seeds apart from the evaluation's (which start at 1000000).
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, value_parser = crate::input::parse_seed, allow_hyphen_values = true, default_value_t = 0)]
     pub seed_start: u64,
     /// This process's shard, as i/n: it measures the i-th of n contiguous seed ranges.
     #[arg(long, default_value = "0/1")]
@@ -73,7 +73,7 @@ pub struct MapsArgs {
     #[arg(long, default_value_t = 100)]
     pub episodes: u64,
     /// Seed of the first episode. Keep training seeds apart from the evaluation's (which start at 1000000).
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, value_parser = crate::input::parse_seed, allow_hyphen_values = true, default_value_t = 0)]
     pub seed_start: u64,
     /// This process's shard, as i/n: it records the i-th of n contiguous seed ranges.
     #[arg(long, default_value = "0/1")]

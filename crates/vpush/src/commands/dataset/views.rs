@@ -31,7 +31,7 @@ pub struct ViewsArgs {
     #[arg(long, default_value_t = 20)]
     pub scenes: u64,
     /// Seed of the first scene. Keep training seeds apart from the evaluation's (which start at 1000000).
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, value_parser = crate::input::parse_seed, allow_hyphen_values = true, default_value_t = 0)]
     pub seed_start: u64,
     /// This process's shard, as i/n: it labels the i-th of n contiguous seed ranges.
     #[arg(long, default_value = "0/1")]

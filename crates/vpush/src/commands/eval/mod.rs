@@ -55,7 +55,7 @@ pub struct EvalScenes {
     #[arg(long, default_value_t = 100)]
     pub scenes: u64,
     /// Seed of the first scene; scene i has seed `seed_start + i`.
-    #[arg(long, default_value_t = 1_000_000)]
+    #[arg(long, value_parser = crate::input::parse_seed, allow_hyphen_values = true, default_value_t = 1_000_000)]
     pub seed_start: u64,
     /// TOML configuration over the embedded defaults.
     #[arg(long)]

@@ -268,17 +268,21 @@ fn write_trade_off(report: &PushesReport, path: &std::path::Path) -> Result<()> 
         .zip(&labels)
         .map(|(m, label)| TradeOffPoint {
             label,
-            series: SCORER_NAMES
-                .iter()
-                .position(|n| *n == m.method)
-                .unwrap_or(0),
+            series: vpush_plot::method_colour(&m.method),
             x: (m.displacement_mean_m, m.displacement_se_m),
             y: (m.entropy_reduction_mean, m.entropy_reduction_se),
         })
         .collect();
     trade_off_chart(
         path,
-        &format!("Push scorers after {}, mean ± SE", report.planner),
+        &format!(
+            "Push scorers after {} on {} scenes, mean ± SE",
+            report.planner,
+            report
+                .methods
+                .first()
+                .map_or(0, |m| m.entropy_reduction.len())
+        ),
         (
             "summed displacement of the objects [m]",
             "entropy reduction after viewpoint planning [%]",

@@ -35,12 +35,12 @@ pub struct AgentArgs {
     #[arg(long)]
     pub workers: Option<usize>,
     /// Seed of the weights, the exploration and the minibatches (overrides `train.seed`).
-    #[arg(long)]
+    #[arg(long, value_parser = crate::input::parse_seed, allow_hyphen_values = true)]
     pub seed: Option<u64>,
     /// Directory of the trained VAE (`vae.json` and `vae.safetensors`, as `vpush train vae` writes them).
     #[arg(long, default_value = "out/vae")]
     pub vae: PathBuf,
-    /// TOML configuration over the embedded defaults (the shipped model used `configs/train-agent.toml`).
+    /// TOML configuration over the embedded defaults (the shipped `models/paper` used `configs/train-agent-alpha0.toml`, `models/paper-alpha1` `configs/train-agent.toml`).
     #[arg(long)]
     pub config: Option<PathBuf>,
     /// Continue the run in `OUT/checkpoint` exactly where it stopped.

@@ -30,7 +30,7 @@ pub struct PushArgs {
     #[arg(long)]
     pub epochs: Option<usize>,
     /// Seed of the initial weights, the batch order and the mirroring.
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, value_parser = crate::input::parse_seed, allow_hyphen_values = true, default_value_t = 0)]
     pub seed: u64,
     /// TOML configuration over the embedded defaults (`[push.net]`, `[push.label]`, `[push.utility]`).
     #[arg(long)]

@@ -20,11 +20,15 @@ pub struct VaeArgs {
     /// Dataset files (`*.vpmaps`) or directories holding them.
     #[arg(long, value_delimiter = ',', default_value = "out/dataset")]
     pub data: Vec<PathBuf>,
-    /// Epochs in total (a resumed run continues up to this many).
+    /// Epochs in total (a resumed run continues up to this many) [default: `vae.epochs` of the configuration,
+    /// 20]
     #[arg(long)]
     pub epochs: Option<usize>,
+    /// TOML configuration over the embedded defaults (its `[vae]` section).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
     /// Seed of the initial weights and the batch order.
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, value_parser = crate::input::parse_seed, allow_hyphen_values = true, default_value_t = 0)]
     pub seed: u64,
     /// Continue from the newest complete generation in `OUT/checkpoint/`.
     #[arg(long)]
@@ -47,7 +51,7 @@ pub fn run(args: &VaeArgs) -> Result<()> {
         t0.elapsed().as_secs_f64()
     );
     let _claim = crate::output::claim_output(&args.out)?;
-    let mut config = VaeConfig::default();
+    let mut config = crate::config::VpushConfig::load(args.config.as_deref())?.vae;
     if let Some(epochs) = args.epochs {
         config.epochs = epochs;
     }

@@ -31,7 +31,7 @@ pub struct ViewsArgs {
     #[arg(long)]
     pub epochs: Option<usize>,
     /// Seed of the initial weights and the batch order.
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, value_parser = crate::input::parse_seed, allow_hyphen_values = true, default_value_t = 0)]
     pub seed: u64,
     /// TOML configuration over the embedded defaults (`[views.net]`; the camera and map the labels were made
     /// with).
