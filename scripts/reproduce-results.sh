@@ -17,5 +17,5 @@ $B eval views --planners paper,random,gmc,rse --scenes 50 --seed-start 900000 --
 $B eval views --planners paper,random,gmc,rse --scenes 50 --seed-start 900000 --paper-model models/paper-alpha1 --out "$O/learned-validation-alpha1"
 $B eval views --planners paper,paper-blind,random --scenes 50 --seed-start 900000 --paper-model models/paper-alpha1 --out "$O/learned-validation-alpha1-blind"
 $B arm reach --samples 10000 --scenes 100 > "$O/arm-reach.json"
-$B eval push --pushers random,learned --push-length-cm 2,5,7,10 --scenes 100 --out "$O/push-100"
-$B eval push --pushers random,learned --planner oracle --scenes 20 --out "$O/push-oracle-20"
+$B eval push --pushers random,learned,lookahead,learned+lookahead --push-length-cm 2,5,7,10 --scenes 100 --out "$O/push-100"
+$B eval push --pushers random,lookahead --planner oracle --scenes 20 --out "$O/push-oracle-20"
