@@ -20,7 +20,9 @@ use glam::{Affine3A, Vec3};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use vpush_core::setting::check_positive;
-use vpush_map::{CellRecord, CellRect, OccupancyHeightMap, PinholeIntrinsics, RayEnd, LABEL_NONE};
+use vpush_map::{
+    CellRecord, CellRect, GridGeometry, OccupancyHeightMap, PinholeIntrinsics, RayEnd, LABEL_NONE,
+};
 use vpush_sim::{CameraConfig, ToolTipPose};
 use vpush_views::GainConfig;
 
@@ -338,7 +340,7 @@ impl LookaheadPushScorer {
         point_m: [f32; 2],
         cell: usize,
     ) -> f32 {
-        let target = Vec3::new(point_m[0], point_m[1], map.config().board_top_z_m + 1e-3);
+        let target = board_target(map, point_m);
         if !view.sees_in_frustum(target) {
             return -1.0;
         }
@@ -429,8 +431,7 @@ impl LookaheadPushScorer {
                         continue;
                     }
                     let vis_after = if segment_meets_box(view.origin, point, edit.bounds_m) {
-                        let target =
-                            Vec3::new(point[0], point[1], map.config().board_top_z_m + 1e-3);
+                        let target = board_target(map, point);
                         self.visibility(scratch, view.origin, target, lattice.cells[k])
                     } else {
                         vis_now
@@ -484,12 +485,9 @@ fn bulldoze(
         for &(label, start) in &moving {
             let (dr, dc) = offset_after(step - start);
             for &i in &objects[&label] {
-                let row = (i / g.cols) as i64 + dr;
-                let col = (i % g.cols) as i64 + dc;
-                if row < 0 || col < 0 || row >= g.rows as i64 || col >= g.cols as i64 {
+                let Some(j) = shifted(g, i, (dr, dc)) else {
                     continue;
-                }
-                let j = g.index(row as usize, col as usize);
+                };
                 let other = map.labels()[j];
                 // Cheapest tests first: most cells land on the moving objects' own cells or on board.
                 if other != LABEL_NONE
@@ -557,13 +555,9 @@ fn move_objects(
     let mut covered_unknown = 0;
     for m in moves {
         for &i in &objects[&m.label] {
-            let row = (i / g.cols) as i64 + m.offset.0;
-            let col = (i % g.cols) as i64 + m.offset.1;
-            if row < 0 || col < 0 || row >= g.rows as i64 || col >= g.cols as i64 {
+            let Some(j) = shifted(g, i, m.offset) else {
                 continue;
-            }
-            let (row, col) = (row as usize, col as usize);
-            let j = g.index(row, col);
+            };
             if map.counts_as_unknown(j) && scratch.counts_as_unknown(j) {
                 covered_unknown += 1;
             }
@@ -577,7 +571,7 @@ fn move_objects(
                     label: m.label,
                 },
             );
-            grow(row, col);
+            grow(j / g.cols, j % g.cols);
         }
     }
     MapEdit {
@@ -585,6 +579,19 @@ fn move_objects(
         covered_unknown,
         bounds_m: bounds,
     }
+}
+
+/// The board point a visibility ray aims at: 1 mm above the board, so that it ends on the board in its cell.
+fn board_target(map: &OccupancyHeightMap, point_m: [f32; 2]) -> Vec3 {
+    Vec3::new(point_m[0], point_m[1], map.config().board_top_z_m + 1e-3)
+}
+
+/// The cell `offset` (rows, columns) away from cell `index`, if it is in the grid.
+fn shifted(g: &GridGeometry, index: usize, offset: (i64, i64)) -> Option<usize> {
+    let row = (index / g.cols) as i64 + offset.0;
+    let col = (index % g.cols) as i64 + offset.1;
+    let inside = (0..g.rows as i64).contains(&row) && (0..g.cols as i64).contains(&col);
+    inside.then(|| g.index(row as usize, col as usize))
 }
 
 fn is_occupied(map: &OccupancyHeightMap, index: usize) -> bool {

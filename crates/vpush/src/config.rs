@@ -118,8 +118,7 @@ impl VpushConfig {
     /// The effective configuration as TOML with every setting's doc comment (from its definition) above it:
     /// what `vpush config` prints.
     pub fn to_documented_toml(&self) -> Result<String> {
-        let mut value = toml::Value::try_from(self)?;
-        shorten_floats(&mut value);
+        let value = self.to_value()?;
         let mut out = String::from(
             "# The effective vpush configuration: pass a file with any part of it as --config; missing keys keep\n# these values.\n",
         );
@@ -132,9 +131,14 @@ impl VpushConfig {
     /// The effective configuration as TOML, each number as it is written in a configuration (0.39, not the
     /// 0.38999998569488525 of an f32 widened to f64).
     pub fn to_toml(&self) -> Result<String> {
+        Ok(toml::to_string(&self.to_value()?)?)
+    }
+
+    /// The configuration as a TOML value with its numbers as written ([`shorten_floats`]).
+    fn to_value(&self) -> Result<toml::Value> {
         let mut value = toml::Value::try_from(self)?;
         shorten_floats(&mut value);
-        Ok(toml::to_string(&value)?)
+        Ok(value)
     }
 }
 

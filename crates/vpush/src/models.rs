@@ -8,7 +8,7 @@ use anyhow::{Context, Result};
 use serde::{Deserialize, Serialize};
 use vpush_env::ActionSpace;
 use vpush_learn::{Learned, LearnedPushScorer, VaeConfig, ViewGainPlanner};
-use vpush_views::{make_planner, GainConfig, PlanError, ViewpointPlanner};
+use vpush_views::{make_planner, GainConfig, PlanError, ViewpointPlanner, PLANNER_NAMES};
 
 use crate::config::VpushConfig;
 use crate::shipped::{model_dir, Shipped};
@@ -75,18 +75,9 @@ pub struct ModelDirs<'a> {
     pub paper: Option<&'a Path>,
 }
 
-/// Every viewpoint planner the commands know: the baselines, the learned planner and the paper's agent, each
-/// with its blind variant.
-pub const ALL_PLANNERS: [&str; 8] = [
-    "random",
-    "rse",
-    "gmc",
-    "oracle",
-    "learned",
-    "learned-blind",
-    "paper",
-    "paper-blind",
-];
+/// The viewpoint planners that need a trained model, beside `vpush_views::PLANNER_NAMES`: the learned planner
+/// and the paper's agent, each with its blind variant.
+pub const MODEL_PLANNERS: [&str; 4] = ["learned", "learned-blind", "paper", "paper-blind"];
 
 /// Whether a planner name needs the view-gain model.
 pub fn needs_learned(name: &str) -> bool {
@@ -101,10 +92,12 @@ pub fn needs_paper(name: &str) -> bool {
 impl ViewPlanners {
     /// Loads the models that `names` need; checks that every name is known.
     pub fn for_names(names: &[&str], models: ModelDirs<'_>, config: &VpushConfig) -> Result<Self> {
-        if let Some(unknown) = names.iter().find(|n| !ALL_PLANNERS.contains(n)) {
+        let known = |n: &str| PLANNER_NAMES.contains(&n) || MODEL_PLANNERS.contains(&n);
+        if let Some(unknown) = names.iter().find(|n| !known(n)) {
             anyhow::bail!(
-                "unknown planner '{unknown}'; known: {}",
-                ALL_PLANNERS.join(", ")
+                "unknown planner '{unknown}'; known: {}, {}",
+                PLANNER_NAMES.join(", "),
+                MODEL_PLANNERS.join(", ")
             );
         }
         let learned = if names.iter().any(|n| needs_learned(n)) {

@@ -153,7 +153,8 @@ pub fn run(args: &PushArgs) -> Result<()> {
             SCORER_NAMES.join(", ")
         );
     }
-    let push_model = if args.pushers.iter().any(|n| n.contains("learned")) {
+    let needs_push_model = |n: &String| matches!(n.as_str(), "learned" | "learned+lookahead");
+    let push_model = if args.pushers.iter().any(needs_push_model) {
         Some(model_dir(args.push_model.as_deref(), Shipped::Push)?)
     } else {
         None
