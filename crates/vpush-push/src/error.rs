@@ -14,6 +14,9 @@ pub enum PushError {
     /// A scorer failed or returned something unusable.
     #[error("push scorer: {0}")]
     Scorer(String),
+    /// A push chosen that is not among those offered.
+    #[error("invalid push: {0}")]
+    InvalidPush(String),
     /// From the environment.
     #[error(transparent)]
     Env(#[from] vpush_env::EnvError),

@@ -3,7 +3,8 @@
 //! Where a push may start and in which direction ([`propose_pushes`]), which of those the arm can execute
 //! ([`executable_pushes`]), the map crop a push scorer sees ([`push_map`]), the scorers ([`PushScorer`]; [`LookaheadPushScorer`] looks one push ahead in the map), the
 //! push in physics ([`execute_push`]), what a push does when simulated and whether it is a good one
-//! ([`PushTrial`], [`LabelRule`]), and the viewpoint-push pipeline ([`run_pipeline`]).
+//! ([`PushTrial`], [`LabelRule`]), the viewpoint-push pipeline ([`run_pipeline`]) and the same one push at a time, for an agent that
+//! chooses the pushes ([`PushEnv`]).
 
 #![warn(missing_docs)]
 
@@ -14,6 +15,7 @@ mod lookahead;
 mod measure;
 mod pipeline;
 mod proposal;
+mod push_env;
 mod push_map;
 mod pusher;
 mod scorer;
@@ -36,6 +38,7 @@ pub use pipeline::{
     PipelineTimings, PushRecord,
 };
 pub use proposal::{propose_pushes, PushProposal, PushProposalConfig};
+pub use push_env::{PushEnv, PushStep};
 pub use push_map::{push_map, PushMap, PushMapConfig, PUSH_MAP_CHANNELS};
 pub use pusher::{trapezoid_positions, Pusher, PusherBody};
 pub use scorer::{

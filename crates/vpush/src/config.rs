@@ -85,6 +85,48 @@ impl VpushConfig {
         Ok(config)
     }
 
+    /// The embedded defaults, a TOML file over them, then `settings` over that: what a caller that is not the
+    /// command line passes (the Python package's keyword arguments). Each key of `settings` is a section
+    /// (`camera`, whose value is a table) or a dotted path to one setting (`camera.width`); an unknown name is an
+    /// error that names it, as in a file.
+    pub fn load_with_settings(path: Option<&Path>, settings: &toml::Table) -> Result<Self> {
+        let mut table = match path {
+            None => toml::Table::new(),
+            Some(p) => {
+                let text = crate::input::read_bounded(p, MAX_CONFIG_FILE_BYTES, "config")?;
+                text.parse::<toml::Table>()
+                    .with_context(|| format!("invalid config {}", p.display()))?
+            }
+        };
+        for (key, value) in settings {
+            let mut path: Vec<&str> = key.split('.').collect();
+            let last = path.pop().unwrap_or_default();
+            if last.is_empty() || path.iter().any(|p| p.is_empty()) {
+                anyhow::bail!(
+                    "setting '{key}' is not a section or a dotted path such as camera.width"
+                );
+            }
+            let mut at = &mut table;
+            for (depth, part) in path.iter().enumerate() {
+                let entry = at
+                    .entry((*part).to_string())
+                    .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+                at = entry.as_table_mut().ok_or_else(|| {
+                    anyhow::anyhow!(
+                        "setting '{key}': {} is a value, not a section",
+                        path[..=depth].join(".")
+                    )
+                })?;
+            }
+            merge_value(at, last, value.clone());
+        }
+        let mut config: Self = toml::Value::Table(table)
+            .try_into()
+            .context("invalid settings")?;
+        config.map = config.validate()?.map().clone();
+        Ok(config)
+    }
+
     /// The world of this configuration, checked: shelf, scene sampling, physics, camera, map, 3P, environment.
     pub fn setup(&self) -> Result<Setup> {
         Ok(Setup::new(SetupConfig {
@@ -139,6 +181,20 @@ impl VpushConfig {
         let mut value = toml::Value::try_from(self)?;
         shorten_floats(&mut value);
         Ok(value)
+    }
+}
+
+/// Sets `key` of `table` to `value`; tables merge key by key, so a section given twice keeps both parts.
+fn merge_value(table: &mut toml::Table, key: &str, value: toml::Value) {
+    match (table.get_mut(key), value) {
+        (Some(toml::Value::Table(old)), toml::Value::Table(new)) => {
+            for (k, v) in new {
+                merge_value(old, &k, v);
+            }
+        }
+        (_, value) => {
+            table.insert(key.to_string(), value);
+        }
     }
 }
 
@@ -242,6 +298,35 @@ mod tests {
             .map(|w| w[1])
             .collect();
         assert!(bare.is_empty(), "settings without a comment: {bare:?}");
+    }
+
+    #[test]
+    fn settings_go_over_the_defaults_by_section_or_dotted_path_and_unknown_names_are_errors() {
+        let settings: toml::Table = toml::from_str(
+            "\"camera.width\" = 320\n\"camera.height\" = 240\nenv = { termination = { max_steps = 7 } }\n\"env.termination.min_steps\" = 2\n",
+        )
+        .expect("table");
+        let config = VpushConfig::load_with_settings(None, &settings).expect("valid");
+        assert_eq!((config.camera.width, config.camera.height), (320, 240));
+        assert_eq!(config.env.termination.max_steps, 7);
+        assert_eq!(
+            config.env.termination.min_steps, 2,
+            "a section and a dotted path merge"
+        );
+        assert_eq!(config.map, VpushConfig::default().map);
+        for bad in [
+            "\"camera.widht\" = 3",
+            "\"camera.\" = 3",
+            "\"camera.width.x\" = 3",
+            "camera = 3",
+        ] {
+            let settings: toml::Table = toml::from_str(bad).expect("table");
+            let e = format!(
+                "{:#}",
+                VpushConfig::load_with_settings(None, &settings).unwrap_err()
+            );
+            assert!(e.contains("camera") || e.contains("widht"), "{bad}: {e}");
+        }
     }
 
     #[test]

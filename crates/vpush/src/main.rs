@@ -2,18 +2,14 @@
 
 mod checkpoint;
 mod commands;
-mod config;
-mod input;
-mod models;
 mod output;
 mod scenes;
-mod shipped;
 mod ui;
 
-use clap::{Parser, Subcommand};
+// The shared half (configuration, shipped models) is the library; the commands reach it as `crate::config`.
+use vpush::{config, input, models, shipped, GIT_REV};
 
-/// The git revision this binary was built from ("-dirty" when the tree had uncommitted changes).
-pub const GIT_REV: &str = env!("VPUSH_GIT_REV");
+use clap::{Parser, Subcommand};
 
 /// Viewpoint and push planning for mapping a cluttered shelf.
 #[derive(Debug, Parser)]

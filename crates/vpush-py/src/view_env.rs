@@ -1,0 +1,392 @@
+//! `vpush/ShelfView-v0`'s engine: the Rust viewpoint environment ([`vpush_env::ViewEnv`]) with the 43-value
+//! observation, its info as a dict, the map as arrays, the occupancy picture, and the planners asked for
+//! the next view of the running episode.
+
+use std::collections::HashMap;
+use std::path::PathBuf;
+use std::sync::Mutex;
+
+use numpy::{PyArray1, PyArray3, PyArrayMethods};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+use vpush::config::VpushConfig;
+use vpush::models::{ModelDirs, ViewPlanners};
+use vpush_env::{MapAccuracy, StepInfo, ViewEnv, OBSERVATION_LEN};
+use vpush_views::{plan_next, sample_candidates, Candidate, ViewpointPlanner};
+
+use crate::arrays::values_of;
+use crate::error::{env_error, plan_error, state_error, value_error};
+use crate::map::Map;
+
+/// The map encoder the observation's 32 latent values come from.
+pub fn encoder_for(name: &str) -> PyResult<Option<vpush_learn::VaeEncoder>> {
+    let dir = match name {
+        "zero" => return Ok(None),
+        "paper" => None,
+        path => Some(PathBuf::from(path)),
+    };
+    let dir = vpush::shipped::model_dir(dir.as_deref(), vpush::shipped::Shipped::Paper)
+        .map_err(value_error)?;
+    let agent = vpush::models::load_learned(&dir, Default::default()).map_err(value_error)?;
+    Ok(Some(agent.encoder().clone()))
+}
+
+/// A viewpoint environment of `config` with `encoder`.
+pub fn make_env(
+    config: &VpushConfig,
+    encoder: Option<&vpush_learn::VaeEncoder>,
+) -> PyResult<ViewEnv> {
+    let setup = config.setup().map_err(value_error)?;
+    let mut env = ViewEnv::new(&setup);
+    if let Some(e) = encoder {
+        env.set_encoder(Box::new(e.clone()));
+    }
+    Ok(env)
+}
+
+/// The info of a step or a reset as numbers (and the one text, what a refused pose would have hit).
+#[derive(Clone, Debug, Default)]
+pub struct InfoValues {
+    /// Name and value.
+    pub numbers: Vec<(String, f64)>,
+    /// Why the pose was refused.
+    pub collision_with: Option<String>,
+}
+
+impl InfoValues {
+    /// A step's info, with the truth metrics when they were computed.
+    pub fn of_step(info: &StepInfo, accuracy: Option<&MapAccuracy>) -> Self {
+        let mut numbers = vec![
+            ("entropy".to_string(), f64::from(info.entropy)),
+            ("coverage".to_string(), f64::from(info.coverage)),
+            ("ig".to_string(), f64::from(info.ig)),
+            ("motion_cost_m".to_string(), f64::from(info.motion_cost_m)),
+            ("collision".to_string(), f64::from(u8::from(info.collision))),
+            (
+                "unreachable".to_string(),
+                f64::from(u8::from(info.unreachable)),
+            ),
+            ("joint_path_rad".to_string(), info.joint_path_rad),
+            ("steps".to_string(), info.steps as f64),
+        ];
+        numbers.extend(accuracy_numbers(accuracy));
+        Self {
+            numbers,
+            collision_with: info.collision_with.clone(),
+        }
+    }
+
+    /// A reset's info.
+    pub fn of_reset(env: &ViewEnv, seed: u64, truth: bool) -> Self {
+        let map = env.map();
+        let mut numbers = vec![
+            (
+                "entropy".to_string(),
+                map.map_or(1.0, |m| f64::from(m.entropy())),
+            ),
+            (
+                "coverage".to_string(),
+                map.map_or(0.0, |m| f64::from(m.coverage())),
+            ),
+            (
+                "entropy_3p".to_string(),
+                env.entropy_3p().map_or(1.0, f64::from),
+            ),
+            ("seed".to_string(), seed as f64),
+        ];
+        if truth {
+            numbers.extend(accuracy_numbers(env.accuracy().as_ref()));
+        }
+        Self {
+            numbers,
+            collision_with: None,
+        }
+    }
+
+    /// As a Python dict.
+    pub fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let dict = PyDict::new(py);
+        for (name, value) in &self.numbers {
+            match name.as_str() {
+                "collision" | "unreachable" => dict.set_item(name, *value != 0.0)?,
+                "steps" | "seed" | "cells" | "observed_cells" => {
+                    dict.set_item(name, *value as u64)?
+                }
+                _ => dict.set_item(name, *value)?,
+            }
+        }
+        if self.numbers.iter().any(|(n, _)| n == "collision") {
+            dict.set_item("collision_with", self.collision_with.clone())?;
+        }
+        Ok(dict)
+    }
+}
+
+/// The truth metrics ([`MapAccuracy`]) by their field names.
+fn accuracy_numbers(accuracy: Option<&MapAccuracy>) -> Vec<(String, f64)> {
+    let Some(value) = accuracy.and_then(|a| serde_json::to_value(a).ok()) else {
+        return Vec::new();
+    };
+    value
+        .as_object()
+        .map(|fields| {
+            fields
+                .iter()
+                .filter_map(|(k, v)| Some((k.clone(), v.as_f64()?)))
+                .collect()
+        })
+        .unwrap_or_default()
+}
+
+/// The action array of a step, checked for shape.
+pub fn action_of(action: &Bound<'_, PyAny>) -> PyResult<[f32; 5]> {
+    let (_, values) = values_of("action", action, &[Some(5)])?;
+    let mut out = [0.0; 5];
+    out.copy_from_slice(&values);
+    Ok(out)
+}
+
+/// The occupancy picture of a map as an RGB array (rows, columns, 3).
+pub fn picture_array<'py>(
+    py: Python<'py>,
+    map: &vpush_map::OccupancyHeightMap,
+) -> PyResult<Bound<'py, PyArray3<u8>>> {
+    let image = vpush_plot::map_pictures::occupancy_picture(map).into_image();
+    let (w, h) = (image.width() as usize, image.height() as usize);
+    PyArray1::from_vec(py, image.into_raw()).reshape([h, w, 3])
+}
+
+/// The planners and candidate views of the running episode, for `plan`.
+struct Planning {
+    planners: HashMap<String, Box<dyn ViewpointPlanner>>,
+    candidates: Option<Vec<Candidate>>,
+    visited: Vec<bool>,
+    step: usize,
+}
+
+struct State {
+    env: ViewEnv,
+    config: VpushConfig,
+    seed: Option<u64>,
+    truth_metrics: bool,
+    planning: Planning,
+}
+
+/// The native viewpoint environment behind `vpush.ShelfViewEnv`.
+#[pyclass(module = "vpush._native")]
+pub struct ViewEnvCore {
+    state: Mutex<State>,
+}
+
+impl ViewEnvCore {
+    fn lock(&self) -> PyResult<std::sync::MutexGuard<'_, State>> {
+        self.state
+            .lock()
+            .map_err(|_| state_error("the environment failed in another thread; make a new one"))
+    }
+}
+
+#[pymethods]
+impl ViewEnvCore {
+    /// An environment of the configuration `config` (a TOML path) with `settings` (JSON) over it; the
+    /// observation's map latent from `encoder` ("paper": the shipped VAE, "zero", or a model directory).
+    #[new]
+    #[pyo3(signature = (config=None, settings=None, encoder="paper", truth_metrics=true))]
+    fn new(
+        config: Option<PathBuf>,
+        settings: Option<&str>,
+        encoder: &str,
+        truth_metrics: bool,
+    ) -> PyResult<Self> {
+        let config = crate::settings::load(config, settings)?;
+        let env = make_env(&config, encoder_for(encoder)?.as_ref())?;
+        Ok(Self {
+            state: Mutex::new(State {
+                env,
+                config,
+                seed: None,
+                truth_metrics,
+                planning: Planning {
+                    planners: HashMap::new(),
+                    candidates: None,
+                    visited: Vec::new(),
+                    step: 0,
+                },
+            }),
+        })
+    }
+
+    /// Samples and settles the scene of `seed`, maps it from 3P: `(observation, info)`.
+    fn reset<'py>(
+        &self,
+        py: Python<'py>,
+        seed: u64,
+    ) -> PyResult<(Bound<'py, PyArray1<f32>>, Bound<'py, PyDict>)> {
+        let mut guard = self.lock()?;
+        let state = &mut *guard;
+        let (obs, info) = py.detach(|| {
+            let obs = state.env.reset_seed(seed).map_err(env_error)?;
+            let info = InfoValues::of_reset(&state.env, seed, state.truth_metrics);
+            state.seed = Some(seed);
+            state.planning.planners.clear();
+            state.planning.candidates = None;
+            state.planning.step = 0;
+            Ok::<_, PyErr>((obs, info))
+        })?;
+        Ok((PyArray1::from_slice(py, &obs), info.to_dict(py)?))
+    }
+
+    /// Moves to a normalised action: `(observation, reward, terminated, truncated, info)`.
+    #[allow(clippy::type_complexity)]
+    fn step<'py>(
+        &self,
+        py: Python<'py>,
+        action: &Bound<'py, PyAny>,
+    ) -> PyResult<(
+        Bound<'py, PyArray1<f32>>,
+        f32,
+        bool,
+        bool,
+        Bound<'py, PyDict>,
+    )> {
+        let action = action_of(action)?;
+        let mut guard = self.lock()?;
+        let state = &mut *guard;
+        let (result, info) = py.detach(|| {
+            let result = state.env.step(&action).map_err(env_error)?;
+            let accuracy = state.truth_metrics.then(|| state.env.accuracy()).flatten();
+            let info = InfoValues::of_step(&result.info, accuracy.as_ref());
+            Ok::<_, PyErr>((result, info))
+        })?;
+        let dict = info.to_dict(py)?;
+        dict.set_item("pose", result.info.pose.to_array().to_vec())?;
+        dict.set_item("joints", result.info.joints.to_vec())?;
+        Ok((
+            PyArray1::from_slice(py, &result.observation),
+            result.reward,
+            result.terminated,
+            result.truncated,
+            dict,
+        ))
+    }
+
+    /// The observation now.
+    fn observation<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f32>>> {
+        let obs = self.lock()?.env.observation().map_err(env_error)?;
+        Ok(PyArray1::from_slice(py, &obs))
+    }
+
+    /// A copy of the map now.
+    fn map(&self) -> PyResult<Map> {
+        let state = self.lock()?;
+        let map = state
+            .env
+            .map()
+            .ok_or_else(|| state_error("environment: no episode; call reset"))?;
+        Ok(Map::from_map(map.clone()))
+    }
+
+    /// The occupancy picture of the map, (rows, columns, 3) RGB.
+    fn render<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray3<u8>>> {
+        let state = self.lock()?;
+        let map = state
+            .env
+            .map()
+            .ok_or_else(|| state_error("environment: no episode; call reset"))?;
+        picture_array(py, map)
+    }
+
+    /// The scene as it is now, as JSON (what `vpush scene` prints).
+    fn scene_json(&self) -> PyResult<String> {
+        let state = self.lock()?;
+        let scene = state
+            .env
+            .scene()
+            .ok_or_else(|| state_error("environment: no episode; call reset"))?;
+        serde_json::to_string(scene).map_err(value_error)
+    }
+
+    /// The next view `planner` chooses for the running episode, as an action; candidates are sampled as the
+    /// evaluation samples them (`eval.candidates` from the episode's seed), each visited once.
+    fn plan<'py>(&self, py: Python<'py>, planner: &str) -> PyResult<Bound<'py, PyArray1<f32>>> {
+        let mut guard = self.lock()?;
+        let state = &mut *guard;
+        let action = py.detach(|| {
+            let seed = state
+                .seed
+                .ok_or_else(|| state_error("environment: no episode; call reset"))?;
+            if state.planning.candidates.is_none() {
+                let arm = state
+                    .env
+                    .arm()
+                    .ok_or_else(|| state_error("environment: no episode; call reset"))?;
+                let eval = &state.config.eval;
+                let candidates = sample_candidates(
+                    eval.candidates,
+                    seed,
+                    state.env.action_space(),
+                    state.env.setup().camera(),
+                    &eval.gain,
+                    arm,
+                )
+                .map_err(plan_error)?;
+                state.planning.visited = vec![false; candidates.len()];
+                state.planning.candidates = Some(candidates);
+            }
+            if !state.planning.planners.contains_key(planner) {
+                let dirs = ModelDirs {
+                    learned: None,
+                    paper: None,
+                };
+                let mut made = ViewPlanners::for_names(&[planner], dirs, &state.config)
+                    .and_then(|p| Ok(p.make(planner)?))
+                    .map_err(value_error)?;
+                made.reset(seed);
+                state.planning.planners.insert(planner.to_string(), made);
+            }
+            let planning = &mut state.planning;
+            let (Some(candidates), Some(chosen)) = (
+                planning.candidates.as_ref(),
+                planning.planners.get_mut(planner),
+            ) else {
+                return Err(state_error("no planner"));
+            };
+            let planned = plan_next(
+                &state.env,
+                chosen.as_mut(),
+                candidates,
+                &mut planning.visited,
+                planning.step,
+            )
+            .map_err(plan_error)?;
+            planning.step += 1;
+            Ok::<_, PyErr>(state.env.action_space().to_action(&planned.pose))
+        })?;
+        Ok(PyArray1::from_slice(py, &action))
+    }
+
+    /// The map's grid (rows, cols).
+    fn map_shape(&self) -> PyResult<(usize, usize)> {
+        let state = self.lock()?;
+        let grid =
+            vpush_map::GridGeometry::from_config(state.env.setup().map()).map_err(value_error)?;
+        Ok((grid.rows, grid.cols))
+    }
+
+    /// The effective configuration as TOML.
+    fn config_toml(&self) -> PyResult<String> {
+        self.lock()?.config.to_toml().map_err(value_error)
+    }
+
+    /// Views at most per episode (the environment truncates there).
+    #[getter]
+    fn max_steps(&self) -> PyResult<usize> {
+        Ok(self.lock()?.env.termination().max_steps)
+    }
+
+    /// The length of the observation.
+    #[getter]
+    fn observation_len(&self) -> usize {
+        OBSERVATION_LEN
+    }
+}
