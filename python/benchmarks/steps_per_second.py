@@ -17,6 +17,7 @@ import subprocess
 import tempfile
 import time
 
+import gymnasium as gym
 import numpy as np
 
 import vpush
@@ -35,17 +36,25 @@ def rust_run(path: pathlib.Path, steps: int, width: int, height: int) -> float:
     return json.loads(out)["steps_per_s"]
 
 
-def python_run(actions: np.ndarray, settings: dict, encoder: str) -> float:
-    env = vpush.ShelfViewEnv(encoder=encoder, truth_metrics=False, **settings)
+def python_run(actions: np.ndarray, settings: dict, encoder: str):
+    """Steps per second through ``gymnasium.make`` (its checker and order wrappers included), and the share of
+    the wall time outside the Rust work of the calls (``last_call_ms``): the Python layer's overhead, measured
+    in the same calls, so the machine's load does not enter it."""
+    env = gym.make("vpush/ShelfView-v0", encoder=encoder, truth_metrics=False, **settings)
+    core = env.unwrapped.core
+    rust_s = 0.0
     start = time.perf_counter()
     episode, done = 0, True
     for action in actions:
         if done:
             env.reset(seed=episode)
+            rust_s += core.last_call_ms / 1e3
             episode += 1
         _, _, terminated, truncated, _ = env.step(action)
+        rust_s += core.last_call_ms / 1e3
         done = terminated or truncated
-    return len(actions) / (time.perf_counter() - start)
+    wall = time.perf_counter() - start
+    return len(actions) / wall, 1.0 - rust_s / wall
 
 
 def vector_run(actions: np.ndarray, settings: dict, num_envs: int, encoder: str) -> float:
@@ -68,13 +77,16 @@ def main() -> None:
     settings = {"camera": {"width": args.width, "height": args.height}}
     actions = actions_for(args.steps)
     runs = {"rust": [], "python": [], "python_vae": [], "vector_2": [], "vector_8": []}
+    overhead = []
     with tempfile.TemporaryDirectory() as tmp:
         path = pathlib.Path(tmp) / "actions.f32"
         actions.astype("<f4").tofile(path)
         for _ in range(args.repeats):
             runs["rust"].append(rust_run(path, args.steps, args.width, args.height))
-            runs["python"].append(python_run(actions, settings, "zero"))
-            runs["python_vae"].append(python_run(actions, settings, "paper"))
+            rate, share = python_run(actions, settings, "zero")
+            runs["python"].append(rate)
+            overhead.append(share)
+            runs["python_vae"].append(python_run(actions, settings, "paper")[0])
             runs["vector_2"].append(vector_run(actions, settings, 2, "zero"))
             runs["vector_8"].append(vector_run(actions, settings, 8, "zero"))
     medians = {k: statistics.median(v) for k, v in runs.items()}
@@ -85,7 +97,9 @@ def main() -> None:
         "git_rev": vpush.GIT_REV,
         "steps_per_s_median": medians,
         "runs": runs,
-        "python_overhead_share": 1.0 - medians["python"] / medians["rust"],
+        "python_layer_share_of_wall_time": overhead,
+        "python_layer_share_median": statistics.median(overhead),
+        "python_over_rust_rate": medians["python"] / medians["rust"],
     }
     print(json.dumps(result, indent=2))
 

@@ -200,3 +200,80 @@ fn the_pipeline_pushes_after_viewing_and_is_deterministic() {
         assert!(p.approach_rad.is_some_and(|r| r.is_finite()), "{p:?}");
     }
 }
+
+/// Pushes the first executable proposal, as an agent of [`vpush_push::PushEnv`] choosing slot 0 does.
+struct FirstPush;
+
+impl vpush_push::PushScorer for FirstPush {
+    fn name(&self) -> &str {
+        "first"
+    }
+
+    fn choose(
+        &mut self,
+        _context: &vpush_push::PushContext<'_>,
+    ) -> Result<Option<usize>, vpush_push::PushError> {
+        Ok(Some(0))
+    }
+}
+
+#[test]
+fn the_push_environment_stepped_with_a_scorers_choices_is_the_pipeline() {
+    let config = PipelineConfig {
+        views: 2,
+        candidates: 16,
+        max_pushes: 3,
+        ..PipelineConfig::default()
+    };
+    let (setup, seed) = (pipeline_setup(), 1_000_003);
+    let scene = setup.sample_scene(seed).expect("scene");
+    let (pipeline, _) = run_pipeline(
+        &mut vpush_env::ViewEnv::new(&setup),
+        &scene,
+        seed,
+        &mut RandomPlanner::new(0),
+        &mut FirstPush,
+        &config,
+        &GainConfig::default(),
+    )
+    .expect("pipeline runs");
+    assert!(!pipeline.pushes.is_empty());
+    let mut env = vpush_push::PushEnv::new(
+        vpush_env::ViewEnv::new(&setup),
+        Box::new(RandomPlanner::new(0)),
+        config.clone(),
+        GainConfig::default(),
+        vpush_push::PushUtility::default(),
+    )
+    .expect("push env");
+    let offered = env.reset(seed).expect("reset").to_vec();
+    assert_eq!(offered.first(), Some(&pipeline.pushes[0].proposal));
+    assert_eq!(offered.len(), pipeline.pushes[0].executable);
+    for record in &pipeline.pushes {
+        assert!(!env.done());
+        let step = env.step(0).expect("step");
+        let outcome = step
+            .outcome
+            .as_ref()
+            .expect("the arm reached it, as in the pipeline");
+        assert_eq!(outcome, &record.outcome);
+        assert_eq!(
+            (step.entropy_before, step.entropy_after),
+            (record.entropy_before, record.entropy_after)
+        );
+        let utility = vpush_push::PushUtility::default();
+        let dropped = if outcome.dropped.is_empty() {
+            0.0
+        } else {
+            utility.drop_weight
+        };
+        let want = record.entropy_before
+            - record.entropy_after
+            - utility.displacement_weight_per_m * outcome.total_displacement_m
+            - dropped;
+        assert_eq!(step.reward, want);
+    }
+    assert!(env.done(), "the episode ends where the pipeline stopped");
+    assert_eq!(env.views().expect("views"), &pipeline.views);
+    assert!(env.step(0).is_err(), "a step after the end is an error");
+}

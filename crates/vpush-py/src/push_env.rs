@@ -9,7 +9,6 @@ use std::sync::Mutex;
 use numpy::{PyArray1, PyArray2, PyArray3, PyArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
-use vpush::models::{ModelDirs, ViewPlanners};
 use vpush_map::OccupancyHeightMap;
 use vpush_push::{PushEnv, PushStep};
 
@@ -158,13 +157,7 @@ impl PushEnvCore {
         }
         let config = crate::settings::load(config, settings)?;
         let view_env = make_env(&config, encoder_for(encoder)?.as_ref())?;
-        let dirs = ModelDirs {
-            learned: None,
-            paper: None,
-        };
-        let planner = ViewPlanners::for_names(&[planner], dirs, &config)
-            .and_then(|p| Ok(p.make(planner)?))
-            .map_err(value_error)?;
+        let planner = crate::world::planner_named(planner, &config)?;
         let env = PushEnv::new(
             view_env,
             planner,

@@ -5,12 +5,12 @@
 use std::collections::HashMap;
 use std::path::PathBuf;
 use std::sync::Mutex;
+use std::time::Instant;
 
 use numpy::{PyArray1, PyArray3, PyArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use vpush::config::VpushConfig;
-use vpush::models::{ModelDirs, ViewPlanners};
 use vpush_env::{MapAccuracy, StepInfo, ViewEnv, OBSERVATION_LEN};
 use vpush_views::{plan_next, sample_candidates, Candidate, ViewpointPlanner};
 
@@ -170,12 +170,24 @@ struct State {
     seed: Option<u64>,
     truth_metrics: bool,
     planning: Planning,
+    /// Wall time of the Rust work of the last reset or step, seconds: beside the results, for measuring what
+    /// the Python layer adds.
+    last_call_s: f64,
 }
 
 /// The native viewpoint environment behind `vpush.ShelfViewEnv`.
 #[pyclass(module = "vpush._native")]
 pub struct ViewEnvCore {
     state: Mutex<State>,
+}
+
+impl State {
+    /// The episode's map, or the error of a call before the first reset.
+    fn map(&self) -> PyResult<&vpush_map::OccupancyHeightMap> {
+        self.env
+            .map()
+            .ok_or_else(|| state_error("environment: no episode; call reset"))
+    }
 }
 
 impl ViewEnvCore {
@@ -206,6 +218,7 @@ impl ViewEnvCore {
                 config,
                 seed: None,
                 truth_metrics,
+                last_call_s: 0.0,
                 planning: Planning {
                     planners: HashMap::new(),
                     candidates: None,
@@ -225,12 +238,14 @@ impl ViewEnvCore {
         let mut guard = self.lock()?;
         let state = &mut *guard;
         let (obs, info) = py.detach(|| {
+            let start = Instant::now();
             let obs = state.env.reset_seed(seed).map_err(env_error)?;
             let info = InfoValues::of_reset(&state.env, seed, state.truth_metrics);
             state.seed = Some(seed);
             state.planning.planners.clear();
             state.planning.candidates = None;
             state.planning.step = 0;
+            state.last_call_s = start.elapsed().as_secs_f64();
             Ok::<_, PyErr>((obs, info))
         })?;
         Ok((PyArray1::from_slice(py, &obs), info.to_dict(py)?))
@@ -253,9 +268,11 @@ impl ViewEnvCore {
         let mut guard = self.lock()?;
         let state = &mut *guard;
         let (result, info) = py.detach(|| {
+            let start = Instant::now();
             let result = state.env.step(&action).map_err(env_error)?;
             let accuracy = state.truth_metrics.then(|| state.env.accuracy()).flatten();
             let info = InfoValues::of_step(&result.info, accuracy.as_ref());
+            state.last_call_s = start.elapsed().as_secs_f64();
             Ok::<_, PyErr>((result, info))
         })?;
         let dict = info.to_dict(py)?;
@@ -278,22 +295,12 @@ impl ViewEnvCore {
 
     /// A copy of the map now.
     fn map(&self) -> PyResult<Map> {
-        let state = self.lock()?;
-        let map = state
-            .env
-            .map()
-            .ok_or_else(|| state_error("environment: no episode; call reset"))?;
-        Ok(Map::from_map(map.clone()))
+        Ok(Map::from_map(self.lock()?.map()?.clone()))
     }
 
     /// The occupancy picture of the map, (rows, columns, 3) RGB.
     fn render<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray3<u8>>> {
-        let state = self.lock()?;
-        let map = state
-            .env
-            .map()
-            .ok_or_else(|| state_error("environment: no episode; call reset"))?;
-        picture_array(py, map)
+        picture_array(py, self.lock()?.map()?)
     }
 
     /// The scene as it is now, as JSON (what `vpush scene` prints).
@@ -334,13 +341,7 @@ impl ViewEnvCore {
                 state.planning.candidates = Some(candidates);
             }
             if !state.planning.planners.contains_key(planner) {
-                let dirs = ModelDirs {
-                    learned: None,
-                    paper: None,
-                };
-                let mut made = ViewPlanners::for_names(&[planner], dirs, &state.config)
-                    .and_then(|p| Ok(p.make(planner)?))
-                    .map_err(value_error)?;
+                let mut made = crate::world::planner_named(planner, &state.config)?;
                 made.reset(seed);
                 state.planning.planners.insert(planner.to_string(), made);
             }
@@ -376,6 +377,12 @@ impl ViewEnvCore {
     /// The effective configuration as TOML.
     fn config_toml(&self) -> PyResult<String> {
         self.lock()?.config.to_toml().map_err(value_error)
+    }
+
+    /// Milliseconds the last reset or step spent in Rust (rendering, integration, the arm, the metrics).
+    #[getter]
+    fn last_call_ms(&self) -> PyResult<f64> {
+        Ok(self.lock()?.last_call_s * 1e3)
     }
 
     /// Views at most per episode (the environment truncates there).

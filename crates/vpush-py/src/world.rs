@@ -72,6 +72,20 @@ impl PyScene {
 /// A depth image (metres) and its label image.
 type DepthAndLabels<'py> = (Bound<'py, PyArray2<f32>>, Bound<'py, PyArray2<u16>>);
 
+/// A fresh planner by name, with the shipped models for the learned ones.
+pub fn planner_named(
+    name: &str,
+    config: &VpushConfig,
+) -> PyResult<Box<dyn vpush_views::ViewpointPlanner>> {
+    let dirs = ModelDirs {
+        learned: None,
+        paper: None,
+    };
+    ViewPlanners::for_names(&[name], dirs, config)
+        .and_then(|p| Ok(p.make(name)?))
+        .map_err(value_error)
+}
+
 /// The planners `plan` knows.
 #[pyfunction]
 pub fn planner_names() -> Vec<&'static str> {
@@ -208,13 +222,7 @@ impl World {
             Some(p) => pose_of(&values_of("pose", p, &[Some(5)])?.1)?,
             None => vpush_env::HOME_POSE,
         };
-        let dirs = ModelDirs {
-            learned: None,
-            paper: None,
-        };
-        let mut chosen = ViewPlanners::for_names(&[planner], dirs, &self.config)
-            .and_then(|p| Ok(p.make(planner)?))
-            .map_err(value_error)?;
+        let mut chosen = planner_named(planner, &self.config)?;
         let planned = py.detach(|| {
             let renderer = self.setup.renderer(&scene.scene).map_err(env_error)?;
             let arm = self.setup.arm(&scene.scene);
