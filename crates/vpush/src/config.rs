@@ -42,6 +42,8 @@ pub struct VpushConfig {
     pub views: ViewsSection,
     /// The paper's VAE map encoder: its shape and training schedule (`vpush train vae`).
     pub vae: vpush_learn::VaeConfig,
+    /// A robot's ROS 2 topics and frames: what `vpush map --bag` reads and `--record` writes.
+    pub ros: vpush_ros::bag::BagTopics,
 }
 
 /// The learned viewpoint planner's settings.
@@ -154,6 +156,7 @@ impl VpushConfig {
         self.push.net.validate()?;
         self.views.net.validate()?;
         self.vae.validate()?;
+        self.ros.validate()?;
         Ok(setup)
     }
 

@@ -14,6 +14,7 @@ use vpush_env::{
 use vpush_map::{export, StateCounts, UnknownRegion};
 use vpush_plot::map_pictures;
 
+use crate::commands::map_files::{write_map_formats, ViewRecording, MAP_FORMAT_FILES};
 use crate::config::VpushConfig;
 use crate::output::{claim_output, write_atomically};
 use crate::scenes::prepare_scene;
@@ -37,6 +38,23 @@ pub struct MapArgs {
     /// Print the effective configuration as TOML and exit.
     #[arg(long)]
     pub print_config: bool,
+    /// Map a robot's rosbag2 recording instead (MCAP: its directory or its `.mcap` file): depth images, camera
+    /// info and transforms on the topics of `[ros]` or the flags below.
+    #[arg(long, conflicts_with = "scene")]
+    pub bag: Option<PathBuf>,
+    /// The depth image topic of `--bag` (overrides `ros.depth_topic`).
+    #[arg(long, requires = "bag")]
+    pub depth_topic: Option<String>,
+    /// The camera info topic of `--bag` (overrides `ros.camera_info_topic`).
+    #[arg(long, requires = "bag")]
+    pub camera_info_topic: Option<String>,
+    /// The frame the map is in (overrides `ros.world_frame`).
+    #[arg(long, requires = "bag")]
+    pub world_frame: Option<String>,
+    /// Record the views as a robot's stack publishes them, with the map after each, as MCAP (rosbag2's storage:
+    /// Foxglove, RViz and `vpush map --bag` read it).
+    #[arg(long, conflicts_with = "bag")]
+    pub record: Option<PathBuf>,
 }
 
 /// What `report.json` holds. Only the `*_ms` fields change between runs with the same inputs.
@@ -101,6 +119,9 @@ pub fn run(args: &MapArgs) -> Result<()> {
         print!("{}", config.to_documented_toml()?);
         return Ok(());
     }
+    if let Some(bag) = &args.bag {
+        return crate::commands::map_bag::run(bag, &bag_topics(args, &config), &config, &args.out);
+    }
     let t0 = Instant::now();
     let setup = config.setup()?;
     let prepared = prepare_scene(&setup, args.seed, args.scene.as_deref())?;
@@ -137,6 +158,10 @@ pub fn run(args: &MapArgs) -> Result<()> {
     write_atomically(&out("scene.json"), &prepared.scene.to_json())?;
     write_atomically(&out("config.toml"), &config.to_toml()?)?;
     write_atomically(&out("report.json"), &serde_json::to_string_pretty(&report)?)?;
+    write_map_formats(&args.out, map, &config.ros.world_frame)?;
+    if let Some(path) = &args.record {
+        record_views(path, &config, &setup, &run)?;
+    }
 
     let scene_name = match &args.scene {
         Some(path) => format!("scene {}", path.display()),
@@ -181,8 +206,49 @@ pub fn run(args: &MapArgs) -> Result<()> {
         a.ece,
         100.0 * a.false_free_rate
     );
-    println!("wrote {}: occupancy.png, height.png, labels.png, reliability.png, depth_*.png, scene.json, config.toml, report.json", args.out.display());
+    println!("wrote {}: occupancy.png, height.png, labels.png, reliability.png, depth_*.png, {MAP_FORMAT_FILES}, scene.json, config.toml, report.json", args.out.display());
+    if let Some(path) = &args.record {
+        println!(
+            "recorded {} views into {}",
+            run.images.len(),
+            path.display()
+        );
+    }
     Ok(())
+}
+
+/// The topics and frames of `--bag`: `[ros]` with the flags over it.
+fn bag_topics(args: &MapArgs, config: &VpushConfig) -> vpush_ros::bag::BagTopics {
+    let defaults = config.ros.clone();
+    vpush_ros::bag::BagTopics {
+        depth_topic: args.depth_topic.clone().unwrap_or(defaults.depth_topic),
+        camera_info_topic: args
+            .camera_info_topic
+            .clone()
+            .unwrap_or(defaults.camera_info_topic),
+        world_frame: args.world_frame.clone().unwrap_or(defaults.world_frame),
+        ..defaults
+    }
+}
+
+/// Records the 3P views with the map after each: the images integrated again, in order, into a fresh map,
+/// which is what the run did.
+fn record_views(
+    path: &std::path::Path,
+    config: &VpushConfig,
+    setup: &vpush_env::Setup,
+    run: &ThreePRun,
+) -> Result<()> {
+    let intrinsics = config.camera.intrinsics()?;
+    let mut recording = ViewRecording::create(path, &config.ros, intrinsics)?;
+    let mut map = setup.new_map()?;
+    let taken = run.views.iter().filter(|v| v.record.is_some());
+    for (i, (view, image)) in taken.zip(&run.images).enumerate() {
+        let world_from_camera = config.camera.world_from_camera(&view.pose)?;
+        map.integrate(image, &intrinsics, &world_from_camera)?;
+        recording.view(i, &world_from_camera, image, &map)?;
+    }
+    recording.finish()
 }
 
 /// The reliability diagram of the map's occupancy probabilities against the truth.

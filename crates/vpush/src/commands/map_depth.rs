@@ -226,6 +226,7 @@ pub fn run(args: &MapDepthArgs) -> Result<()> {
     };
     write_atomically(&out("config.toml"), &config.to_toml()?)?;
     write_atomically(&out("report.json"), &serde_json::to_string_pretty(&report)?)?;
+    crate::commands::map_files::write_map_formats(&args.out, &map, &config.ros.world_frame)?;
     println!(
         "vpush map-depth: {} images from {}: coverage {:.1} %, h(M) {:.4}",
         poses.len(),
@@ -234,8 +235,9 @@ pub fn run(args: &MapDepthArgs) -> Result<()> {
         report.entropy
     );
     println!(
-        "wrote {}: occupancy.png, height.png, config.toml, report.json",
-        args.out.display()
+        "wrote {}: occupancy.png, height.png, {}, config.toml, report.json",
+        args.out.display(),
+        crate::commands::map_files::MAP_FORMAT_FILES
     );
     Ok(())
 }

@@ -1,0 +1,114 @@
+//! The map as files other tools read, written by every map command: `map.npz` (numpy), `surface.ply` (the
+//! observed occupied surfaces as a point cloud) and `grid_map.mcap` (the map as `grid_map_msgs/GridMap` and
+//! `nav_msgs/OccupancyGrid`, for Foxglove, RViz and rosbag2); and the recording of the views that made a map
+//! (`vpush map --record`).
+
+use std::path::Path;
+
+use anyhow::{Context, Result};
+use glam::Affine3A;
+use vpush_map::{export, DepthImage, OccupancyHeightMap, PinholeIntrinsics};
+use vpush_ros::bag::BagTopics;
+use vpush_ros::convert::{
+    camera_info_of, grid_map_of, image_of, occupancy_grid_of, pose_of, DepthEncoding,
+};
+use vpush_ros::msgs::{Header, TfMessage, Time, TransformStamped};
+use vpush_ros::record::Recorder;
+
+/// The files [`write_map_formats`] writes.
+pub const MAP_FORMAT_FILES: &str = "map.npz, surface.ply, grid_map.mcap";
+
+/// The topic of the map as a grid map in recordings.
+pub const GRID_MAP_TOPIC: &str = "/vpush/grid_map";
+
+/// The topic of the map as an occupancy grid in recordings.
+pub const OCCUPANCY_TOPIC: &str = "/vpush/occupancy";
+
+/// The optical frame of the simulated camera in recordings.
+pub const CAMERA_FRAME: &str = "camera_depth_optical_frame";
+
+/// Writes the map's NPZ, PLY and grid-map MCAP into `out` (the world frame named `world_frame`); returns the
+/// number of surface points.
+pub fn write_map_formats(out: &Path, map: &OccupancyHeightMap, world_frame: &str) -> Result<usize> {
+    export::save_map_npz(map, &out.join("map.npz"))?;
+    let points = export::save_surface_ply(map, &out.join("surface.ply"))?;
+    let target = out.join("grid_map.mcap");
+    // Written beside and renamed into place, so that a killed run leaves no torn recording.
+    let staging = out.join(".grid_map.mcap.partial");
+    let mut recorder = Recorder::create(&staging)?;
+    let header = Header {
+        stamp: Time::default(),
+        frame_id: world_frame.to_string(),
+    };
+    recorder.write(GRID_MAP_TOPIC, 0, &grid_map_of(map, header.clone()))?;
+    recorder.write(OCCUPANCY_TOPIC, 0, &occupancy_grid_of(map, header))?;
+    recorder.finish()?;
+    std::fs::rename(&staging, &target)
+        .with_context(|| format!("cannot write {}", target.display()))?;
+    Ok(points)
+}
+
+/// A recording of views as a robot's stack publishes them: per view at t = (index + 1) s, the camera's pose as
+/// `/tf` (world frame to the camera's optical frame), its `CameraInfo` and its depth image (32FC1 metres) on the
+/// configured topics, then the map after the view on [`GRID_MAP_TOPIC`] and [`OCCUPANCY_TOPIC`]. What `vpush map
+/// --bag` reads back into the same map.
+pub struct ViewRecording {
+    recorder: Recorder,
+    topics: BagTopics,
+    intrinsics: PinholeIntrinsics,
+}
+
+impl ViewRecording {
+    /// Starts a recording at `path`.
+    pub fn create(path: &Path, topics: &BagTopics, intrinsics: PinholeIntrinsics) -> Result<Self> {
+        Ok(Self {
+            recorder: Recorder::create(path)
+                .with_context(|| format!("--record {}", path.display()))?,
+            topics: topics.clone(),
+            intrinsics,
+        })
+    }
+
+    /// Records view `index` and the map after it.
+    pub fn view(
+        &mut self,
+        index: usize,
+        world_from_camera: &Affine3A,
+        image: &DepthImage,
+        map: &OccupancyHeightMap,
+    ) -> Result<()> {
+        let nanos = (index as u64 + 1) * 1_000_000_000;
+        let header = |frame: &str| Header {
+            stamp: Time::from_nanos(nanos),
+            frame_id: frame.to_string(),
+        };
+        let tf = TfMessage {
+            transforms: vec![TransformStamped {
+                header: header(&self.topics.world_frame),
+                child_frame_id: CAMERA_FRAME.to_string(),
+                transform: pose_of(world_from_camera),
+            }],
+        };
+        let r = &mut self.recorder;
+        r.write("/tf", nanos, &tf)?;
+        r.write(
+            &self.topics.camera_info_topic,
+            nanos,
+            &camera_info_of(&self.intrinsics, header(CAMERA_FRAME)),
+        )?;
+        r.write(
+            &self.topics.depth_topic,
+            nanos,
+            &image_of(image, header(CAMERA_FRAME), DepthEncoding::Metres32F),
+        )?;
+        let world = header(&self.topics.world_frame);
+        r.write(GRID_MAP_TOPIC, nanos, &grid_map_of(map, world.clone()))?;
+        r.write(OCCUPANCY_TOPIC, nanos, &occupancy_grid_of(map, world))?;
+        Ok(())
+    }
+
+    /// Finishes the file.
+    pub fn finish(self) -> Result<()> {
+        Ok(self.recorder.finish()?)
+    }
+}

@@ -1,0 +1,194 @@
+"""ROS 2 recordings against software no one here wrote: bags that the pure-Python `rosbags` library writes
+are mapped by `vpush map --bag` into the map Python integrates from the same frames; recordings vpush writes
+are read back with the right types by `rosbags` and by the `mcap` reader with its ROS 2 decoder."""
+
+import json
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+from rosbags.highlevel import AnyReader
+from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.typesys import Stores, get_typestore
+
+import vpush
+from conftest import SMALL_CAMERA
+
+TYPESTORE = get_typestore(Stores.ROS2_HUMBLE)
+T = TYPESTORE.types
+POSES = [[0.0, 0.55, 1.1, 0.0, 20.0], [-0.2, 0.5, 1.05, -10.0, 15.0], [0.2, 0.5, 1.05, 10.0, 15.0]]
+
+
+def header(nanos, frame):
+    return T["std_msgs/msg/Header"](
+        stamp=T["builtin_interfaces/msg/Time"](sec=nanos // 10**9, nanosec=nanos % 10**9), frame_id=frame
+    )
+
+
+def quaternion_xyzw(r):
+    """A rotation matrix's quaternion (Shepperd's method), in float64."""
+    r = np.asarray(r, np.float64)
+    w = np.sqrt(max(0.0, 1.0 + r[0, 0] + r[1, 1] + r[2, 2])) / 2
+    x = np.sqrt(max(0.0, 1.0 + r[0, 0] - r[1, 1] - r[2, 2])) / 2
+    y = np.sqrt(max(0.0, 1.0 - r[0, 0] + r[1, 1] - r[2, 2])) / 2
+    z = np.sqrt(max(0.0, 1.0 - r[0, 0] - r[1, 1] + r[2, 2])) / 2
+    x = np.copysign(x, r[2, 1] - r[1, 2])
+    y = np.copysign(y, r[0, 2] - r[2, 0])
+    z = np.copysign(z, r[1, 0] - r[0, 1])
+    q = np.array([x, y, z, w])
+    return q / np.linalg.norm(q)
+
+
+def rotation_of(q):
+    """The rotation matrix of a quaternion (x, y, z, w), in float64."""
+    x, y, z, w = q
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+    ])
+
+
+def write_bag(path, world, scene, encoding):
+    """A rosbag2 MCAP bag of the views: depth, camera info and TF (a static world -> base link, then a moving
+    base link -> camera), as a robot's driver would publish them."""
+    k = world.intrinsics()
+    frames = []
+    with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as bag:
+        tf_static = bag.add_connection("/tf_static", "tf2_msgs/msg/TFMessage", typestore=TYPESTORE)
+        tf = bag.add_connection("/tf", "tf2_msgs/msg/TFMessage", typestore=TYPESTORE)
+        info_c = bag.add_connection("/cam/depth/camera_info", "sensor_msgs/msg/CameraInfo", typestore=TYPESTORE)
+        depth_c = bag.add_connection("/cam/depth/image_rect_raw", "sensor_msgs/msg/Image", typestore=TYPESTORE)
+        offset = np.array([0.0, 0.0, 0.5])
+        identity = T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0)
+        static = T["geometry_msgs/msg/TransformStamped"](
+            header=header(0, "world"), child_frame_id="base_link",
+            transform=T["geometry_msgs/msg/Transform"](
+                translation=T["geometry_msgs/msg/Vector3"](x=offset[0], y=offset[1], z=offset[2]), rotation=identity),
+        )
+        bag.write(tf_static, 0, TYPESTORE.serialize_cdr(T["tf2_msgs/msg/TFMessage"](transforms=[static]), "tf2_msgs/msg/TFMessage"))
+        for i, pose in enumerate(POSES):
+            nanos = (i + 1) * 10**9
+            depth, _ = world.render(scene, np.float32(pose))
+            m = world.world_from_camera(np.float32(pose)).astype(np.float64)
+            q = quaternion_xyzw(m[:3, :3])
+            t = m[:3, 3] - offset
+            moving = T["geometry_msgs/msg/TransformStamped"](
+                header=header(nanos, "base_link"), child_frame_id="cam_optical",
+                transform=T["geometry_msgs/msg/Transform"](
+                    translation=T["geometry_msgs/msg/Vector3"](x=t[0], y=t[1], z=t[2]),
+                    rotation=T["geometry_msgs/msg/Quaternion"](x=q[0], y=q[1], z=q[2], w=q[3])),
+            )
+            bag.write(tf, nanos, TYPESTORE.serialize_cdr(T["tf2_msgs/msg/TFMessage"](transforms=[moving]), "tf2_msgs/msg/TFMessage"))
+            info = T["sensor_msgs/msg/CameraInfo"](
+                header=header(nanos, "cam_optical"), height=k["height"], width=k["width"], distortion_model="plumb_bob",
+                d=np.zeros(5), k=np.array([k["fx"], 0, k["cx"] - 0.5, 0, k["fy"], k["cy"] - 0.5, 0, 0, 1], np.float64),
+                r=np.eye(3).ravel(), p=np.zeros(12), binning_x=0, binning_y=0,
+                roi=T["sensor_msgs/msg/RegionOfInterest"](x_offset=0, y_offset=0, height=0, width=0, do_rectify=False),
+            )
+            bag.write(info_c, nanos, TYPESTORE.serialize_cdr(info, "sensor_msgs/msg/CameraInfo"))
+            if encoding == "32FC1":
+                data, step, sent = depth.astype("<f4").tobytes(), 4 * k["width"], depth
+            else:
+                mm = np.where(np.isfinite(depth), np.round(depth * 1000.0), 0).astype("<u2")
+                data, step, sent = mm.tobytes(), 2 * k["width"], np.where(mm > 0, mm * np.float32(0.001), np.nan).astype(np.float32)
+            image = T["sensor_msgs/msg/Image"](
+                header=header(nanos, "cam_optical"), height=k["height"], width=k["width"], encoding=encoding,
+                is_bigendian=0, step=step, data=np.frombuffer(data, np.uint8),
+            )
+            bag.write(depth_c, nanos, TYPESTORE.serialize_cdr(image, "sensor_msgs/msg/Image"))
+            through_tf = m.copy()
+            through_tf[:3, :3] = rotation_of(q)
+            frames.append((sent, m.astype(np.float32), through_tf.astype(np.float32)))
+    return frames
+
+
+@pytest.mark.parametrize("encoding", ["32FC1", "16UC1"])
+def test_a_rosbags_bag_maps_into_the_map_python_integrates_from_the_same_frames(vpush_bin, tmp_path, encoding):
+    world = vpush.World(**SMALL_CAMERA)
+    scene = world.sample_scene(1000007)
+    frames = write_bag(tmp_path / "bag", world, scene, encoding)
+    config = tmp_path / "small.toml"
+    config.write_text("[camera]\nwidth = 160\nheight = 120\n")
+    subprocess.run(
+        [str(vpush_bin), "map", "--bag", str(tmp_path / "bag"), "--config", str(config), "--depth-topic",
+         "/cam/depth/image_rect_raw", "--camera-info-topic", "/cam/depth/camera_info", "--out", str(tmp_path / "out")],
+        check=True, capture_output=True,
+    )
+    report = json.load(open(tmp_path / "out" / "report.json"))
+    assert report["frames"] == len(POSES)
+    from_bag = np.load(tmp_path / "out" / "map.npz")
+    # With the pose as TF carries it (the quaternion, float64, then float32), the map is the same bit for bit.
+    through_tf = world.new_map()
+    for depth, _, world_from_camera in frames:
+        through_tf.integrate(depth, world.intrinsics(), world_from_camera)
+    assert np.array_equal(from_bag["log_odds"], through_tf.log_odds)
+    assert np.array_equal(from_bag["height_m"], through_tf.height_m, equal_nan=True)
+    assert np.array_equal(from_bag["state"], through_tf.state.astype(np.uint8))
+    assert np.float32(report["entropy"]) == np.float32(through_tf.entropy())
+    # With the renderer's own matrix, the quaternion's rounding (about 1e-7) moves the cells at the edges of
+    # footprints: at most 0.5 % of the cells change state (measured: 556 of 150,000 at 160 x 120).
+    direct = world.new_map()
+    for depth, world_from_camera, _ in frames:
+        direct.integrate(depth, world.intrinsics(), world_from_camera)
+    differing = np.count_nonzero(from_bag["state"] != direct.state.astype(np.uint8))
+    assert differing <= 0.005 * direct.state.size, differing
+    assert abs(report["entropy"] - direct.entropy()) < 1e-3
+
+
+def test_a_bag_without_the_topic_or_its_transforms_is_a_one_line_error(vpush_bin, tmp_path):
+    world = vpush.World(**SMALL_CAMERA)
+    write_bag(tmp_path / "bag", world, world.sample_scene(3), "32FC1")
+    run = lambda *flags: subprocess.run([str(vpush_bin), "map", "--bag", str(tmp_path / "bag"), *flags,
+                                         "--out", str(tmp_path / "o")], capture_output=True, text=True)
+    missing = run("--depth-topic", "/nope")
+    assert missing.returncode != 0 and "/nope" in missing.stderr and len(missing.stderr.strip().splitlines()) == 1
+    wrong_frame = run("--depth-topic", "/cam/depth/image_rect_raw", "--camera-info-topic", "/cam/depth/camera_info",
+                      "--world-frame", "map")
+    assert wrong_frame.returncode != 0 and "cam_optical" in wrong_frame.stderr, wrong_frame.stderr
+    assert not (tmp_path / "o" / "report.json").exists()
+
+
+def test_what_vpush_records_is_read_back_by_rosbags_and_mcap_with_the_right_types(vpush_bin, tmp_path):
+    record = tmp_path / "views.mcap"
+    subprocess.run([str(vpush_bin), "map", "--seed", "4", "--record", str(record), "--out", str(tmp_path / "m")],
+                   check=True, capture_output=True)
+    want = {
+        "/tf": "tf2_msgs/msg/TFMessage",
+        "/camera/depth/camera_info": "sensor_msgs/msg/CameraInfo",
+        "/camera/depth/image_rect_raw": "sensor_msgs/msg/Image",
+        "/vpush/grid_map": "grid_map_msgs/msg/GridMap",
+        "/vpush/occupancy": "nav_msgs/msg/OccupancyGrid",
+    }
+    last_grid = None
+    with AnyReader([record], default_typestore=TYPESTORE) as reader:
+        assert {c.topic: c.msgtype for c in reader.connections} == want
+        counts = {}
+        for connection, _, raw in reader.messages():
+            message = reader.deserialize(raw, connection.msgtype)
+            counts[connection.topic] = counts.get(connection.topic, 0) + 1
+            if connection.topic == "/vpush/grid_map":
+                last_grid = message
+            if connection.topic == "/camera/depth/image_rect_raw":
+                assert message.encoding == "32FC1" and message.step == 4 * message.width
+    assert set(counts.values()) == {3}, counts
+    final = np.load(tmp_path / "m" / "map.npz")
+    rows, cols = final["state"].shape
+    assert list(last_grid.layers) == ["occupancy", "elevation", "label"]
+    assert [d.label for d in last_grid.data[0].layout.dim] == ["column_index", "row_index"]
+    # grid_map's buffer: (0, 0) is the (+x, +y) corner, column-major.
+    occupancy = np.asarray(last_grid.data[0].data, np.float32).reshape(rows, cols)[::-1, ::-1]
+    known = final["state"] != 0
+    assert np.array_equal(np.isnan(occupancy), ~known)
+    assert np.allclose(occupancy[known], final["probability"][known])
+
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    with open(record, "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        seen = {channel.topic: (schema.name, type(decoded).__name__)
+                for schema, channel, _, decoded in reader.iter_decoded_messages()}
+    assert {t: s for t, (s, _) in seen.items()} == want
+    assert seen["/vpush/grid_map"][1] == "GridMap"
