@@ -44,6 +44,8 @@ pub struct VpushConfig {
     pub vae: vpush_learn::VaeConfig,
     /// A robot's ROS 2 topics and frames: what `vpush map --bag` reads and `--record` writes.
     pub ros: vpush_ros::bag::BagTopics,
+    /// Grasping from the map (`vpush grasp`): the gripper and the grasp's geometry.
+    pub grasp: vpush_grasp::GraspConfig,
 }
 
 /// The learned viewpoint planner's settings.
@@ -157,6 +159,7 @@ impl VpushConfig {
         self.views.net.validate()?;
         self.vae.validate()?;
         self.ros.validate()?;
+        self.grasp.validate()?;
         Ok(setup)
     }
 

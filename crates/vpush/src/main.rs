@@ -37,6 +37,9 @@ enum Command {
     Arm(commands::arm::ArmArgs),
     /// Compare viewpoint planners (`eval views`) or push scorers (`eval push`) on the same scenes.
     Eval(commands::eval::EvalArgs),
+    /// Find the objects in the map of each scene and grasp one: the paper's rule and the box rule, checked with
+    /// the UR5.
+    Grasp(commands::grasp::GraspArgs),
     /// Train the learned planner: the VAE map encoder, then the TQC agent.
     Train(commands::train::TrainArgs),
 }
@@ -67,6 +70,7 @@ fn main() {
         Command::Arm(args) => commands::arm::run(args),
         Command::Dataset(args) => commands::dataset::run(args),
         Command::Train(args) => commands::train::run(args),
+        Command::Grasp(args) => commands::grasp::run(args),
     };
     if let Err(error) = result {
         // One line, whatever the source: a TOML parser's message carries a snippet over several lines.

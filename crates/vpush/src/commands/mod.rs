@@ -4,6 +4,7 @@ pub mod arm;
 pub mod config;
 pub mod dataset;
 pub mod eval;
+pub mod grasp;
 pub mod map;
 pub mod map_bag;
 pub mod map_depth;
