@@ -85,7 +85,7 @@ pub struct GraspPlan {
     pub point_m: [f32; 3],
     /// The approach's turn from straight into the shelf, degrees.
     pub yaw_deg: f32,
-    /// The object's width across the fingers, metres (from the map's box).
+    /// The object's width across the fingers, metres (the cluster's extent along the closing direction).
     pub width_m: f32,
     /// The object's observed top, world z, metres: the pads must close below it.
     pub object_top_z_m: f32,
@@ -95,13 +95,6 @@ pub struct GraspPlan {
     pub pre_grasp: ToolTipPose,
     /// The tool tip after the lift.
     pub lift: ToolTipPose,
-}
-
-/// The box's width along the direction `angle_rad` (its projection).
-fn width_along(object: &MapObject, angle_rad: f32) -> f32 {
-    let rel = angle_rad - object.obb.major_axis_rad;
-    let [long, short] = object.obb.half_extents_m;
-    2.0 * (long * rel.cos().abs() + short * rel.sin().abs())
 }
 
 /// The approach yaw (degrees) that points the gripper along `direction_rad` from world +x, turned to come from
@@ -123,22 +116,22 @@ pub fn plan_grasp(
         GraspRule::Paper => (
             object.centre_m,
             0.0,
-            width_along(object, 0.0),
+            object.width_across(0.0),
             config.paper_height_m,
         ),
         GraspRule::Box => {
             let major = object.obb.major_axis_rad;
             let along_long = yaw_towards(major);
             let along_short = yaw_towards(major + std::f32::consts::FRAC_PI_2);
-            let across_short = 2.0 * object.obb.half_extents_m[1];
-            let across_long = 2.0 * object.obb.half_extents_m[0];
+            let across_short = object.width_across(major + std::f32::consts::FRAC_PI_2);
+            let across_long = object.width_across(major);
             let (yaw, width) = if along_long.abs() <= config.max_yaw_deg {
                 (along_long, across_short)
             } else if along_short.abs() <= config.max_yaw_deg && across_long <= config.max_opening_m
             {
                 (along_short, across_long)
             } else {
-                (0.0, width_along(object, 0.0))
+                (0.0, object.width_across(0.0))
             };
             let height = (object.height_m - config.top_margin_m).max(config.min_height_m);
             (object.obb.centre_m, yaw, width, height)

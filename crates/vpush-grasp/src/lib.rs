@@ -18,4 +18,4 @@ pub use error::GraspError;
 pub use grasp::{
     check_grasp, plan_grasp, GraspCheck, GraspConfig, GraspPlan, GraspRule, GRASP_BELOW_TOP_M,
 };
-pub use objects::{find_objects, MapObject, ObjectSource, OrientedBox};
+pub use objects::{find_objects, MapObject, ObjectSource, OrientedBox, WIDTH_DIRECTIONS};

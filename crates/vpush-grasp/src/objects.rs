@@ -47,6 +47,22 @@ pub struct MapObject {
     pub obb: OrientedBox,
     /// Cells seen over the cells the box covers (at most 1): how much of the object's top the map has.
     pub observed_share: f32,
+    /// The cluster's width across direction `k * 180 / WIDTH_DIRECTIONS` degrees from world +x, metres: what
+    /// fingers closing along that direction must span (a can is as wide every way; its box is not).
+    pub widths_m: Vec<f32>,
+}
+
+/// Directions over a half turn at which a cluster's width is kept.
+pub const WIDTH_DIRECTIONS: usize = 36;
+
+impl MapObject {
+    /// The width across a direction (radians from world +x), from the nearest kept direction.
+    pub fn width_across(&self, angle_rad: f32) -> f32 {
+        let step = std::f32::consts::PI / WIDTH_DIRECTIONS as f32;
+        let k =
+            (angle_rad.rem_euclid(std::f32::consts::PI) / step).round() as usize % WIDTH_DIRECTIONS;
+        self.widths_m.get(k).copied().unwrap_or(f32::INFINITY)
+    }
 }
 
 /// The objects of a map: by label when the map has object labels, else by connectivity of occupied cells at
@@ -188,7 +204,15 @@ fn describe(
     if major > std::f64::consts::FRAC_PI_2 {
         major -= std::f64::consts::PI;
     }
+    let widths_m = (0..WIDTH_DIRECTIONS)
+        .map(|k| {
+            let a = k as f64 * std::f64::consts::PI / WIDTH_DIRECTIONS as f64;
+            let (lo, hi) = extent(axis(a));
+            (hi - lo + 2.0 * half_cell) as f32
+        })
+        .collect();
     MapObject {
+        widths_m,
         label,
         source,
         cells: cells.len(),

@@ -158,3 +158,35 @@ fn grasps_in_a_scene_are_refused_above_the_top_too_wide_or_blocked_and_some_are_
         "the paper's 10 cm is above the shorter items"
     );
 }
+
+#[test]
+fn a_can_is_as_wide_every_way_across_the_fingers() {
+    let mut map = OccupancyHeightMap::new(MapConfig::default()).expect("map");
+    let g = *map.grid();
+    for row in 0..g.rows {
+        for col in 0..g.cols {
+            let [x, y] = g.cell_centre(row, col);
+            if ((x - 0.05).powi(2) + (y - 0.85).powi(2)).sqrt() <= 0.0335 {
+                map.observe_cell(g.index(row, col), 0.1, FIRST_OBJECT_LABEL);
+            }
+        }
+    }
+    let can = &find_objects(&map, 0.01, 20)[0];
+    for k in 0..vpush_grasp::WIDTH_DIRECTIONS {
+        assert!(
+            (can.widths_m[k] - 0.067).abs() < 0.004,
+            "direction {k}: {}",
+            can.widths_m[k]
+        );
+    }
+    let plan = plan_grasp(
+        can,
+        GraspRule::Paper,
+        &GraspConfig::default(),
+        map.config().board_top_z_m,
+    );
+    assert!(
+        plan.width_m < GraspConfig::default().max_opening_m,
+        "{plan:?}"
+    );
+}

@@ -198,6 +198,16 @@ fn summary_row(name: &str, targets: &[&TargetResult]) -> String {
         .filter_map(|t| t.box_rule.as_ref().map(|r| f64::from(r.point_error_m)))
         .collect();
     box_errors.sort_by(f64::total_cmp);
+    let scenes: std::collections::BTreeSet<u64> = targets.iter().map(|t| t.seed).collect();
+    let graspable: std::collections::BTreeSet<u64> = targets
+        .iter()
+        .filter(|t| {
+            [&t.paper, &t.box_rule]
+                .iter()
+                .any(|r| r.as_ref().is_some_and(|r| r.check.feasible))
+        })
+        .map(|t| t.seed)
+        .collect();
     let median = |v: &[f64]| {
         if v.is_empty() {
             f64::NAN
@@ -207,10 +217,12 @@ fn summary_row(name: &str, targets: &[&TargetResult]) -> String {
     };
     let pct = |k: usize| 100.0 * k as f64 / n.max(1) as f64;
     format!(
-        "| {name} | {n} | {:.0} % | {:.0} % | {:.0} % | {:.1} | {:.1} |",
+        "| {name} | {n} | {:.0} % | {:.0} % | {:.0} % | {} of {} | {:.1} | {:.1} |",
         pct(observed.len()),
         pct(feasible(|t| t.paper.as_ref())),
         pct(feasible(|t| t.box_rule.as_ref())),
+        graspable.len(),
+        scenes.len(),
         1e3 * median(&errors),
         1e3 * median(&box_errors),
     )
@@ -250,7 +262,7 @@ pub fn run(args: &GraspArgs) -> Result<()> {
     names.sort_unstable();
     names.dedup();
     let mut md = format!(
-        "# Grasps from the map\n\n{} scenes from seed {}, map after {:?} ({}), git {GIT_REV}, {wall_s:.1} s.\n\n| target | targets | in the map | feasible, paper rule | feasible, box rule | cluster centre error, median [mm] | box-rule point error, median [mm] |\n|---|---|---|---|---|---|---|\n",
+        "# Grasps from the map\n\n{} scenes from seed {}, map after {:?} ({}), git {GIT_REV}, {wall_s:.1} s.\n\n| target | targets | in the map | feasible, paper rule | feasible, box rule | scenes with a feasible grasp | cluster centre error, median [mm] | box-rule point error, median [mm] |\n|---|---|---|---|---|---|---|---|\n",
         seeds.len(),
         seeds.first().copied().unwrap_or(0),
         args.after,
