@@ -44,6 +44,8 @@ pub struct GraspConfig {
     pub min_height_m: f32,
     /// Box rule: the largest turn of the approach from straight into the shelf, degrees.
     pub max_yaw_deg: f32,
+    /// The grasp in physics.
+    pub sim: crate::GraspSimConfig,
 }
 
 impl Default for GraspConfig {
@@ -57,6 +59,7 @@ impl Default for GraspConfig {
             top_margin_m: 0.03,
             min_height_m: 0.02,
             max_yaw_deg: 45.0,
+            sim: crate::GraspSimConfig::default(),
         }
     }
 }
@@ -72,7 +75,7 @@ impl GraspConfig {
         check("grasp.top_margin_m", self.top_margin_m, 0.0, 0.5)?;
         check("grasp.min_height_m", self.min_height_m, 0.0, 0.5)?;
         check("grasp.max_yaw_deg", self.max_yaw_deg, 0.0, 90.0)?;
-        Ok(())
+        self.sim.validate()
     }
 }
 

@@ -190,3 +190,40 @@ fn a_can_is_as_wide_every_way_across_the_fingers() {
         "{plan:?}"
     );
 }
+
+#[test]
+fn a_simulated_grasp_lifts_a_can_never_passes_through_it_and_thin_air_lifts_nothing() {
+    let setup = vpush_env::Setup::new(vpush_env::SetupConfig::default()).expect("setup");
+    let config = GraspConfig::default();
+    let scene = vpush_sim::Scene::from_json(
+        r#"{"objects": [{"name": "tomato_soup_can", "position_m": [0.0, 0.85]},
+                        {"name": "sugar_box", "position_m": [0.2, 0.9]}]}"#,
+    )
+    .expect("scene");
+    let scene = setup.adopt_scene(scene).expect("settled");
+    let mut env = vpush_env::ViewEnv::new(&setup);
+    env.reset(&scene, 1).expect("3P");
+    let map = env.map().expect("map");
+    let board = map.config().board_top_z_m;
+    let can = find_objects(map, 0.01, 100)
+        .into_iter()
+        .find(|o| o.label == Some(FIRST_OBJECT_LABEL))
+        .expect("the can is in the map");
+    let plan = plan_grasp(&can, GraspRule::Box, &config, board);
+    let held =
+        vpush_grasp::simulate_grasp(&scene, 0, &plan, &config, setup.physics()).expect("simulates");
+    assert!(held.success, "{held:?}");
+    assert!(
+        held.touched == [true, true] && held.deepest_pad_m < 0.005,
+        "{held:?}"
+    );
+    assert!(held.others_displacement_m[0] < 0.005, "{held:?}");
+    let mut air = plan.clone();
+    air.point_m[0] -= 0.15;
+    let missed =
+        vpush_grasp::simulate_grasp(&scene, 0, &air, &config, setup.physics()).expect("simulates");
+    assert!(
+        !missed.success && missed.rise_m.abs() < 0.005 && missed.closed_gap_m < 1e-6,
+        "{missed:?}"
+    );
+}

@@ -250,6 +250,33 @@ impl SceneWorld {
             .fold(0.0, f32::max)
     }
 
+    /// The deepest penetration between a kinematic body and object `index` right now, metres (0 when they do
+    /// not touch): how hard a finger presses on what it holds.
+    pub fn contact_depth_m(&self, handle: KinematicBody, index: usize) -> f32 {
+        let (Some(a), Some(b)) = (
+            self.world.bodies.get(handle.0),
+            self.bodies
+                .get(index)
+                .and_then(|h| self.world.bodies.get(*h)),
+        ) else {
+            return 0.0;
+        };
+        let mut deepest = 0.0f32;
+        for ca in a.colliders() {
+            for cb in b.colliders() {
+                if let Some((_, c)) = self
+                    .world
+                    .narrow_phase
+                    .contact_pair(*ca, *cb)
+                    .and_then(|p| p.find_deepest_contact())
+                {
+                    deepest = deepest.max(-c.dist);
+                }
+            }
+        }
+        deepest
+    }
+
     /// Removes a body added with [`Self::add_kinematic`], with its colliders.
     pub fn remove_body(&mut self, handle: KinematicBody) {
         let _ = self.world.remove_body(handle.0);

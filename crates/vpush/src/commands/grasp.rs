@@ -12,7 +12,8 @@ use rayon::prelude::*;
 use serde::Serialize;
 use vpush_env::{ArmInScene, ViewEnv};
 use vpush_grasp::{
-    check_grasp, find_objects, plan_grasp, GraspCheck, GraspPlan, GraspRule, MapObject,
+    check_grasp, find_objects, plan_grasp, simulate_grasp, GraspCheck, GraspOutcome, GraspPlan,
+    GraspRule, MapObject,
 };
 use vpush_views::{run_views, sample_candidates, EpisodeOutcome, EpisodeTimings};
 
@@ -76,6 +77,8 @@ struct RuleResult {
     plan_ms: f64,
     /// The arm's check, milliseconds.
     check_ms: f64,
+    /// The grasp in physics, when the arm can execute it.
+    sim: Option<GraspOutcome>,
 }
 
 /// One target of one scene.
@@ -153,12 +156,25 @@ fn grasp_scene(config: &VpushConfig, args: &GraspArgs, seed: u64) -> Result<Vec<
             let plan_ms = find_ms + t0.elapsed().as_secs_f64() * 1e3;
             let t1 = Instant::now();
             let check = check_grasp(&arm, &plan, &config.grasp, &vpush_arm::HOME_JOINTS)?;
+            let check_ms = t1.elapsed().as_secs_f64() * 1e3;
+            let sim = if check.feasible {
+                Some(simulate_grasp(
+                    &scene,
+                    i,
+                    &plan,
+                    &config.grasp,
+                    setup.physics(),
+                )?)
+            } else {
+                None
+            };
             Ok(Some(RuleResult {
                 point_error_m: board_distance([plan.point_m[0], plan.point_m[1]], true_centre),
                 plan,
                 check,
                 plan_ms,
-                check_ms: t1.elapsed().as_secs_f64() * 1e3,
+                check_ms,
+                sim,
             }))
         };
         out.push(TargetResult {
@@ -181,6 +197,12 @@ fn grasp_scene(config: &VpushConfig, args: &GraspArgs, seed: u64) -> Result<Vec<
 fn summary_row(name: &str, targets: &[&TargetResult]) -> String {
     let n = targets.len();
     let observed: Vec<&&TargetResult> = targets.iter().filter(|t| t.object.is_some()).collect();
+    let held = |pick: fn(&TargetResult) -> Option<&RuleResult>| {
+        targets
+            .iter()
+            .filter(|t| pick(t).is_some_and(|r| r.sim.as_ref().is_some_and(|s| s.success)))
+            .count()
+    };
     let feasible = |pick: fn(&TargetResult) -> Option<&RuleResult>| {
         targets
             .iter()
@@ -217,10 +239,12 @@ fn summary_row(name: &str, targets: &[&TargetResult]) -> String {
     };
     let pct = |k: usize| 100.0 * k as f64 / n.max(1) as f64;
     format!(
-        "| {name} | {n} | {:.0} % | {:.0} % | {:.0} % | {} of {} | {:.1} | {:.1} |",
+        "| {name} | {n} | {:.0} % | {:.0} % ({:.0} %) | {:.0} % ({:.0} %) | {} of {} | {:.1} | {:.1} |",
         pct(observed.len()),
         pct(feasible(|t| t.paper.as_ref())),
+        pct(held(|t| t.paper.as_ref())),
         pct(feasible(|t| t.box_rule.as_ref())),
+        pct(held(|t| t.box_rule.as_ref())),
         graspable.len(),
         scenes.len(),
         1e3 * median(&errors),
@@ -262,7 +286,7 @@ pub fn run(args: &GraspArgs) -> Result<()> {
     names.sort_unstable();
     names.dedup();
     let mut md = format!(
-        "# Grasps from the map\n\n{} scenes from seed {}, map after {:?} ({}), git {GIT_REV}, {wall_s:.1} s.\n\n| target | targets | in the map | feasible, paper rule | feasible, box rule | scenes with a feasible grasp | cluster centre error, median [mm] | box-rule point error, median [mm] |\n|---|---|---|---|---|---|---|---|\n",
+        "# Grasps from the map\n\n{} scenes from seed {}, map after {:?} ({}), git {GIT_REV}, {wall_s:.1} s.\n\n| target | targets | in the map | paper rule: feasible (held in physics) | box rule: feasible (held) | scenes with a feasible grasp | cluster centre error, median [mm] | box-rule point error, median [mm] |\n|---|---|---|---|---|---|---|---|\n",
         seeds.len(),
         seeds.first().copied().unwrap_or(0),
         args.after,
