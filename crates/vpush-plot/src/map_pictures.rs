@@ -317,3 +317,67 @@ pub fn depth_picture(
     );
     canvas
 }
+
+/// An oriented rectangle to outline on a map picture (an object's box), world metres.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BoxMark {
+    /// Centre, world x and y.
+    pub centre_m: [f32; 2],
+    /// Direction of the first side from world +x, radians.
+    pub major_axis_rad: f32,
+    /// Half the sides.
+    pub half_extents_m: [f32; 2],
+}
+
+/// The pixel of a world point on a picture drawn by `map_canvas`.
+fn pixel_of(map: &OccupancyHeightMap, p: [f32; 2]) -> (i64, i64) {
+    let g = map.grid();
+    let drawn = drawn_cells(map);
+    let (left, top) = (MARGIN + AXIS_W, MARGIN + TITLE_H);
+    let col = (p[0] - g.x_min_m) / g.cell_size_m - drawn.col_begin as f32;
+    let row = (p[1] - g.y_min_m) / g.cell_size_m;
+    let ppc = PIXELS_PER_CELL as f32;
+    (
+        left + (col * ppc).round() as i64,
+        top + ((drawn.row_end as f32 - row) * ppc).round() as i64,
+    )
+}
+
+/// The label picture with objects' boxes outlined in black and points (grasps) marked with a red cross.
+pub fn label_picture_with_marks(
+    map: &OccupancyHeightMap,
+    names: &[(u16, String)],
+    boxes: &[BoxMark],
+    points_m: &[[f32; 2]],
+) -> Canvas {
+    let mut canvas = label_picture(map, names);
+    for b in boxes {
+        let (c, s) = (b.major_axis_rad.cos(), b.major_axis_rad.sin());
+        let [hl, hs] = b.half_extents_m;
+        let corner =
+            |u: f32, v: f32| [b.centre_m[0] + u * c - v * s, b.centre_m[1] + u * s + v * c];
+        let corners = [
+            corner(hl, hs),
+            corner(-hl, hs),
+            corner(-hl, -hs),
+            corner(hl, -hs),
+        ];
+        for k in 0..4 {
+            let (a, e) = (corners[k], corners[(k + 1) % 4]);
+            let steps = 200;
+            for i in 0..=steps {
+                let t = i as f32 / steps as f32;
+                let (x, y) = pixel_of(map, [a[0] + t * (e[0] - a[0]), a[1] + t * (e[1] - a[1])]);
+                canvas.put(x, y, [0, 0, 0]);
+            }
+        }
+    }
+    for p in points_m {
+        let (x, y) = pixel_of(map, *p);
+        for d in -4..=4 {
+            canvas.put(x + d, y + d, [220, 0, 0]);
+            canvas.put(x + d, y - d, [220, 0, 0]);
+        }
+    }
+    canvas
+}

@@ -1,7 +1,8 @@
 //! `vpush grasp`: object reasoning and grasping from the map. Each scene is mapped (3P, then the viewpoint
 //! planner's views unless `--after 3p`), its objects are found in the map, and every target the map saw gets a
-//! grasp by each rule, checked with the UR5 among the shelf and the other objects. Writes `grasp.json` and
-//! `grasp.md`.
+//! grasp by each rule, checked with the UR5 among the shelf and the other objects, and simulated in physics
+//! when the arm can execute it. Writes `grasp.json`, `grasp.md` and per scene `scene-<seed>.png` (the label
+//! layer, every object's box, the box rule's executable grasps as red crosses).
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -21,10 +22,9 @@ use crate::config::VpushConfig;
 use crate::output::{claim_output, write_atomically};
 use crate::GIT_REV;
 
-/// Occupied cells at least this high above the board belong to objects (the board's own noise is below).
-const MIN_OBJECT_HEIGHT_M: f32 = 0.01;
-/// Clusters smaller than this many cells (4 cm^2 at 2 mm cells) are not objects.
-const MIN_OBJECT_CELLS: usize = 100;
+use crate::commands::map::{
+    OBJECT_MIN_CELLS as MIN_OBJECT_CELLS, OBJECT_MIN_HEIGHT_M as MIN_OBJECT_HEIGHT_M,
+};
 
 /// Most scenes one run grasps in.
 const MAX_GRASP_SCENES: u64 = 100_000;
@@ -100,8 +100,12 @@ fn board_distance(a: [f32; 2], b: [f32; 2]) -> f32 {
     ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt()
 }
 
-/// Maps one scene and grasps its targets.
-fn grasp_scene(config: &VpushConfig, args: &GraspArgs, seed: u64) -> Result<Vec<TargetResult>> {
+/// The scene of `seed`, mapped from 3P and, with `--after views`, the planner's views.
+fn map_scene(
+    config: &VpushConfig,
+    args: &GraspArgs,
+    seed: u64,
+) -> Result<(vpush_env::Setup, vpush_sim::Scene, ViewEnv)> {
     let setup = config.setup()?;
     let scene = setup.sample_scene(seed)?;
     let mut env = ViewEnv::new(&setup);
@@ -129,6 +133,12 @@ fn grasp_scene(config: &VpushConfig, args: &GraspArgs, seed: u64) -> Result<Vec<
             &mut timings,
         )?;
     }
+    Ok((setup, scene, env))
+}
+
+/// Maps one scene and grasps its targets.
+fn grasp_scene(config: &VpushConfig, args: &GraspArgs, seed: u64) -> Result<Vec<TargetResult>> {
+    let (setup, scene, env) = map_scene(config, args, seed)?;
     let map = env
         .map()
         .ok_or_else(|| anyhow::anyhow!("no map after reset"))?;
@@ -190,6 +200,15 @@ fn grasp_scene(config: &VpushConfig, args: &GraspArgs, seed: u64) -> Result<Vec<
             object,
         });
     }
+    let points: Vec<[f32; 2]> = out
+        .iter()
+        .filter_map(|t| t.box_rule.as_ref())
+        .filter(|r| r.check.feasible)
+        .map(|r| [r.plan.point_m[0], r.plan.point_m[1]])
+        .collect();
+    let boxes = crate::commands::map::box_marks(&objects);
+    vpush_plot::map_pictures::label_picture_with_marks(map, &scene.label_names(), &boxes, &points)
+        .save_png(&args.out.join(format!("scene-{seed}.png")))?;
     Ok(out)
 }
 
@@ -317,6 +336,9 @@ pub fn run(args: &GraspArgs) -> Result<()> {
     )?;
     write_atomically(&args.out.join("grasp.md"), &md)?;
     print!("{md}");
-    println!("wrote {}: grasp.json, grasp.md", args.out.display());
+    println!(
+        "wrote {}: grasp.json, grasp.md, scene-*.png",
+        args.out.display()
+    );
     Ok(())
 }

@@ -112,6 +112,12 @@ fn view_reports(run: &ThreePRun) -> Vec<ViewReport<'_>> {
         .collect()
 }
 
+/// Occupied cells at least this high above the board belong to objects, in clusters of at least this many
+/// cells (4 cm^2 at 2 mm cells): what `vpush map` and `vpush grasp` take as objects.
+pub const OBJECT_MIN_HEIGHT_M: f32 = 0.01;
+/// See [`OBJECT_MIN_HEIGHT_M`].
+pub const OBJECT_MIN_CELLS: usize = 100;
+
 /// Runs the main job.
 pub fn run(args: &MapArgs) -> Result<()> {
     let config = VpushConfig::load(args.config.as_deref())?;
@@ -152,7 +158,7 @@ pub fn run(args: &MapArgs) -> Result<()> {
     let out = |name: &str| args.out.join(name);
     map_pictures::occupancy_picture(map).save_png(&out("occupancy.png"))?;
     map_pictures::height_picture(map, 0.25).save_png(&out("height.png"))?;
-    map_pictures::label_picture(map, &prepared.scene.label_names()).save_png(&out("labels.png"))?;
+    write_objects(&args.out, map, &prepared.scene.label_names())?;
     write_view_files(&args.out, &config, &run)?;
     write_reliability(&out("reliability.png"), &report.accuracy, args.seed)?;
     write_atomically(&out("scene.json"), &prepared.scene.to_json())?;
@@ -206,7 +212,7 @@ pub fn run(args: &MapArgs) -> Result<()> {
         a.ece,
         100.0 * a.false_free_rate
     );
-    println!("wrote {}: occupancy.png, height.png, labels.png, reliability.png, depth_*.png, {MAP_FORMAT_FILES}, scene.json, config.toml, report.json", args.out.display());
+    println!("wrote {}: occupancy.png, height.png, labels.png, reliability.png, depth_*.png, objects.json, {MAP_FORMAT_FILES}, scene.json, config.toml, report.json", args.out.display());
     if let Some(path) = &args.record {
         println!(
             "recorded {} views into {}",
@@ -214,6 +220,43 @@ pub fn run(args: &MapArgs) -> Result<()> {
             path.display()
         );
     }
+    Ok(())
+}
+
+/// The objects' boxes as picture outlines.
+pub fn box_marks(objects: &[vpush_grasp::MapObject]) -> Vec<map_pictures::BoxMark> {
+    objects
+        .iter()
+        .map(|o| map_pictures::BoxMark {
+            centre_m: o.obb.centre_m,
+            major_axis_rad: o.obb.major_axis_rad,
+            half_extents_m: o.obb.half_extents_m,
+        })
+        .collect()
+}
+
+/// The objects of the map (`objects.json`: each cluster's centre, footprint, top, oriented box, observed share,
+/// widths), and the label picture with their boxes outlined.
+fn write_objects(
+    out: &std::path::Path,
+    map: &vpush_map::OccupancyHeightMap,
+    names: &[(u16, String)],
+) -> Result<()> {
+    let objects = vpush_grasp::find_objects(map, OBJECT_MIN_HEIGHT_M, OBJECT_MIN_CELLS);
+    let boxes: Vec<map_pictures::BoxMark> = objects
+        .iter()
+        .map(|o| map_pictures::BoxMark {
+            centre_m: o.obb.centre_m,
+            major_axis_rad: o.obb.major_axis_rad,
+            half_extents_m: o.obb.half_extents_m,
+        })
+        .collect();
+    map_pictures::label_picture_with_marks(map, names, &boxes, &[])
+        .save_png(&out.join("labels.png"))?;
+    write_atomically(
+        &out.join("objects.json"),
+        &serde_json::to_string_pretty(&objects)?,
+    )?;
     Ok(())
 }
 
