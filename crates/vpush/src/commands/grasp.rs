@@ -38,6 +38,9 @@ pub enum After {
     ThreeP,
     /// After the viewpoint planner's views.
     Views,
+    /// After the viewpoint-push pipeline (the planner's views, then pushes chosen by the one-push lookahead,
+    /// each followed by views), in the scene as the pushes left it.
+    Push,
 }
 
 /// Arguments of `vpush grasp`.
@@ -100,7 +103,8 @@ fn board_distance(a: [f32; 2], b: [f32; 2]) -> f32 {
     ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt()
 }
 
-/// The scene of `seed`, mapped from 3P and, with `--after views`, the planner's views.
+/// The scene of `seed`, mapped from 3P and, with `--after views`, the planner's views; with `--after push` the
+/// pipeline's, and the scene as the pushes left it.
 fn map_scene(
     config: &VpushConfig,
     args: &GraspArgs,
@@ -109,6 +113,27 @@ fn map_scene(
     let setup = config.setup()?;
     let scene = setup.sample_scene(seed)?;
     let mut env = ViewEnv::new(&setup);
+    if args.after == After::Push {
+        let mut planner = vpush_views::make_planner(&args.planner, &config.eval.gain)?;
+        let mut scorer = vpush_push::LookaheadPushScorer::new(
+            config.push.lookahead.clone(),
+            config.push.utility.clone(),
+            &config.eval.gain,
+            setup.camera(),
+            setup.views_3p(),
+        )?;
+        vpush_push::run_pipeline(
+            &mut env,
+            &scene,
+            seed,
+            planner.as_mut(),
+            &mut scorer,
+            &config.push.pipeline,
+            &config.eval.gain,
+        )?;
+        let pushed = env.scene().cloned().unwrap_or(scene);
+        return Ok((setup, pushed, env));
+    }
     env.reset(&scene, seed)?;
     if args.after == After::Views {
         let arm = setup.arm(&scene);
