@@ -513,7 +513,7 @@ impl Float32MultiArray {
 }
 
 /// `grid_map_msgs/GridMap` (ROS 2): layers of a grid whose buffer index (0, 0) is the (+x, +y) corner, each
-/// layer column-major (see [`crate::grid_map`]).
+/// layer column-major (see [`crate::convert`]).
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct GridMap {
     /// Stamp and frame.
