@@ -47,6 +47,24 @@ fn grasp_writes_every_target_with_both_rules_and_its_provenance() {
     let md = std::fs::read_to_string(out.join("grasp.md")).expect("grasp.md");
     assert!(md.contains("| all |"), "{md}");
     let _ = std::fs::remove_dir_all(&out);
+    // One rule: the other is not run, and the summary says so.
+    let run = vpush(&[
+        "grasp", "--scenes", "1", "--after", "3p", "--rule", "paper", "--out", o,
+    ]);
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("grasp.json")).expect("grasp.json"))
+            .expect("JSON");
+    let targets = json["targets"].as_array().expect("targets");
+    assert!(targets.iter().all(|t| t["box_rule"].is_null()));
+    assert!(targets.iter().any(|t| !t["paper"].is_null()));
+    let md = std::fs::read_to_string(out.join("grasp.md")).expect("grasp.md");
+    assert!(md.contains("not run"), "{md}");
+    let _ = std::fs::remove_dir_all(&out);
 }
 
 #[test]

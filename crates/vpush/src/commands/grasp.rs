@@ -43,6 +43,28 @@ pub enum After {
     Push,
 }
 
+/// Which grasp rules run.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Rules {
+    /// The paper's rule.
+    Paper,
+    /// The box rule.
+    Box,
+    /// Both, on the same maps.
+    Both,
+}
+
+impl Rules {
+    /// Whether `rule` runs.
+    fn has(self, rule: GraspRule) -> bool {
+        matches!(
+            (self, rule),
+            (Self::Both, _) | (Self::Paper, GraspRule::Paper) | (Self::Box, GraspRule::Box)
+        )
+    }
+}
+
 /// Arguments of `vpush grasp`.
 #[derive(Debug, Args)]
 pub struct GraspArgs {
@@ -64,6 +86,10 @@ pub struct GraspArgs {
     /// The viewpoint planner of `--after views`: random, rse, gmc, oracle.
     #[arg(long, default_value = "gmc")]
     pub planner: String,
+    /// The grasp rule: `paper` (the cluster centre 10 cm above the board, from the front), `box` (across the
+    /// narrow side, below the top), or `both`.
+    #[arg(long, value_enum, default_value_t = Rules::Both)]
+    pub rule: Rules,
     /// Output directory.
     #[arg(long, default_value = "out/grasp")]
     pub out: PathBuf,
@@ -183,7 +209,7 @@ fn grasp_scene(config: &VpushConfig, args: &GraspArgs, seed: u64) -> Result<Vec<
         without.objects.remove(i);
         let arm = ArmInScene::new(&without, setup.camera(), setup.env().motion.clone());
         let rule = |rule: GraspRule| -> Result<Option<RuleResult>> {
-            let Some(object) = &object else {
+            let Some(object) = object.as_ref().filter(|_| args.rule.has(rule)) else {
                 return Ok(None);
             };
             let t0 = Instant::now();
@@ -282,13 +308,19 @@ fn summary_row(name: &str, targets: &[&TargetResult]) -> String {
         }
     };
     let pct = |k: usize| 100.0 * k as f64 / n.max(1) as f64;
+    // A rule that did not run (`--rule`) shows as such, not as 0 %.
+    let rule_cells = |pick: fn(&TargetResult) -> Option<&RuleResult>| {
+        if targets.iter().any(|t| pick(t).is_some()) {
+            format!("{:.0} % ({:.0} %)", pct(feasible(pick)), pct(held(pick)))
+        } else {
+            "not run".to_string()
+        }
+    };
     format!(
-        "| {name} | {n} | {:.0} % | {:.0} % ({:.0} %) | {:.0} % ({:.0} %) | {} of {} | {:.1} | {:.1} |",
+        "| {name} | {n} | {:.0} % | {} | {} | {} of {} | {:.1} | {:.1} |",
         pct(observed.len()),
-        pct(feasible(|t| t.paper.as_ref())),
-        pct(held(|t| t.paper.as_ref())),
-        pct(feasible(|t| t.box_rule.as_ref())),
-        pct(held(|t| t.box_rule.as_ref())),
+        rule_cells(|t| t.paper.as_ref()),
+        rule_cells(|t| t.box_rule.as_ref()),
         graspable.len(),
         scenes.len(),
         1e3 * median(&errors),
@@ -350,6 +382,7 @@ pub fn run(args: &GraspArgs) -> Result<()> {
         "config": &config,
         "seeds": &seeds,
         "after": args.after,
+        "rule": args.rule,
         "planner": &args.planner,
         "target": &args.target,
         "wall_s": wall_s,
