@@ -13,7 +13,7 @@ SMALL_CAMERA = {"camera": {"width": 160, "height": 120}}
 
 @pytest.fixture(scope="session")
 def vpush_bin() -> pathlib.Path:
-    """The `vpush` binary built from this checkout (scripts/test.sh sets VPUSH_BIN)."""
+    """The `vpush` binary built from this checkout (scripts/test-python.sh sets VPUSH_BIN)."""
     given = os.environ.get("VPUSH_BIN")
     path = pathlib.Path(given) if given else pathlib.Path(__file__).parents[2] / "target" / "release" / "vpush"
     if not path.is_file():

@@ -1,11 +1,10 @@
 #!/usr/bin/env bash
-# The whole test suite: the Rust workspace, then the Python package's tests (pytest) in a private virtual
-# environment under target/ that this script makes. Needs only the Rust toolchain and Python 3.9 or newer; the
-# Python test tools (maturin, gymnasium, numpy, pytest) come from PyPI at the versions of
-# python/requirements-test.txt.
+# The Python package's tests (pytest), in a private virtual environment under target/ that this script makes.
+# Run after `cargo test --release --workspace` (the README's test command runs both): the tests compare Python
+# with the release `vpush` binary it built. Needs Python 3.9 or newer; the test tools (maturin, gymnasium,
+# numpy, pytest, rosbags, mcap) come from PyPI at the versions of python/requirements-test.txt.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-cargo test --release --workspace
 venv=target/python-venv
 if [ ! -x "$venv/bin/python" ]; then
     python3 -m venv "$venv"
