@@ -41,14 +41,6 @@ class _Seeds:
         return scene
 
 
-def _layers(grid_map: _native.Map) -> dict:
-    height = np.nan_to_num(np.asarray(grid_map.height_m), nan=0.0)
-    return {
-        "state": grid_map.state,
-        "height_m": np.clip(height, 0.0, MAX_HEIGHT_M).astype(np.float32),
-    }
-
-
 class ShelfViewEnv(gym.Env):
     """Where to look next: the wrist camera moves to a 5D action (x, y, z, yaw, pitch in [-1, 1]), renders,
     and the view is integrated into the map; the reward is the information gain less motion and collision
@@ -104,7 +96,8 @@ class ShelfViewEnv(gym.Env):
     def _observe(self, vector: np.ndarray):
         if self.observation_kind == "vector":
             return vector
-        return {"vector": vector, **_layers(self.core.map())}
+        state, height = self.core.layers()
+        return {"vector": vector, "state": state, "height_m": height}
 
     def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
         scene = self._seeds.take(seed, options)
@@ -113,7 +106,6 @@ class ShelfViewEnv(gym.Env):
         return self._observe(obs), info
 
     def step(self, action):
-        action = np.asarray(action, dtype=np.float32)
         obs, reward, terminated, truncated, info = self.core.step(action)
         return self._observe(obs), float(reward), bool(terminated), bool(truncated), info
 

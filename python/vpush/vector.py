@@ -61,7 +61,6 @@ class VectorShelfViewEnv(VectorEnv):
         return self.core.reset(seeds)
 
     def step(self, actions):
-        actions = np.asarray(actions, dtype=np.float32)
         return self.core.step(actions)
 
     def close_extras(self, **kwargs: Any) -> None:

@@ -209,19 +209,14 @@ pub fn check_grasp(
             plan.object_top_z_m
         ));
     }
-    let solved =
-        [plan.pre_grasp, plan.grasp, plan.lift]
-            .iter()
-            .try_fold(Vec::new(), |mut acc, pose| {
-                let from = acc.last().copied().unwrap_or(*current);
-                Ok::<_, GraspError>(match arm.solve(pose, &from)? {
-                    Some(q) => {
-                        acc.push(q);
-                        acc
-                    }
-                    None => acc,
-                })
-            })?;
+    // Each pose solved from the one before, as the arm moves through them; the first unsolvable one ends it.
+    let mut solved = Vec::with_capacity(3);
+    for pose in [&plan.pre_grasp, &plan.grasp, &plan.lift] {
+        match arm.solve(pose, solved.last().unwrap_or(current))? {
+            Some(q) => solved.push(q),
+            None => break,
+        }
+    }
     let reachable = solved.len() == 3;
     if !reachable && blocked_by.is_none() {
         blocked_by = Some("no joint solution within the limits".into());

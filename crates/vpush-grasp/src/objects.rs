@@ -81,7 +81,7 @@ pub fn find_objects(
         let mut by_label: std::collections::BTreeMap<u16, Vec<usize>> = Default::default();
         for i in (0..n).filter(|&i| occupied(i)) {
             let label = map.labels()[i];
-            if label >= FIRST_OBJECT_LABEL && label != vpush_map::LABEL_NONE {
+            if label >= FIRST_OBJECT_LABEL {
                 by_label.entry(label).or_default().push(i);
             }
         }

@@ -30,7 +30,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("GIT_REV", vpush::GIT_REV)?;
     m.add("OBSERVATION_LEN", vpush_env::OBSERVATION_LEN)?;
     m.add("LATENT_LEN", vpush_env::LATENT_LEN)?;
-    m.add("MAX_HEIGHT_M", push_env::MAX_HEIGHT_M)?;
+    m.add("MAX_HEIGHT_M", map::MAX_HEIGHT_M)?;
     m.add_class::<view_env::ViewEnvCore>()?;
     m.add_class::<vector_env::VectorViewEnvCore>()?;
     m.add_class::<push_env::PushEnvCore>()?;

@@ -100,7 +100,7 @@ pub fn intrinsics_dict<'py>(
     Ok(dict)
 }
 
-/// Cell state codes of the `state` layer.
+/// Cell state codes of the `state` layer (0 unknown, 1 free, 2 occupied, 3 uncertain).
 pub const STATE_CODES: [(CellState, i8); 4] = [
     (CellState::Unknown, 0),
     (CellState::Free, 1),
@@ -113,6 +113,13 @@ fn code_of(state: CellState) -> i8 {
         .iter()
         .find(|(s, _)| *s == state)
         .map_or(0, |(_, c)| *c)
+}
+
+/// Every cell's state code, in cell order.
+pub fn state_codes(map: &OccupancyHeightMap) -> Vec<i8> {
+    (0..map.grid().cell_count())
+        .map(|i| code_of(map.state_at(i)))
+        .collect()
 }
 
 #[pymethods]
@@ -191,9 +198,7 @@ impl Map {
     /// Cell states: 0 unknown, 1 free, 2 occupied, 3 uncertain (a copy).
     #[getter]
     fn state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<i8>>> {
-        let n = self.inner.grid().cell_count();
-        let codes = (0..n).map(|i| code_of(self.inner.state_at(i))).collect();
-        computed(py, &self.inner, codes)
+        computed(py, &self.inner, state_codes(&self.inner))
     }
 
     /// Occupancy probability (0.5 where never observed, a copy).
@@ -265,6 +270,26 @@ impl Map {
             self.inner.coverage()
         )
     }
+}
+
+/// Largest height the observations hold, metres (the Python spaces' bound).
+pub const MAX_HEIGHT_M: f32 = 2.0;
+
+/// The height layer as observations show it: metres above the board, clamped to [0, `MAX_HEIGHT_M`] (sensor
+/// noise reads a little below the board top), 0 where never observed.
+pub fn observed_height(map: &OccupancyHeightMap, index: usize) -> f32 {
+    let h = map.height_m()[index];
+    if h.is_finite() {
+        h.clamp(0.0, MAX_HEIGHT_M)
+    } else {
+        0.0
+    }
+}
+
+/// The (rows, cols) of a setup's map, what the observation spaces are sized by before any episode.
+pub fn grid_shape(setup: &vpush_env::Setup) -> PyResult<(usize, usize)> {
+    let grid = vpush_map::GridGeometry::from_config(setup.map()).map_err(value_error)?;
+    Ok((grid.rows, grid.cols))
 }
 
 /// Checks a pose array of five values (x, y, z metres, yaw, pitch degrees).

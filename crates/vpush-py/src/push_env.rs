@@ -23,9 +23,6 @@ pub const PROPOSAL_FEATURES: usize = 6;
 /// (metres, 0 where unobserved).
 pub const MAP_LAYERS: usize = 3;
 
-/// The largest height the observation holds, metres (the Python spaces' bound).
-pub const MAX_HEIGHT_M: f32 = 2.0;
-
 struct State {
     env: PushEnv,
     max_proposals: usize,
@@ -51,13 +48,7 @@ fn map_layers(map: &OccupancyHeightMap) -> Vec<f32> {
     for i in 0..n {
         out[i] = f32::from(u8::from(map.counts_as_unknown(i)));
         out[n + i] = f32::from(u8::from(map.state_at(i) == vpush_map::CellState::Occupied));
-        let h = map.height_m()[i];
-        // Sensor noise reads a little below the board top; the observation's bound is [0, MAX_HEIGHT_M].
-        out[2 * n + i] = if h.is_finite() {
-            h.clamp(0.0, MAX_HEIGHT_M)
-        } else {
-            0.0
-        };
+        out[2 * n + i] = crate::map::observed_height(map, i);
     }
     out
 }
@@ -245,10 +236,7 @@ impl PushEnvCore {
 
     /// The map's grid (rows, cols).
     fn map_shape(&self) -> PyResult<(usize, usize)> {
-        let state = self.lock()?;
-        let grid = vpush_map::GridGeometry::from_config(state.env.view_env().setup().map())
-            .map_err(value_error)?;
-        Ok((grid.rows, grid.cols))
+        crate::map::grid_shape(self.lock()?.env.view_env().setup())
     }
 
     /// Slots of the action.

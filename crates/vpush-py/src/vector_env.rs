@@ -82,7 +82,7 @@ fn batch<'py>(
                     .numbers
                     .iter()
                     .find(|(k, _)| k == key)
-                    .map(|(_, v)| *v)
+                    .map(|(_, v)| v.as_f64())
             })
             .collect();
         let values: Vec<f64> = found.iter().map(|v| v.unwrap_or(0.0)).collect();

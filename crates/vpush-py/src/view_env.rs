@@ -44,55 +44,74 @@ pub fn make_env(
     Ok(env)
 }
 
-/// The info of a step or a reset as numbers (and the one text, what a refused pose would have hit).
+/// One value of an info dict, typed as Python shows it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum InfoValue {
+    /// A measurement.
+    Real(f64),
+    /// A count or a seed.
+    Count(u64),
+    /// A flag.
+    Flag(bool),
+}
+
+impl InfoValue {
+    /// As a number, for the vector environment's arrays (a flag is 0 or 1).
+    pub fn as_f64(self) -> f64 {
+        match self {
+            Self::Real(v) => v,
+            Self::Count(v) => v as f64,
+            Self::Flag(v) => f64::from(u8::from(v)),
+        }
+    }
+}
+
+/// The info of a step or a reset.
 #[derive(Clone, Debug, Default)]
 pub struct InfoValues {
     /// Name and value.
-    pub numbers: Vec<(String, f64)>,
-    /// Why the pose was refused.
-    pub collision_with: Option<String>,
+    pub numbers: Vec<(String, InfoValue)>,
+    /// For a step: what a refused pose would have hit (`Some(None)` when nothing); `None` for a reset.
+    pub collision_with: Option<Option<String>>,
+}
+
+fn named(name: &str, value: InfoValue) -> (String, InfoValue) {
+    (name.to_string(), value)
 }
 
 impl InfoValues {
     /// A step's info, with the truth metrics when they were computed.
     pub fn of_step(info: &StepInfo, accuracy: Option<&MapAccuracy>) -> Self {
+        use InfoValue::{Count, Flag, Real};
         let mut numbers = vec![
-            ("entropy".to_string(), f64::from(info.entropy)),
-            ("coverage".to_string(), f64::from(info.coverage)),
-            ("ig".to_string(), f64::from(info.ig)),
-            ("motion_cost_m".to_string(), f64::from(info.motion_cost_m)),
-            ("collision".to_string(), f64::from(u8::from(info.collision))),
-            (
-                "unreachable".to_string(),
-                f64::from(u8::from(info.unreachable)),
-            ),
-            ("joint_path_rad".to_string(), info.joint_path_rad),
-            ("steps".to_string(), info.steps as f64),
+            named("entropy", Real(f64::from(info.entropy))),
+            named("coverage", Real(f64::from(info.coverage))),
+            named("ig", Real(f64::from(info.ig))),
+            named("motion_cost_m", Real(f64::from(info.motion_cost_m))),
+            named("collision", Flag(info.collision)),
+            named("unreachable", Flag(info.unreachable)),
+            named("joint_path_rad", Real(info.joint_path_rad)),
+            named("steps", Count(info.steps as u64)),
         ];
         numbers.extend(accuracy_numbers(accuracy));
         Self {
             numbers,
-            collision_with: info.collision_with.clone(),
+            collision_with: Some(info.collision_with.clone()),
         }
     }
 
     /// A reset's info.
     pub fn of_reset(env: &ViewEnv, seed: u64, truth: bool) -> Self {
+        use InfoValue::{Count, Real};
         let map = env.map();
         let mut numbers = vec![
-            (
-                "entropy".to_string(),
-                map.map_or(1.0, |m| f64::from(m.entropy())),
+            named("entropy", Real(map.map_or(1.0, |m| f64::from(m.entropy())))),
+            named(
+                "coverage",
+                Real(map.map_or(0.0, |m| f64::from(m.coverage()))),
             ),
-            (
-                "coverage".to_string(),
-                map.map_or(0.0, |m| f64::from(m.coverage())),
-            ),
-            (
-                "entropy_3p".to_string(),
-                env.entropy_3p().map_or(1.0, f64::from),
-            ),
-            ("seed".to_string(), seed as f64),
+            named("entropy_3p", Real(env.entropy_3p().map_or(1.0, f64::from))),
+            named("seed", Count(seed)),
         ];
         if truth {
             numbers.extend(accuracy_numbers(env.accuracy().as_ref()));
@@ -107,23 +126,21 @@ impl InfoValues {
     pub fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let dict = PyDict::new(py);
         for (name, value) in &self.numbers {
-            match name.as_str() {
-                "collision" | "unreachable" => dict.set_item(name, *value != 0.0)?,
-                "steps" | "seed" | "cells" | "observed_cells" => {
-                    dict.set_item(name, *value as u64)?
-                }
-                _ => dict.set_item(name, *value)?,
+            match *value {
+                InfoValue::Real(v) => dict.set_item(name, v)?,
+                InfoValue::Count(v) => dict.set_item(name, v)?,
+                InfoValue::Flag(v) => dict.set_item(name, v)?,
             }
         }
-        if self.numbers.iter().any(|(n, _)| n == "collision") {
-            dict.set_item("collision_with", self.collision_with.clone())?;
+        if let Some(what) = &self.collision_with {
+            dict.set_item("collision_with", what.clone())?;
         }
         Ok(dict)
     }
 }
 
-/// The truth metrics ([`MapAccuracy`]) by their field names.
-fn accuracy_numbers(accuracy: Option<&MapAccuracy>) -> Vec<(String, f64)> {
+/// The truth metrics ([`MapAccuracy`]) by their field names: cell counts as counts, the rest as measurements.
+fn accuracy_numbers(accuracy: Option<&MapAccuracy>) -> Vec<(String, InfoValue)> {
     let Some(value) = accuracy.and_then(|a| serde_json::to_value(a).ok()) else {
         return Vec::new();
     };
@@ -132,7 +149,13 @@ fn accuracy_numbers(accuracy: Option<&MapAccuracy>) -> Vec<(String, f64)> {
         .map(|fields| {
             fields
                 .iter()
-                .filter_map(|(k, v)| Some((k.clone(), v.as_f64()?)))
+                .filter_map(|(k, v)| {
+                    let value = match v.as_u64() {
+                        Some(n) if v.is_u64() => InfoValue::Count(n),
+                        _ => InfoValue::Real(v.as_f64()?),
+                    };
+                    Some((k.clone(), value))
+                })
                 .collect()
         })
         .unwrap_or_default()
@@ -155,6 +178,12 @@ pub fn picture_array<'py>(
     let (w, h) = (image.width() as usize, image.height() as usize);
     PyArray1::from_vec(py, image.into_raw()).reshape([h, w, 3])
 }
+
+/// The dict observation's map layers: states and heights.
+type Layers<'py> = (
+    Bound<'py, numpy::PyArray2<i8>>,
+    Bound<'py, numpy::PyArray2<f32>>,
+);
 
 /// The planners and candidate views of the running episode, for `plan`.
 struct Planning {
@@ -293,6 +322,22 @@ impl ViewEnvCore {
         Ok(PyArray1::from_slice(py, &obs))
     }
 
+    /// The map's layers as the dict observation holds them: cell states (see `Map.state`) and heights above the
+    /// board (clamped to [0, `MAX_HEIGHT_M`], 0 where unobserved), each (rows, cols), computed without copying
+    /// the map.
+    fn layers<'py>(&self, py: Python<'py>) -> PyResult<Layers<'py>> {
+        let state = self.lock()?;
+        let map = state.map()?;
+        let g = map.grid();
+        let heights: Vec<f32> = (0..g.cell_count())
+            .map(|i| crate::map::observed_height(map, i))
+            .collect();
+        Ok((
+            PyArray1::from_vec(py, crate::map::state_codes(map)).reshape([g.rows, g.cols])?,
+            PyArray1::from_vec(py, heights).reshape([g.rows, g.cols])?,
+        ))
+    }
+
     /// A copy of the map now.
     fn map(&self) -> PyResult<Map> {
         Ok(Map::from_map(self.lock()?.map()?.clone()))
@@ -368,10 +413,7 @@ impl ViewEnvCore {
 
     /// The map's grid (rows, cols).
     fn map_shape(&self) -> PyResult<(usize, usize)> {
-        let state = self.lock()?;
-        let grid =
-            vpush_map::GridGeometry::from_config(state.env.setup().map()).map_err(value_error)?;
-        Ok((grid.rows, grid.cols))
+        crate::map::grid_shape(self.lock()?.env.setup())
     }
 
     /// The effective configuration as TOML.

@@ -127,11 +127,11 @@ fn check_type(topic: &str, schema: Option<&str>, want: &str) -> Result<(), RosEr
     }
 }
 
-/// The depth frames of an MCAP recording, in log order, each with its intrinsics (the latest camera info on
-/// `topics.camera_info_topic`, the first one for frames before it) and pose.
+/// The depth frames of an MCAP recording, in log order, each with its intrinsics (the latest camera info stamped
+/// at or before it on `topics.camera_info_topic`, the first one for frames before any) and pose.
 pub fn read_depth_frames(bytes: &[u8], topics: &BagTopics) -> Result<Vec<BagFrame>, RosError> {
     let mut tf = TfBuffer::new();
-    let mut infos: Vec<(u64, CameraInfo)> = Vec::new();
+    let mut infos: Vec<CameraInfo> = Vec::new();
     let mut images: Vec<Image> = Vec::new();
     let mut seen = BTreeSet::new();
     for message in mcap::MessageStream::new(bytes)? {
@@ -144,7 +144,7 @@ pub fn read_depth_frames(bytes: &[u8], topics: &BagTopics) -> Result<Vec<BagFram
             tf.add(&TfMessage::from_cdr(&message.data)?, topic == "/tf_static")?;
         } else if topic == topics.camera_info_topic {
             check_type(topic, schema, CameraInfo::TYPE)?;
-            infos.push((message.log_time, CameraInfo::from_cdr(&message.data)?));
+            infos.push(CameraInfo::from_cdr(&message.data)?);
         } else if topic == topics.depth_topic {
             check_type(topic, schema, Image::TYPE)?;
             images.push(Image::from_cdr(&message.data)?);
@@ -166,9 +166,8 @@ pub fn read_depth_frames(bytes: &[u8], topics: &BagTopics) -> Result<Vec<BagFram
             let info = infos
                 .iter()
                 .rev()
-                .find(|(t, i)| *t <= stamp || i.header.stamp.nanos() <= stamp)
+                .find(|i| i.header.stamp.nanos() <= stamp)
                 .or(infos.first())
-                .map(|(_, i)| i)
                 .ok_or_else(|| RosError::Topic {
                     topic: topics.camera_info_topic.clone(),
                     why: "no camera info".into(),

@@ -229,7 +229,7 @@ pub fn depth_of(image: &Image, depth_scale_m: f32, topic: &str) -> Result<DepthI
     };
     let (w, h) = (image.width as usize, image.height as usize);
     let row = w * bytes_per_pixel;
-    if image.step as usize != row && (image.step as usize) < row {
+    if (image.step as usize) < row {
         return Err(bad(format!(
             "step {} is shorter than a row of {row} bytes",
             image.step

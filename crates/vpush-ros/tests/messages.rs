@@ -185,7 +185,11 @@ fn ten_thousand_random_messages_are_errors_or_messages_never_panics() {
         decoded += usize::from(GridMap::from_cdr(&bytes).is_ok());
         decoded += usize::from(PoseStamped::from_cdr(&bytes).is_ok());
     }
-    assert!(decoded < 60_000);
+    // Both ways out were taken: corrupted messages that still parse, and bytes that are refused.
+    assert!(
+        decoded > 0 && decoded < 60_000,
+        "{decoded} of 60000 decoded"
+    );
 }
 
 #[test]

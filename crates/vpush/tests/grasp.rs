@@ -12,20 +12,27 @@ fn vpush(args: &[&str]) -> std::process::Output {
         .expect("vpush runs")
 }
 
-#[test]
-fn grasp_writes_every_target_with_both_rules_and_its_provenance() {
-    let out = std::env::temp_dir().join(format!("vpush-grasp-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&out);
-    let o = out.to_str().expect("utf-8");
-    let run = vpush(&["grasp", "--scenes", "2", "--after", "3p", "--out", o]);
+/// Runs `vpush grasp` with `args` (its `--out` is `out`), which must succeed: its `grasp.json` and `grasp.md`.
+fn grasp_run(args: &[&str], out: &std::path::Path) -> (serde_json::Value, String) {
+    let run = vpush(&[&["grasp"], args].concat());
     assert!(
         run.status.success(),
         "{}",
         String::from_utf8_lossy(&run.stderr)
     );
-    let json: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("grasp.json")).expect("grasp.json"))
-            .expect("JSON");
+    let read = |name: &str| std::fs::read_to_string(out.join(name)).expect("written");
+    (
+        serde_json::from_str(&read("grasp.json")).expect("JSON"),
+        read("grasp.md"),
+    )
+}
+
+#[test]
+fn grasp_writes_every_target_with_both_rules_and_its_provenance() {
+    let out = std::env::temp_dir().join(format!("vpush-grasp-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&out);
+    let o = out.to_str().expect("utf-8");
+    let (json, md) = grasp_run(&["--scenes", "2", "--after", "3p", "--out", o], &out);
     assert!(json["git_rev"].is_string() && json["config"]["grasp"]["max_opening_m"].is_number());
     assert_eq!(json["seeds"], serde_json::json!([1_000_000, 1_000_001]));
     let targets = json["targets"].as_array().expect("targets");
@@ -44,25 +51,18 @@ fn grasp_writes_every_target_with_both_rules_and_its_provenance() {
             );
         }
     }
-    let md = std::fs::read_to_string(out.join("grasp.md")).expect("grasp.md");
     assert!(md.contains("| all |"), "{md}");
     let _ = std::fs::remove_dir_all(&out);
     // One rule: the other is not run, and the summary says so.
-    let run = vpush(&[
-        "grasp", "--scenes", "1", "--after", "3p", "--rule", "paper", "--out", o,
-    ]);
-    assert!(
-        run.status.success(),
-        "{}",
-        String::from_utf8_lossy(&run.stderr)
+    let (json, md) = grasp_run(
+        &[
+            "--scenes", "1", "--after", "3p", "--rule", "paper", "--out", o,
+        ],
+        &out,
     );
-    let json: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("grasp.json")).expect("grasp.json"))
-            .expect("JSON");
     let targets = json["targets"].as_array().expect("targets");
     assert!(targets.iter().all(|t| t["box_rule"].is_null()));
     assert!(targets.iter().any(|t| !t["paper"].is_null()));
-    let md = std::fs::read_to_string(out.join("grasp.md")).expect("grasp.md");
     assert!(md.contains("not run"), "{md}");
     let _ = std::fs::remove_dir_all(&out);
 }

@@ -18,6 +18,7 @@ use vpush_grasp::{
 };
 use vpush_views::{run_views, sample_candidates, EpisodeOutcome, EpisodeTimings};
 
+use crate::commands::eval::SceneRun;
 use crate::config::VpushConfig;
 use crate::output::{claim_output, write_atomically};
 use crate::GIT_REV;
@@ -25,9 +26,6 @@ use crate::GIT_REV;
 use crate::commands::map::{
     OBJECT_MIN_CELLS as MIN_OBJECT_CELLS, OBJECT_MIN_HEIGHT_M as MIN_OBJECT_HEIGHT_M,
 };
-
-/// Most scenes one run grasps in.
-const MAX_GRASP_SCENES: u64 = 100_000;
 
 /// When the map is taken.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum, Serialize)]
@@ -68,15 +66,8 @@ impl Rules {
 /// Arguments of `vpush grasp`.
 #[derive(Debug, Args)]
 pub struct GraspArgs {
-    /// Number of scenes.
-    #[arg(long, default_value_t = 100)]
-    pub scenes: u64,
-    /// Seed of the first scene; scene i has seed `seed_start + i`.
-    #[arg(long, value_parser = crate::input::parse_seed, allow_hyphen_values = true, default_value_t = 1_000_000)]
-    pub seed_start: u64,
-    /// TOML configuration over the embedded defaults.
-    #[arg(long)]
-    pub config: Option<PathBuf>,
+    #[command(flatten)]
+    pub scenes: SceneRun,
     /// Grasp only objects of this catalogue name (default: every object of each scene).
     #[arg(long)]
     pub target: Option<String>,
@@ -330,20 +321,14 @@ fn summary_row(name: &str, targets: &[&TargetResult]) -> String {
 
 /// Runs `vpush grasp`.
 pub fn run(args: &GraspArgs) -> Result<()> {
-    let config = VpushConfig::load(args.config.as_deref())?;
+    let config = args.scenes.config()?;
     if let Some(t) = &args.target {
         if vpush_sim::catalogue_item(t).is_none() {
             bail!("--target {t}: {}", vpush_sim::catalogue_hint(t));
         }
     }
     vpush_views::make_planner(&args.planner, &config.eval.gain)?;
-    let seeds = vpush_core::seeds::SeedRange::bounded(
-        args.seed_start,
-        args.scenes,
-        MAX_GRASP_SCENES,
-        "scenes",
-    )?
-    .to_vec();
+    let seeds = args.scenes.seed_range()?.to_vec();
     let _claim = claim_output(&args.out)?;
     let started = Instant::now();
     let per_scene = seeds

@@ -48,9 +48,10 @@ pub struct MergeArgs {
     pub out: PathBuf,
 }
 
-/// Which scenes, which configuration, where the results go: what both evaluations share.
+/// A run of held-out scenes and the configuration: what every command over many scenes takes (both
+/// evaluations, `vpush grasp`).
 #[derive(Debug, Args)]
-pub struct EvalScenes {
+pub struct SceneRun {
     /// Number of scenes.
     #[arg(long, default_value_t = 100)]
     pub scenes: u64,
@@ -60,6 +61,30 @@ pub struct EvalScenes {
     /// TOML configuration over the embedded defaults.
     #[arg(long)]
     pub config: Option<PathBuf>,
+}
+
+impl SceneRun {
+    /// All the run's seeds, checked.
+    pub fn seed_range(&self) -> Result<SeedRange> {
+        Ok(SeedRange::bounded(
+            self.seed_start,
+            self.scenes,
+            MAX_EVAL_SCENES,
+            "scenes",
+        )?)
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> Result<VpushConfig> {
+        VpushConfig::load(self.config.as_deref())
+    }
+}
+
+/// Which scenes, which configuration, which models, which shard: what both evaluations share.
+#[derive(Debug, Args)]
+pub struct EvalScenes {
+    #[command(flatten)]
+    pub run: SceneRun,
     /// The learned viewpoint planner's model directory (`view-gain.json`, `view-gain.safetensors`), for the
     /// planners named `learned` and `learned-blind` [default: the shipped model, embedded in vpush]
     #[arg(long)]
@@ -85,12 +110,7 @@ impl EvalScenes {
 
     /// All the evaluation's seeds, checked.
     pub fn seed_range(&self) -> Result<SeedRange> {
-        Ok(SeedRange::bounded(
-            self.seed_start,
-            self.scenes,
-            MAX_EVAL_SCENES,
-            "scenes",
-        )?)
+        self.run.seed_range()
     }
 
     /// The seeds this run takes: all, or its shard's.
@@ -104,7 +124,7 @@ impl EvalScenes {
 
     /// The configuration.
     pub fn config(&self) -> Result<VpushConfig> {
-        VpushConfig::load(self.config.as_deref())
+        self.run.config()
     }
 }
 
