@@ -14,10 +14,10 @@ from rosbags.typesys import Stores, get_typestore
 
 import vpush
 from conftest import SMALL_CAMERA
+from ros_episode import BASE_OFFSET, DEPTH_TOPIC, INFO_TOPIC, POSES, camera_k, depth_payload, through_tf, views
 
 TYPESTORE = get_typestore(Stores.ROS2_HUMBLE)
 T = TYPESTORE.types
-POSES = [[0.0, 0.55, 1.1, 0.0, 20.0], [-0.2, 0.5, 1.05, -10.0, 15.0], [0.2, 0.5, 1.05, 10.0, 15.0]]
 
 
 def header(nanos, frame):
@@ -26,41 +26,17 @@ def header(nanos, frame):
     )
 
 
-def quaternion_xyzw(r):
-    """A rotation matrix's quaternion (Shepperd's method), in float64."""
-    r = np.asarray(r, np.float64)
-    w = np.sqrt(max(0.0, 1.0 + r[0, 0] + r[1, 1] + r[2, 2])) / 2
-    x = np.sqrt(max(0.0, 1.0 + r[0, 0] - r[1, 1] - r[2, 2])) / 2
-    y = np.sqrt(max(0.0, 1.0 - r[0, 0] + r[1, 1] - r[2, 2])) / 2
-    z = np.sqrt(max(0.0, 1.0 - r[0, 0] - r[1, 1] + r[2, 2])) / 2
-    x = np.copysign(x, r[2, 1] - r[1, 2])
-    y = np.copysign(y, r[0, 2] - r[2, 0])
-    z = np.copysign(z, r[1, 0] - r[0, 1])
-    q = np.array([x, y, z, w])
-    return q / np.linalg.norm(q)
-
-
-def rotation_of(q):
-    """The rotation matrix of a quaternion (x, y, z, w), in float64."""
-    x, y, z, w = q
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-    ])
-
-
 def write_bag(path, world, scene, encoding):
-    """A rosbag2 MCAP bag of the views: depth, camera info and TF (a static world -> base link, then a moving
-    base link -> camera), as a robot's driver would publish them."""
+    """A rosbag2 MCAP bag of the views (`ros_episode`), as a robot's driver would publish them; returns per view
+    the depth sent, the renderer's world_from_camera and the one TF carries."""
     k = world.intrinsics()
     frames = []
     with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as bag:
         tf_static = bag.add_connection("/tf_static", "tf2_msgs/msg/TFMessage", typestore=TYPESTORE)
         tf = bag.add_connection("/tf", "tf2_msgs/msg/TFMessage", typestore=TYPESTORE)
-        info_c = bag.add_connection("/cam/depth/camera_info", "sensor_msgs/msg/CameraInfo", typestore=TYPESTORE)
-        depth_c = bag.add_connection("/cam/depth/image_rect_raw", "sensor_msgs/msg/Image", typestore=TYPESTORE)
-        offset = np.array([0.0, 0.0, 0.5])
+        info_c = bag.add_connection(INFO_TOPIC, "sensor_msgs/msg/CameraInfo", typestore=TYPESTORE)
+        depth_c = bag.add_connection(DEPTH_TOPIC, "sensor_msgs/msg/Image", typestore=TYPESTORE)
+        offset = BASE_OFFSET
         identity = T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0)
         static = T["geometry_msgs/msg/TransformStamped"](
             header=header(0, "world"), child_frame_id="base_link",
@@ -68,12 +44,8 @@ def write_bag(path, world, scene, encoding):
                 translation=T["geometry_msgs/msg/Vector3"](x=offset[0], y=offset[1], z=offset[2]), rotation=identity),
         )
         bag.write(tf_static, 0, TYPESTORE.serialize_cdr(T["tf2_msgs/msg/TFMessage"](transforms=[static]), "tf2_msgs/msg/TFMessage"))
-        for i, pose in enumerate(POSES):
-            nanos = (i + 1) * 10**9
-            depth, _ = world.render(scene, np.float32(pose))
-            m = world.world_from_camera(np.float32(pose)).astype(np.float64)
-            q = quaternion_xyzw(m[:3, :3])
-            t = m[:3, 3] - offset
+        for view in views(world, scene):
+            nanos, t, q = view["nanos"], view["translation"], view["rotation"]
             moving = T["geometry_msgs/msg/TransformStamped"](
                 header=header(nanos, "base_link"), child_frame_id="cam_optical",
                 transform=T["geometry_msgs/msg/Transform"](
@@ -83,24 +55,18 @@ def write_bag(path, world, scene, encoding):
             bag.write(tf, nanos, TYPESTORE.serialize_cdr(T["tf2_msgs/msg/TFMessage"](transforms=[moving]), "tf2_msgs/msg/TFMessage"))
             info = T["sensor_msgs/msg/CameraInfo"](
                 header=header(nanos, "cam_optical"), height=k["height"], width=k["width"], distortion_model="plumb_bob",
-                d=np.zeros(5), k=np.array([k["fx"], 0, k["cx"] - 0.5, 0, k["fy"], k["cy"] - 0.5, 0, 0, 1], np.float64),
+                d=np.zeros(5), k=camera_k(k),
                 r=np.eye(3).ravel(), p=np.zeros(12), binning_x=0, binning_y=0,
                 roi=T["sensor_msgs/msg/RegionOfInterest"](x_offset=0, y_offset=0, height=0, width=0, do_rectify=False),
             )
             bag.write(info_c, nanos, TYPESTORE.serialize_cdr(info, "sensor_msgs/msg/CameraInfo"))
-            if encoding == "32FC1":
-                data, step, sent = depth.astype("<f4").tobytes(), 4 * k["width"], depth
-            else:
-                mm = np.where(np.isfinite(depth), np.round(depth * 1000.0), 0).astype("<u2")
-                data, step, sent = mm.tobytes(), 2 * k["width"], np.where(mm > 0, mm * np.float32(0.001), np.nan).astype(np.float32)
+            data, step, sent = depth_payload(view["depth"], encoding)
             image = T["sensor_msgs/msg/Image"](
                 header=header(nanos, "cam_optical"), height=k["height"], width=k["width"], encoding=encoding,
                 is_bigendian=0, step=step, data=np.frombuffer(data, np.uint8),
             )
             bag.write(depth_c, nanos, TYPESTORE.serialize_cdr(image, "sensor_msgs/msg/Image"))
-            through_tf = m.copy()
-            through_tf[:3, :3] = rotation_of(q)
-            frames.append((sent, m.astype(np.float32), through_tf.astype(np.float32)))
+            frames.append((sent, view["world_from_camera"].astype(np.float32), through_tf(view)))
     return frames
 
 
@@ -113,7 +79,7 @@ def test_a_rosbags_bag_maps_into_the_map_python_integrates_from_the_same_frames(
     config.write_text("[camera]\nwidth = 160\nheight = 120\n")
     subprocess.run(
         [str(vpush_bin), "map", "--bag", str(tmp_path / "bag"), "--config", str(config), "--depth-topic",
-         "/cam/depth/image_rect_raw", "--camera-info-topic", "/cam/depth/camera_info", "--out", str(tmp_path / "out")],
+         DEPTH_TOPIC, "--camera-info-topic", INFO_TOPIC, "--out", str(tmp_path / "out")],
         check=True, capture_output=True,
     )
     report = json.load(open(tmp_path / "out" / "report.json"))
@@ -144,7 +110,7 @@ def test_a_bag_without_the_topic_or_its_transforms_is_a_one_line_error(vpush_bin
                                          "--out", str(tmp_path / "o")], capture_output=True, text=True)
     missing = run("--depth-topic", "/nope")
     assert missing.returncode != 0 and "/nope" in missing.stderr and len(missing.stderr.strip().splitlines()) == 1
-    wrong_frame = run("--depth-topic", "/cam/depth/image_rect_raw", "--camera-info-topic", "/cam/depth/camera_info",
+    wrong_frame = run("--depth-topic", DEPTH_TOPIC, "--camera-info-topic", INFO_TOPIC,
                       "--world-frame", "map")
     assert wrong_frame.returncode != 0 and "cam_optical" in wrong_frame.stderr, wrong_frame.stderr
     assert not (tmp_path / "o" / "report.json").exists()

@@ -35,12 +35,17 @@ impl<'a> CdrReader<'a> {
                 })
             }
         };
-        Ok(Self {
-            data: &bytes[4..],
+        Ok(Self::from_body(&bytes[4..], little, message))
+    }
+
+    /// A reader of a message's fields without the header (as DDS delivers them, the encapsulation apart).
+    pub fn from_body(body: &'a [u8], little_endian: bool, message: &'static str) -> Self {
+        Self {
+            data: body,
             pos: 0,
-            little,
+            little: little_endian,
             message,
-        })
+        }
     }
 
     fn error(&self, why: impl Into<String>) -> RosError {

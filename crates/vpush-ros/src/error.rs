@@ -39,6 +39,9 @@ pub enum RosError {
         /// Why.
         why: String,
     },
+    /// The DDS stack of the live node.
+    #[error("DDS: {0}")]
+    Dds(String),
     /// A setting out of its range.
     #[error(transparent)]
     Setting(#[from] vpush_core::SettingError),

@@ -26,6 +26,11 @@ pub trait RosMessage: Sized {
     fn from_cdr(bytes: &[u8]) -> Result<Self, RosError> {
         Self::read(&mut CdrReader::new(bytes, Self::TYPE)?)
     }
+
+    /// A message from the CDR of its fields without the encapsulation header, in the given byte order.
+    fn from_cdr_body(body: &[u8], little_endian: bool) -> Result<Self, RosError> {
+        Self::read(&mut CdrReader::from_body(body, little_endian, Self::TYPE))
+    }
 }
 
 const SEPARATOR: &str =

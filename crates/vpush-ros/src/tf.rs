@@ -167,6 +167,39 @@ impl TfBuffer {
         Err("the frames form a cycle".into())
     }
 
+    /// Whether `target` and `source` are in one tree whose moving links all have a transform at or after
+    /// `stamp_nanos`: a lookup then interpolates rather than holding the last transform.
+    pub fn covers(&mut self, target: &str, source: &str, stamp_nanos: u64) -> bool {
+        self.sort();
+        let chain = |frame: &str| {
+            let mut at = frame.to_string();
+            let mut covered = true;
+            for _ in 0..=self.links.len() {
+                let Some(link) = self.links.get(&at) else {
+                    return Some((at, covered));
+                };
+                covered &= link.fixed.is_some()
+                    || link.samples.last().is_some_and(|(t, _)| *t >= stamp_nanos);
+                at = link.parent.clone();
+            }
+            None
+        };
+        match (chain(target), chain(source)) {
+            (Some((root_a, a)), Some((root_b, b))) => root_a == root_b && a && b,
+            _ => false,
+        }
+    }
+
+    /// Drops the transforms before `stamp_nanos` but the last of each link, which interpolation from then on
+    /// still needs: a live buffer stays bounded.
+    pub fn forget_before(&mut self, stamp_nanos: u64) {
+        self.sort();
+        for link in self.links.values_mut() {
+            let before = link.samples.partition_point(|(t, _)| *t < stamp_nanos);
+            link.samples.drain(..before.saturating_sub(1));
+        }
+    }
+
     /// `target_from_source` at `stamp_nanos`.
     pub fn lookup(
         &mut self,

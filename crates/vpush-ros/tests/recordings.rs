@@ -3,13 +3,14 @@
 
 use glam::{Affine3A, Mat3, Vec3};
 use vpush_map::{DepthImage, MapConfig, OccupancyHeightMap, PinholeIntrinsics};
-use vpush_ros::bag::{read_depth_frames, BagTopics};
+use vpush_ros::bag::read_depth_frames;
 use vpush_ros::convert::{
     camera_info_of, grid_map_of, image_of, occupancy_grid_of, pose_of, DepthEncoding,
 };
 use vpush_ros::msgs::{Header, Pose, TfMessage, Time, TransformStamped};
 use vpush_ros::record::Recorder;
 use vpush_ros::tf::TfBuffer;
+use vpush_ros::RosConfig;
 
 fn tf(parent: &str, child: &str, nanos: u64, x: f64, yaw: f64) -> TfMessage {
     let q = glam::DQuat::from_rotation_z(yaw);
@@ -147,8 +148,8 @@ fn write_recording(path: &std::path::Path, encoding: DepthEncoding, with_tf: boo
     recorder.finish().expect("the test recording is written");
 }
 
-fn topics() -> BagTopics {
-    BagTopics::default()
+fn topics() -> RosConfig {
+    RosConfig::default()
 }
 
 #[test]
@@ -179,7 +180,7 @@ fn a_recording_reads_back_into_the_frames_that_were_written() {
     // A recording without the topic, one without transforms, one cut short: errors naming what is wrong.
     let e = read_depth_frames(
         &bytes,
-        &BagTopics {
+        &RosConfig {
             depth_topic: "/nope".into(),
             ..topics()
         },
@@ -200,4 +201,93 @@ fn a_recording_reads_back_into_the_frames_that_were_written() {
         assert!(e.is_err(), "cut at {cut}");
     }
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+fn depth_image(nanos: u64, frame: &str) -> vpush_ros::msgs::Image {
+    let image = DepthImage::new(4, 3, vec![0.5; 12], None).expect("a 4 x 3 depth image");
+    let header = Header {
+        stamp: Time::from_nanos(nanos),
+        frame_id: frame.into(),
+    };
+    image_of(&image, header, DepthEncoding::Metres32F)
+}
+
+#[test]
+fn a_live_frame_waits_for_the_transform_after_its_stamp_then_interpolates() {
+    let k = PinholeIntrinsics::from_vertical_fov(4, 3, 1.0).unwrap();
+    let config = RosConfig {
+        tf_wait_s: 0.2,
+        ..topics()
+    };
+    let mut assembler = vpush_ros::frames::FrameAssembler::<f64>::new(&config);
+    let info = camera_info_of(&k, Header::default());
+    assembler
+        .add_tf(&tf("world", "cam", 1_000_000_000, 0.0, 0.0), false)
+        .unwrap();
+    assembler
+        .add_image(depth_image(1_500_000_000, "cam"), 0.0)
+        .unwrap();
+    assert!(
+        assembler.ready(|waited| *waited).is_empty(),
+        "no camera info yet, not timed out"
+    );
+    assembler.add_info(info);
+    assert!(
+        assembler.ready(|waited| *waited).is_empty(),
+        "within the tolerance of the last transform, but one after the stamp may still come"
+    );
+    assembler
+        .add_tf(&tf("world", "cam", 2_000_000_000, 1.0, 0.0), false)
+        .unwrap();
+    let ready = assembler.ready(|waited| *waited);
+    let frame = ready[0].0.as_ref().expect("the frame is ready");
+    assert!(
+        (frame.world_from_camera.translation.x - 0.5).abs() < 1e-6,
+        "interpolated"
+    );
+
+    // A frame no transform reaches waits `tf_wait_s`, then is an error naming its frame; the next one goes on.
+    assembler
+        .add_image(depth_image(2_000_000_000, "nowhere"), 0.0)
+        .unwrap();
+    assembler
+        .add_image(depth_image(2_000_000_000, "cam"), 0.0)
+        .unwrap();
+    assert!(assembler.ready(|waited| *waited).is_empty());
+    let ready = assembler.ready(|_| 0.3);
+    assert_eq!(ready.len(), 2);
+    let e = ready[0].0.as_ref().unwrap_err().to_string();
+    assert!(e.contains("nowhere"), "{e}");
+    assert!(ready[1].0.is_ok());
+    assert_eq!(assembler.waiting(), 0);
+
+    // A camera that outruns its transforms: the oldest frames are dropped, with an error each.
+    let dropped = (0..40)
+        .filter(|i| {
+            assembler
+                .add_image(depth_image(3_000_000_000 + i, "cam"), 0.0)
+                .is_err()
+        })
+        .count();
+    assert_eq!(dropped, 40 - 32);
+}
+
+#[test]
+fn a_live_buffer_forgets_old_transforms_but_keeps_what_interpolation_needs() {
+    let mut buffer = TfBuffer::new();
+    for s in 0..20u64 {
+        buffer
+            .add(&tf("world", "cam", s * 1_000_000_000, s as f64, 0.0), false)
+            .unwrap();
+    }
+    buffer.forget_before(15_500_000_000);
+    let at = buffer.lookup("world", "cam", 15_750_000_000, 0).unwrap();
+    assert!((at.translation.x - 15.75).abs() < 1e-9);
+    assert!(
+        buffer.lookup("world", "cam", 14_500_000_000, 0).is_err(),
+        "forgotten"
+    );
+    assert!(buffer.covers("world", "cam", 19_000_000_000));
+    assert!(!buffer.covers("world", "cam", 19_000_000_001));
+    assert!(!buffer.covers("world", "elsewhere", 1));
 }

@@ -43,7 +43,7 @@ pub struct VpushConfig {
     /// The paper's VAE map encoder: its shape and training schedule (`vpush train vae`).
     pub vae: vpush_learn::VaeConfig,
     /// A robot's ROS 2 topics and frames: what `vpush map --bag` reads and `--record` writes.
-    pub ros: vpush_ros::bag::BagTopics,
+    pub ros: vpush_ros::RosConfig,
     /// Grasping from the map (`vpush grasp`): the gripper and the grasp's geometry.
     pub grasp: vpush_grasp::GraspConfig,
 }

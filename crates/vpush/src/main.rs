@@ -42,6 +42,9 @@ enum Command {
     Grasp(commands::grasp::GraspArgs),
     /// Train the learned planner: the VAE map encoder, then the TQC agent.
     Train(commands::train::TrainArgs),
+    /// A live ROS 2 node (no ROS installation needed): depth frames and TF in, the map and the next view out.
+    #[cfg(feature = "ros-live")]
+    Ros(commands::ros::RosArgs),
 }
 
 fn main() {
@@ -71,6 +74,8 @@ fn main() {
         Command::Dataset(args) => commands::dataset::run(args),
         Command::Train(args) => commands::train::run(args),
         Command::Grasp(args) => commands::grasp::run(args),
+        #[cfg(feature = "ros-live")]
+        Command::Ros(args) => commands::ros::run(args),
     };
     if let Err(error) = result {
         // One line, whatever the source: a TOML parser's message carries a snippet over several lines.

@@ -24,3 +24,16 @@ pub fn write_atomically(path: &Path, text: &str) -> Result<()> {
     vpush_core::write_atomically(path, text.as_bytes())
         .with_context(|| format!("cannot write {}", path.display()))
 }
+
+/// Writes the run's effective configuration (`config.toml`) and its report (`report.json`).
+pub fn write_config_and_report(
+    dir: &Path,
+    config: &crate::config::VpushConfig,
+    report: &impl serde::Serialize,
+) -> Result<()> {
+    write_atomically(&dir.join("config.toml"), &config.to_toml()?)?;
+    write_atomically(
+        &dir.join("report.json"),
+        &serde_json::to_string_pretty(report)?,
+    )
+}

@@ -15,8 +15,9 @@ use vpush_map::{export, StateCounts, UnknownRegion};
 use vpush_plot::map_pictures;
 
 use crate::commands::map_files::{write_map_formats, ViewRecording, MAP_FORMAT_FILES};
+use crate::commands::ros_flags::RosFlags;
 use crate::config::VpushConfig;
-use crate::output::{claim_output, write_atomically};
+use crate::output::{claim_output, write_atomically, write_config_and_report};
 use crate::scenes::prepare_scene;
 use crate::GIT_REV;
 
@@ -39,18 +40,11 @@ pub struct MapArgs {
     #[arg(long)]
     pub print_config: bool,
     /// Map a robot's rosbag2 recording instead (MCAP: its directory or its `.mcap` file): depth images, camera
-    /// info and transforms on the topics of `[ros]` or the flags below.
+    /// info and transforms on the topics of `[ros]` or the topic flags.
     #[arg(long, conflicts_with = "scene")]
     pub bag: Option<PathBuf>,
-    /// The depth image topic of `--bag` (overrides `ros.depth_topic`).
-    #[arg(long, requires = "bag")]
-    pub depth_topic: Option<String>,
-    /// The camera info topic of `--bag` (overrides `ros.camera_info_topic`).
-    #[arg(long, requires = "bag")]
-    pub camera_info_topic: Option<String>,
-    /// The frame the map is in (overrides `ros.world_frame`).
-    #[arg(long, requires = "bag")]
-    pub world_frame: Option<String>,
+    #[command(flatten)]
+    pub ros: RosFlags,
     /// Record the views as a robot's stack publishes them, with the map after each, as MCAP (rosbag2's storage:
     /// Foxglove, RViz and `vpush map --bag` read it).
     #[arg(long, conflicts_with = "bag")]
@@ -120,13 +114,15 @@ pub const OBJECT_MIN_CELLS: usize = 100;
 
 /// Runs the main job.
 pub fn run(args: &MapArgs) -> Result<()> {
-    let config = VpushConfig::load(args.config.as_deref())?;
+    let mut config = VpushConfig::load(args.config.as_deref())?;
+    config.ros = args.ros.over(&config.ros);
+    config.ros.validate()?;
     if args.print_config {
         print!("{}", config.to_documented_toml()?);
         return Ok(());
     }
     if let Some(bag) = &args.bag {
-        return crate::commands::map_bag::run(bag, &bag_topics(args, &config), &config, &args.out);
+        return crate::commands::map_bag::run(bag, &config, &args.out);
     }
     let t0 = Instant::now();
     let setup = config.setup()?;
@@ -156,15 +152,12 @@ pub fn run(args: &MapArgs) -> Result<()> {
     };
 
     let out = |name: &str| args.out.join(name);
-    map_pictures::occupancy_picture(map).save_png(&out("occupancy.png"))?;
-    map_pictures::height_picture(map, 0.25).save_png(&out("height.png"))?;
     write_objects(&args.out, map, &prepared.scene.label_names())?;
     write_view_files(&args.out, &config, &run)?;
     write_reliability(&out("reliability.png"), &report.accuracy, args.seed)?;
     write_atomically(&out("scene.json"), &prepared.scene.to_json())?;
-    write_atomically(&out("config.toml"), &config.to_toml()?)?;
-    write_atomically(&out("report.json"), &serde_json::to_string_pretty(&report)?)?;
-    write_map_formats(&args.out, map, &config.ros.world_frame)?;
+    write_config_and_report(&args.out, &config, &report)?;
+    write_map_formats(&args.out, map, &config.ros)?;
     if let Some(path) = &args.record {
         record_views(path, &config, &setup, &run)?;
     }
@@ -212,7 +205,7 @@ pub fn run(args: &MapArgs) -> Result<()> {
         a.ece,
         100.0 * a.false_free_rate
     );
-    println!("wrote {}: occupancy.png, height.png, labels.png, reliability.png, depth_*.png, objects.json, {MAP_FORMAT_FILES}, scene.json, config.toml, report.json", args.out.display());
+    println!("wrote {}: labels.png, reliability.png, depth_*.png, objects.json, {MAP_FORMAT_FILES}, scene.json, config.toml, report.json", args.out.display());
     if let Some(path) = &args.record {
         println!(
             "recorded {} views into {}",
@@ -258,20 +251,6 @@ fn write_objects(
         &serde_json::to_string_pretty(&objects)?,
     )?;
     Ok(())
-}
-
-/// The topics and frames of `--bag`: `[ros]` with the flags over it.
-fn bag_topics(args: &MapArgs, config: &VpushConfig) -> vpush_ros::bag::BagTopics {
-    let defaults = config.ros.clone();
-    vpush_ros::bag::BagTopics {
-        depth_topic: args.depth_topic.clone().unwrap_or(defaults.depth_topic),
-        camera_info_topic: args
-            .camera_info_topic
-            .clone()
-            .unwrap_or(defaults.camera_info_topic),
-        world_frame: args.world_frame.clone().unwrap_or(defaults.world_frame),
-        ..defaults
-    }
 }
 
 /// Records the 3P views with the map after each: the images integrated again, in order, into a fresh map,

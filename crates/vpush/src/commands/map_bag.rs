@@ -8,12 +8,12 @@ use std::path::Path;
 use anyhow::{bail, Context, Result};
 use serde::Serialize;
 use vpush_map::{StateCounts, UnknownRegion};
-use vpush_plot::map_pictures;
-use vpush_ros::bag::{read_bag_bytes, read_depth_frames, BagTopics};
+use vpush_ros::bag::{read_bag_bytes, read_depth_frames};
+use vpush_ros::RosConfig;
 
 use crate::commands::map_files::{write_map_formats, MAP_FORMAT_FILES};
 use crate::config::VpushConfig;
-use crate::output::{claim_output, write_atomically};
+use crate::output::{claim_output, write_config_and_report};
 use crate::GIT_REV;
 
 /// What `report.json` holds for a recording.
@@ -22,7 +22,7 @@ struct BagReport<'a> {
     bag: String,
     git_rev: &'static str,
     config: &'a VpushConfig,
-    topics: &'a BagTopics,
+    topics: &'a RosConfig,
     frames: usize,
     coverage: f32,
     entropy: f32,
@@ -41,9 +41,9 @@ struct FrameReport {
     observed_cells: usize,
 }
 
-/// Maps the recording at `bag` with the topics and frames of `topics`, into `out`.
-pub fn run(bag: &Path, topics: &BagTopics, config: &VpushConfig, out: &Path) -> Result<()> {
-    topics.validate()?;
+/// Maps the recording at `bag` with the topics and frames of `config.ros`, into `out`.
+pub fn run(bag: &Path, config: &VpushConfig, out: &Path) -> Result<()> {
+    let topics = &config.ros;
     let bytes = read_bag_bytes(bag).with_context(|| format!("--bag {}", bag.display()))?;
     let frames =
         read_depth_frames(&bytes, topics).with_context(|| format!("--bag {}", bag.display()))?;
@@ -68,9 +68,7 @@ pub fn run(bag: &Path, topics: &BagTopics, config: &VpushConfig, out: &Path) -> 
             observed_cells: stats.observed_cells,
         });
     }
-    let surface_points = write_map_formats(out, &map, &topics.world_frame)?;
-    map_pictures::occupancy_picture(&map).save_png(&out.join("occupancy.png"))?;
-    map_pictures::height_picture(&map, 0.25).save_png(&out.join("height.png"))?;
+    let surface_points = write_map_formats(out, &map, topics)?;
     let report = BagReport {
         bag: bag.display().to_string(),
         git_rev: GIT_REV,
@@ -84,11 +82,7 @@ pub fn run(bag: &Path, topics: &BagTopics, config: &VpushConfig, out: &Path) -> 
         per_frame,
         surface_points,
     };
-    write_atomically(&out.join("config.toml"), &config.to_toml()?)?;
-    write_atomically(
-        &out.join("report.json"),
-        &serde_json::to_string_pretty(&report)?,
-    )?;
+    write_config_and_report(out, config, &report)?;
     println!(
         "vpush map --bag {}: {} depth frames on {}: coverage {:.1} %, h(M) {:.4}",
         bag.display(),
@@ -98,7 +92,7 @@ pub fn run(bag: &Path, topics: &BagTopics, config: &VpushConfig, out: &Path) -> 
         report.entropy
     );
     println!(
-        "wrote {}: occupancy.png, height.png, {MAP_FORMAT_FILES}, config.toml, report.json",
+        "wrote {}: {MAP_FORMAT_FILES}, config.toml, report.json",
         out.display()
     );
     Ok(())

@@ -17,11 +17,10 @@ use clap::Args;
 use glam::{Affine3A, Quat, Vec3};
 use serde::{Deserialize, Serialize};
 use vpush_map::{export::load_depth_png, PinholeIntrinsics, StateCounts, UnknownRegion};
-use vpush_plot::map_pictures;
 
 use crate::config::VpushConfig;
 use crate::input::read_bounded;
-use crate::output::{claim_output, write_atomically};
+use crate::output::{claim_output, write_atomically, write_config_and_report};
 use crate::GIT_REV;
 
 /// Largest intrinsics or poses file read.
@@ -210,9 +209,6 @@ pub fn run(args: &MapDepthArgs) -> Result<()> {
         valid_pixels.push(stats.valid_pixels);
         observed_cells.push(stats.observed_cells);
     }
-    let out = |name: &str| args.out.join(name);
-    map_pictures::occupancy_picture(&map).save_png(&out("occupancy.png"))?;
-    map_pictures::height_picture(&map, 0.25).save_png(&out("height.png"))?;
     let report = DepthMapReport {
         git_rev: GIT_REV,
         config: &config,
@@ -224,9 +220,8 @@ pub fn run(args: &MapDepthArgs) -> Result<()> {
         valid_pixels,
         observed_cells,
     };
-    write_atomically(&out("config.toml"), &config.to_toml()?)?;
-    write_atomically(&out("report.json"), &serde_json::to_string_pretty(&report)?)?;
-    crate::commands::map_files::write_map_formats(&args.out, &map, &config.ros.world_frame)?;
+    write_config_and_report(&args.out, &config, &report)?;
+    crate::commands::map_files::write_map_formats(&args.out, &map, &config.ros)?;
     println!(
         "vpush map-depth: {} images from {}: coverage {:.1} %, h(M) {:.4}",
         poses.len(),
@@ -235,7 +230,7 @@ pub fn run(args: &MapDepthArgs) -> Result<()> {
         report.entropy
     );
     println!(
-        "wrote {}: occupancy.png, height.png, {}, config.toml, report.json",
+        "wrote {}: {}, config.toml, report.json",
         args.out.display(),
         crate::commands::map_files::MAP_FORMAT_FILES
     );

@@ -8,28 +8,25 @@ use std::path::Path;
 use anyhow::{Context, Result};
 use glam::Affine3A;
 use vpush_map::{export, DepthImage, OccupancyHeightMap, PinholeIntrinsics};
-use vpush_ros::bag::BagTopics;
+use vpush_plot::map_pictures;
 use vpush_ros::convert::{
     camera_info_of, grid_map_of, image_of, occupancy_grid_of, pose_of, DepthEncoding,
 };
 use vpush_ros::msgs::{Header, TfMessage, Time, TransformStamped};
 use vpush_ros::record::Recorder;
+use vpush_ros::RosConfig;
 
 /// The files [`write_map_formats`] writes.
-pub const MAP_FORMAT_FILES: &str = "map.npz, surface.ply, grid_map.mcap";
-
-/// The topic of the map as a grid map in recordings.
-pub const GRID_MAP_TOPIC: &str = "/vpush/grid_map";
-
-/// The topic of the map as an occupancy grid in recordings.
-pub const OCCUPANCY_TOPIC: &str = "/vpush/occupancy";
+pub const MAP_FORMAT_FILES: &str = "occupancy.png, height.png, map.npz, surface.ply, grid_map.mcap";
 
 /// The optical frame of the simulated camera in recordings.
 pub const CAMERA_FRAME: &str = "camera_depth_optical_frame";
 
-/// Writes the map's NPZ, PLY and grid-map MCAP into `out` (the world frame named `world_frame`); returns the
-/// number of surface points.
-pub fn write_map_formats(out: &Path, map: &OccupancyHeightMap, world_frame: &str) -> Result<usize> {
+/// Writes the map's pictures (occupancy, height), NPZ, PLY and grid-map MCAP into `out` (in `ros.world_frame`,
+/// on `ros`'s map topics); returns the number of surface points.
+pub fn write_map_formats(out: &Path, map: &OccupancyHeightMap, ros: &RosConfig) -> Result<usize> {
+    map_pictures::occupancy_picture(map).save_png(&out.join("occupancy.png"))?;
+    map_pictures::height_picture(map, 0.25).save_png(&out.join("height.png"))?;
     export::save_map_npz(map, &out.join("map.npz"))?;
     let points = export::save_surface_ply(map, &out.join("surface.ply"))?;
     let target = out.join("grid_map.mcap");
@@ -38,10 +35,10 @@ pub fn write_map_formats(out: &Path, map: &OccupancyHeightMap, world_frame: &str
     let mut recorder = Recorder::create(&staging)?;
     let header = Header {
         stamp: Time::default(),
-        frame_id: world_frame.to_string(),
+        frame_id: ros.world_frame.clone(),
     };
-    recorder.write(GRID_MAP_TOPIC, 0, &grid_map_of(map, header.clone()))?;
-    recorder.write(OCCUPANCY_TOPIC, 0, &occupancy_grid_of(map, header))?;
+    recorder.write(&ros.map_topic, 0, &grid_map_of(map, header.clone()))?;
+    recorder.write(&ros.occupancy_topic, 0, &occupancy_grid_of(map, header))?;
     recorder.finish()?;
     std::fs::rename(&staging, &target)
         .with_context(|| format!("cannot write {}", target.display()))?;
@@ -50,17 +47,17 @@ pub fn write_map_formats(out: &Path, map: &OccupancyHeightMap, world_frame: &str
 
 /// A recording of views as a robot's stack publishes them: per view at t = (index + 1) s, the camera's pose as
 /// `/tf` (world frame to the camera's optical frame), its `CameraInfo` and its depth image (32FC1 metres) on the
-/// configured topics, then the map after the view on [`GRID_MAP_TOPIC`] and [`OCCUPANCY_TOPIC`]. What `vpush map
+/// configured topics, then the map after the view on `ros.map_topic` and `ros.occupancy_topic`. What `vpush map
 /// --bag` reads back into the same map.
 pub struct ViewRecording {
     recorder: Recorder,
-    topics: BagTopics,
+    topics: RosConfig,
     intrinsics: PinholeIntrinsics,
 }
 
 impl ViewRecording {
     /// Starts a recording at `path`.
-    pub fn create(path: &Path, topics: &BagTopics, intrinsics: PinholeIntrinsics) -> Result<Self> {
+    pub fn create(path: &Path, topics: &RosConfig, intrinsics: PinholeIntrinsics) -> Result<Self> {
         Ok(Self {
             recorder: Recorder::create(path)
                 .with_context(|| format!("--record {}", path.display()))?,
@@ -102,8 +99,16 @@ impl ViewRecording {
             &image_of(image, header(CAMERA_FRAME), DepthEncoding::Metres32F),
         )?;
         let world = header(&self.topics.world_frame);
-        r.write(GRID_MAP_TOPIC, nanos, &grid_map_of(map, world.clone()))?;
-        r.write(OCCUPANCY_TOPIC, nanos, &occupancy_grid_of(map, world))?;
+        r.write(
+            &self.topics.map_topic,
+            nanos,
+            &grid_map_of(map, world.clone()),
+        )?;
+        r.write(
+            &self.topics.occupancy_topic,
+            nanos,
+            &occupancy_grid_of(map, world),
+        )?;
         Ok(())
     }
 

@@ -9,6 +9,9 @@ pub mod map;
 pub mod map_bag;
 pub mod map_depth;
 pub mod map_files;
+#[cfg(feature = "ros-live")]
+pub mod ros;
+pub mod ros_flags;
 pub mod scene;
 pub mod survey;
 pub mod train;
