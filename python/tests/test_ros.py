@@ -158,3 +158,40 @@ def test_what_vpush_records_is_read_back_by_rosbags_and_mcap_with_the_right_type
                 for schema, channel, _, decoded in reader.iter_decoded_messages()}
     assert {t: s for t, (s, _) in seen.items()} == want
     assert seen["/vpush/grid_map"][1] == "GridMap"
+
+
+def test_a_recorded_push_episode_replays_with_its_pushes_as_arrows(vpush_bin, tmp_path):
+    config = tmp_path / "small.toml"
+    config.write_text("[camera]\nwidth = 160\nheight = 120\n")
+    subprocess.run([str(vpush_bin), "eval", "push", "--scenes", "1", "--pushers", "random", "--config", str(config),
+                    "--record", str(tmp_path / "rec"), "--out", str(tmp_path / "eval")], check=True, capture_output=True)
+    run = json.load(open(tmp_path / "eval" / "push-eval.json"))["runs"][0][0]
+    record = tmp_path / "rec" / "random@0.05-1000000.mcap"
+    arrows = []
+    with AnyReader([record], default_typestore=TYPESTORE) as reader:
+        types = {c.topic: c.msgtype for c in reader.connections}
+        assert types["/vpush/pushes"] == "visualization_msgs/msg/MarkerArray"
+        assert types["/vpush/grid_map"] == "grid_map_msgs/msg/GridMap"
+        images = 0
+        for connection, _, raw in reader.messages():
+            message = reader.deserialize(raw, connection.msgtype)
+            images += connection.topic == "/camera/depth/image_rect_raw"
+            if connection.topic == "/vpush/pushes":
+                arrows.extend(message.markers)
+    # Humble's Marker layout, decoded by rosbags' own definition: one arrow per push, from where the push
+    # starts, along its direction, as long as it.
+    assert len(arrows) == len(run["pushes"]) > 0
+    for arrow, push in zip(arrows, run["pushes"]):
+        proposal = push["proposal"]
+        tail, head = (np.array([p.x, p.y]) for p in arrow.points)
+        assert arrow.type == 0 and arrow.header.frame_id == "world"
+        assert np.allclose(tail, proposal["start_m"], atol=1e-6)
+        assert np.isclose(np.linalg.norm(head - tail), proposal["length_m"], atol=1e-6)
+        direction = [np.cos(proposal["direction_rad"]), np.sin(proposal["direction_rad"])]
+        assert np.allclose((head - tail) / np.linalg.norm(head - tail), direction, atol=1e-5)
+    assert images == 3 + len(run["views"]["poses"]) - run["views"]["collisions"]
+    # The recording maps again (the scene changed under the views; the map is what the episode's was).
+    subprocess.run([str(vpush_bin), "map", "--bag", str(record), "--config", str(config), "--out",
+                    str(tmp_path / "again")], check=True, capture_output=True)
+    again = json.load(open(tmp_path / "again" / "report.json"))
+    assert np.float32(again["entropy"]) == np.float32(run["views"]["entropy_final"])

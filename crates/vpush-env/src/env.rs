@@ -144,6 +144,22 @@ pub struct ViewEnv {
     termination: TerminationConfig,
     encoder: Box<dyn MapEncoder>,
     episode: Option<Episode>,
+    /// The events of the current episode, when recording (`record`).
+    events: Option<Vec<EpisodeEvent>>,
+}
+
+/// What happened in an episode, in order, as a recording replays it.
+#[derive(Clone, Debug)]
+pub enum EpisodeEvent {
+    /// A view was taken (3P's and the steps'): the tool-tip pose and the depth image that was integrated.
+    View {
+        /// Where the tool tip was.
+        pose: ToolTipPose,
+        /// What the camera saw, as integrated (noise and the arm's own pixels included).
+        image: DepthImage,
+    },
+    /// The scene was replaced (after a push); the map was kept.
+    SceneReplaced,
 }
 
 /// Largest distance between two camera positions in the action space, used to normalise the motion cost.
@@ -164,7 +180,19 @@ impl ViewEnv {
             setup: setup.clone(),
             encoder: Box::new(ZeroEncoder),
             episode: None,
+            events: None,
         }
+    }
+
+    /// Starts (or stops) keeping every episode's events: the views with their images, and the scene changes.
+    /// Off by default: a recording holds every image.
+    pub fn record(&mut self, on: bool) {
+        self.events = on.then(Vec::new);
+    }
+
+    /// The events of the episode so far (each `reset` starts a new list); empty when not recording.
+    pub fn take_events(&mut self) -> Vec<EpisodeEvent> {
+        self.events.as_mut().map(std::mem::take).unwrap_or_default()
     }
 
     /// The same environment with another termination rule (an evaluation fixes the number of views).
@@ -211,7 +239,16 @@ impl ViewEnv {
     pub fn reset(&mut self, scene: &Scene, seed: u64) -> Result<[f32; OBSERVATION_LEN], EnvError> {
         let renderer = self.setup.renderer(scene)?;
         let arm = self.setup.arm(scene);
-        let map = run_three_p(&self.setup, &renderer, &arm, seed)?.map;
+        let run = run_three_p(&self.setup, &renderer, &arm, seed)?;
+        if let Some(events) = self.events.as_mut() {
+            events.clear();
+            let taken = run.views.iter().filter(|v| v.record.is_some());
+            events.extend(taken.zip(&run.images).map(|(v, image)| EpisodeEvent::View {
+                pose: v.pose,
+                image: image.clone(),
+            }));
+        }
+        let map = run.map;
         let entropy_3p = map.entropy();
         let truth = TrueMap::of_scene(scene, self.setup.map())?;
         // As in the reference, the arm goes back home after 3P, and the episode starts there.
@@ -257,6 +294,9 @@ impl ViewEnv {
         episode.arm = arm;
         episode.scene = after;
         episode.truth = truth;
+        if let Some(events) = self.events.as_mut() {
+            events.push(EpisodeEvent::SceneReplaced);
+        }
         Ok(())
     }
 
@@ -356,7 +396,14 @@ impl ViewEnv {
         let (ig, motion_m) = if collision {
             (0.0, 0.0)
         } else {
-            episode.view(&pose, frame_seed(episode.seed, views_3p + episode.steps))?
+            let viewed = episode.view(&pose, frame_seed(episode.seed, views_3p + episode.steps))?;
+            if let Some(events) = self.events.as_mut() {
+                events.push(EpisodeEvent::View {
+                    pose,
+                    image: episode.image.clone(),
+                });
+            }
+            viewed
         };
         episode.last_ig = ig;
         episode.last_motion_m = motion_m;

@@ -26,7 +26,7 @@ pub use accuracy::{
 };
 pub use action::ActionSpace;
 pub use config::{EnvConfig, RewardConfig, TerminationConfig, TerminationRule};
-pub use env::{StepInfo, StepResult, ViewEnv, World, HOME_POSE};
+pub use env::{EpisodeEvent, StepInfo, StepResult, ViewEnv, World, HOME_POSE};
 pub use error::EnvError;
 pub use observation::{MapEncoder, Observation, ZeroEncoder, LATENT_LEN, OBSERVATION_LEN};
 pub use reach::{scene_obstacles, tool_boxes, world_from_tip, ArmInScene, MoveOutcome};

@@ -23,4 +23,14 @@ pub enum EvalError {
     /// From the push stage.
     #[error(transparent)]
     Push(#[from] vpush_push::PushError),
+    /// Recording an episode.
+    #[error("recording episode {method} of seed {seed}: {why}")]
+    Record {
+        /// The method.
+        method: String,
+        /// The scene's seed.
+        seed: u64,
+        /// What went wrong.
+        why: String,
+    },
 }

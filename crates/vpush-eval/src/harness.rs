@@ -3,7 +3,8 @@
 
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
-use vpush_env::Setup;
+use vpush_env::{EpisodeEvent, Setup};
+use vpush_push::PushRecord;
 use vpush_sim::Scene;
 
 use crate::stats::{paired_t_test, PairedT};
@@ -17,6 +18,47 @@ pub struct Harness<'a> {
     pub scene_for: &'a (dyn Fn(u64) -> Result<Scene, EvalError> + Sync),
     /// Called after each scene (for a progress bar).
     pub on_scene_done: &'a (dyn Fn() + Sync),
+    /// Given every episode as it happened, when episodes are recorded (`None`: they are not, and the
+    /// environments keep no images).
+    pub record: Option<&'a EpisodeSink<'a>>,
+}
+
+/// An episode as it happened: what a recording of it needs.
+pub struct RecordedEpisode<'a> {
+    /// The method: a planner's name, or a push scorer's with its push length (`random@0.05`).
+    pub method: String,
+    /// The scene's seed.
+    pub seed: u64,
+    /// The views and scene changes, in order.
+    pub events: Vec<EpisodeEvent>,
+    /// The pushes, in the order of the scene changes.
+    pub pushes: &'a [PushRecord],
+    /// h(M) of the episode's final map: what the events integrated in order must give again.
+    pub entropy_final: f32,
+}
+
+/// Where recorded episodes go.
+pub type EpisodeSink<'a> = dyn Fn(RecordedEpisode<'_>) -> Result<(), EvalError> + Sync + 'a;
+
+/// Hands the episode `env` just ran to the harness's recorder, if there is one.
+pub(crate) fn record_episode(
+    harness: &Harness<'_>,
+    env: &mut vpush_env::ViewEnv,
+    method: &str,
+    seed: u64,
+    pushes: &[PushRecord],
+    entropy_final: f32,
+) -> Result<(), EvalError> {
+    let Some(sink) = harness.record else {
+        return Ok(());
+    };
+    sink(RecordedEpisode {
+        method: method.to_string(),
+        seed,
+        events: env.take_events(),
+        pushes,
+        entropy_final,
+    })
 }
 
 impl<'a> Harness<'a> {

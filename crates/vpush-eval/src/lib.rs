@@ -15,7 +15,7 @@ mod pushes;
 mod views;
 
 pub use error::EvalError;
-pub use harness::{Harness, PairComparison};
+pub use harness::{EpisodeSink, Harness, PairComparison, RecordedEpisode};
 pub use pushes::{
     evaluate_pushes, run_push_scenes, PushMethodSummary, PushMethodTimings, PushRuns, PushesReport,
     PushesSetup, PushesTimings, ScorerFactory, ViewPlannerFactory,

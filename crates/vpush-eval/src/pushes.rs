@@ -11,7 +11,7 @@ use vpush_push::{
 use vpush_sim::Scene;
 use vpush_views::{GainConfig, PlanError, ViewpointPlanner};
 
-use crate::harness::all_pairs;
+use crate::harness::{all_pairs, record_episode};
 use crate::stats::{mean, paired_t_test, percentile, standard_error};
 use crate::{AccuracySummary, EvalError, Harness, MeanSe, PairComparison};
 
@@ -249,6 +249,7 @@ fn scene_runs(
     scene: &Scene,
 ) -> Result<Vec<(PipelineOutcome, PipelineTimings)>, EvalError> {
     let mut env = ViewEnv::new(harness.setup);
+    env.record(harness.record.is_some());
     combos
         .iter()
         .map(|(name, length)| {
@@ -265,6 +266,10 @@ fn scene_runs(
                 &config,
                 &setup.gain,
             )?;
+            let method = format!("{name}@{length}");
+            let (outcome, _) = &run;
+            let entropy = outcome.views.entropy_final;
+            record_episode(harness, &mut env, &method, seed, &outcome.pushes, entropy)?;
             Ok(run)
         })
         .collect()

@@ -11,7 +11,7 @@ use vpush_views::{
     PlanError, ViewpointPlanner,
 };
 
-use crate::harness::all_pairs;
+use crate::harness::{all_pairs, record_episode};
 use crate::stats::{mean, percentile, standard_error};
 use crate::{EvalError, Harness, PairComparison};
 
@@ -400,9 +400,18 @@ fn scene_episodes(
     let mut views = eval.views;
     if let Some(k) = leader {
         let mut env = ViewEnv::new(setup);
+        env.record(harness.record.is_some());
         let mut planner = factory(planners[k])?;
         let max = setup.env().termination.max_steps;
         let run = run_episode(&mut env, scene, seed, planner.as_mut(), &candidates, max)?;
+        record_episode(
+            harness,
+            &mut env,
+            planners[k],
+            seed,
+            &[],
+            run.0.entropy_final,
+        )?;
         views = run.0.views.max(1);
         outcomes[k] = Some(run);
     }
@@ -413,10 +422,12 @@ fn scene_episodes(
         ..setup.env().termination.clone()
     };
     let mut env = ViewEnv::new(setup).with_termination(fixed)?;
+    env.record(harness.record.is_some());
     for (k, name) in planners.iter().enumerate() {
         if outcomes[k].is_none() {
             let mut planner = factory(name)?;
             let run = run_episode(&mut env, scene, seed, planner.as_mut(), &candidates, views)?;
+            record_episode(harness, &mut env, name, seed, &[], run.0.entropy_final)?;
             outcomes[k] = Some(run);
         }
     }

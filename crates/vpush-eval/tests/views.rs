@@ -22,6 +22,7 @@ fn evaluation_is_deterministic_per_seed() {
         setup: &setup,
         scene_for: &scene_for,
         on_scene_done: &on_done,
+        record: None,
     };
     let eval = EvalConfig {
         views: 2,

@@ -26,6 +26,8 @@ pub struct RosConfig {
     /// The planner's next camera pose as `geometry_msgs/PoseStamped` (the optical frame in the world frame),
     /// from `vpush ros`.
     pub next_view_topic: String,
+    /// The pushes of recorded episodes as `visualization_msgs/MarkerArray` arrows.
+    pub push_topic: String,
     /// The viewpoint planner `vpush ros` plans the next view with after each frame (`none`: no planning).
     pub planner: String,
     /// The DDS domain of `vpush ros` (ROS 2's `ROS_DOMAIN_ID`).
@@ -47,6 +49,7 @@ impl Default for RosConfig {
             map_topic: "/vpush/grid_map".into(),
             occupancy_topic: "/vpush/occupancy".into(),
             next_view_topic: "/vpush/next_view".into(),
+            push_topic: "/vpush/pushes".into(),
             planner: "gmc".into(),
             domain_id: 0,
             tf_wait_s: 0.2,
@@ -64,6 +67,7 @@ impl RosConfig {
             ("ros.map_topic", &self.map_topic),
             ("ros.occupancy_topic", &self.occupancy_topic),
             ("ros.next_view_topic", &self.next_view_topic),
+            ("ros.push_topic", &self.push_topic),
         ] {
             check_topic(name, value)?;
         }

@@ -613,3 +613,172 @@ impl RosMessage for GridMap {
         })
     }
 }
+
+const COLOR: (&str, &str) = (
+    "std_msgs/ColorRGBA",
+    "float32 r\nfloat32 g\nfloat32 b\nfloat32 a\n",
+);
+
+/// `visualization_msgs/Marker` as ROS 2 Humble defines it: vpush draws arrows (pushes) with it; the texture,
+/// UV and mesh fields are written empty and skipped when read.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Marker {
+    /// Stamp and frame.
+    pub header: Header,
+    /// Namespace: with `id`, what a later marker replaces.
+    pub ns: String,
+    /// Its number within the namespace.
+    pub id: i32,
+    /// `ARROW` is 0.
+    pub kind: i32,
+    /// `ADD` is 0, `DELETE` 2, `DELETEALL` 3.
+    pub action: i32,
+    /// Its pose (an arrow given by points ignores it).
+    pub pose: Pose,
+    /// For an arrow by points: shaft diameter, head diameter, head length, metres.
+    pub scale: [f64; 3],
+    /// Red, green, blue, alpha in [0, 1].
+    pub color: [f32; 4],
+    /// How long it shows, seconds then nanoseconds; zero is for ever.
+    pub lifetime: (i32, u32),
+    /// Whether it moves with its frame.
+    pub frame_locked: bool,
+    /// An arrow's tail then head, in the header's frame.
+    pub points: Vec<[f64; 3]>,
+    /// A label shown with text markers.
+    pub text: String,
+}
+
+impl Marker {
+    /// `type` of an arrow.
+    pub const ARROW: i32 = 0;
+
+    fn write_fields(&self, w: &mut CdrWriter) {
+        self.header.write(w);
+        w.string(&self.ns);
+        w.i32(self.id);
+        w.i32(self.kind);
+        w.i32(self.action);
+        self.pose.write(w);
+        self.scale.iter().for_each(|v| w.f64(*v));
+        self.color.iter().for_each(|v| w.f32(*v));
+        w.i32(self.lifetime.0);
+        w.u32(self.lifetime.1);
+        w.bool(self.frame_locked);
+        w.sequence_len(self.points.len());
+        self.points.iter().flatten().for_each(|v| w.f64(*v));
+        w.sequence_len(0); // colors
+        w.string(""); // texture_resource
+        Header::default().write(w); // texture: sensor_msgs/CompressedImage
+        w.string("");
+        w.bytes(&[]);
+        w.sequence_len(0); // uv_coordinates
+        w.string(&self.text);
+        w.string(""); // mesh_resource
+        w.string(""); // mesh_file: filename, data
+        w.bytes(&[]);
+        w.bool(false);
+    }
+
+    fn read_fields(r: &mut CdrReader<'_>) -> Result<Self, RosError> {
+        let header = Header::read(r)?;
+        let (ns, id, kind, action) = (r.string()?, r.i32()?, r.i32()?, r.i32()?);
+        let pose = Pose::read(r)?;
+        let scale = r.f64_array::<3>()?;
+        let color = [r.f32()?, r.f32()?, r.f32()?, r.f32()?];
+        let lifetime = (r.i32()?, r.u32()?);
+        let frame_locked = r.bool()?;
+        let n = r.sequence_len(24)?;
+        let points = (0..n)
+            .map(|_| r.f64_array::<3>())
+            .collect::<Result<_, _>>()?;
+        let colors = r.sequence_len(16)?;
+        (0..4 * colors).try_for_each(|_| r.f32().map(drop))?;
+        r.string()?; // texture_resource
+        Header::read(r)?;
+        r.string()?;
+        r.bytes()?;
+        let uvs = r.sequence_len(8)?;
+        (0..2 * uvs).try_for_each(|_| r.f32().map(drop))?;
+        let text = r.string()?;
+        r.string()?;
+        r.string()?;
+        r.bytes()?;
+        r.bool()?;
+        Ok(Self {
+            header,
+            ns,
+            id,
+            kind,
+            action,
+            pose,
+            scale,
+            color,
+            lifetime,
+            frame_locked,
+            points,
+            text,
+        })
+    }
+}
+
+/// `visualization_msgs/MarkerArray`.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct MarkerArray {
+    /// The markers.
+    pub markers: Vec<Marker>,
+}
+
+impl RosMessage for MarkerArray {
+    const TYPE: &'static str = "visualization_msgs/msg/MarkerArray";
+
+    fn definition() -> String {
+        with_dependencies(
+            "Marker[] markers\n",
+            &[
+                (
+                    "visualization_msgs/Marker",
+                    "std_msgs/Header header\nstring ns\nint32 id\nint32 type\nint32 action\ngeometry_msgs/Pose pose\ngeometry_msgs/Vector3 scale\nstd_msgs/ColorRGBA color\nbuiltin_interfaces/Duration lifetime\nbool frame_locked\ngeometry_msgs/Point[] points\nstd_msgs/ColorRGBA[] colors\nstring texture_resource\nsensor_msgs/CompressedImage texture\nUVCoordinate[] uv_coordinates\nstring text\nstring mesh_resource\nMeshFile mesh_file\nbool mesh_use_embedded_materials\n",
+                ),
+                HEADER,
+                TIME,
+                POSE,
+                POINT,
+                QUATERNION,
+                VECTOR3,
+                COLOR,
+                (
+                    "builtin_interfaces/Duration",
+                    "int32 sec\nuint32 nanosec\n",
+                ),
+                (
+                    "sensor_msgs/CompressedImage",
+                    "std_msgs/Header header\nstring format\nuint8[] data\n",
+                ),
+                (
+                    "visualization_msgs/UVCoordinate",
+                    "float32 u\nfloat32 v\n",
+                ),
+                (
+                    "visualization_msgs/MeshFile",
+                    "string filename\nuint8[] data\n",
+                ),
+            ],
+        )
+    }
+
+    fn write(&self, w: &mut CdrWriter) {
+        w.sequence_len(self.markers.len());
+        self.markers.iter().for_each(|m| m.write_fields(w));
+    }
+
+    fn read(r: &mut CdrReader<'_>) -> Result<Self, RosError> {
+        // A marker is at least its fixed fields: 100 bytes and more.
+        let n = r.sequence_len(100)?;
+        Ok(Self {
+            markers: (0..n)
+                .map(|_| Marker::read_fields(r))
+                .collect::<Result<_, _>>()?,
+        })
+    }
+}

@@ -4,8 +4,8 @@
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use vpush_ros::msgs::{
-    ArrayDimension, CameraInfo, Float32MultiArray, GridMap, Header, Image, OccupancyGrid, Pose,
-    PoseStamped, RosMessage, TfMessage, Time, TransformStamped,
+    ArrayDimension, CameraInfo, Float32MultiArray, GridMap, Header, Image, Marker, MarkerArray,
+    OccupancyGrid, Pose, PoseStamped, RosMessage, TfMessage, Time, TransformStamped,
 };
 
 fn header(frame: &str) -> Header {
@@ -89,6 +89,22 @@ fn samples() -> (
     (image, info, tf, pose, grid, grid_map)
 }
 
+fn arrows() -> MarkerArray {
+    MarkerArray {
+        markers: vec![Marker {
+            header: header("world"),
+            ns: "pushes".into(),
+            id: 3,
+            kind: Marker::ARROW,
+            points: vec![[0.1, 0.2, 0.3], [0.15, 0.2, 0.3]],
+            scale: [0.006, 0.014, 0.015],
+            color: [1.0, 0.35, 0.0, 1.0],
+            text: "push 3".into(),
+            ..Marker::default()
+        }],
+    }
+}
+
 fn round_trip<M: RosMessage + PartialEq + std::fmt::Debug>(m: &M) {
     let bytes = m.to_cdr();
     assert_eq!(&M::from_cdr(&bytes).expect("decodes"), m, "{}", M::TYPE);
@@ -110,6 +126,7 @@ fn every_message_round_trips_and_its_prefixes_are_errors() {
     round_trip(&tf);
     round_trip(&pose);
     round_trip(&grid);
+    round_trip(&arrows());
     let bytes = grid_map.to_cdr();
     let back = GridMap::from_cdr(&bytes).expect("decodes");
     assert_eq!(
@@ -158,6 +175,7 @@ fn ten_thousand_random_messages_are_errors_or_messages_never_panics() {
         tf.to_cdr(),
         grid.to_cdr(),
         grid_map.to_cdr(),
+        arrows().to_cdr(),
     ];
     let mut decoded = 0;
     for case in 0..10_000 {
@@ -184,11 +202,12 @@ fn ten_thousand_random_messages_are_errors_or_messages_never_panics() {
         decoded += usize::from(OccupancyGrid::from_cdr(&bytes).is_ok());
         decoded += usize::from(GridMap::from_cdr(&bytes).is_ok());
         decoded += usize::from(PoseStamped::from_cdr(&bytes).is_ok());
+        decoded += usize::from(MarkerArray::from_cdr(&bytes).is_ok());
     }
     // Both ways out were taken: corrupted messages that still parse, and bytes that are refused.
     assert!(
-        decoded > 0 && decoded < 60_000,
-        "{decoded} of 60000 decoded"
+        decoded > 0 && decoded < 70_000,
+        "{decoded} of 70000 decoded"
     );
 }
 

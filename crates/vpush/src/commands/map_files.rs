@@ -7,12 +7,14 @@ use std::path::Path;
 
 use anyhow::{Context, Result};
 use glam::Affine3A;
+use vpush_env::EpisodeEvent;
 use vpush_map::{export, DepthImage, OccupancyHeightMap, PinholeIntrinsics};
 use vpush_plot::map_pictures;
+use vpush_push::PushProposal;
 use vpush_ros::convert::{
     camera_info_of, grid_map_of, image_of, occupancy_grid_of, pose_of, DepthEncoding,
 };
-use vpush_ros::msgs::{Header, TfMessage, Time, TransformStamped};
+use vpush_ros::msgs::{Header, Marker, MarkerArray, TfMessage, Time, TransformStamped};
 use vpush_ros::record::Recorder;
 use vpush_ros::RosConfig;
 
@@ -112,8 +114,95 @@ impl ViewRecording {
         Ok(())
     }
 
+    /// Records push `id` at event `index` as an arrow from where the gripper first touches to where the push
+    /// ends, `height_m` above the world's z = 0, in the world frame. Each push keeps its own marker, so a
+    /// viewer shows every push so far.
+    pub fn push(
+        &mut self,
+        index: usize,
+        id: usize,
+        push: &PushProposal,
+        height_m: f32,
+    ) -> Result<()> {
+        let nanos = (index as u64 + 1) * 1_000_000_000;
+        let [x, y] = push.start_m;
+        let [dx, dy] = push.direction();
+        let at = |d: f32| {
+            [
+                f64::from(x + d * dx),
+                f64::from(y + d * dy),
+                f64::from(height_m),
+            ]
+        };
+        let arrow = Marker {
+            header: Header {
+                stamp: Time::from_nanos(nanos),
+                frame_id: self.topics.world_frame.clone(),
+            },
+            ns: "pushes".into(),
+            id: i32::try_from(id).unwrap_or(i32::MAX),
+            kind: Marker::ARROW,
+            points: vec![at(0.0), at(push.length_m)],
+            // Shaft and head diameters, head length: visible against a 30 cm board.
+            scale: [0.006, 0.014, 0.015],
+            color: [1.0, 0.35, 0.0, 1.0],
+            text: format!("push {id}: {:.0} mm", 1000.0 * push.length_m),
+            ..Marker::default()
+        };
+        self.recorder.write(
+            &self.topics.push_topic,
+            nanos,
+            &MarkerArray {
+                markers: vec![arrow],
+            },
+        )?;
+        Ok(())
+    }
+
     /// Finishes the file.
     pub fn finish(self) -> Result<()> {
         Ok(self.recorder.finish()?)
     }
+}
+
+/// Writes a recorded episode to `path`: every view as [`ViewRecording::view`] records it, with the map
+/// integrated again from the views' images in order (what the episode did: a push changes the scene, never
+/// the map), and every push as an arrow where its scene change happened. The replayed map must end where the
+/// episode's did, or the recording is refused.
+pub fn write_episode(
+    path: &Path,
+    config: &crate::config::VpushConfig,
+    setup: &vpush_env::Setup,
+    episode: &vpush_eval::RecordedEpisode<'_>,
+) -> Result<()> {
+    let intrinsics = config.camera.intrinsics()?;
+    let staging = path.with_extension("mcap.partial");
+    let mut recording = ViewRecording::create(&staging, &config.ros, intrinsics)?;
+    let mut map = setup.new_map()?;
+    let push_height_m = map.config().board_top_z_m + config.push.pipeline.proposals.ray_height_m;
+    let mut pushes = episode.pushes.iter().enumerate();
+    for (index, event) in episode.events.iter().enumerate() {
+        match event {
+            EpisodeEvent::View { pose, image } => {
+                let world_from_camera = config.camera.world_from_camera(pose)?;
+                map.integrate(image, &intrinsics, &world_from_camera)?;
+                recording.view(index, &world_from_camera, image, &map)?;
+            }
+            EpisodeEvent::SceneReplaced => {
+                let (id, push) = pushes
+                    .next()
+                    .context("more scene changes than pushes in the episode")?;
+                recording.push(index, id, &push.proposal, push_height_m)?;
+            }
+        }
+    }
+    recording.finish()?;
+    if map.entropy() != episode.entropy_final {
+        anyhow::bail!(
+            "the map replayed from the recorded views has h(M) {}, the episode's {}",
+            map.entropy(),
+            episode.entropy_final
+        );
+    }
+    std::fs::rename(&staging, path).with_context(|| format!("cannot write {}", path.display()))
 }

@@ -5,14 +5,16 @@ pub mod push;
 pub mod shard;
 pub mod views;
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use clap::{Args, Subcommand};
 use indicatif::ProgressBar;
 use vpush_core::SeedRange;
 use vpush_env::Setup;
-use vpush_eval::{EvalError, Harness, PairComparison};
+use vpush_eval::{EpisodeSink, EvalError, Harness, PairComparison, RecordedEpisode};
+
+use crate::commands::map_files::write_episode;
 
 use crate::config::VpushConfig;
 use shard::Shard;
@@ -97,6 +99,11 @@ pub struct EvalScenes {
     /// `shard-i-of-n.json` into the output directory for `vpush eval merge`.
     #[arg(long, value_name = "I/N")]
     pub shard: Option<Shard>,
+    /// Record every episode into this directory as `<method>-<seed>.mcap` (rosbag2's MCAP: each view's TF,
+    /// camera info and depth image, the map after it, each push as an arrow), to replay in Foxglove or RViz
+    /// or map again with `vpush map --bag`. Every image is kept until its episode ends.
+    #[arg(long, value_name = "DIR")]
+    pub record: Option<PathBuf>,
 }
 
 impl EvalScenes {
@@ -145,22 +152,41 @@ pub fn run(args: &EvalArgs) -> Result<()> {
     }
 }
 
-/// Runs `evaluate` on a harness whose scenes the setup samples, with a progress bar over the scenes.
+/// Runs `evaluate` on a harness whose scenes the setup samples, with a progress bar over the scenes; with
+/// `record`, every episode is written there as an MCAP recording.
 pub fn with_harness<T>(
     setup: &Setup,
+    config: &VpushConfig,
     scenes: usize,
+    record: Option<&Path>,
     evaluate: impl FnOnce(&Harness<'_>) -> Result<T, EvalError>,
 ) -> Result<T> {
+    if let Some(dir) = record {
+        std::fs::create_dir_all(dir)
+            .with_context(|| format!("--record {}: cannot create the directory", dir.display()))?;
+    }
     let bar: ProgressBar = crate::ui::progress_bar(
         scenes as u64,
         "{elapsed_precise} [{bar:40}] {pos}/{len} scenes, eta {eta}",
     );
     let scene_for = |seed: u64| -> Result<_, EvalError> { Ok(setup.sample_scene(seed)?) };
     let on_scene_done = || bar.inc(1);
+    let sink = |episode: RecordedEpisode<'_>| -> Result<(), EvalError> {
+        let Some(dir) = record else {
+            return Ok(());
+        };
+        let path = dir.join(format!("{}-{}.mcap", episode.method, episode.seed));
+        write_episode(&path, config, setup, &episode).map_err(|e| EvalError::Record {
+            method: episode.method.clone(),
+            seed: episode.seed,
+            why: format!("{e:#}"),
+        })
+    };
     let harness = Harness {
         setup,
         scene_for: &scene_for,
         on_scene_done: &on_scene_done,
+        record: record.map(|_| &sink as &EpisodeSink<'_>),
     };
     let result = evaluate(&harness);
     bar.finish_and_clear();

@@ -196,9 +196,13 @@ pub fn run(args: &PushArgs) -> Result<()> {
             timings: Vec::new(),
         }
     } else {
-        with_harness(&setup, seeds.len(), |harness| {
-            run_push_scenes(harness, &pushes, &args.planner, &names, &lengths_m, &seeds)
-        })?
+        with_harness(
+            &setup,
+            &config,
+            seeds.len(),
+            args.scenes.record.as_deref(),
+            |harness| run_push_scenes(harness, &pushes, &args.planner, &names, &lengths_m, &seeds),
+        )?
     };
     let wall_s = t0.elapsed().as_secs_f64();
     let identity = PushesIdentity {

@@ -96,9 +96,13 @@ pub fn run(args: &ViewsArgs) -> Result<()> {
             timings: Vec::new(),
         }
     } else {
-        with_harness(&setup, seeds.len(), |harness| {
-            run_view_scenes(harness, &config.eval, &factory, &names, &seeds)
-        })?
+        with_harness(
+            &setup,
+            &config,
+            seeds.len(),
+            args.scenes.record.as_deref(),
+            |harness| run_view_scenes(harness, &config.eval, &factory, &names, &seeds),
+        )?
     };
     let wall_s = t0.elapsed().as_secs_f64();
     let identity = ViewsIdentity {
