@@ -1,12 +1,15 @@
-//! A grasp in physics: the two finger pads of the gripper as kinematic bodies in rapier, among the scene's
-//! dynamic objects. They come in along the approach, open; close until each presses `squeeze_m` into the target
-//! (the stand-in for the gripper's force limit, as a push's penetration stall is for the arm's) or meets the
-//! other; lift; hold. The grasp succeeds when the target rose by `success_rise_m` and stayed upright.
+//! A grasp in physics: the gripper's palm as a kinematic body in rapier, its two finger pads dynamic bodies on
+//! prismatic joints of it, each driven closed by a motor whose force is capped at `grip_force_n` (as the
+//! 2F-85's is), among the scene's dynamic objects. The palm comes in along the approach with the fingers open;
+//! the fingers close until they meet the target or each other; the palm lifts and holds, the motors still
+//! squeezing. What keeps the target up is friction on the pads, at most `friction x grip force` each, so a weak
+//! grip or a heavy object slips. The grasp succeeds when the target rose by `success_rise_m` and stayed
+//! upright.
 
 use glam::{Quat, Vec3};
 use serde::{Deserialize, Serialize};
 use vpush_core::setting::check;
-use vpush_sim::{KinematicBody, KinematicPart, KinematicShape, PhysicsConfig, Scene, SceneWorld};
+use vpush_sim::{FingerMount, KinematicPart, KinematicShape, PhysicsConfig, Scene, SceneWorld};
 
 use crate::{GraspError, GraspPlan};
 
@@ -20,8 +23,12 @@ pub struct GraspSimConfig {
     pub approach_speed_mps: f32,
     /// Each finger's closing speed, metres per second.
     pub close_speed_mps: f32,
-    /// A finger stops when it presses this deep into the target: the force limit's stand-in, metres.
-    pub squeeze_m: f32,
+    /// The largest force each finger's motor closes with, newtons (the 2F-85: 20 to 235 N).
+    pub grip_force_n: f32,
+    /// Each finger's mass, kilograms.
+    pub finger_mass_kg: f32,
+    /// How long the fingers keep closing after they would have met, seconds (to come to rest on the target).
+    pub close_settle_s: f32,
     /// The lift's speed, metres per second.
     pub lift_speed_mps: f32,
     /// How long the lifted object is held, seconds.
@@ -38,7 +45,9 @@ impl Default for GraspSimConfig {
             pad_size_m: [0.022, 0.008, 0.037],
             approach_speed_mps: 0.1,
             close_speed_mps: 0.05,
-            squeeze_m: 0.002,
+            grip_force_n: 20.0,
+            finger_mass_kg: 1.0,
+            close_settle_s: 0.3,
             lift_speed_mps: 0.05,
             hold_s: 1.0,
             success_rise_m: 0.04,
@@ -74,7 +83,9 @@ impl GraspSimConfig {
             0.001,
             2.0,
         )?;
-        check("grasp.sim.squeeze_m", self.squeeze_m, 0.0, 0.01)?;
+        check("grasp.sim.grip_force_n", self.grip_force_n, 0.0, 1000.0)?;
+        check("grasp.sim.finger_mass_kg", self.finger_mass_kg, 0.001, 5.0)?;
+        check("grasp.sim.close_settle_s", self.close_settle_s, 0.0, 5.0)?;
         check("grasp.sim.lift_speed_mps", self.lift_speed_mps, 0.001, 2.0)?;
         check("grasp.sim.hold_s", self.hold_s, 0.0, 10.0)?;
         check("grasp.sim.success_rise_m", self.success_rise_m, 0.0, 0.5)?;
@@ -97,9 +108,9 @@ pub struct GraspOutcome {
     pub rise_m: f32,
     /// Its tilt at the end, degrees.
     pub tilt_deg: f32,
-    /// Whether each finger pressed on the target when it stopped.
+    /// Whether each finger pressed on the target when the fingers had closed.
     pub touched: [bool; 2],
-    /// The gap between the pads when they stopped, metres.
+    /// The gap between the pads when they had closed, metres.
     pub closed_gap_m: f32,
     /// The deepest a pad sank into the target while holding it, metres (the solver's slack; a pad never
     /// passes through).
@@ -108,27 +119,44 @@ pub struct GraspOutcome {
     pub others_displacement_m: Vec<f32>,
 }
 
-/// The two pads: placed along the approach `back_m` behind the grasp point, `half_gap_m` either side of it,
-/// `up_m` above it.
-struct Pads {
+/// Where the palm is: `back_m` behind the grasp point along the approach, `up_m` above it, turned to the
+/// approach (its x across the fingers, its y along the approach).
+struct Palm {
     point: Vec3,
     approach: Vec3,
-    across: Vec3,
     rotation: Quat,
-    thickness: f32,
 }
 
-impl Pads {
-    fn pose(&self, side: f32, half_gap_m: f32, back_m: f32, up_m: f32) -> (Vec3, Quat) {
-        let centre = self.point - self.approach * back_m
-            + self.across * side * (half_gap_m + 0.5 * self.thickness)
-            + Vec3::Z * up_m;
-        (centre, self.rotation)
+impl Palm {
+    fn pose(&self, back_m: f32, up_m: f32) -> (Vec3, Quat) {
+        (
+            self.point - self.approach * back_m + Vec3::Z * up_m,
+            self.rotation,
+        )
     }
 }
 
 fn steps(distance_m: f32, speed_mps: f32, dt: f32) -> usize {
     (distance_m / (speed_mps * dt)).ceil().max(1.0) as usize
+}
+
+/// The two fingers' mounts on the palm: each open at half the gripper's opening either side of the grasp
+/// point, closing towards it.
+fn finger_mounts(config: &GraspSimConfig, open_m: f32) -> [FingerMount; 2] {
+    let [length, thickness, height] = config.pad_size_m;
+    [-1.0f32, 1.0].map(|side| FingerMount {
+        pad: KinematicPart {
+            shape: KinematicShape::Cuboid {
+                half_extents_m: Vec3::new(thickness, length, height) * 0.5,
+            },
+            body_from_part: (Vec3::ZERO, Quat::IDENTITY),
+        },
+        palm_from_finger_m: Vec3::X * side * (open_m + 0.5 * thickness),
+        closing_axis: Vec3::X * -side,
+        travel_m: open_m,
+        mass_kg: config.finger_mass_kg,
+        max_force_n: config.grip_force_n,
+    })
 }
 
 /// Simulates `plan` on object `target` of a settled `scene`.
@@ -143,79 +171,53 @@ pub fn simulate_grasp(
     let mut world = SceneWorld::new(scene, physics)?;
     let dt = physics.timestep_s;
     let theta = plan.yaw_deg.to_radians();
-    let pads = Pads {
+    let palm = Palm {
         point: Vec3::from(plan.point_m),
         approach: Vec3::new(-theta.sin(), theta.cos(), 0.0),
-        across: Vec3::new(theta.cos(), theta.sin(), 0.0),
         rotation: Quat::from_rotation_z(theta),
-        thickness: config.pad_size_m[1],
     };
-    let half = Vec3::new(
-        config.pad_size_m[1],
-        config.pad_size_m[0],
-        config.pad_size_m[2],
-    ) * 0.5;
-    let part = [KinematicPart {
-        shape: KinematicShape::Cuboid {
-            half_extents_m: half,
-        },
-        body_from_part: (Vec3::ZERO, Quat::IDENTITY),
-    }];
     let open = 0.5 * grasp.max_opening_m;
-    let sides = [-1.0f32, 1.0];
-    let fingers: Vec<KinematicBody> = sides
-        .iter()
-        .map(|s| world.add_kinematic(&part, pads.pose(*s, open, grasp.pre_grasp_m, 0.0)))
-        .collect();
+    let hand = world.add_kinematic(&[], palm.pose(grasp.pre_grasp_m, 0.0));
+    let mounts = finger_mounts(config, open);
+    let fingers = mounts.map(|m| world.add_force_finger(hand, &m));
     let start = world.object_pose(target).map(|p| p.0).unwrap_or(Vec3::ZERO);
     let before: Vec<Vec3> = (0..scene.objects.len())
         .map(|i| world.object_pose(i).map_or(Vec3::ZERO, |p| p.0))
         .collect();
-    let drive = |world: &mut SceneWorld, gaps: [f32; 2], back: f32, up: f32| {
-        for (k, finger) in fingers.iter().enumerate() {
-            world.move_kinematic(*finger, pads.pose(sides[k], gaps[k], back, up));
-        }
+    let drive = |world: &mut SceneWorld, back: f32, up: f32| {
+        world.move_kinematic(hand, palm.pose(back, up));
         world.step();
     };
-    // In, open.
+    // In, open (the motors hold the fingers where they are, with at most the grip force).
     let n = steps(grasp.pre_grasp_m, config.approach_speed_mps, dt);
     for i in 1..=n {
         drive(
             &mut world,
-            [open; 2],
             grasp.pre_grasp_m * (1.0 - i as f32 / n as f32),
             0.0,
         );
     }
-    // Close, each finger until it presses in or meets the middle.
-    let mut gaps = [open; 2];
-    let mut stopped = [false; 2];
-    for _ in 0..steps(open, config.close_speed_mps, dt) {
-        for k in 0..2 {
-            if !stopped[k] {
-                gaps[k] = (gaps[k] - config.close_speed_mps * dt).max(0.0);
-                stopped[k] = gaps[k] == 0.0;
-            }
-        }
-        drive(&mut world, gaps, 0.0, 0.0);
-        for (k, finger) in fingers.iter().enumerate() {
-            stopped[k] |= world.contact_depth_m(*finger, target) >= config.squeeze_m;
-        }
-        if stopped.iter().all(|s| *s) {
-            break;
-        }
+    // Close until they meet the target or each other, and come to rest there.
+    for finger in fingers {
+        world.drive_finger(finger, config.close_speed_mps);
     }
-    let touched = [0, 1].map(|k| world.contact_depth_m(fingers[k], target) > 0.0);
-    // Lift, then hold.
+    let close =
+        steps(open, config.close_speed_mps, dt) + (config.close_settle_s / dt).ceil() as usize;
+    for _ in 0..close {
+        drive(&mut world, 0.0, 0.0);
+    }
+    let touched = fingers.map(|f| world.finger_contact_depth_m(f, target) > 0.0);
+    let travel = [0, 1].map(|k| world.finger_travel_m(fingers[k], &mounts[k]));
+    // Lift, then hold, still squeezing.
     let n = steps(grasp.lift_m, config.lift_speed_mps, dt);
     let mut deepest = 0.0f32;
     for i in 1..=n {
-        drive(&mut world, gaps, 0.0, grasp.lift_m * i as f32 / n as f32);
+        drive(&mut world, 0.0, grasp.lift_m * i as f32 / n as f32);
     }
     for _ in 0..(config.hold_s / dt).ceil() as usize {
-        drive(&mut world, gaps, 0.0, grasp.lift_m);
-        for finger in &fingers {
-            deepest = deepest.max(world.contact_depth_m(*finger, target));
+        drive(&mut world, 0.0, grasp.lift_m);
+        for finger in fingers {
+            deepest = deepest.max(world.finger_contact_depth_m(finger, target));
         }
     }
     let (end, rotation) = world.object_pose(target).unwrap_or((start, Quat::IDENTITY));
@@ -237,7 +239,7 @@ pub fn simulate_grasp(
         rise_m,
         tilt_deg,
         touched,
-        closed_gap_m: gaps[0] + gaps[1],
+        closed_gap_m: (2.0 * open - travel[0] - travel[1]).max(0.0),
         deepest_pad_m: deepest,
         others_displacement_m,
     })

@@ -218,6 +218,21 @@ fn a_simulated_grasp_lifts_a_can_never_passes_through_it_and_thin_air_lifts_noth
         "{held:?}"
     );
     assert!(held.others_displacement_m[0] < 0.005, "{held:?}");
+    // The fingers squeeze with at most their motors' force, and friction on the pads is what holds: at 1 N
+    // (friction 0.5 on two pads holds 1 N, the can weighs 3.4 N) the can slips out.
+    let weak = GraspConfig {
+        sim: vpush_grasp::GraspSimConfig {
+            grip_force_n: 1.0,
+            ..config.sim.clone()
+        },
+        ..config.clone()
+    };
+    let slipped =
+        vpush_grasp::simulate_grasp(&scene, 0, &plan, &weak, setup.physics()).expect("simulates");
+    assert!(
+        !slipped.success && slipped.touched == [true, true] && slipped.rise_m < 0.02,
+        "{slipped:?}"
+    );
     let mut air = plan.clone();
     air.point_m[0] -= 0.15;
     let missed =

@@ -36,8 +36,8 @@ pub use camera::{
 pub use catalogue::{catalogue_hint, catalogue_item, CatalogueItem, YCB_CATALOGUE};
 pub use error::SimError;
 pub use physics::{
-    dropped_objects, settle, FrictionChoice, KinematicBody, KinematicPart, KinematicShape,
-    PhysicsConfig, SceneWorld, SettleReport,
+    dropped_objects, settle, FingerMount, ForceFinger, FrictionChoice, KinematicBody,
+    KinematicPart, KinematicShape, PhysicsConfig, SceneWorld, SettleReport,
 };
 pub use render::{apply_noise, Renderer, RobotCapsule, RENDER_NEAR_CLIP_M};
 pub use sampling::{sample_scene, SceneSamplerConfig};

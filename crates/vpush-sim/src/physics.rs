@@ -2,8 +2,8 @@
 
 use glam::{Quat, Vec3};
 use rapier3d::prelude::{
-    ActiveCollisionTypes, ColliderBuilder, FrictionModel, PhysicsWorld, Pose, RigidBodyBuilder,
-    RigidBodyHandle,
+    ActiveCollisionTypes, ColliderBuilder, FrictionModel, ImpulseJointHandle, PhysicsWorld, Pose,
+    PrismaticJointBuilder, RigidBodyBuilder, RigidBodyHandle,
 };
 use serde::{Deserialize, Serialize};
 
@@ -141,6 +141,37 @@ pub struct KinematicPart {
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct KinematicBody(RigidBodyHandle);
 
+/// A gripper finger added to a [`SceneWorld`]: a dynamic body on a prismatic joint of a kinematic palm,
+/// driven along the joint by a motor whose force is capped, so that it squeezes what it meets with at most that
+/// force and what it holds can slip.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ForceFinger {
+    body: RigidBodyHandle,
+    joint: ImpulseJointHandle,
+    palm: RigidBodyHandle,
+}
+
+/// The finger motors' velocity gain: stiff, so that the force cap, not the gain, is what limits the squeeze
+/// (with rapier's default gain of 1 a blocked finger pressed with a few millinewtons).
+const FINGER_SERVO_GAIN: f32 = 1e4;
+
+/// How a [`ForceFinger`] hangs on its palm.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FingerMount {
+    /// The finger's pad, in the finger's frame.
+    pub pad: KinematicPart,
+    /// Where the finger is at zero travel, in the palm's frame, metres.
+    pub palm_from_finger_m: Vec3,
+    /// The direction it closes along, in the palm's frame (unit).
+    pub closing_axis: Vec3,
+    /// How far it can travel from there, metres.
+    pub travel_m: f32,
+    /// Its mass, kilograms.
+    pub mass_kg: f32,
+    /// The motor's largest force, newtons.
+    pub max_force_n: f32,
+}
+
 /// A rapier world holding a scene: static shelf parts and one dynamic body per object.
 pub struct SceneWorld {
     world: PhysicsWorld,
@@ -230,6 +261,81 @@ impl SceneWorld {
         KinematicBody(body)
     }
 
+    /// Adds a finger on `palm` (see [`ForceFinger`]), open (at zero travel) and held there by its motor.
+    pub fn add_force_finger(&mut self, palm: KinematicBody, mount: &FingerMount) -> ForceFinger {
+        let palm_pose = self
+            .world
+            .bodies
+            .get(palm.0)
+            .map_or(Pose::IDENTITY, |b| *b.position());
+        let start = palm_pose * Pose::from_translation(mount.palm_from_finger_m);
+        let body = self.world.insert_body(
+            RigidBodyBuilder::dynamic()
+                .pose(start)
+                .linear_damping(self.config.linear_damping)
+                .angular_damping(self.config.angular_damping),
+        );
+        let part = &mount.pad;
+        let builder = match part.shape {
+            KinematicShape::Cuboid { half_extents_m: h } => ColliderBuilder::cuboid(h.x, h.y, h.z),
+            KinematicShape::CapsuleZ {
+                half_length_m,
+                radius_m,
+            } => ColliderBuilder::capsule_z(half_length_m, radius_m),
+        };
+        let collider = builder
+            .position(Pose::from_parts(
+                part.body_from_part.0,
+                part.body_from_part.1,
+            ))
+            .mass(mount.mass_kg)
+            .friction(self.config.friction)
+            .restitution(self.config.restitution);
+        self.world.insert_collider(collider, Some(body));
+        let joint = PrismaticJointBuilder::new(mount.closing_axis.normalize_or_zero())
+            .local_anchor1(mount.palm_from_finger_m)
+            .local_anchor2(Vec3::ZERO)
+            .limits([0.0, mount.travel_m])
+            .motor_velocity(0.0, FINGER_SERVO_GAIN)
+            .motor_max_force(mount.max_force_n)
+            .contacts_enabled(false);
+        let joint = self.world.insert_impulse_joint(palm.0, body, joint);
+        ForceFinger {
+            body,
+            joint,
+            palm: palm.0,
+        }
+    }
+
+    /// Drives a finger along its axis at `speed_mps` (positive closes), with at most its motor's force.
+    pub fn drive_finger(&mut self, finger: ForceFinger, speed_mps: f32) {
+        if let Some(joint) = self.world.impulse_joints.get_mut(finger.joint, true) {
+            joint.data.set_motor_velocity(
+                rapier3d::prelude::JointAxis::LinX,
+                speed_mps,
+                FINGER_SERVO_GAIN,
+            );
+        }
+    }
+
+    /// How far a finger has closed from its open position, metres.
+    pub fn finger_travel_m(&self, finger: ForceFinger, mount: &FingerMount) -> f32 {
+        let (Some(palm), Some(body)) = (
+            self.world.bodies.get(finger.palm),
+            self.world.bodies.get(finger.body),
+        ) else {
+            return 0.0;
+        };
+        let open = *palm.position() * mount.palm_from_finger_m;
+        let axis = palm.position().rotation * mount.closing_axis.normalize_or_zero();
+        (body.translation() - open).dot(axis)
+    }
+
+    /// The deepest penetration between a finger and object `index` right now, metres.
+    pub fn finger_contact_depth_m(&self, finger: ForceFinger, index: usize) -> f32 {
+        self.contact_depth_of(finger.body, index)
+    }
+
     /// Drives a kinematic body to `pose` over the next step, and wakes every object: rapier lets a kinematic
     /// body pass through sleeping ones.
     pub fn move_kinematic(&mut self, handle: KinematicBody, pose: (Vec3, Quat)) {
@@ -253,8 +359,12 @@ impl SceneWorld {
     /// The deepest penetration between a kinematic body and object `index` right now, metres (0 when they do
     /// not touch): how hard a finger presses on what it holds.
     pub fn contact_depth_m(&self, handle: KinematicBody, index: usize) -> f32 {
+        self.contact_depth_of(handle.0, index)
+    }
+
+    fn contact_depth_of(&self, handle: RigidBodyHandle, index: usize) -> f32 {
         let (Some(a), Some(b)) = (
-            self.world.bodies.get(handle.0),
+            self.world.bodies.get(handle),
             self.bodies
                 .get(index)
                 .and_then(|h| self.world.bodies.get(*h)),
