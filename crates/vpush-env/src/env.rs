@@ -160,6 +160,11 @@ pub enum EpisodeEvent {
     },
     /// The scene was replaced (after a push); the map was kept.
     SceneReplaced,
+    /// The map's cells of an object were forgotten (after pushing it).
+    Forgot {
+        /// The object's label.
+        label: u16,
+    },
 }
 
 /// Largest distance between two camera positions in the action space, used to normalise the motion cost.
@@ -298,6 +303,19 @@ impl ViewEnv {
             events.push(EpisodeEvent::SceneReplaced);
         }
         Ok(())
+    }
+
+    /// Forgets the map's cells of object `label` (see `OccupancyHeightMap::forget_label`): after that
+    /// object was pushed. Recorded as an event, so a replay forgets them too.
+    pub fn forget_object(&mut self, label: u16) -> Result<usize, EnvError> {
+        let episode = self
+            .episode
+            .as_mut()
+            .ok_or(EnvError::State("no episode; call reset"))?;
+        if let Some(events) = self.events.as_mut() {
+            events.push(EpisodeEvent::Forgot { label });
+        }
+        Ok(episode.map.forget_label(label))
     }
 
     /// Lets `step` run again after the episode's viewpoint phase ended (the pipeline's views after a push):

@@ -111,6 +111,26 @@ impl OccupancyHeightMap {
         self.labels.fill(LABEL_NONE);
     }
 
+    /// Forgets the cells whose highest hit was object `label` (they become unknown); returns how many. What
+    /// a robot knows after pushing that object: where it stood is no longer known to be occupied, and later
+    /// views see what is there now. `LABEL_NONE` forgets nothing.
+    pub fn forget_label(&mut self, label: u16) -> usize {
+        if label == LABEL_NONE {
+            return 0;
+        }
+        let mut forgotten = 0;
+        for i in 0..self.labels.len() {
+            if self.labels[i] == label {
+                self.log_odds[i] = 0.0;
+                self.observations[i] = 0;
+                self.height_m[i] = f32::NAN;
+                self.labels[i] = LABEL_NONE;
+                forgotten += 1;
+            }
+        }
+        forgotten
+    }
+
     /// The configuration the map was built with.
     pub fn config(&self) -> &MapConfig {
         &self.config
@@ -370,6 +390,27 @@ mod tests {
         assert_eq!(map.state_at(1), CellState::Uncertain);
         map.observe_cell(1, 0.0, 1);
         assert_eq!(map.state_at(1), CellState::Free);
+    }
+
+    #[test]
+    fn forgetting_an_object_makes_its_cells_unknown_and_leaves_the_rest() {
+        let mut map = OccupancyHeightMap::new(MapConfig::default()).expect("valid");
+        map.observe_cell(0, 0.05, 16);
+        map.observe_cell(1, 0.07, 17);
+        map.observe_cell(2, 0.0, 1);
+        let before = map.entropy();
+        assert_eq!(map.forget_label(16), 1);
+        assert_eq!(map.state_at(0), CellState::Unknown);
+        assert!(map.height_m()[0].is_nan() && map.labels()[0] == LABEL_NONE);
+        assert_eq!(map.state_at(1), CellState::Occupied);
+        assert_eq!(map.labels()[1], 17);
+        assert_eq!(map.state_at(2), CellState::Uncertain);
+        assert!(map.entropy() >= before);
+        assert_eq!(
+            map.forget_label(LABEL_NONE),
+            0,
+            "unlabelled cells are never forgotten"
+        );
     }
 
     #[test]

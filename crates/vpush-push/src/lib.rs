@@ -34,8 +34,8 @@ pub use measure::{
     PushUtility,
 };
 pub use pipeline::{
-    episode_poses, run_first_views, run_pipeline, run_view_phase, PipelineConfig, PipelineOutcome,
-    PipelineTimings, PushRecord,
+    episode_poses, prepare_views_after_push, run_first_views, run_pipeline, run_view_phase,
+    PipelineConfig, PipelineOutcome, PipelineTimings, PushRecord,
 };
 pub use proposal::{propose_pushes, PushProposal, PushProposalConfig};
 pub use push_env::{PushEnv, PushStep};

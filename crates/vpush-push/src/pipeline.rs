@@ -35,6 +35,10 @@ pub struct PipelineConfig {
     pub push: PushConfig,
     /// How the arm holds the gripper for a push, and whether proposals are checked against the arm.
     pub arm: PushArmConfig,
+    /// After a push, forget the map's cells of the object pushed (they become unknown), so that the views
+    /// after it map where the object is now rather than keep where it was. Off by default: the published
+    /// push evaluations ran without it.
+    pub forget_pushed: bool,
 }
 
 impl Default for PipelineConfig {
@@ -47,6 +51,7 @@ impl Default for PipelineConfig {
             proposals: PushProposalConfig::default(),
             push: PushConfig::default(),
             arm: PushArmConfig::default(),
+            forget_pushed: false,
         }
     }
 }
@@ -274,6 +279,20 @@ fn decide_push(
     })
 }
 
+/// Readies the environment for the views after a push of the object labelled `pushed`: its cells forgotten
+/// when the pipeline forgets pushed objects, then viewing resumed.
+pub fn prepare_views_after_push(
+    env: &mut ViewEnv,
+    config: &PipelineConfig,
+    pushed: u16,
+) -> Result<(), PushError> {
+    // Only an object's cells: a push that starts on an unlabelled cell or the shelf forgets nothing.
+    if config.forget_pushed && pushed >= vpush_sim::FIRST_OBJECT_LABEL {
+        env.forget_object(pushed)?;
+    }
+    Ok(env.resume_viewing()?)
+}
+
 /// Runs the pipeline on `scene`; `seed` seeds the episode (sensor noise, candidates, arm motion).
 pub fn run_pipeline(
     env: &mut ViewEnv,
@@ -327,7 +346,7 @@ pub fn run_pipeline(
             pushes.push(record);
             break;
         }
-        env.resume_viewing()?;
+        prepare_views_after_push(env, config, chosen.object_label)?;
         let phase = pushes.len() as u64 + 1;
         run_view_phase(
             env,

@@ -11,8 +11,9 @@ use vpush_sim::Scene;
 use vpush_views::{EpisodeOutcome, EpisodeTimings, GainConfig, ViewpointPlanner};
 
 use crate::{
-    executable_pushes, plan_push_approach, propose_pushes, push_in_env, run_first_views,
-    run_view_phase, PipelineConfig, PushError, PushOutcome, PushProposal, PushUtility,
+    executable_pushes, plan_push_approach, prepare_views_after_push, propose_pushes, push_in_env,
+    run_first_views, run_view_phase, PipelineConfig, PushError, PushOutcome, PushProposal,
+    PushUtility,
 };
 
 /// What one push step did.
@@ -171,7 +172,7 @@ impl PushEnv {
         };
         let dropped = outcome.as_ref().is_some_and(|o| !o.dropped.is_empty());
         if outcome.is_some() && !dropped {
-            self.view_after_push()?;
+            self.view_after_push(chosen.object_label)?;
         }
         let entropy_after = self.env.map().map_or(1.0, |m| m.entropy());
         let reward = outcome.as_ref().map_or(0.0, |o| {
@@ -252,13 +253,13 @@ impl PushEnv {
         Ok(matches!(approach, MoveOutcome::Reached { .. }))
     }
 
-    /// The viewpoint phase after a push, as the pipeline runs it.
-    fn view_after_push(&mut self) -> Result<(), PushError> {
+    /// The viewpoint phase after a push of the object labelled `pushed`, as the pipeline runs it.
+    fn view_after_push(&mut self, pushed: u16) -> Result<(), PushError> {
         let episode = self
             .episode
             .as_mut()
             .ok_or(EnvError::State("step before reset"))?;
-        self.env.resume_viewing()?;
+        prepare_views_after_push(&mut self.env, &self.config, pushed)?;
         run_view_phase(
             &mut self.env,
             self.planner.as_mut(),

@@ -166,8 +166,8 @@ impl ViewRecording {
 }
 
 /// Writes a recorded episode to `path`: every view as [`ViewRecording::view`] records it, with the map
-/// integrated again from the views' images in order (what the episode did: a push changes the scene, never
-/// the map), and every push as an arrow where its scene change happened. The replayed map must end where the
+/// integrated again from the views' images in order (what the episode did: a push changes the scene, and the
+/// map only where the pipeline forgets the pushed object), and every push as an arrow where its scene change happened. The replayed map must end where the
 /// episode's did, or the recording is refused.
 pub fn write_episode(
     path: &Path,
@@ -187,6 +187,9 @@ pub fn write_episode(
                 let world_from_camera = config.camera.world_from_camera(pose)?;
                 map.integrate(image, &intrinsics, &world_from_camera)?;
                 recording.view(index, &world_from_camera, image, &map)?;
+            }
+            EpisodeEvent::Forgot { label } => {
+                map.forget_label(*label);
             }
             EpisodeEvent::SceneReplaced => {
                 let (id, push) = pushes
