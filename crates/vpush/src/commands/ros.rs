@@ -146,6 +146,8 @@ impl NextView {
         next.visited.fill(false);
         next.current = vpush_env::HOME_POSE;
         next.step = 0;
+        // The trial drew from a random planner's stream: the node's first plan starts it afresh.
+        next.planner.reset(seed);
         Ok(Some(next))
     }
 
