@@ -147,29 +147,38 @@ def test_a_cyclone_dds_robot_gets_the_map_that_its_frames_make_offline(vpush_bin
     k = world.intrinsics()
     episode = views(world, scene)
     robot = Robot(domain)
-    robot.wait_for_vpush()
-    robot.publish_static()
-    # Bad input first: an encoding vpush cannot read, and a frame no transform reaches. Each is one warning
-    # naming what was wrong, and the node goes on.
-    robot.publish_view({**episode[0], "nanos": 500_000_000}, k, encoding="rgb8")
-    robot.publish_view({**episode[0], "nanos": 600_000_000}, k, frame="nowhere")
-    # And bytes that are not a TFMessage, from another participant that calls its type one.
+    # Another participant, which sends bytes that are not a TFMessage while calling its type one.
     liar = DomainParticipant(domain)
     garbage = DataWriter(liar, Topic(liar, "rt/tf", NotATfMessage), qos=STREAM)
+    robot.wait_for_vpush()
     wait_for("vpush's /tf subscription", garbage.get_matched_subscriptions)
-    garbage.write(NotATfMessage(text="not a transform"))
-    maps = []
-    for view in episode:
+    robot.publish_static()
+    # The empty map (stamp 0) that vpush publishes at start reaches us once vpush has matched this participant
+    # (its best-effort readers drop what comes from a writer they do not know yet, and discovery is not
+    # symmetric in time); the first frame's map coming back then shows the frames flow.
+    empty_grid, _ = robot.map_at(0)
+    assert np.all(np.isnan(np.asarray(empty_grid.data[0].data, np.float32)))
+    robot.publish_view(episode[0], k)
+    maps = [robot.map_at(episode[0]["nanos"])]
+    # Bad input: an encoding vpush cannot read, a frame no transform reaches, and the liar's bytes (sent three
+    # times: its writer came up last). Each is one warning naming what was wrong, and the node goes on.
+    robot.publish_view({**episode[0], "nanos": 500_000_000}, k, encoding="rgb8")
+    robot.publish_view({**episode[0], "nanos": 600_000_000}, k, frame="nowhere")
+    for _ in range(3):
+        garbage.write(NotATfMessage(text="not a transform"))
+        time.sleep(0.05)
+    for view in episode[1:]:
         robot.publish_view(view, k)
         maps.append(robot.map_at(view["nanos"]))
     next_view = wait_for("a next view", lambda: robot.next_view.take(10))[-1]
     out, err = node.communicate(timeout=TIMEOUT_S)
     assert node.returncode == 0, err
     warnings = [line for line in err.splitlines() if "warning" in line]
-    assert len(warnings) == 3, err
-    assert any("/tf" in w and "malformed CDR of tf2_msgs/msg/TFMessage" in w for w in warnings), err
-    assert any("rgb8" in w and DEPTH_TOPIC in w for w in warnings), err
-    assert any("nowhere" in w for w in warnings), err
+    malformed = [w for w in warnings if "/tf" in w and "malformed CDR of tf2_msgs/msg/TFMessage" in w]
+    assert 1 <= len(malformed) <= 3, err
+    assert len([w for w in warnings if "rgb8" in w and DEPTH_TOPIC in w]) == 1, err
+    assert len([w for w in warnings if "nowhere" in w]) == 1, err
+    assert len(warnings) == 2 + len(malformed), err
 
     # Offline: the same frames in a rosbags bag, mapped by `vpush map --bag`.
     write_bag(tmp_path / "bag", world, scene, "32FC1")
@@ -201,5 +210,5 @@ def test_a_cyclone_dds_robot_gets_the_map_that_its_frames_make_offline(vpush_bin
     q = next_view.pose.orientation
     assert abs(np.linalg.norm([q.x, q.y, q.z, q.w]) - 1) < 1e-6
     report = json.load(open(tmp_path / "live" / "report.json"))
-    assert report["frames"] == 3 and report["warnings"] == 3
+    assert report["frames"] == 3 and report["warnings"] == len(warnings)
     assert all(f["latency_ms"] > 0 for f in report["per_frame"])

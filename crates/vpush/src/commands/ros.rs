@@ -15,7 +15,7 @@ use vpush_map::{OccupancyHeightMap, StateCounts};
 use vpush_ros::convert::{grid_map_of, occupancy_grid_of, pose_of};
 use vpush_ros::frames::{DepthFrame, FrameAssembler};
 use vpush_ros::live::{Incoming, RosNode};
-use vpush_ros::msgs::{Header, PoseStamped};
+use vpush_ros::msgs::{Header, PoseStamped, Time};
 use vpush_ros::RosConfig;
 use vpush_views::{sample_candidates, Candidate, PlanContext, ViewpointPlanner};
 
@@ -200,6 +200,16 @@ pub fn run(args: &RosArgs) -> Result<()> {
     let _claim = claim_output(&args.out)?;
     let mut map = config.setup()?.new_map()?;
     let mut node = RosNode::new(&config.ros)?;
+    // The empty map at once (stamp 0): a viewer shows the grid before the first frame, and a subscriber that
+    // receives it knows the node has matched it.
+    let empty = Header {
+        stamp: Time::default(),
+        frame_id: config.ros.world_frame.clone(),
+    };
+    node.publish_map(
+        grid_map_of(&map, empty.clone()),
+        occupancy_grid_of(&map, empty),
+    )?;
     let stop = stop_flag()?;
     let ros = &config.ros;
     println!(
