@@ -152,7 +152,7 @@ pub struct ForceFinger {
 }
 
 /// The finger motors' velocity gain: stiff, so that the force cap, not the gain, is what limits the squeeze
-/// (with rapier's default gain of 1 a blocked finger pressed with a few millinewtons).
+/// (with rapier's default gain of 1 the fingers closed on a soup can and did not lift it at all).
 const FINGER_SERVO_GAIN: f32 = 1e4;
 
 /// How a [`ForceFinger`] hangs on its palm.
@@ -237,28 +237,30 @@ impl SceneWorld {
             RigidBodyBuilder::kinematic_position_based().pose(Pose::from_parts(pose.0, pose.1)),
         );
         for part in parts {
-            let builder = match part.shape {
-                KinematicShape::Cuboid { half_extents_m: h } => {
-                    ColliderBuilder::cuboid(h.x, h.y, h.z)
-                }
-                KinematicShape::CapsuleZ {
-                    half_length_m,
-                    radius_m,
-                } => ColliderBuilder::capsule_z(half_length_m, radius_m),
-            };
-            let collider = builder
-                .position(Pose::from_parts(
-                    part.body_from_part.0,
-                    part.body_from_part.1,
-                ))
-                .friction(self.config.friction)
-                .restitution(self.config.restitution)
-                .active_collision_types(
-                    ActiveCollisionTypes::default() | ActiveCollisionTypes::KINEMATIC_FIXED,
-                );
+            let collider = self.part_collider(part).active_collision_types(
+                ActiveCollisionTypes::default() | ActiveCollisionTypes::KINEMATIC_FIXED,
+            );
             self.world.insert_collider(collider, Some(body));
         }
         KinematicBody(body)
+    }
+
+    /// The collider of a robot part: its shape at its pose in the body, with the world's contact settings.
+    fn part_collider(&self, part: &KinematicPart) -> ColliderBuilder {
+        let builder = match part.shape {
+            KinematicShape::Cuboid { half_extents_m: h } => ColliderBuilder::cuboid(h.x, h.y, h.z),
+            KinematicShape::CapsuleZ {
+                half_length_m,
+                radius_m,
+            } => ColliderBuilder::capsule_z(half_length_m, radius_m),
+        };
+        builder
+            .position(Pose::from_parts(
+                part.body_from_part.0,
+                part.body_from_part.1,
+            ))
+            .friction(self.config.friction)
+            .restitution(self.config.restitution)
     }
 
     /// Adds a finger on `palm` (see [`ForceFinger`]), open (at zero travel) and held there by its motor.
@@ -275,22 +277,7 @@ impl SceneWorld {
                 .linear_damping(self.config.linear_damping)
                 .angular_damping(self.config.angular_damping),
         );
-        let part = &mount.pad;
-        let builder = match part.shape {
-            KinematicShape::Cuboid { half_extents_m: h } => ColliderBuilder::cuboid(h.x, h.y, h.z),
-            KinematicShape::CapsuleZ {
-                half_length_m,
-                radius_m,
-            } => ColliderBuilder::capsule_z(half_length_m, radius_m),
-        };
-        let collider = builder
-            .position(Pose::from_parts(
-                part.body_from_part.0,
-                part.body_from_part.1,
-            ))
-            .mass(mount.mass_kg)
-            .friction(self.config.friction)
-            .restitution(self.config.restitution);
+        let collider = self.part_collider(&mount.pad).mass(mount.mass_kg);
         self.world.insert_collider(collider, Some(body));
         let joint = PrismaticJointBuilder::new(mount.closing_axis.normalize_or_zero())
             .local_anchor1(mount.palm_from_finger_m)

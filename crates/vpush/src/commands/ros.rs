@@ -482,8 +482,7 @@ fn write_outputs(
 ) -> Result<()> {
     let out = &args.out;
     write_map_formats(out, map, &config.ros)?;
-    let mut latencies: Vec<f64> = live.frames.iter().map(|f| f.latency_ms).collect();
-    latencies.sort_by(f64::total_cmp);
+    let latencies: Vec<f64> = live.frames.iter().map(|f| f.latency_ms).collect();
     let span_s = match (live.first_arrival, live.last_publish) {
         (Some(a), Some(b)) if b > a => (b - a).as_secs_f64(),
         _ => 0.0,
@@ -498,7 +497,7 @@ fn write_outputs(
         } else {
             0.0
         },
-        median_latency_ms: latencies.get(latencies.len() / 2).copied(),
+        median_latency_ms: (!latencies.is_empty()).then(|| vpush_core::stats::median(&latencies)),
         coverage: map.coverage(),
         entropy: map.entropy(),
         state_counts: map.state_counts(),

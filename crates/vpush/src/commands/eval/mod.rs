@@ -171,22 +171,21 @@ pub fn with_harness<T>(
     );
     let scene_for = |seed: u64| -> Result<_, EvalError> { Ok(setup.sample_scene(seed)?) };
     let on_scene_done = || bar.inc(1);
-    let sink = |episode: RecordedEpisode<'_>| -> Result<(), EvalError> {
-        let Some(dir) = record else {
-            return Ok(());
-        };
-        let path = dir.join(format!("{}-{}.mcap", episode.method, episode.seed));
-        write_episode(&path, config, setup, &episode).map_err(|e| EvalError::Record {
-            method: episode.method.clone(),
-            seed: episode.seed,
-            why: format!("{e:#}"),
-        })
-    };
+    let sink = record.map(|dir| {
+        move |episode: RecordedEpisode<'_>| -> Result<(), EvalError> {
+            let path = dir.join(format!("{}-{}.mcap", episode.method, episode.seed));
+            write_episode(&path, config, setup, &episode).map_err(|e| EvalError::Record {
+                method: episode.method.clone(),
+                seed: episode.seed,
+                why: format!("{e:#}"),
+            })
+        }
+    });
     let harness = Harness {
         setup,
         scene_for: &scene_for,
         on_scene_done: &on_scene_done,
-        record: record.map(|_| &sink as &EpisodeSink<'_>),
+        record: sink.as_ref().map(|s| s as &EpisodeSink<'_>),
     };
     let result = evaluate(&harness);
     bar.finish_and_clear();
