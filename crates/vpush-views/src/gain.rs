@@ -5,7 +5,7 @@ use glam::Vec3;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use vpush_core::setting::check;
-use vpush_map::{OccupancyHeightMap, RayEnd};
+use vpush_map::{ColumnTable, OccupancyHeightMap, RayEnd, UnknownRun};
 use vpush_sim::{CameraConfig, ToolTipPose};
 
 use crate::PlanError;
@@ -163,39 +163,18 @@ fn entropy(p: f32) -> f32 {
     }
 }
 
-/// What a cell is to the scorers, precomputed once per planning step for every cell of the evaluation
-/// region (the occupancy probability needs an `exp`, the state two loads: both add up over millions of visits).
-#[derive(Clone, Copy)]
-enum Seen {
-    /// Outside the evaluation region: not part of the map's question.
-    Outside,
-    /// Unknown space.
-    Unknown,
-    /// Known, with this occupancy probability.
-    Known(f32),
-}
-
-/// The per-cell table the scorers read.
+/// The per-cell table the scorers read, made once per planning step: which cells are unknown space and where
+/// known columns stand ([`ColumnTable`]); the occupancy probability (an `exp`) is read only where a ray ends.
 pub struct ProbeGrid {
-    cells: Vec<Seen>,
+    columns: ColumnTable,
 }
 
 impl ProbeGrid {
     /// The table of a map.
     pub fn new(map: &OccupancyHeightMap) -> Self {
-        let mut cells = vec![Seen::Outside; map.grid().cell_count()];
-        let r = map.evaluation_region();
-        for row in r.row_begin..r.row_end {
-            for col in r.col_begin..r.col_end {
-                let i = map.grid().index(row, col);
-                cells[i] = if map.counts_as_unknown(i) {
-                    Seen::Unknown
-                } else {
-                    Seen::Known(map.probability_at(i))
-                };
-            }
+        Self {
+            columns: ColumnTable::new(map),
         }
-        Self { cells }
     }
 }
 
@@ -217,7 +196,6 @@ fn score_view_with(
     want_covered: bool,
 ) -> ViewScore {
     let mut score = ViewScore::default();
-    let region = map.evaluation_region();
     let g = map.grid();
     let constants = RayConstants {
         hidden_surface_per_m: config.hidden_surface_per_m,
@@ -234,27 +212,13 @@ fn score_view_with(
             rse_vis: 1.0,
             in_run: false,
         };
-        let mut end_distance = 0.0f32;
-        let end = map.march_ray_within(
-            region,
+        let (end, end_distance) = map.march_ray_through(
+            &probe.columns,
             config.unknown_column_height_m,
             rays.origin,
             direction,
             rays.max_range_m,
-            |visit| {
-                // The end cell is where the ray meets a surface, not a cell it passes through.
-                if visit.ends_here {
-                    end_distance = visit.distance_m;
-                } else {
-                    state.pass(
-                        probe.cells[visit.index],
-                        visit.length_m,
-                        horizontal,
-                        &constants,
-                    );
-                }
-                true
-            },
+            |run| state.pass(run, horizontal, &constants),
         );
         score.revealed += state.revealed;
         if let RayEnd::Board(end_cell) | RayEnd::Column(end_cell) = end {
@@ -306,25 +270,21 @@ struct RayState {
 impl RayState {
     /// The ray passes through a cell for `length_m`; `horizontal` is the horizontal share of its direction.
     #[inline(always)]
-    fn pass(&mut self, seen: Seen, length_m: f32, horizontal: f32, c: &RayConstants) {
-        match seen {
-            Seen::Outside => {}
-            Seen::Unknown => {
-                // 1 - exp(-x) to second order: x stays below 0.02 for 2 mm cells, and exp was a tenth of the
-                // planning time.
-                let x = c.hidden_surface_per_m * length_m * horizontal;
-                let q = (x - 0.5 * x * x).clamp(0.0, 1.0);
-                self.revealed += self.vis * q;
-                self.vis *= 1.0 - q;
-                self.in_run = true;
-                self.run_ig += self.rse_vis * c.h_unknown * (length_m / c.cell_size_m);
-                self.rse_vis *= if c.rse_visibility_uses_p { q } else { 1.0 - q };
-            }
+    fn pass(&mut self, run: UnknownRun, horizontal: f32, c: &RayConstants) {
+        if let UnknownRun::Cell { length_m, .. } = run {
+            // 1 - exp(-x) to second order: x stays below 0.02 for 2 mm cells, and exp was a tenth of the
+            // planning time.
+            let x = c.hidden_surface_per_m * length_m * horizontal;
+            let q = (x - 0.5 * x * x).clamp(0.0, 1.0);
+            self.revealed += self.vis * q;
+            self.vis *= 1.0 - q;
+            self.in_run = true;
+            self.run_ig += self.rse_vis * c.h_unknown * (length_m / c.cell_size_m);
+            self.rse_vis *= if c.rse_visibility_uses_p { q } else { 1.0 - q };
+        } else {
             // Air over known cells is free: it ends an unknown run and blocks nothing.
-            Seen::Known(_) => {
-                self.in_run = false;
-                self.run_ig = 0.0;
-            }
+            self.in_run = false;
+            self.run_ig = 0.0;
         }
         // Flush vanishing visibilities to zero: products of many factors below 1 otherwise sink into subnormal
         // floats, whose multiplications were a third of the planning time.
@@ -358,29 +318,23 @@ fn score_end(
     want_covered: bool,
 ) {
     let g = map.grid();
-    match probe.cells[end.cell] {
-        Seen::Unknown => {
-            // The footprint of the ray on the board: its solid angle at that distance over the incidence.
-            let d = end.distance_m;
-            let cell_area = g.cell_size_m * g.cell_size_m;
-            let footprint = (rays.solid_angle_sr * d * d / end.incidence_cos / cell_area)
-                .max(1.0)
-                .min(config.max_footprint_cells.max(1.0));
-            score.revealed += state.vis * footprint;
-            if want_covered && state.vis > config.gmc_min_visibility {
-                let block = config.coverage_block_cells.max(1);
-                let (row, col) = (end.cell / g.cols, end.cell % g.cols);
-                score
-                    .covered
-                    .push(((row / block) * g.cols.div_ceil(block) + col / block) as u32);
-            }
+    if probe.columns.is_unknown(map, end.cell) {
+        // The footprint of the ray on the board: its solid angle at that distance over the incidence.
+        let d = end.distance_m;
+        let cell_area = g.cell_size_m * g.cell_size_m;
+        let footprint = (rays.solid_angle_sr * d * d / end.incidence_cos / cell_area)
+            .max(1.0)
+            .min(config.max_footprint_cells.max(1.0));
+        score.revealed += state.vis * footprint;
+        if want_covered && state.vis > config.gmc_min_visibility {
+            let block = config.coverage_block_cells.max(1);
+            let (row, col) = (end.cell / g.cols, end.cell % g.cols);
+            score
+                .covered
+                .push(((row / block) * g.cols.div_ceil(block) + col / block) as u32);
         }
-        Seen::Known(p) => {
-            if state.in_run {
-                score.rse += state.run_ig + state.rse_vis * entropy(p);
-            }
-        }
-        Seen::Outside => {}
+    } else if state.in_run {
+        score.rse += state.run_ig + state.rse_vis * entropy(map.probability_at(end.cell));
     }
 }
 
