@@ -14,7 +14,7 @@ pub(super) struct SurfaceTest {
 }
 
 impl SurfaceTest {
-    #[inline]
+    #[inline(always)]
     pub(super) fn linked(&self, a: Vec3, b: Vec3) -> bool {
         let gap = b - a;
         let gap_sq = gap.length_squared();
@@ -66,20 +66,27 @@ impl Footprints<'_> {
         let rows = band * FOOTPRINT_BAND_ROWS..((band + 1) * FOOTPRINT_BAND_ROWS).min(self.height);
         for v in rows {
             for u in 0..self.width {
-                self.cover(v * self.width + u, wanted, &mut sink);
+                self.cover(u, v, wanted, &mut sink);
             }
         }
     }
 
-    /// The cells whose centres lie under pixel `i`'s footprint.
+    /// The cells whose centres lie under the footprint of pixel (`u`, `v`). The pixel comes as its column and
+    /// row, not its index: dividing the index by the width was a third of this function's time.
     #[inline]
-    fn cover(&self, i: usize, wanted: &impl Fn(u32) -> bool, sink: &mut impl FnMut(CellTouch)) {
-        let p = self.points[i];
+    fn cover(
+        &self,
+        u: usize,
+        v: usize,
+        wanted: &impl Fn(u32) -> bool,
+        sink: &mut impl FnMut(CellTouch),
+    ) {
+        let (w, pts) = (self.width, self.points);
+        let i = v * w + u;
+        let p = pts[i];
         if p.x.is_nan() {
             return;
         }
-        let (w, pts) = (self.width, self.points);
-        let (u, v) = (i % w, i / w);
         // Half the way to each linked neighbour (a central difference when both sides are linked).
         let half_step = |back: bool, ahead: bool, before: usize, after: usize, fronto: Vec3| match (
             back, ahead,

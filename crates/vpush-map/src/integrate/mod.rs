@@ -445,8 +445,17 @@ impl OccupancyHeightMap {
             linked_down,
             ..
         } = pixels;
-        let linked =
-            |i: usize, j: usize| inside[i] == inside[j] && test.linked(points[i], points[j]);
+        // A function, not a closure: the closure was called out of line, twice per pixel.
+        #[inline(always)]
+        fn linked(
+            test: &SurfaceTest,
+            inside: &[bool],
+            points: &[Vec3],
+            i: usize,
+            j: usize,
+        ) -> bool {
+            inside[i] == inside[j] && test.linked(points[i], points[j])
+        }
         linked_right.resize(w * h, false);
         linked_down.resize(w * h, false);
         linked_right
@@ -456,8 +465,8 @@ impl OccupancyHeightMap {
             .for_each(|(v, (right, down))| {
                 for u in 0..w {
                     let i = v * w + u;
-                    right[u] = u + 1 < w && linked(i, i + 1);
-                    down[u] = v + 1 < h && linked(i, i + w);
+                    right[u] = u + 1 < w && linked(&test, inside, points, i, i + 1);
+                    down[u] = v + 1 < h && linked(&test, inside, points, i, i + w);
                 }
             });
     }
