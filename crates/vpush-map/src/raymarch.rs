@@ -202,7 +202,7 @@ impl OccupancyHeightMap {
     /// [`CellVisit::distance_m`]).
     ///
     /// Planning walks six million cells per step (GMC over 128 candidates after 3P); this walk took that step
-    /// from 37 to 24 ms against [`Self::march_ray_within`] on the map's own state.
+    /// from 37 to 21 ms against [`Self::march_ray_within`] on the map's own state (docs/performance.md).
     #[allow(clippy::too_many_arguments)]
     #[inline]
     pub fn march_ray_through(
@@ -214,31 +214,42 @@ impl OccupancyHeightMap {
         max_range_m: f32,
         mut run: impl FnMut(UnknownRun),
     ) -> (RayEnd, f32) {
+        // The same arithmetic as `march_ray_within`, with its per-step work pared down: the boundary chosen
+        // once per step, the rectangle left when a per-axis count of steps runs out, no NaN rule in the
+        // minimum (no boundary distance is NaN).
         let g = &self.grid;
         let board = self.config.board_top_z_m;
-        let Some((
-            d,
-            ClippedRay {
-                t0,
-                t1,
-                rows: (row_lo, row_hi),
-                cols: (col_lo, col_hi),
-            },
-            mut walk,
-        )) = self.begin_walk(table.rect, ceiling_m, origin, direction, max_range_m)
+        let Some((d, clipped, walk)) =
+            self.begin_walk(table.rect, ceiling_m, origin, direction, max_range_m)
         else {
             return (RayEnd::Open, 0.0);
         };
-        let (cols, width) = (g.cols as i64, col_hi - col_lo);
-        let mut index = walk.row * cols + walk.col;
-        let mut local = (walk.row - row_lo) * width + walk.col - col_lo;
+        let ClippedRay { t0, t1, rows, cols } = clipped;
+        let width = cols.1 - cols.0;
+        let mut index = walk.row * g.cols as i64 + walk.col;
+        let mut local = (walk.row - rows.0) * width + walk.col - cols.0;
+        let (index_row_step, local_row_step) =
+            (walk.step_row * g.cols as i64, walk.step_row * width);
+        // Steps left before the walk leaves the rectangle, along columns and along rows.
+        let mut cols_left = if walk.step_col > 0 {
+            cols.1 - 1 - walk.col
+        } else {
+            walk.col - cols.0
+        };
+        let mut rows_left = if walk.step_row > 0 {
+            rows.1 - 1 - walk.row
+        } else {
+            walk.row - rows.0
+        };
+        let (mut t_next_col, mut t_next_row) = (walk.t_next_col, walk.t_next_row);
         let kinds = &table.kinds[..];
         let descending = d.z < 0.0;
         let z_level = origin.z + d.z * t0.max(0.0);
         let (mut t_enter, mut in_unknown) = (t0, false);
         loop {
-            let t_exit = walk.t_exit(t1);
-            // A descending ray is lowest where it leaves the cell.
+            let along_col = t_next_col < t_next_row;
+            let t = if along_col { t_next_col } else { t_next_row };
+            let t_exit = if t < t1 { t } else { t1 };
             let z_low = if descending {
                 origin.z + d.z * t_exit
             } else {
@@ -248,7 +259,6 @@ impl OccupancyHeightMap {
             let cell = index as usize;
             let kind = kinds[local as usize];
             if height <= 1e-4 {
-                // It meets the board inside this cell.
                 let t_end = if descending {
                     ((board - origin.z) / d.z).clamp(t_enter, t_exit)
                 } else {
@@ -273,13 +283,22 @@ impl OccupancyHeightMap {
                 return (RayEnd::Open, t_exit);
             }
             t_enter = t_exit;
-            let along_col = walk.step();
-            index +=
-                std::hint::select_unpredictable(along_col, walk.step_col, walk.step_row * cols);
-            local +=
-                std::hint::select_unpredictable(along_col, walk.step_col, walk.step_row * width);
-            if walk.col < col_lo || walk.row < row_lo || walk.col >= col_hi || walk.row >= row_hi {
-                return (RayEnd::Open, t_exit);
+            if along_col {
+                t_next_col += walk.dt_col;
+                index += walk.step_col;
+                local += walk.step_col;
+                cols_left -= 1;
+                if cols_left < 0 {
+                    return (RayEnd::Open, t_exit);
+                }
+            } else {
+                t_next_row += walk.dt_row;
+                index += index_row_step;
+                local += local_row_step;
+                rows_left -= 1;
+                if rows_left < 0 {
+                    return (RayEnd::Open, t_exit);
+                }
             }
         }
     }
