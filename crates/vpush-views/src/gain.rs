@@ -268,7 +268,8 @@ struct RayState {
 }
 
 impl RayState {
-    /// The ray passes through a cell for `length_m`; `horizontal` is the horizontal share of its direction.
+    /// The ray crosses an unknown cell, or enters a known cell after unknown ones (known cells further on
+    /// would change nothing more: the run is over); `horizontal` is the horizontal share of its direction.
     #[inline(always)]
     fn pass(&mut self, run: UnknownRun, horizontal: f32, c: &RayConstants) {
         if let UnknownRun::Cell { length_m, .. } = run {

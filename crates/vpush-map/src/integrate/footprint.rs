@@ -72,7 +72,7 @@ impl Footprints<'_> {
     }
 
     /// The cells whose centres lie under the footprint of pixel (`u`, `v`). The pixel comes as its column and
-    /// row, not its index: dividing the index by the width was a third of this function's time.
+    /// row, not its index, so that no pixel pays two integer divisions to find them again.
     #[inline]
     fn cover(
         &self,

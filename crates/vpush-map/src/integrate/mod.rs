@@ -445,7 +445,7 @@ impl OccupancyHeightMap {
             linked_down,
             ..
         } = pixels;
-        // A function, not a closure: the closure was called out of line, twice per pixel.
+        // A function, not a closure: the profile showed the closure called out of line, twice per pixel.
         #[inline(always)]
         fn linked(
             test: &SurfaceTest,
