@@ -404,18 +404,16 @@ struct Walk {
 }
 
 impl Walk {
-    /// Steps into the next cell: across a column boundary (returns true) or a row boundary.
+    /// Steps into the next cell, across whichever boundary comes first.
     #[inline(always)]
-    fn step(&mut self) -> bool {
-        let along_col = self.t_next_col < self.t_next_row;
-        if along_col {
+    fn step(&mut self) {
+        if self.t_next_col < self.t_next_row {
             self.col += self.step_col;
             self.t_next_col += self.dt_col;
         } else {
             self.row += self.step_row;
             self.t_next_row += self.dt_row;
         }
-        along_col
     }
 
     /// Where the ray leaves the current cell, at most `t1`.

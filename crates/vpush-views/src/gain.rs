@@ -163,21 +163,6 @@ fn entropy(p: f32) -> f32 {
     }
 }
 
-/// The per-cell table the scorers read, made once per planning step: which cells are unknown space and where
-/// known columns stand ([`ColumnTable`]); the occupancy probability (an `exp`) is read only where a ray ends.
-pub struct ProbeGrid {
-    columns: ColumnTable,
-}
-
-impl ProbeGrid {
-    /// The table of a map.
-    pub fn new(map: &OccupancyHeightMap) -> Self {
-        Self {
-            columns: ColumnTable::new(map),
-        }
-    }
-}
-
 /// Scores one view.
 pub fn score_view(
     map: &OccupancyHeightMap,
@@ -185,12 +170,12 @@ pub fn score_view(
     config: &GainConfig,
     want_covered: bool,
 ) -> ViewScore {
-    score_view_with(map, &ProbeGrid::new(map), rays, config, want_covered)
+    score_view_with(map, &ColumnTable::new(map), rays, config, want_covered)
 }
 
 fn score_view_with(
     map: &OccupancyHeightMap,
-    probe: &ProbeGrid,
+    columns: &ColumnTable,
     rays: &ViewRays,
     config: &GainConfig,
     want_covered: bool,
@@ -213,7 +198,7 @@ fn score_view_with(
             in_run: false,
         };
         let (end, end_distance) = map.march_ray_through(
-            &probe.columns,
+            columns,
             config.unknown_column_height_m,
             rays.origin,
             direction,
@@ -231,7 +216,7 @@ fn score_view_with(
                 &mut score,
                 &state,
                 &end,
-                probe,
+                columns,
                 map,
                 rays,
                 config,
@@ -312,14 +297,14 @@ fn score_end(
     score: &mut ViewScore,
     state: &RayState,
     end: &RayEndpoint,
-    probe: &ProbeGrid,
+    columns: &ColumnTable,
     map: &OccupancyHeightMap,
     rays: &ViewRays,
     config: &GainConfig,
     want_covered: bool,
 ) {
     let g = map.grid();
-    if probe.columns.is_unknown(map, end.cell) {
+    if columns.is_unknown(map, end.cell) {
         // The footprint of the ray on the board: its solid angle at that distance over the incidence.
         let d = end.distance_m;
         let cell_area = g.cell_size_m * g.cell_size_m;
@@ -346,10 +331,12 @@ pub fn score_views(
     config: &GainConfig,
     want_covered: bool,
 ) -> Vec<ViewScore> {
-    let probe = ProbeGrid::new(map);
+    // Which cells are unknown space and where known columns stand, once per planning step; the occupancy
+    // probability (an `exp`) is read only where a ray ends.
+    let columns = ColumnTable::new(map);
     views
         .par_iter()
-        .map(|rays| score_view_with(map, &probe, rays, config, want_covered))
+        .map(|rays| score_view_with(map, &columns, rays, config, want_covered))
         .collect()
 }
 
