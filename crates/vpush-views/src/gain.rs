@@ -34,7 +34,12 @@ pub struct GainConfig {
     /// GMC coverage is counted on blocks of this many cells per side, so that sparse probe rays of different
     /// views that land on the same patch are seen to overlap.
     pub coverage_block_cells: usize,
-    /// A ray's footprint on the surface it ends on is counted up to this many cells (grazing rays).
+    /// A ray's footprint on the surface it ends on is counted up to this many cells, so that a ray grazing the
+    /// board (its incidence floored at 0.05) cannot stand for a whole region. The bound must sit above the
+    /// footprints of ordinary rays: a probe ray of the default fan that meets the board covers 650 cells of 2 mm
+    /// in the median (5th to 95th percentile 149 to 3,115, over the 128 candidates of 10 development scenes),
+    /// and the former bound of 100 cells clipped 99 % of them, so GMC's local gain counted rays instead of area (on development scenes its top candidate kept 50 % of the best true gain per step with
+    /// the bound at 100, 65 % without it).
     pub max_footprint_cells: f32,
 }
 
@@ -49,7 +54,7 @@ impl Default for GainConfig {
             rse_visibility_uses_p: false,
             gmc_min_visibility: 0.3,
             coverage_block_cells: 5,
-            max_footprint_cells: 100.0,
+            max_footprint_cells: 20_000.0,
         }
     }
 }

@@ -24,6 +24,37 @@ impl Gmc {
             local_weight: 0.5,
         }
     }
+
+    /// GMC's utility of each of `open`'s candidates (in its order): what `plan` maximises, for analyses and
+    /// for planners that build on it.
+    pub fn utilities(&self, context: &PlanContext<'_>, open: &[usize]) -> Vec<f32> {
+        let rays: Vec<_> = open.iter().map(|&i| &context.candidates[i].rays).collect();
+        let mut scores = score_views(context.map, &rays, &self.gain, true);
+        let sets: Vec<Vec<u32>> = scores
+            .iter_mut()
+            .map(|s| std::mem::take(&mut s.covered))
+            .collect();
+        let cover = greedy_max_coverage(&sets, context.map.grid().cell_count());
+        let local_sum: f32 = scores.iter().map(|s| s.revealed).sum();
+        let cover_sum: usize = cover.iter().sum();
+        scores
+            .iter()
+            .zip(&cover)
+            .map(|(s, &c)| {
+                let local = if local_sum > 0.0 {
+                    s.revealed / local_sum
+                } else {
+                    0.0
+                };
+                let global = if cover_sum > 0 {
+                    c as f32 / cover_sum as f32
+                } else {
+                    0.0
+                };
+                self.local_weight * local + (1.0 - self.local_weight) * global
+            })
+            .collect()
+    }
 }
 
 /// Greedy maximum coverage: how many still-uncovered cells each set adds when it is picked (0 for sets never
@@ -64,32 +95,7 @@ impl ViewpointPlanner for Gmc {
 
     fn plan(&mut self, context: &PlanContext<'_>) -> Result<PlannedView, PlanError> {
         let open = open_candidates(context);
-        let rays: Vec<_> = open.iter().map(|&i| &context.candidates[i].rays).collect();
-        let mut scores = score_views(context.map, &rays, &self.gain, true);
-        let sets: Vec<Vec<u32>> = scores
-            .iter_mut()
-            .map(|s| std::mem::take(&mut s.covered))
-            .collect();
-        let cover = greedy_max_coverage(&sets, context.map.grid().cell_count());
-        let local_sum: f32 = scores.iter().map(|s| s.revealed).sum();
-        let cover_sum: usize = cover.iter().sum();
-        let utility: Vec<f32> = scores
-            .iter()
-            .zip(&cover)
-            .map(|(s, &c)| {
-                let local = if local_sum > 0.0 {
-                    s.revealed / local_sum
-                } else {
-                    0.0
-                };
-                let global = if cover_sum > 0 {
-                    c as f32 / cover_sum as f32
-                } else {
-                    0.0
-                };
-                self.local_weight * local + (1.0 - self.local_weight) * global
-            })
-            .collect();
+        let utility = self.utilities(context, &open);
         best_by(context, &open, &utility)
     }
 }
