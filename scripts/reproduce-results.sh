@@ -9,13 +9,14 @@ cd "$(dirname "$0")/.."
 B=${BIN:-target/release/vpush}
 O=${1:-out/reproduce}
 mkdir -p "$O"
-$B eval views --planners random,rse,gmc,oracle --scenes 100 --out "$O/eval-100"
 $B eval views --planners learned,learned-blind,paper,oracle,gmc,rse,random --scenes 100 --fixed-views --out "$O/table1-100"
-# The next four predate the rename of the paper's agent from learned to paper: their files call it learned.
-$B eval views --planners paper,gmc,rse,random,paper-blind,oracle --scenes 100 --out "$O/eval-learned-100"
-$B eval views --planners paper,random,gmc,rse --scenes 50 --seed-start 900000 --out "$O/learned-validation-alpha0"
-$B eval views --planners paper,random,gmc,rse --scenes 50 --seed-start 900000 --paper-model models/paper-alpha1 --out "$O/learned-validation-alpha1"
-$B eval views --planners paper,paper-blind,random --scenes 50 --seed-start 900000 --paper-model models/paper-alpha1 --out "$O/learned-validation-alpha1-blind"
+# The next four predate the rename of the paper's agent from learned to paper: their files call it learned. They
+# also predate GMC's corrected footprint bound (git 46a2ed0), so they run with the bound they were made with.
+OLD_GMC="--config configs/gmc-footprint-100.toml"
+$B eval views --planners paper,gmc,rse,random,paper-blind,oracle --scenes 100 $OLD_GMC --out "$O/eval-learned-100"
+$B eval views --planners paper,random,gmc,rse --scenes 50 --seed-start 900000 $OLD_GMC --out "$O/learned-validation-alpha0"
+$B eval views --planners paper,random,gmc,rse --scenes 50 --seed-start 900000 --paper-model models/paper-alpha1 $OLD_GMC --out "$O/learned-validation-alpha1"
+$B eval views --planners paper,paper-blind,random --scenes 50 --seed-start 900000 --paper-model models/paper-alpha1 $OLD_GMC --out "$O/learned-validation-alpha1-blind"
 $B arm reach --samples 10000 --scenes 100 > "$O/arm-reach.json"
 $B eval push --pushers random,learned,lookahead,learned+lookahead --push-length-cm 2,5,7,10 --scenes 100 --out "$O/push-100"
 $B eval push --pushers random,lookahead --planner oracle --scenes 20 --out "$O/push-oracle-20"
