@@ -433,4 +433,34 @@ mod tests {
         assert!(!behind.covered.is_empty());
         assert_eq!(board.revealed, 0.0);
     }
+
+    #[test]
+    fn a_ray_reveals_the_area_it_covers_so_twice_as_far_reveals_four_times_the_cells() {
+        // A bundle of the default fan's rays, nearly straight down onto a board that is unknown everywhere, from
+        // 0.335 m and from twice as high above it: each ray's footprint grows with the square of its length.
+        let pose = ToolTipPose {
+            x_m: 0.0,
+            y_m: 0.6,
+            z_m: 1.2,
+            yaw_deg: 0.0,
+            pitch_deg: 10.0,
+        };
+        let fan = ViewRays::new(
+            &vpush_sim::CameraConfig::default(),
+            &pose,
+            &GainConfig::default(),
+        )
+        .expect("rays");
+        let map = OccupancyHeightMap::new(MapConfig::default()).expect("map");
+        let from_height = |z: f32| {
+            let mut rays = rays_looking_down(0.0, 0.75);
+            rays.origin.z = z;
+            rays.solid_angle_sr = fan.solid_angle_sr;
+            score_view(&map, &rays, &GainConfig::default(), false).revealed
+        };
+        let (near, far) = (from_height(1.25), from_height(1.585));
+        let ratio = far / near;
+        // Under the former bound of 100 cells per ray both bundles revealed the same (every ray was clipped).
+        assert!((3.5..4.5).contains(&ratio), "near {near}, far {far}");
+    }
 }
