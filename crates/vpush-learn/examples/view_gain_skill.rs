@@ -1,8 +1,8 @@
 //! How well does each planner's score pick the view with the largest true gain? Episodes run as the view-gain
 //! labels are made (from 3P, the best candidate taken, or a random one with probability 0.3), and at every step
 //! every reachable candidate's true gain (rendered at 160 x 120 and counted, as the labels are) is set against
-//! GMC's utility, its local gain alone (also with a fan of four times the probe rays), RSE's score and the
-//! learned planner's prediction (with and without its map input). Per scorer: the share of the step's best gain that its top candidate reveals, and the Spearman
+//! GMC's utility, its local gain alone (also with a fan of four times the probe rays, and with no or a denser
+//! hidden surface), RSE's score and the learned planner's prediction (with and without its map input). Per scorer: the share of the step's best gain that its top candidate reveals, and the Spearman
 //! correlation of its scores with the true gains, averaged over steps. Every candidate's row goes to a CSV.
 //!
 //! ```text
@@ -20,46 +20,84 @@ use vpush_learn::ViewGainPlanner;
 use vpush_sim::{CameraConfig, Renderer};
 use vpush_views::{sample_candidates, score_views, GainConfig, Gmc, Oracle, PlanContext, ViewRays};
 
-const SCORERS: [&str; 6] = [
+const SCORERS: [&str; 14] = [
     "gmc",
     "gmc-local",
     "gmc-local-48x36",
     "rse",
     "learned",
     "learned-blind",
+    "gmc-local-h0",
+    "gmc-local-h15",
+    "covered-blocks",
+    "x",
+    "y",
+    "z",
+    "yaw",
+    "pitch",
 ];
+
+/// The columns that are scores (the rest are the candidate's pose).
+const SCORED: usize = 9;
 
 /// Every scorer this compares.
 struct Scorers {
     gain: GainConfig,
     dense: GainConfig,
+    hidden_none: GainConfig,
+    hidden_dense: GainConfig,
     gmc: Gmc,
     learned: ViewGainPlanner,
     blind: ViewGainPlanner,
 }
 
 impl Scorers {
-    /// Each scorer's score of each of `open`'s candidates, in `SCORERS`' order.
+    /// The local gain of each of `open`'s candidates under another probe configuration.
+    fn local(
+        context: &PlanContext<'_>,
+        open: &[usize],
+        config: &GainConfig,
+    ) -> Result<Vec<f32>, Box<dyn std::error::Error>> {
+        let rays: Vec<_> = open
+            .iter()
+            .map(|&i| ViewRays::new(context.camera, &context.candidates[i].pose, config))
+            .collect::<Result<_, _>>()?;
+        let refs: Vec<_> = rays.iter().collect();
+        Ok(score_views(context.map, &refs, config, false)
+            .iter()
+            .map(|s| s.revealed)
+            .collect())
+    }
+
+    /// Each scorer's score of each of `open`'s candidates, in `SCORERS`' order (the pose's values last: the
+    /// CSV's inputs for a model, not scorers).
     fn columns(
         &self,
         context: &PlanContext<'_>,
         open: &[usize],
-    ) -> Result<[Vec<f32>; 6], Box<dyn std::error::Error>> {
+    ) -> Result<Vec<Vec<f32>>, Box<dyn std::error::Error>> {
         let rays: Vec<_> = open.iter().map(|&i| &context.candidates[i].rays).collect();
-        let local = score_views(context.map, &rays, &self.gain, false);
-        let dense_rays: Vec<_> = open
-            .iter()
-            .map(|&i| ViewRays::new(context.camera, &context.candidates[i].pose, &self.dense))
-            .collect::<Result<_, _>>()?;
-        let dense_refs: Vec<_> = dense_rays.iter().collect();
-        let dense_local = score_views(context.map, &dense_refs, &self.dense, false);
-        Ok([
+        let local = score_views(context.map, &rays, &self.gain, true);
+        let pose = |f: fn(&vpush_sim::ToolTipPose) -> f32| {
+            open.iter()
+                .map(|&i| f(&context.candidates[i].pose))
+                .collect::<Vec<f32>>()
+        };
+        Ok(vec![
             self.gmc.utilities(context, open),
             local.iter().map(|s| s.revealed).collect(),
-            dense_local.iter().map(|s| s.revealed).collect(),
+            Self::local(context, open, &self.dense)?,
             local.iter().map(|s| s.rse).collect(),
             self.learned.predicted_gains(context, open)?,
             self.blind.predicted_gains(context, open)?,
+            Self::local(context, open, &self.hidden_none)?,
+            Self::local(context, open, &self.hidden_dense)?,
+            local.iter().map(|s| s.covered.len() as f32).collect(),
+            pose(|p| p.x_m),
+            pose(|p| p.y_m),
+            pose(|p| p.z_m),
+            pose(|p| p.yaw_deg),
+            pose(|p| p.pitch_deg),
         ])
     }
 }
@@ -89,7 +127,7 @@ impl Tally {
     fn print(&self) {
         println!("scorer            share of the best gain   spearman   steps");
         let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
-        for (s, name) in SCORERS.iter().enumerate() {
+        for (s, name) in SCORERS.iter().enumerate().take(SCORED) {
             println!(
                 "{name:<17} {:>22.3} {:>10.3} {:>7}",
                 mean(&self.shares[s]),
@@ -194,6 +232,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         dense: GainConfig {
             rays_x: 48,
             rays_y: 36,
+            ..gain.clone()
+        },
+        hidden_none: GainConfig {
+            hidden_surface_per_m: 0.0,
+            ..gain.clone()
+        },
+        hidden_dense: GainConfig {
+            hidden_surface_per_m: 15.0,
             ..gain.clone()
         },
         gmc: Gmc::new(gain.clone()),
