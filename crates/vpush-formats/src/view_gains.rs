@@ -73,7 +73,27 @@ pub struct ViewGainStep {
     pub poses: Vec<[f32; 5]>,
     /// The unknown cells of the board interior each candidate's view reveals, measured by rendering it.
     pub gains: Vec<f32>,
+    /// The ray walk's scores of each candidate on the step's map, in [`WALK_SCORE_NAMES`]' order: the view
+    /// ranker's map inputs, which the stored map input (a coarse summary) cannot give back. Empty in files
+    /// written before they were recorded.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub walk: Vec<[f32; WALK_SCORES]>,
 }
+
+/// Ray-walk scores recorded per candidate.
+pub const WALK_SCORES: usize = 6;
+
+/// What each recorded ray-walk score is: GMC's local gain (expected unknown cells revealed) with the default
+/// hidden-surface rate, with none and with 15 per metre, GMC's utility times the number of open candidates (1
+/// is the mean), RSE's score, and the coverage blocks the view's rays end in.
+pub const WALK_SCORE_NAMES: [&str; WALK_SCORES] = [
+    "revealed",
+    "revealed-no-hidden",
+    "revealed-dense-hidden",
+    "gmc-utility",
+    "rse",
+    "covered-blocks",
+];
 
 /// A step with its map input.
 #[derive(Clone, Debug, PartialEq)]
@@ -143,11 +163,19 @@ fn check_step(step: &ViewGainStep) -> Result<(), FormatError> {
             step.gains.len()
         )));
     }
+    if !step.walk.is_empty() && step.walk.len() != step.poses.len() {
+        return Err(data_error(format!(
+            "{} poses and {} walk scores",
+            step.poses.len(),
+            step.walk.len()
+        )));
+    }
     let finite = step
         .poses
         .iter()
         .flatten()
         .chain(&step.gains)
+        .chain(step.walk.iter().flatten())
         .all(|v| v.is_finite());
     if !finite {
         return Err(data_error(format!(
@@ -234,6 +262,11 @@ mod tests {
                 step,
                 poses: vec![[0.1, 0.5, 1.2, 10.0, 30.0], [0.2, 0.4, 1.1, -5.0, 45.0]],
                 gains: vec![1234.0, 0.0],
+                walk: if step == 0 {
+                    Vec::new()
+                } else {
+                    vec![[1.0, 2.0, 3.0, 4.0, 5.0, 6.0], [0.5; WALK_SCORES]]
+                },
             },
             input: (0..2 * 3 * 4).map(|i| (i * 7 % 256) as u8).collect(),
         }

@@ -225,8 +225,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let model = PathBuf::from(args.next().unwrap_or_else(|| "models/learned".into()));
     let csv_path = PathBuf::from(args.next().unwrap_or_else(|| "view-gain-skill.csv".into()));
     let setup = Setup::new(SetupConfig::default())?;
-    let learned = ViewGainPlanner::load(&model)?;
     let gain = GainConfig::default();
+    let learned = ViewGainPlanner::load(&model, &gain)?;
     let scorers = Scorers {
         // GMC's local gain with four times the probe rays: what a denser fan is worth.
         dense: GainConfig {

@@ -34,6 +34,8 @@ pub mod view_gain_input;
 mod view_gain_net;
 mod view_gain_planner;
 mod view_gain_train;
+mod view_ranker;
+mod walk_scores;
 
 pub use actor::{Actor, FrozenActor};
 pub use adam::Adam;
@@ -71,3 +73,8 @@ pub use view_gain_train::{
     load_view_gain_examples, spearman, validate_view_gain_net, ViewGainExamples, ViewGainTrainer,
     ViewGainValidation,
 };
+pub use view_ranker::{
+    ranker_inputs, ranker_steps, validate_ranker, Ranker, RankerConfig, RankerInput,
+    RankerManifest, RankerStep, RankerTrainer, RankerValidation, RANKER_FILE, RANKER_INPUTS,
+};
+pub use walk_scores::WalkScorer;

@@ -1,15 +1,22 @@
-//! The learned viewpoint planner: the view-gain predictor's gain for every unvisited candidate, the best one
-//! taken (greedy, as the oracle is, on what the map says instead of what the simulator shows).
+//! The learned viewpoint planner: the view-gain predictor's gain for every unvisited candidate, or the view
+//! ranker's score of it over the ray walk's scores, the prediction and the pose; the best one taken (greedy, as
+//! the oracle is, on what the map says instead of what the simulator shows).
 
 use std::path::Path;
 use std::sync::Arc;
 
 use serde::{Deserialize, Serialize};
 use vpush_views::{
-    best_by, open_candidates, PlanContext, PlanError, PlannedView, ViewpointPlanner,
+    best_by, open_candidates, GainConfig, PlanContext, PlanError, PlannedView, ViewpointPlanner,
 };
 
-use crate::view_gain_input::{gain_input_from_map, ProbeFan, RegionFrame, GAIN_INPUT_LEN};
+use vpush_map::OccupancyHeightMap;
+use vpush_sim::CameraConfig;
+
+use crate::view_gain_input::{
+    gain_input_from_map, pose_of_values, pose_values, ProbeFan, RegionFrame, GAIN_INPUT_LEN,
+};
+use crate::{ranker_inputs, Ranker, RankerManifest, WalkScorer};
 use crate::{LearnError, ViewGainConfig, ViewGainNet, ViewGainValidation, ViewGainWeights};
 
 /// What `view-gain.json` beside the weights records.
@@ -28,12 +35,21 @@ pub const VIEW_GAIN_MANIFEST_FILE: &str = "view-gain.json";
 /// The weights' file name.
 pub const VIEW_GAIN_NET_FILE: &str = "view-gain.safetensors";
 
-/// Greedy planning on predicted gains.
+/// Greedy planning on predicted gains, or, when the model directory has a ranker, on the ranker's scores of
+/// the ray walk's scores, the predicted gains and the poses.
 #[derive(Clone, Debug)]
 pub struct ViewGainPlanner {
     weights: Arc<ViewGainWeights>,
     fan: ProbeFan,
     blind: bool,
+    ranker: Option<Arc<RankedWalk>>,
+}
+
+/// The ranker and the walks that give its inputs.
+#[derive(Debug)]
+struct RankedWalk {
+    ranker: Ranker,
+    walk: WalkScorer,
 }
 
 impl ViewGainPlanner {
@@ -43,7 +59,22 @@ impl ViewGainPlanner {
             weights: Arc::new(ViewGainWeights::of(net)?),
             fan: net.config().fan,
             blind: false,
+            ranker: None,
         })
+    }
+
+    /// Plans on `ranker`'s scores, its walks probing with `gain`'s rays (those the candidates were sampled with).
+    pub fn with_ranker(mut self, ranker: Ranker, gain: &GainConfig) -> Self {
+        self.ranker = Some(Arc::new(RankedWalk {
+            ranker,
+            walk: WalkScorer::new(gain),
+        }));
+        self
+    }
+
+    /// Whether it plans on a ranker.
+    pub fn has_ranker(&self) -> bool {
+        self.ranker.is_some()
     }
 
     /// The same network with its map input zeroed: the ablation that measures what the map is worth
@@ -53,8 +84,18 @@ impl ViewGainPlanner {
         self
     }
 
-    /// Loads `view-gain.json` and `view-gain.safetensors` from a model directory.
-    pub fn load(dir: &Path) -> Result<Self, LearnError> {
+    /// Loads `view-gain.json` and `view-gain.safetensors` from a model directory, and its `ranker.json` where
+    /// there is one (its walks probing with `gain`'s rays).
+    pub fn load(dir: &Path, gain: &GainConfig) -> Result<Self, LearnError> {
+        let planner = Self::load_network(dir)?;
+        Ok(match RankerManifest::load(dir)? {
+            Some(manifest) => planner.with_ranker(manifest.ranker, gain),
+            None => planner,
+        })
+    }
+
+    /// Loads the network of a model directory alone (planning on its predicted gains, any ranker left out).
+    pub fn load_network(dir: &Path) -> Result<Self, LearnError> {
         let path = dir.join(VIEW_GAIN_MANIFEST_FILE);
         let text = std::fs::read_to_string(&path).map_err(|e| LearnError::io(&path, e))?;
         let manifest: ViewGainManifest =
@@ -62,6 +103,32 @@ impl ViewGainPlanner {
         let net = ViewGainNet::new(manifest.net, 0)?;
         net.load_weights(&dir.join(VIEW_GAIN_NET_FILE))?;
         Self::new(&net)
+    }
+
+    /// The predicted gains of candidate poses (x, y, z, yaw, pitch) on a stored map input, looked up with
+    /// `camera` in `frame` (the input zeroed if the planner is blind).
+    pub(crate) fn gains_of_poses(
+        &self,
+        input: &[u8],
+        frame: &RegionFrame,
+        camera: &CameraConfig,
+        poses: &[[f32; 5]],
+    ) -> Result<Vec<f32>, LearnError> {
+        let zeroed;
+        let input = if self.blind {
+            zeroed = vec![0; GAIN_INPUT_LEN];
+            &zeroed
+        } else {
+            input
+        };
+        let tables = self.weights.tables(input)?;
+        poses
+            .iter()
+            .map(|pose| {
+                let lookups = frame.lookups(camera, &pose_of_values(pose), self.fan)?;
+                Ok(self.weights.gain(&tables, &lookups))
+            })
+            .collect()
     }
 
     /// The predicted gain of every open candidate of a planning step (in `open`'s order).
@@ -87,6 +154,44 @@ impl ViewGainPlanner {
     }
 }
 
+impl ViewGainPlanner {
+    /// What the planner ranks `open`'s candidates by: the ranker's scores, or without one the predicted gains.
+    /// Blind, the walks run on a map that has observed nothing, as the network's input is zeroed.
+    pub fn scores(
+        &self,
+        context: &PlanContext<'_>,
+        open: &[usize],
+    ) -> Result<Vec<f32>, LearnError> {
+        let predicted = self.predicted_gains(context, open)?;
+        let Some(ranked) = &self.ranker else {
+            return Ok(predicted);
+        };
+        let blank;
+        let walk = if self.blind {
+            blank = OccupancyHeightMap::new(context.map.config().clone())?;
+            let blind_context = PlanContext {
+                map: &blank,
+                current: context.current,
+                camera: context.camera,
+                candidates: context.candidates,
+                visited: context.visited,
+                step: context.step,
+                observation: context.observation,
+                world: None,
+            };
+            ranked.walk.scores(&blind_context, open)
+        } else {
+            ranked.walk.scores(context, open)
+        };
+        let poses: Vec<[f32; 5]> = open
+            .iter()
+            .map(|&i| pose_values(&context.candidates[i].pose))
+            .collect();
+        let inputs = ranker_inputs(&walk, &predicted, &poses, context.step);
+        Ok(ranked.ranker.scores(&inputs))
+    }
+}
+
 impl ViewpointPlanner for ViewGainPlanner {
     fn name(&self) -> &str {
         if self.blind {
@@ -98,9 +203,9 @@ impl ViewpointPlanner for ViewGainPlanner {
 
     fn plan(&mut self, context: &PlanContext<'_>) -> Result<PlannedView, PlanError> {
         let open = open_candidates(context);
-        let gains = self
-            .predicted_gains(context, &open)
+        let scores = self
+            .scores(context, &open)
             .map_err(|e| PlanError::Planner(e.to_string()))?;
-        best_by(context, &open, &gains)
+        best_by(context, &open, &scores)
     }
 }

@@ -17,10 +17,7 @@ use crate::training::{load_checkpoint, save_checkpoint, shuffle};
 use crate::view_gain_input::{
     pose_of_values, ProbeFan, RegionFrame, GAIN_INPUT_CHANNELS, GAIN_INPUT_LEN,
 };
-use crate::{
-    is_validation_seed, Adam, LearnError, ViewGainBatch, ViewGainConfig, ViewGainNet,
-    ViewGainWeights,
-};
+use crate::{is_validation_seed, Adam, LearnError, ViewGainBatch, ViewGainConfig, ViewGainNet};
 
 /// Labelled planning steps, with the camera and map geometry their candidates are looked up in.
 #[derive(Clone, Debug)]
@@ -72,6 +69,16 @@ impl ViewGainExamples {
     /// Labelled candidates over all steps.
     pub fn candidates(&self) -> usize {
         self.steps.iter().map(|s| s.gains.len()).sum()
+    }
+
+    /// The gains `planner`'s network predicts for step `i`'s candidates.
+    pub fn predicted_gains(
+        &self,
+        i: usize,
+        planner: &crate::ViewGainPlanner,
+    ) -> Result<Vec<f32>, LearnError> {
+        let input = &self.inputs[i * GAIN_INPUT_LEN..(i + 1) * GAIN_INPUT_LEN];
+        planner.gains_of_poses(input, &self.frame, &self.camera, &self.steps[i].poses)
     }
 
     /// Whether step `i` belongs to the validation split (by its scene's seed, so no scene is in both).
@@ -169,25 +176,14 @@ pub fn validate_view_gain_net(
     data: &ViewGainExamples,
     blind: bool,
 ) -> Result<ViewGainValidation, LearnError> {
-    let weights = ViewGainWeights::of(net)?;
+    let planner = crate::ViewGainPlanner::new(net)?;
+    let planner = if blind { planner.blind() } else { planner };
     let unit = f64::from(net.config().gain_unit_cells);
     let (mut loss, mut rho, mut chosen, mut best, mut steps) = (0.0f64, 0.0f64, 0.0, 0.0, 0usize);
     let mut candidates = 0usize;
     for i in (0..data.len()).filter(|&i| data.is_validation(i)) {
         let step = &data.steps[i];
-        let input = if blind {
-            vec![0; GAIN_INPUT_LEN]
-        } else {
-            data.inputs[i * GAIN_INPUT_LEN..(i + 1) * GAIN_INPUT_LEN].to_vec()
-        };
-        let tables = weights.tables(&input)?;
-        let mut predicted = Vec::with_capacity(step.poses.len());
-        for pose in &step.poses {
-            let lookups =
-                data.frame
-                    .lookups(&data.camera, &pose_of_values(pose), net.config().fan)?;
-            predicted.push(weights.gain(&tables, &lookups));
-        }
+        let predicted = data.predicted_gains(i, &planner)?;
         for (p, g) in predicted.iter().zip(&step.gains) {
             loss += ((f64::from(*p) - f64::from(*g)) / unit).powi(2);
         }
@@ -335,6 +331,7 @@ mod tests {
                     step: 0,
                     poses,
                     gains,
+                    walk: Vec::new(),
                 },
                 &input,
             )

@@ -93,6 +93,22 @@ pub fn log_column(log: &str, col: usize) -> Vec<(usize, f32)> {
         .collect()
 }
 
+/// Learning curves of an epoch log: one panel per `(column, title)`, against the epoch.
+pub fn write_epoch_curves(log: &str, path: &Path, panels: &[(usize, &str)]) -> Result<()> {
+    let curves: Vec<vpush_plot::Curve<'_>> = panels
+        .iter()
+        .map(|&(col, title)| vpush_plot::Curve {
+            title,
+            points: log_column(log, col)
+                .into_iter()
+                .map(|(epoch, v)| (epoch as f64, f64::from(v)))
+                .collect(),
+        })
+        .collect();
+    vpush_plot::curves_chart(path, "epoch", &curves)?;
+    Ok(())
+}
+
 /// The epoch and value of the best row of column `col` (`better(a, b)`: a beats b), or `(0, start)` when the
 /// log has no rows.
 pub fn best_in_log(

@@ -54,6 +54,8 @@ pub struct VpushConfig {
 pub struct ViewsSection {
     /// The view-gain network and its training schedule.
     pub net: vpush_learn::ViewGainConfig,
+    /// The view ranker over the ray walk's scores, the network's prediction and the pose.
+    pub ranker: vpush_learn::RankerConfig,
 }
 
 /// The push stage's settings.

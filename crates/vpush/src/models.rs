@@ -29,8 +29,8 @@ pub fn load_vae(dir: &Path) -> Result<vpush_learn::Vae> {
 }
 
 /// Loads the learned viewpoint planner (the view-gain predictor) from a model directory.
-pub fn load_view_gain(dir: &Path) -> Result<ViewGainPlanner> {
-    ViewGainPlanner::load(dir).with_context(|| {
+pub fn load_view_gain(dir: &Path, gain: &GainConfig) -> Result<ViewGainPlanner> {
+    ViewGainPlanner::load(dir, gain).with_context(|| {
         format!(
             "cannot load the view-gain model from {} (train one with `vpush train views`)",
             dir.display()
@@ -101,10 +101,10 @@ impl ViewPlanners {
             );
         }
         let learned = if names.iter().any(|n| needs_learned(n)) {
-            Some(load_view_gain(&model_dir(
-                models.learned,
-                Shipped::ViewGain,
-            )?)?)
+            Some(load_view_gain(
+                &model_dir(models.learned, Shipped::ViewGain)?,
+                &config.eval.gain,
+            )?)
         } else {
             None
         };

@@ -10,6 +10,7 @@ use crate::planner::{best_by, open_candidates};
 use crate::{GainConfig, PlanContext, PlanError, PlannedView, ViewpointPlanner};
 
 /// The GMC planner.
+#[derive(Clone, Debug)]
 pub struct Gmc {
     gain: GainConfig,
     /// Weight of the local gain; the rest goes to the global coverage share (0.5 in the reference).

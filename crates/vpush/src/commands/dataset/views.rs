@@ -1,7 +1,7 @@
 //! `vpush dataset views`: self-supervised view-gain labels. On each scene an episode runs from 3P; at every step
 //! every reachable unvisited candidate is rendered (the arm where it would stand) and the unknown cells its view
 //! would reveal are counted, exactly what the environment would measure; the step's map input, the candidates
-//! and their gains go to the shard file. The episode goes on with the best candidate, or with probability
+//! and their gains go to the shard file, with each candidate's ray-walk scores (the view ranker's inputs). The episode goes on with the best candidate, or with probability
 //! `--explore` a random one, so the maps cover more than the oracle's path.
 
 use std::path::PathBuf;
@@ -16,6 +16,7 @@ use vpush_env::{Setup, TerminationConfig, ViewEnv, World};
 use vpush_formats::{ViewGainHeader, ViewGainSample, ViewGainStep, ViewGainWriter};
 use vpush_learn::map_input::{INPUT_COLS, INPUT_ROWS};
 use vpush_learn::view_gain_input::{gain_input_from_map, pose_values, GAIN_INPUT_CHANNELS};
+use vpush_learn::WalkScorer;
 use vpush_sim::Renderer;
 use vpush_views::{sample_candidates, Oracle, PlanContext};
 
@@ -102,6 +103,7 @@ pub fn run(args: &ViewsArgs) -> Result<()> {
         label_camera: &label_camera,
         steps: args.steps,
         explore: args.explore,
+        walk: WalkScorer::new(&config.eval.gain),
     };
     let mut candidates = 0usize;
     // Scenes in parallel (each step's candidates too), written in seed order, a batch at a time.
@@ -141,6 +143,7 @@ struct LabelJob<'a> {
     label_camera: &'a vpush_sim::CameraConfig,
     steps: usize,
     explore: f64,
+    walk: WalkScorer,
 }
 
 impl LabelJob<'_> {
@@ -193,6 +196,8 @@ impl LabelJob<'_> {
                 .zip(gains)
                 .filter(|(_, g)| g.is_finite())
                 .collect();
+            let reachable_indices: Vec<usize> = reachable.iter().map(|&(i, _)| i).collect();
+            let walk = self.walk.scores(&context, &reachable_indices);
             let Some(&best) = reachable
                 .iter()
                 .max_by(|a, b| a.1.total_cmp(&b.1).then(b.0.cmp(&a.0)))
@@ -208,6 +213,7 @@ impl LabelJob<'_> {
                         .map(|&(i, _)| pose_values(&candidates[i].pose))
                         .collect(),
                     gains: reachable.iter().map(|&(_, g)| g).collect(),
+                    walk,
                 },
                 input: gain_input_from_map(map),
             });
@@ -252,6 +258,7 @@ mod tests {
             label_camera: setup.camera(),
             steps: 3,
             explore: 0.0,
+            walk: WalkScorer::new(&config.eval.gain),
         };
         let seed = 5;
         let labelled = job.label_scene(seed).expect("labels");
@@ -293,6 +300,7 @@ mod tests {
             label_camera: setup.camera(),
             steps: 2,
             explore: 0.5,
+            walk: WalkScorer::new(&config.eval.gain),
         };
         assert_eq!(
             job.label_scene(8).expect("labels"),

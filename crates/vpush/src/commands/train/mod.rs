@@ -3,6 +3,7 @@
 
 pub mod agent;
 pub mod push;
+pub mod ranker;
 pub mod vae;
 pub mod views;
 
@@ -26,6 +27,9 @@ enum TrainCommand {
     Push(push::PushArgs),
     /// Train the view-gain predictor of the learned viewpoint planner on labels from `vpush dataset views`.
     Views(views::ViewsArgs),
+    /// Train the view ranker of the learned viewpoint planner on labels with ray-walk scores, over a trained
+    /// view-gain network.
+    Ranker(ranker::RankerArgs),
 }
 
 /// Runs `vpush train ...`.
@@ -35,5 +39,6 @@ pub fn run(args: &TrainArgs) -> Result<()> {
         TrainCommand::Agent(agent) => agent::run(agent),
         TrainCommand::Push(push) => push::run(push),
         TrainCommand::Views(views) => views::run(views),
+        TrainCommand::Ranker(ranker) => ranker::run(ranker),
     }
 }

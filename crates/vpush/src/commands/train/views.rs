@@ -13,13 +13,12 @@ use vpush_learn::{
 };
 
 use crate::checkpoint::{
-    best_in_log, log_column, run_epochs, EpochFiles, EpochOutcome, EpochTraining,
+    best_in_log, run_epochs, write_epoch_curves, EpochFiles, EpochOutcome, EpochTraining,
 };
 use crate::config::VpushConfig;
 use crate::input::dataset_files;
 use crate::output::write_atomically;
 use crate::GIT_REV;
-use vpush_plot::{curves_chart, Curve};
 
 /// Arguments of `vpush train views`.
 #[derive(Debug, Args)]
@@ -86,7 +85,19 @@ pub fn run(args: &ViewsArgs) -> Result<()> {
         worst: f32::NEG_INFINITY,
     };
     let log = run_epochs(&mut run, &epoch_files, net_config.epochs, args.resume)?;
-    write_curves(&log, &args.out.join("curves.png"))?;
+    write_epoch_curves(
+        &log,
+        &args.out.join("curves.png"),
+        &[
+            (1, "training loss"),
+            (2, "validation loss"),
+            (3, "validation Spearman of predicted and true gains"),
+            (
+                SCORE_COLUMN,
+                "validation share of the best gain greedy planning keeps",
+            ),
+        ],
+    )?;
     let best_net = ViewGainNet::new(net_config.clone(), 0)?;
     best_net
         .load_weights(&best_path)
@@ -176,34 +187,4 @@ impl EpochTraining for ViewsRun<'_> {
     fn load_state(&mut self, path: &Path) -> Result<()> {
         Ok(self.trainer.load_checkpoint(path)?)
     }
-}
-
-/// Learning curves from the log: the losses, and how well the validation steps' candidates are ranked.
-fn write_curves(log: &str, path: &Path) -> Result<()> {
-    let points = |col: usize| -> Vec<(f64, f64)> {
-        log_column(log, col)
-            .into_iter()
-            .map(|(epoch, v)| (epoch as f64, f64::from(v)))
-            .collect()
-    };
-    let curves = [
-        Curve {
-            title: "training loss",
-            points: points(1),
-        },
-        Curve {
-            title: "validation loss",
-            points: points(2),
-        },
-        Curve {
-            title: "validation Spearman of predicted and true gains",
-            points: points(3),
-        },
-        Curve {
-            title: "validation share of the best gain greedy planning keeps",
-            points: points(SCORE_COLUMN),
-        },
-    ];
-    curves_chart(path, "epoch", &curves)?;
-    Ok(())
 }

@@ -1,0 +1,237 @@
+//! `vpush train ranker`: the view ranker of the learned viewpoint planner, on labels from `vpush dataset views`
+//! that carry the ray walk's scores, with a trained view-gain network's predictions as one of its inputs. Writes
+//! a model directory: the network's files copied beside `ranker.json`, so the directory is what `--model` (and
+//! `models/learned`) takes. Progress bar, CSV log, checkpoints, resume, and the best epoch (by the validation
+//! steps' share of the best one-step gain) as the shipped weights.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result};
+use clap::Args;
+use serde_json::json;
+use vpush_learn::{
+    load_view_gain_examples, ranker_steps, Ranker, RankerConfig, RankerManifest, RankerStep,
+    RankerTrainer, ViewGainPlanner, RANKER_FILE, VIEW_GAIN_MANIFEST_FILE, VIEW_GAIN_NET_FILE,
+};
+
+use crate::checkpoint::{
+    best_in_log, run_epochs, write_epoch_curves, EpochFiles, EpochOutcome, EpochTraining,
+};
+use crate::config::VpushConfig;
+use crate::input::dataset_files;
+use crate::output::write_atomically;
+use crate::shipped::{model_dir, Shipped};
+use crate::GIT_REV;
+
+/// Arguments of `vpush train ranker`.
+#[derive(Debug, Args)]
+pub struct RankerArgs {
+    /// View-gain files (`*.vpgains`, with ray-walk scores) or directories holding them.
+    #[arg(long, value_delimiter = ',', default_value = "out/view-gains")]
+    pub data: Vec<PathBuf>,
+    /// The view-gain network whose predictions the ranker takes (a directory of `vpush train views`; default
+    /// the shipped one).
+    #[arg(long)]
+    pub model: Option<PathBuf>,
+    /// Epochs in total (a resumed run continues up to this many); default `views.ranker.epochs`.
+    #[arg(long)]
+    pub epochs: Option<usize>,
+    /// Seed of the initial weights and the order of the steps; default `views.ranker.seed`.
+    #[arg(long, value_parser = crate::input::parse_seed, allow_hyphen_values = true)]
+    pub seed: Option<u64>,
+    /// TOML configuration over the embedded defaults (`[views.ranker]`; the camera and map the labels were
+    /// made with).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Continue from the newest complete generation in `OUT/ranker-checkpoint/`.
+    #[arg(long)]
+    pub resume: bool,
+    /// Output model directory: `ranker.json`, the network's files, `ranker-checkpoint/`, `ranker-log.csv`,
+    /// `ranker-curves.png`.
+    #[arg(long, default_value = "out/learned-ranker")]
+    pub out: PathBuf,
+}
+
+const LOG_HEADER: &str =
+    "epoch,train_loss,val_loss,val_spearman,val_chosen_share,val_mean_step_share,wall_s\n";
+/// The column of the score that picks the shipped epoch.
+const SCORE_COLUMN: usize = 4;
+/// The best epoch's weights while training (`ranker.json` is written from them at the end).
+const BEST_WEIGHTS_FILE: &str = "ranker-best.weights";
+
+/// Runs `vpush train ranker`.
+pub fn run(args: &RankerArgs) -> Result<()> {
+    let config = VpushConfig::load(args.config.as_deref())?;
+    let mut ranker_config: RankerConfig = config.views.ranker.clone();
+    if let Some(epochs) = args.epochs {
+        ranker_config.epochs = epochs;
+    }
+    if let Some(seed) = args.seed {
+        ranker_config.seed = seed;
+    }
+    ranker_config.validate()?;
+    let net_dir = model_dir(args.model.as_deref(), Shipped::ViewGain)?;
+    // The network alone: a ranker already in the directory is not an input of the new one.
+    let network = ViewGainPlanner::load_network(&net_dir).with_context(|| {
+        format!(
+            "cannot load the view-gain network from {}",
+            net_dir.display()
+        )
+    })?;
+    let files = dataset_files(&args.data, "vpgains")?;
+    let t0 = std::time::Instant::now();
+    let data = load_view_gain_examples(&files, &config.camera, &config.map)?;
+    let steps = ranker_steps(&data, &network)?;
+    eprintln!(
+        "loaded {} steps ({} labelled candidates) from {} file(s), with the network's predictions, in {:.1} s",
+        data.len(),
+        data.candidates(),
+        files.len(),
+        t0.elapsed().as_secs_f64()
+    );
+    let _claim = crate::output::claim_output(&args.out)?;
+    let checkpoint = args.out.join("ranker-checkpoint");
+    let log_path = args.out.join("ranker-log.csv");
+    let best_path = args.out.join(BEST_WEIGHTS_FILE);
+    let mut run = RankerRun {
+        trainer: RankerTrainer::new(ranker_config.clone())?,
+        steps: &steps,
+        started: t0,
+    };
+    let epoch_files = EpochFiles {
+        checkpoint: &checkpoint,
+        best_weights: &best_path,
+        log_path: &log_path,
+        log_header: LOG_HEADER,
+        score_column: SCORE_COLUMN,
+        better: |a, b| a > b,
+        worst: f32::NEG_INFINITY,
+    };
+    let log = run_epochs(&mut run, &epoch_files, ranker_config.epochs, args.resume)?;
+    write_epoch_curves(
+        &log,
+        &args.out.join("ranker-curves.png"),
+        &[
+            (1, "training loss"),
+            (2, "validation loss"),
+            (3, "validation Spearman of scores and true gains"),
+            (
+                SCORE_COLUMN,
+                "validation share of the best gain the top candidate keeps",
+            ),
+        ],
+    )?;
+    let best: Ranker = serde_json::from_str(
+        &std::fs::read_to_string(&best_path).context("no epoch finished; nothing to ship")?,
+    )
+    .with_context(|| format!("{} is not ranker weights", best_path.display()))?;
+    let validation = vpush_learn::validate_ranker(&best, &steps, ranker_config.temperature);
+    let blind_network = network.clone().blind();
+    let blind_steps = ranker_steps(&data, &blind_network)?;
+    let best_epoch = best_in_log(&log, SCORE_COLUMN, f32::NEG_INFINITY, |a, b| a > b).0;
+    copy_network(&net_dir, &args.out)?;
+    let manifest = RankerManifest {
+        config: ranker_config.clone(),
+        ranker: best.clone(),
+        epoch: best_epoch,
+        validation: validation.clone(),
+        provenance: json!({
+            "command": std::env::args().collect::<Vec<_>>().join(" "),
+            "data": files.iter().map(|f| f.display().to_string()).collect::<Vec<_>>(),
+            "network": net_dir.display().to_string(),
+            "steps": data.len(),
+            "candidates": data.candidates(),
+            "epochs": run.trainer.epoch(),
+            "validation_with_the_network_input_zeroed":
+                vpush_learn::validate_ranker(&best, &blind_steps, ranker_config.temperature),
+            "wall_s": t0.elapsed().as_secs_f64(),
+            "git_rev": GIT_REV,
+        }),
+    };
+    write_atomically(
+        &args.out.join(RANKER_FILE),
+        &serde_json::to_string(&manifest)?,
+    )?;
+    std::fs::remove_file(&best_path)
+        .with_context(|| format!("cannot remove {}", best_path.display()))?;
+    println!(
+        "validation ({} steps): the top candidate keeps {:.3} of the best gain (mean per step {:.3}), Spearman {:.3}; epoch {best_epoch}",
+        validation.steps, validation.chosen_share, validation.mean_step_share, validation.spearman
+    );
+    println!(
+        "wrote {}: {RANKER_FILE}, {VIEW_GAIN_NET_FILE}, {VIEW_GAIN_MANIFEST_FILE}, ranker-checkpoint/, ranker-log.csv, ranker-curves.png",
+        args.out.display()
+    );
+    Ok(())
+}
+
+/// Copies the network's files (and its dataset record, where there is one) into the ranker's directory, unless
+/// it is the same directory.
+fn copy_network(net_dir: &Path, out: &Path) -> Result<()> {
+    let same = match (net_dir.canonicalize(), out.canonicalize()) {
+        (Ok(a), Ok(b)) => a == b,
+        _ => false,
+    };
+    if same {
+        return Ok(());
+    }
+    for name in [VIEW_GAIN_MANIFEST_FILE, VIEW_GAIN_NET_FILE, "dataset.json"] {
+        let from = net_dir.join(name);
+        if from.is_file() {
+            let bytes =
+                std::fs::read(&from).with_context(|| format!("cannot read {}", from.display()))?;
+            let to = out.join(name);
+            vpush_core::write_atomically(&to, &bytes)
+                .with_context(|| format!("cannot write {}", to.display()))?;
+        }
+    }
+    Ok(())
+}
+
+/// The ranker through the shared epoch loop.
+struct RankerRun<'a> {
+    trainer: RankerTrainer,
+    steps: &'a [RankerStep],
+    started: std::time::Instant,
+}
+
+impl EpochTraining for RankerRun<'_> {
+    fn epoch(&self) -> usize {
+        self.trainer.epoch()
+    }
+
+    fn train_epoch(&mut self, bar: &indicatif::ProgressBar) -> Result<EpochOutcome> {
+        let epoch = self.trainer.epoch() + 1;
+        bar.set_message(format!("epoch {epoch}"));
+        let (train_loss, val) = self.trainer.train_epoch(self.steps)?;
+        Ok(EpochOutcome {
+            row: format!(
+                "{epoch},{train_loss:.5},{:.5},{:.5},{:.5},{:.5},{:.1}",
+                val.loss,
+                val.spearman,
+                val.chosen_share,
+                val.mean_step_share,
+                self.started.elapsed().as_secs_f64()
+            ),
+            score: val.chosen_share,
+            line: format!(
+                "train loss {train_loss:.4}, validation loss {:.4}, Spearman {:.3}, the top candidate keeps {:.3}",
+                val.loss, val.spearman, val.chosen_share
+            ),
+        })
+    }
+
+    fn save_weights(&self, path: &Path) -> Result<()> {
+        let text = serde_json::to_string(self.trainer.ranker())?;
+        write_atomically(path, &text)
+    }
+
+    fn save_state(&self, path: &Path) -> Result<()> {
+        Ok(self.trainer.save_checkpoint(path)?)
+    }
+
+    fn load_state(&mut self, path: &Path) -> Result<()> {
+        self.trainer = RankerTrainer::load_checkpoint(path)?;
+        Ok(())
+    }
+}
