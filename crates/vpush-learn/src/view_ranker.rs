@@ -618,3 +618,145 @@ impl RankerManifest {
         Ok(Some(manifest))
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Steps whose best candidate is the one with the largest first walk score, with distractors in the
+    /// other inputs.
+    fn synthetic_steps(count: usize, seed: u64) -> Vec<RankerStep> {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        (0..count)
+            .map(|s| {
+                let n = 12;
+                let walk: Vec<[f32; WALK_SCORES]> = (0..n)
+                    .map(|_| std::array::from_fn(|_| rng.random_range(0.0..5000.0)))
+                    .collect();
+                let predicted: Vec<f32> = (0..n).map(|_| rng.random_range(0.0..3000.0)).collect();
+                let poses: Vec<[f32; 5]> = (0..n)
+                    .map(|_| [rng.random_range(-0.3..0.3), 0.5, 1.2, 0.0, 30.0])
+                    .collect();
+                RankerStep {
+                    inputs: ranker_inputs(&walk, &predicted, &poses, s % 6),
+                    gains: walk.iter().map(|w| w[0]).collect(),
+                    validation: s % 10 == 9,
+                }
+            })
+            .collect()
+    }
+
+    fn small_config() -> RankerConfig {
+        RankerConfig {
+            hidden: 8,
+            epochs: 3,
+            learning_rate: 3e-3,
+            ..RankerConfig::default()
+        }
+    }
+
+    #[test]
+    fn the_backward_pass_is_the_gradient_of_the_listwise_loss() {
+        let config = small_config();
+        let mut ranker = Ranker::new(&config).expect("ranker");
+        let step = &synthetic_steps(1, 3)[0];
+        let mut grad = vec![0.0f32; ranker.params.len()];
+        ranker
+            .step_loss(
+                &step.inputs,
+                &step.gains,
+                config.temperature,
+                Some(&mut grad),
+            )
+            .expect("a loss");
+        let mut checked = 0;
+        for i in (0..ranker.params.len()).step_by(7) {
+            let h = 1e-2f32;
+            let original = ranker.params[i];
+            ranker.params[i] = original + h;
+            let up = ranker.step_loss(&step.inputs, &step.gains, config.temperature, None);
+            ranker.params[i] = original - h;
+            let down = ranker.step_loss(&step.inputs, &step.gains, config.temperature, None);
+            ranker.params[i] = original;
+            let numeric = (up.expect("loss") - down.expect("loss")) / (2.0 * h);
+            assert!(
+                (numeric - grad[i]).abs() <= 2e-3 + 0.05 * grad[i].abs(),
+                "parameter {i}: backward {} against finite differences {numeric}",
+                grad[i]
+            );
+            checked += 1;
+        }
+        assert!(checked > 20);
+    }
+
+    #[test]
+    fn training_learns_to_put_the_best_candidate_first() {
+        let steps = synthetic_steps(300, 5);
+        let mut trainer = RankerTrainer::new(RankerConfig {
+            epochs: 10,
+            ..small_config()
+        })
+        .expect("trainer");
+        let before = validate_ranker(trainer.ranker(), &steps, 0.1).chosen_share;
+        let mut after = 0.0;
+        for _ in 0..10 {
+            after = trainer.train_epoch(&steps).expect("epoch").1.chosen_share;
+        }
+        assert!(
+            after > 0.95,
+            "the top candidate keeps {after} of the best gain (before training {before})"
+        );
+        assert!(after > before);
+    }
+
+    #[test]
+    fn a_resumed_run_continues_bit_for_bit() {
+        let steps = synthetic_steps(60, 7);
+        let mut straight = RankerTrainer::new(small_config()).expect("trainer");
+        let mut interrupted = straight.clone();
+        straight.train_epoch(&steps).expect("epoch");
+        straight.train_epoch(&steps).expect("epoch");
+        interrupted.train_epoch(&steps).expect("epoch");
+        let dir = std::env::temp_dir().join(format!("vpush-ranker-resume-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).expect("dir");
+        let path = dir.join("state.json");
+        interrupted.save_checkpoint(&path).expect("save");
+        let mut resumed = RankerTrainer::load_checkpoint(&path).expect("load");
+        resumed.train_epoch(&steps).expect("epoch");
+        assert_eq!(resumed, straight);
+        std::fs::remove_dir_all(&dir).expect("clean up");
+    }
+
+    #[test]
+    fn damaged_weights_are_an_error_not_a_panic() {
+        let dir = std::env::temp_dir().join(format!("vpush-ranker-damaged-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).expect("dir");
+        let path = dir.join("state.json");
+        RankerTrainer::new(small_config())
+            .expect("trainer")
+            .save_checkpoint(&path)
+            .expect("save");
+        let text = std::fs::read_to_string(&path).expect("read");
+        std::fs::write(&path, text.replacen("\"hidden\":8", "\"hidden\":9", 2)).expect("write");
+        assert!(RankerTrainer::load_checkpoint(&path).is_err());
+        std::fs::write(&path, "{").expect("write");
+        assert!(RankerTrainer::load_checkpoint(&path).is_err());
+        std::fs::remove_dir_all(&dir).expect("clean up");
+    }
+
+    #[test]
+    fn standardised_inputs_ignore_a_step_wide_offset() {
+        let walk = vec![
+            [10.0, 20.0, 5.0, 1.0, 3.0, 4.0],
+            [100.0, 40.0, 9.0, 2.0, 1.0, 8.0],
+        ];
+        let poses = vec![[0.0, 0.5, 1.2, 0.0, 30.0]; 2];
+        let a = ranker_inputs(&walk, &[50.0, 500.0], &poses, 1);
+        let b = ranker_inputs(&walk, &[500.0, 5000.0], &poses, 1);
+        // Scaling the prediction by ten shifts its log by a constant: the standardised value does not change.
+        for k in 0..2 {
+            assert!((a[k][MAP_VALUES + 6] - b[k][MAP_VALUES + 6]).abs() < 1e-2);
+            assert!(a[k][MAP_VALUES + 6].abs() <= 1.0 + 1e-3);
+        }
+    }
+}

@@ -43,17 +43,19 @@ impl WalkScorer {
         let main = score_views(context.map, &rays, &self.default, true);
         let no_hidden = score_views(context.map, &rays, &self.no_hidden, false);
         let dense_hidden = score_views(context.map, &rays, &self.dense_hidden, false);
-        let utility = self.gmc.utilities(context, open);
+        let covered: Vec<f32> = main.iter().map(|s| s.covered.len() as f32).collect();
+        let revealed_and_rse: Vec<(f32, f32)> = main.iter().map(|s| (s.revealed, s.rse)).collect();
+        let utility = self.gmc.utilities_of(main, context.map.grid().cell_count());
         let open_count = open.len() as f32;
         (0..open.len())
             .map(|k| {
                 [
-                    main[k].revealed,
+                    revealed_and_rse[k].0,
                     no_hidden[k].revealed,
                     dense_hidden[k].revealed,
                     utility[k] * open_count,
-                    main[k].rse,
-                    main[k].covered.len() as f32,
+                    revealed_and_rse[k].1,
+                    covered[k],
                 ]
             })
             .collect()

@@ -7,7 +7,7 @@ use std::collections::BinaryHeap;
 
 use crate::gain::score_views;
 use crate::planner::{best_by, open_candidates};
-use crate::{GainConfig, PlanContext, PlanError, PlannedView, ViewpointPlanner};
+use crate::{GainConfig, PlanContext, PlanError, PlannedView, ViewScore, ViewpointPlanner};
 
 /// The GMC planner.
 #[derive(Clone, Debug)]
@@ -30,12 +30,18 @@ impl Gmc {
     /// for planners that build on it.
     pub fn utilities(&self, context: &PlanContext<'_>, open: &[usize]) -> Vec<f32> {
         let rays: Vec<_> = open.iter().map(|&i| &context.candidates[i].rays).collect();
-        let mut scores = score_views(context.map, &rays, &self.gain, true);
+        let scores = score_views(context.map, &rays, &self.gain, true);
+        self.utilities_of(scores, context.map.grid().cell_count())
+    }
+
+    /// The utilities of views already scored with this planner's gain configuration and their covered blocks
+    /// (which it takes), on a map of `cell_count` cells.
+    pub fn utilities_of(&self, mut scores: Vec<ViewScore>, cell_count: usize) -> Vec<f32> {
         let sets: Vec<Vec<u32>> = scores
             .iter_mut()
             .map(|s| std::mem::take(&mut s.covered))
             .collect();
-        let cover = greedy_max_coverage(&sets, context.map.grid().cell_count());
+        let cover = greedy_max_coverage(&sets, cell_count);
         let local_sum: f32 = scores.iter().map(|s| s.revealed).sum();
         let cover_sum: usize = cover.iter().sum();
         scores

@@ -1,7 +1,8 @@
 //! `vpush dataset views`: self-supervised view-gain labels. On each scene an episode runs from 3P; at every step
 //! every reachable unvisited candidate is rendered (the arm where it would stand) and the unknown cells its view
 //! would reveal are counted, exactly what the environment would measure; the step's map input, the candidates
-//! and their gains go to the shard file, with each candidate's ray-walk scores (the view ranker's inputs). The episode goes on with the best candidate, or with probability
+//! and their gains go to the shard file, with each candidate's ray-walk scores (the view ranker's inputs). The
+//! episode goes on with the best candidate, or with probability
 //! `--explore` a random one, so the maps cover more than the oracle's path.
 
 use std::path::PathBuf;
@@ -271,6 +272,11 @@ mod tests {
         for sample in &labelled {
             let step = &sample.step;
             assert_eq!(sample.input, gain_input_from_map(env.map().expect("map")));
+            assert_eq!(
+                step.walk.len(),
+                step.poses.len(),
+                "one set of walk scores per candidate"
+            );
             let best = (0..step.gains.len())
                 .max_by(|&a, &b| step.gains[a].total_cmp(&step.gains[b]).then(b.cmp(&a)))
                 .expect("a candidate");
