@@ -671,7 +671,7 @@ mod tests {
             .expect("a loss");
         let mut checked = 0;
         for i in (0..ranker.params.len()).step_by(7) {
-            let h = 1e-2f32;
+            let h = 1e-3f32;
             let original = ranker.params[i];
             ranker.params[i] = original + h;
             let up = ranker.step_loss(&step.inputs, &step.gains, config.temperature, None);

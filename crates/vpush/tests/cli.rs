@@ -507,10 +507,11 @@ fn the_view_gain_planner_labels_trains_resumes_and_evaluates_end_to_end() {
     )
     .expect("write config");
     let path = |p: &Path| p.to_str().expect("utf-8").to_string();
-    let (config, labels, model, eval) = (
+    let (config, labels, model, ranked, eval) = (
         path(&config),
         path(&dir.join("labels")),
         path(&dir.join("model")),
+        path(&dir.join("ranked")),
         path(&dir.join("eval")),
     );
     // Scenes 7 to 9: seed 9 is in the validation split.
@@ -518,8 +519,12 @@ fn the_view_gain_planner_labels_trains_resumes_and_evaluates_end_to_end() {
         format!("dataset views --scenes 3 --seed-start 7 --steps 2 --config {config} --out {labels}"),
         format!("train views --data {labels} --epochs 1 --config {config} --out {model}"),
         format!("train views --data {labels} --epochs 2 --resume --config {config} --out {model}"),
+        format!("train ranker --data {labels} --model {model} --epochs 2 --config {config} --out {ranked}"),
         format!(
-            "eval views --planners learned,learned-blind,random --scenes 1 --views 1 --model {model} --config {config} --out {eval}"
+            "train ranker --data {labels} --model {model} --epochs 3 --resume --config {config} --out {ranked}"
+        ),
+        format!(
+            "eval views --planners learned,learned-blind,random --scenes 1 --views 1 --model {ranked} --config {config} --out {eval}"
         ),
     ];
     for run in &runs {
@@ -537,10 +542,22 @@ fn the_view_gain_planner_labels_trains_resumes_and_evaluates_end_to_end() {
     }
     let log = std::fs::read_to_string(model.join("view-gain-log.csv")).expect("log");
     assert_eq!(log.lines().count(), 3, "a header and two epochs: {log}");
+    let ranked = dir.join("ranked");
+    for file in [
+        "ranker.json",
+        "view-gain.json",
+        "view-gain.safetensors",
+        "ranker-log.csv",
+    ] {
+        assert!(ranked.join(file).exists(), "{file}");
+    }
+    let log = std::fs::read_to_string(ranked.join("ranker-log.csv")).expect("log");
+    assert_eq!(log.lines().count(), 4, "a header and three epochs: {log}");
     let report: serde_json::Value = serde_json::from_str(
         &std::fs::read_to_string(dir.join("eval").join("eval.json")).expect("eval.json"),
     )
     .expect("json");
     assert!(report["model"]["crc32"]["view-gain.safetensors"].is_string());
+    assert!(report["model"]["crc32"]["ranker.json"].is_string());
     let _ = std::fs::remove_dir_all(&dir);
 }

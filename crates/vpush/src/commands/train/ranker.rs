@@ -10,13 +10,11 @@ use anyhow::{Context, Result};
 use clap::Args;
 use serde_json::json;
 use vpush_learn::{
-    load_view_gain_examples, ranker_steps, Ranker, RankerConfig, RankerManifest, RankerStep,
-    RankerTrainer, ViewGainPlanner, RANKER_FILE, VIEW_GAIN_MANIFEST_FILE, VIEW_GAIN_NET_FILE,
+    load_view_gain_examples, ranker_steps, RankerConfig, RankerManifest, RankerStep, RankerTrainer,
+    ViewGainPlanner, RANKER_FILE, VIEW_GAIN_MANIFEST_FILE, VIEW_GAIN_NET_FILE,
 };
 
-use crate::checkpoint::{
-    best_in_log, run_epochs, write_epoch_curves, EpochFiles, EpochOutcome, EpochTraining,
-};
+use crate::checkpoint::{run_epochs, write_epoch_curves, EpochFiles, EpochOutcome, EpochTraining};
 use crate::config::VpushConfig;
 use crate::input::dataset_files;
 use crate::output::write_atomically;
@@ -56,7 +54,7 @@ const LOG_HEADER: &str =
     "epoch,train_loss,val_loss,val_spearman,val_chosen_share,val_mean_step_share,wall_s\n";
 /// The column of the score that picks the shipped epoch.
 const SCORE_COLUMN: usize = 4;
-/// The best epoch's weights while training (`ranker.json` is written from them at the end).
+/// The best epoch's weights, rewritten whenever an epoch beats the ones before (`ranker.json` holds them too).
 const BEST_WEIGHTS_FILE: &str = "ranker-best.weights";
 
 /// Runs `vpush train ranker`.
@@ -121,14 +119,13 @@ pub fn run(args: &RankerArgs) -> Result<()> {
             ),
         ],
     )?;
-    let best: Ranker = serde_json::from_str(
-        &std::fs::read_to_string(&best_path).context("no epoch finished; nothing to ship")?,
-    )
-    .with_context(|| format!("{} is not ranker weights", best_path.display()))?;
+    // The best epoch by the validation steps, kept in the trainer's state (so also across resumed runs).
+    let Some((best, best_epoch, _)) = run.trainer.best.clone() else {
+        anyhow::bail!("no epoch finished; nothing to ship");
+    };
     let validation = vpush_learn::validate_ranker(&best, &steps, ranker_config.temperature);
     let blind_network = network.clone().blind();
     let blind_steps = ranker_steps(&data, &blind_network)?;
-    let best_epoch = best_in_log(&log, SCORE_COLUMN, f32::NEG_INFINITY, |a, b| a > b).0;
     copy_network(&net_dir, &args.out)?;
     let manifest = RankerManifest {
         config: ranker_config.clone(),
