@@ -145,9 +145,17 @@ fn view_gain_planner(c: &mut Criterion) {
         observation: None,
         world: None,
     };
+    let mut ranked = ViewGainPlanner::new(&net).expect("planner").with_ranker(
+        vpush_learn::Ranker::new(&vpush_learn::RankerConfig::default()).expect("ranker"),
+        &GainConfig::default(),
+    );
     let mut group = c.benchmark_group("learned");
     group.bench_function("view_gain_plan_step_128_candidates", |b| {
         b.iter(|| planner.plan(&context).expect("plan"))
+    });
+    // The ranker's step: the network's predictions, three ray walks and GMC's coverage, the ranker's scores.
+    group.bench_function("ranker_plan_step_128_candidates", |b| {
+        b.iter(|| ranked.plan(&context).expect("plan"))
     });
     group.finish();
 }

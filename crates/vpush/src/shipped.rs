@@ -68,7 +68,10 @@ impl Shipped {
     fn files(self) -> Files {
         match self {
             Self::ViewGain => {
-                model_files!("learned": "view-gain.json", "view-gain.safetensors", "dataset.json")
+                model_files!(
+                    "learned": "view-gain.json", "view-gain.safetensors", "dataset.json", "ranker.json",
+                    "ranker-dataset.json"
+                )
             }
             Self::Paper => model_files!(
                 "paper": "learned.json", "actor.safetensors", "vae.safetensors", "run.json"
