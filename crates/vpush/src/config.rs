@@ -159,6 +159,7 @@ impl VpushConfig {
         self.push.lookahead.validate()?;
         self.push.net.validate()?;
         self.views.net.validate()?;
+        self.views.ranker.validate()?;
         self.vae.validate()?;
         self.ros.validate()?;
         self.grasp.validate()?;
