@@ -81,11 +81,12 @@ impl RankerConfig {
         }
         Ok(())
     }
+}
 
-    fn parameter_count(&self) -> usize {
-        let h = self.hidden;
-        h * RANKER_INPUTS + h + h * h + h + h + 1
-    }
+/// Parameters of a ranker with `hidden` units per hidden layer.
+fn parameter_count(hidden: usize) -> usize {
+    let h = hidden;
+    h * RANKER_INPUTS + h + h * h + h + h + 1
 }
 
 /// One candidate's inputs.
@@ -163,7 +164,7 @@ impl Ranker {
         config.validate()?;
         let h = config.hidden;
         let mut rng = ChaCha8Rng::seed_from_u64(config.seed ^ 0x52A4_4E4B);
-        let mut params = vec![0.0f32; config.parameter_count()];
+        let mut params = vec![0.0f32; parameter_count(config.hidden)];
         let layers = [
             (0, h * RANKER_INPUTS, RANKER_INPUTS),
             (h * RANKER_INPUTS + h, h * h, h),
@@ -197,11 +198,7 @@ impl Ranker {
 
     /// Checks that loaded weights fit their width.
     fn check(&self) -> Result<(), LearnError> {
-        let expected = RankerConfig {
-            hidden: self.hidden,
-            ..RankerConfig::default()
-        }
-        .parameter_count();
+        let expected = parameter_count(self.hidden);
         if self.hidden == 0
             || self.params.len() != expected
             || self.params.iter().any(|v| !v.is_finite())
@@ -319,15 +316,15 @@ impl Ranker {
         }
     }
 
-    /// The listwise loss of one step and, when `grad` is given, its gradient added there; `None` when the step
-    /// has no gain to rank by.
+    /// The listwise loss of one step and the candidates' scores, and, when `grad` is given, the loss's gradient
+    /// added there; `None` when the step has no gain to rank by.
     fn step_loss(
         &self,
         inputs: &[RankerInput],
         gains: &[f32],
         temperature: f32,
         grad: Option<&mut [f32]>,
-    ) -> Option<f32> {
+    ) -> Option<(f32, Vec<f32>)> {
         let best = gains.iter().copied().fold(0.0f32, f32::max);
         if best <= 0.0 || inputs.is_empty() {
             return None;
@@ -349,7 +346,7 @@ impl Ranker {
             let by_score: Vec<f32> = chosen.iter().zip(&target).map(|(p, t)| p - t).collect();
             self.backward(inputs, &act, &by_score, grad);
         }
-        Some(loss)
+        Some((loss, scores))
     }
 }
 
@@ -420,10 +417,10 @@ pub fn validate_ranker(
     let (mut loss, mut chosen, mut best, mut share, mut rho, mut n) =
         (0.0f64, 0.0f64, 0.0f64, 0.0f64, 0.0f64, 0);
     for step in steps.iter().filter(|s| s.validation) {
-        let Some(l) = ranker.step_loss(&step.inputs, &step.gains, temperature, None) else {
+        let Some((l, scores)) = ranker.step_loss(&step.inputs, &step.gains, temperature, None)
+        else {
             continue;
         };
-        let scores = ranker.scores(&step.inputs);
         let top = (0..scores.len())
             .max_by(|&a, &b| scores[a].total_cmp(&scores[b]).then(b.cmp(&a)))
             .unwrap_or(0);
@@ -511,7 +508,7 @@ impl RankerTrainer {
             let mut in_update = 0usize;
             for &i in chunk {
                 let step = &steps[i];
-                if let Some(l) = self.ranker.step_loss(
+                if let Some((l, _)) = self.ranker.step_loss(
                     &step.inputs,
                     &step.gains,
                     self.config.temperature,
@@ -678,7 +675,7 @@ mod tests {
             ranker.params[i] = original - h;
             let down = ranker.step_loss(&step.inputs, &step.gains, config.temperature, None);
             ranker.params[i] = original;
-            let numeric = (up.expect("loss") - down.expect("loss")) / (2.0 * h);
+            let numeric = (up.expect("loss").0 - down.expect("loss").0) / (2.0 * h);
             assert!(
                 (numeric - grad[i]).abs() <= 2e-3 + 0.05 * grad[i].abs(),
                 "parameter {i}: backward {} against finite differences {numeric}",

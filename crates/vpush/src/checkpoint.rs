@@ -168,6 +168,27 @@ pub struct EpochFiles<'a> {
     pub worst: f32,
 }
 
+impl<'a> EpochFiles<'a> {
+    /// The files of a trainer whose score is better the higher it is (every trainer here but the VAE's).
+    pub fn maximising(
+        checkpoint: &'a Path,
+        best_weights: &'a Path,
+        log_path: &'a Path,
+        log_header: &'a str,
+        score_column: usize,
+    ) -> Self {
+        Self {
+            checkpoint,
+            best_weights,
+            log_path,
+            log_header,
+            score_column,
+            better: |a, b| a > b,
+            worst: f32::NEG_INFINITY,
+        }
+    }
+}
+
 /// Trains up to `epochs` epochs (from the newest checkpoint with `resume`): after every epoch the log row, the
 /// best weights when the epoch beat every one before, and a checkpoint generation. Returns the log.
 pub fn run_epochs(

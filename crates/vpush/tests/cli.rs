@@ -531,28 +531,32 @@ fn the_view_gain_planner_labels_trains_resumes_and_evaluates_end_to_end() {
         let args: Vec<&str> = run.split_whitespace().collect();
         vpush_ok(&args);
     }
-    let model = dir.join("model");
-    for file in [
-        "view-gain.json",
-        "view-gain.safetensors",
-        "view-gain-log.csv",
-        "curves.png",
-    ] {
-        assert!(model.join(file).exists(), "{file}");
+    let expected: [(&str, &[&str], &str, usize); 2] = [
+        (
+            "model",
+            &["view-gain.json", "view-gain.safetensors", "curves.png"],
+            "view-gain-log.csv",
+            2,
+        ),
+        (
+            "ranked",
+            &["ranker.json", "view-gain.json", "view-gain.safetensors"],
+            "ranker-log.csv",
+            3,
+        ),
+    ];
+    for (name, files, log_file, epochs) in expected {
+        let out = dir.join(name);
+        for file in files.iter().chain([&log_file]) {
+            assert!(out.join(file).exists(), "{name}/{file}");
+        }
+        let log = std::fs::read_to_string(out.join(log_file)).expect("log");
+        assert_eq!(
+            log.lines().count(),
+            1 + epochs,
+            "{name}: a header and {epochs} epochs: {log}"
+        );
     }
-    let log = std::fs::read_to_string(model.join("view-gain-log.csv")).expect("log");
-    assert_eq!(log.lines().count(), 3, "a header and two epochs: {log}");
-    let ranked = dir.join("ranked");
-    for file in [
-        "ranker.json",
-        "view-gain.json",
-        "view-gain.safetensors",
-        "ranker-log.csv",
-    ] {
-        assert!(ranked.join(file).exists(), "{file}");
-    }
-    let log = std::fs::read_to_string(ranked.join("ranker-log.csv")).expect("log");
-    assert_eq!(log.lines().count(), 4, "a header and three epochs: {log}");
     let report: serde_json::Value = serde_json::from_str(
         &std::fs::read_to_string(dir.join("eval").join("eval.json")).expect("eval.json"),
     )

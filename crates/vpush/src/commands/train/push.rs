@@ -79,15 +79,13 @@ pub fn run(args: &PushArgs) -> Result<()> {
         data: &data,
         started: t0,
     };
-    let epoch_files = EpochFiles {
-        checkpoint: &checkpoint,
-        best_weights: &best_path,
-        log_path: &log_path,
-        log_header: LOG_HEADER,
-        score_column: score_column(net_config.objective),
-        better: |a, b| a > b,
-        worst: f32::NEG_INFINITY,
-    };
+    let epoch_files = EpochFiles::maximising(
+        &checkpoint,
+        &best_path,
+        &log_path,
+        LOG_HEADER,
+        score_column(net_config.objective),
+    );
     let log = run_epochs(&mut run, &epoch_files, net_config.epochs, args.resume)?;
     let best_net = PushNet::new(net_config.clone(), data.size, 0)?;
     best_net

@@ -96,15 +96,8 @@ pub fn run(args: &RankerArgs) -> Result<()> {
         steps: &steps,
         started: t0,
     };
-    let epoch_files = EpochFiles {
-        checkpoint: &checkpoint,
-        best_weights: &best_path,
-        log_path: &log_path,
-        log_header: LOG_HEADER,
-        score_column: SCORE_COLUMN,
-        better: |a, b| a > b,
-        worst: f32::NEG_INFINITY,
-    };
+    let epoch_files =
+        EpochFiles::maximising(&checkpoint, &best_path, &log_path, LOG_HEADER, SCORE_COLUMN);
     let log = run_epochs(&mut run, &epoch_files, ranker_config.epochs, args.resume)?;
     write_epoch_curves(
         &log,
