@@ -4,20 +4,17 @@
 //! and the planner computes the same ones when it plans.
 
 use vpush_formats::WALK_SCORES;
-use vpush_views::{score_views, GainConfig, Gmc, PlanContext, ViewRays};
+use vpush_views::{score_views_at_rates, GainConfig, Gmc, PlanContext, ViewRays};
 
-/// The hidden-surface rates of the second and third walk, per metre: none (a ray sees as far as the known map
-/// lets it) and a mean free path of 6.7 cm (the ray walks only the first objects' gaps).
-const NO_HIDDEN_PER_M: f32 = 0.0;
-const DENSE_HIDDEN_PER_M: f32 = 15.0;
+/// The hidden-surface rates scored besides the configured one, per metre: none (a ray sees as far as the known
+/// map lets it) and a mean free path of 6.7 cm (the ray walks only the first objects' gaps).
+const OTHER_HIDDEN_PER_M: [f32; 2] = [0.0, 15.0];
 
-/// The walks' configurations, from the planner's probe-ray configuration.
+/// The walk's configuration, from the planner's probe-ray configuration.
 #[derive(Clone, Debug)]
 pub struct WalkScorer {
     gmc: Gmc,
-    default: GainConfig,
-    no_hidden: GainConfig,
-    dense_hidden: GainConfig,
+    gain: GainConfig,
 }
 
 impl WalkScorer {
@@ -25,24 +22,17 @@ impl WalkScorer {
     pub fn new(gain: &GainConfig) -> Self {
         Self {
             gmc: Gmc::new(gain.clone()),
-            default: gain.clone(),
-            no_hidden: GainConfig {
-                hidden_surface_per_m: NO_HIDDEN_PER_M,
-                ..gain.clone()
-            },
-            dense_hidden: GainConfig {
-                hidden_surface_per_m: DENSE_HIDDEN_PER_M,
-                ..gain.clone()
-            },
+            gain: gain.clone(),
         }
     }
 
     /// Each of `open`'s candidates' scores, in `vpush_formats::WALK_SCORE_NAMES`' order.
     pub fn scores(&self, context: &PlanContext<'_>, open: &[usize]) -> Vec<[f32; WALK_SCORES]> {
         let rays: Vec<&ViewRays> = open.iter().map(|&i| &context.candidates[i].rays).collect();
-        let main = score_views(context.map, &rays, &self.default, true);
-        let no_hidden = score_views(context.map, &rays, &self.no_hidden, false);
-        let dense_hidden = score_views(context.map, &rays, &self.dense_hidden, false);
+        let (main, other_rates): (Vec<_>, Vec<_>) =
+            score_views_at_rates(context.map, &rays, &self.gain, true, OTHER_HIDDEN_PER_M)
+                .into_iter()
+                .unzip();
         let covered: Vec<f32> = main.iter().map(|s| s.covered.len() as f32).collect();
         let revealed_and_rse: Vec<(f32, f32)> = main.iter().map(|s| (s.revealed, s.rse)).collect();
         let utility = self.gmc.utilities_of(main, context.map.grid().cell_count());
@@ -51,8 +41,8 @@ impl WalkScorer {
             .map(|k| {
                 [
                     revealed_and_rse[k].0,
-                    no_hidden[k].revealed,
-                    dense_hidden[k].revealed,
+                    other_rates[k][0],
+                    other_rates[k][1],
                     utility[k] * open_count,
                     revealed_and_rse[k].1,
                     covered[k],

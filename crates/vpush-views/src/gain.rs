@@ -185,7 +185,22 @@ fn score_view_with(
     config: &GainConfig,
     want_covered: bool,
 ) -> ViewScore {
+    score_view_at_rates(map, columns, rays, config, want_covered, []).0
+}
+
+/// Scores one view and, in the same walk, its revealed area at `rates_per_m` hidden-surface rates besides
+/// `config`'s. The march of a ray does not depend on the rate, so the extra rates cost their arithmetic only,
+/// and each rate's figure is bit for bit what a walk at that rate alone gives.
+fn score_view_at_rates<const N: usize>(
+    map: &OccupancyHeightMap,
+    columns: &ColumnTable,
+    rays: &ViewRays,
+    config: &GainConfig,
+    want_covered: bool,
+    rates_per_m: [f32; N],
+) -> (ViewScore, [f32; N]) {
     let mut score = ViewScore::default();
+    let mut revealed_at_rates = [0.0f32; N];
     let g = map.grid();
     let constants = RayConstants {
         hidden_surface_per_m: config.hidden_surface_per_m,
@@ -202,22 +217,32 @@ fn score_view_with(
             rse_vis: 1.0,
             in_run: false,
         };
+        let mut others = OtherRates {
+            vis: [1.0; N],
+            revealed: [0.0; N],
+        };
         let (end, end_distance) = map.march_ray_through(
             columns,
             config.unknown_column_height_m,
             rays.origin,
             direction,
             rays.max_range_m,
-            |run| state.pass(run, horizontal, &constants),
+            |run| {
+                state.pass(run, horizontal, &constants);
+                others.pass(run, horizontal, &rates_per_m);
+            },
         );
         score.revealed += state.revealed;
+        for (total, ray) in revealed_at_rates.iter_mut().zip(&others.revealed) {
+            *total += ray;
+        }
         if let RayEnd::Board(end_cell) | RayEnd::Column(end_cell) = end {
             let end = RayEndpoint {
                 cell: end_cell,
                 distance_m: end_distance,
                 incidence_cos: direction.z.abs().max(0.05),
             };
-            score_end(
+            let footprint = score_end(
                 &mut score,
                 &state,
                 &end,
@@ -227,13 +252,44 @@ fn score_view_with(
                 config,
                 want_covered,
             );
+            if let Some(footprint) = footprint {
+                for (total, vis) in revealed_at_rates.iter_mut().zip(&others.vis) {
+                    *total += vis * footprint;
+                }
+            }
         }
     }
     if want_covered {
         score.covered.sort_unstable();
         score.covered.dedup();
     }
-    score
+    (score, revealed_at_rates)
+}
+
+/// The visibility and revealed area of one ray at other hidden-surface rates: the same arithmetic as
+/// [`RayState::pass`]'s, so that each rate's figure equals a walk at that rate alone.
+struct OtherRates<const N: usize> {
+    vis: [f32; N],
+    revealed: [f32; N],
+}
+
+impl<const N: usize> OtherRates<N> {
+    #[inline(always)]
+    fn pass(&mut self, run: UnknownRun, horizontal: f32, rates_per_m: &[f32; N]) {
+        if let UnknownRun::Cell { length_m, .. } = run {
+            for k in 0..N {
+                let x = rates_per_m[k] * length_m * horizontal;
+                let q = (x - 0.5 * x * x).clamp(0.0, 1.0);
+                self.revealed[k] += self.vis[k] * q;
+                self.vis[k] *= 1.0 - q;
+            }
+        }
+        for vis in &mut self.vis {
+            if *vis < 1e-20 {
+                *vis = 0.0;
+            }
+        }
+    }
 }
 
 /// What every ray of a view shares while it accumulates.
@@ -296,7 +352,7 @@ struct RayEndpoint {
 }
 
 /// What a ray's end adds: an unknown cell it still sees (GMC's revealed area and covered blocks), or the end of
-/// an unknown run against a known surface (RSE).
+/// an unknown run against a known surface (RSE). Returns the footprint in cells where the end is unknown.
 #[allow(clippy::too_many_arguments)]
 fn score_end(
     score: &mut ViewScore,
@@ -307,7 +363,7 @@ fn score_end(
     rays: &ViewRays,
     config: &GainConfig,
     want_covered: bool,
-) {
+) -> Option<f32> {
     let g = map.grid();
     if columns.is_unknown(map, end.cell) {
         // The footprint of the ray on the board: its solid angle at that distance over the incidence.
@@ -324,8 +380,12 @@ fn score_end(
                 .covered
                 .push(((row / block) * g.cols.div_ceil(block) + col / block) as u32);
         }
-    } else if state.in_run {
-        score.rse += state.run_ig + state.rse_vis * entropy(map.probability_at(end.cell));
+        Some(footprint)
+    } else {
+        if state.in_run {
+            score.rse += state.run_ig + state.rse_vis * entropy(map.probability_at(end.cell));
+        }
+        None
     }
 }
 
@@ -342,6 +402,23 @@ pub fn score_views(
     views
         .par_iter()
         .map(|rays| score_view_with(map, &columns, rays, config, want_covered))
+        .collect()
+}
+
+/// Scores many views in parallel as [`score_views`] does, and with each view its revealed area (GMC's local
+/// gain) at the hidden-surface rates `rates_per_m`, in the same walk: the view ranker's inputs at a third of
+/// the cost of a walk per rate.
+pub fn score_views_at_rates<const N: usize>(
+    map: &OccupancyHeightMap,
+    views: &[&ViewRays],
+    config: &GainConfig,
+    want_covered: bool,
+    rates_per_m: [f32; N],
+) -> Vec<(ViewScore, [f32; N])> {
+    let columns = ColumnTable::new(map);
+    views
+        .par_iter()
+        .map(|rays| score_view_at_rates(map, &columns, rays, config, want_covered, rates_per_m))
         .collect()
 }
 
@@ -384,6 +461,58 @@ mod tests {
         }
     }
 
+    /// A wall of known 10 cm columns at y in [0.84, 0.86], unknown behind it (y > 0.86), free board elsewhere.
+    fn map_with_a_wall() -> OccupancyHeightMap {
+        let mut map = OccupancyHeightMap::new(MapConfig::default()).expect("map");
+        let grid = *map.grid();
+        observe_region(&mut map, |row, col| {
+            let [_, y] = grid.cell_centre(row, col);
+            let _ = col;
+            if (0.84..0.86).contains(&y) {
+                Some(0.10)
+            } else if y < 0.84 {
+                Some(0.0)
+            } else {
+                None
+            }
+        });
+        map
+    }
+
+    #[test]
+    fn one_walk_at_several_rates_equals_a_walk_per_rate_bit_for_bit() {
+        let map = map_with_a_wall();
+        let config = GainConfig::default();
+        // Bundles over the wall and beyond it, whose rays cross unknown space before they end in it.
+        let fans: Vec<ViewRays> = [(-0.2, 0.84), (0.0, 0.88), (0.2, 0.95)]
+            .iter()
+            .map(|&(x, y)| rays_looking_down(x, y))
+            .collect();
+        let views: Vec<&ViewRays> = fans.iter().collect();
+        let rates = [0.0, 15.0, 40.0];
+        let together = score_views_at_rates(&map, &views, &config, true, rates);
+        let main: Vec<ViewScore> = together.iter().map(|(score, _)| score.clone()).collect();
+        assert_eq!(main, score_views(&map, &views, &config, true));
+        for (k, &hidden_surface_per_m) in rates.iter().enumerate() {
+            let rate = GainConfig {
+                hidden_surface_per_m,
+                ..config.clone()
+            };
+            let alone = score_views(&map, &views, &rate, false);
+            for ((_, at_rates), alone) in together.iter().zip(&alone) {
+                assert!(
+                    alone.revealed > 0.0,
+                    "every view sees unknown space: {alone:?} at {hidden_surface_per_m}"
+                );
+                assert_eq!(
+                    at_rates[k].to_bits(),
+                    alone.revealed.to_bits(),
+                    "rate {hidden_surface_per_m}"
+                );
+            }
+        }
+    }
+
     #[test]
     fn a_view_of_a_fully_known_map_gains_nothing() {
         let mut map = OccupancyHeightMap::new(MapConfig::default()).expect("map");
@@ -401,20 +530,7 @@ mod tests {
 
     #[test]
     fn a_view_onto_unknown_space_behind_an_object_beats_a_view_of_free_board() {
-        // A wall of known 10 cm columns at y in [0.84, 0.86], unknown behind it (y > 0.86), free board elsewhere.
-        let mut map = OccupancyHeightMap::new(MapConfig::default()).expect("map");
-        let grid = *map.grid();
-        observe_region(&mut map, |row, col| {
-            let [_, y] = grid.cell_centre(row, col);
-            let _ = col;
-            if (0.84..0.86).contains(&y) {
-                Some(0.10)
-            } else if y < 0.84 {
-                Some(0.0)
-            } else {
-                None
-            }
-        });
+        let map = map_with_a_wall();
         // Both bundles land about 10 cm further into the shelf: at y = 0.98 (unknown, behind the wall of columns)
         // and y = 0.75 (free board).
         let behind = score_view(

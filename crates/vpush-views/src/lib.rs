@@ -18,7 +18,7 @@ pub use episode::{
     EpisodeTimings, ViewMetrics, MAX_PROBE_RAYS_PER_STEP, PLANNER_NAMES,
 };
 pub use error::PlanError;
-pub use gain::{score_view, score_views, GainConfig, ViewRays, ViewScore};
+pub use gain::{score_view, score_views, score_views_at_rates, GainConfig, ViewRays, ViewScore};
 pub use planner::{
     best_by, open_candidates, sample_candidates, Candidate, PlanContext, PlannedView,
     ViewpointPlanner,
