@@ -17,6 +17,6 @@ pub use error::FormatError;
 pub use maps::{DatasetHeader, DatasetReader, DatasetWriter, MapSnapshot, DATASET_MAGIC};
 pub use pushes::{PushDatasetHeader, PushDatasetReader, PushDatasetWriter, PUSH_DATASET_MAGIC};
 pub use view_gains::{
-    ViewGainHeader, ViewGainReader, ViewGainSample, ViewGainStep, ViewGainWriter, VIEW_GAIN_MAGIC,
-    WALK_SCORES, WALK_SCORE_NAMES,
+    ViewGainHeader, ViewGainReader, ViewGainSample, ViewGainStep, ViewGainWriter, LEGACY_WALK_RAYS,
+    VIEW_GAIN_MAGIC, WALK_SCORES, WALK_SCORE_NAMES,
 };

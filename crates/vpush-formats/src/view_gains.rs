@@ -36,6 +36,17 @@ pub struct ViewGainHeader {
     pub source: serde_json::Value,
     /// The producer's git revision.
     pub git_rev: String,
+    /// Probe rays across and down the image of the walk whose scores the steps carry; files written before it
+    /// was recorded walked with the candidates' 24 x 18 ([`LEGACY_WALK_RAYS`]).
+    #[serde(default = "legacy_walk_rays")]
+    pub walk_rays: [u32; 2],
+}
+
+/// The walk's probe rays in files written before the header recorded them.
+pub const LEGACY_WALK_RAYS: [u32; 2] = [24, 18];
+
+fn legacy_walk_rays() -> [u32; 2] {
+    LEGACY_WALK_RAYS
 }
 
 impl ViewGainHeader {
@@ -54,7 +65,13 @@ impl ViewGainHeader {
             seeds,
             source,
             git_rev: git_rev.into(),
+            walk_rays: LEGACY_WALK_RAYS,
         }
+    }
+
+    /// The same header for steps whose walk scores were probed with `walk_rays` rays.
+    pub fn with_walk_rays(self, walk_rays: [u32; 2]) -> Self {
+        Self { walk_rays, ..self }
     }
 
     fn input_bytes(&self) -> usize {

@@ -145,17 +145,26 @@ fn view_gain_planner(c: &mut Criterion) {
         observation: None,
         world: None,
     };
-    let mut ranked = ViewGainPlanner::new(&net).expect("planner").with_ranker(
-        vpush_learn::Ranker::new(&vpush_learn::RankerConfig::default()).expect("ranker"),
-        &GainConfig::default(),
-    );
+    let ranker_with_walk = |walk_rays| {
+        ViewGainPlanner::new(&net).expect("planner").with_ranker(
+            vpush_learn::Ranker::new(&vpush_learn::RankerConfig::default()).expect("ranker"),
+            &GainConfig::default(),
+            walk_rays,
+        )
+    };
+    let mut ranked = ranker_with_walk(vpush_learn::RankerConfig::default().walk_rays);
+    let mut ranked_on_candidate_rays = ranker_with_walk([24, 18]);
     let mut group = c.benchmark_group("learned");
     group.bench_function("view_gain_plan_step_128_candidates", |b| {
         b.iter(|| planner.plan(&context).expect("plan"))
     });
-    // The ranker's step: the network's predictions, three ray walks and GMC's coverage, the ranker's scores.
+    // The ranker's step: the network's predictions, one ray walk at three hidden-surface rates and GMC's
+    // coverage, the ranker's scores; with the default 48 x 36 walk and with the candidates' own 24 x 18 rays.
     group.bench_function("ranker_plan_step_128_candidates", |b| {
         b.iter(|| ranked.plan(&context).expect("plan"))
+    });
+    group.bench_function("ranker_plan_step_128_candidates_24x18_walk", |b| {
+        b.iter(|| ranked_on_candidate_rays.plan(&context).expect("plan"))
     });
     group.finish();
 }

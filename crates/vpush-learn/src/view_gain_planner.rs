@@ -63,11 +63,12 @@ impl ViewGainPlanner {
         })
     }
 
-    /// Plans on `ranker`'s scores, its walks probing with `gain`'s rays (those the candidates were sampled with).
-    pub fn with_ranker(mut self, ranker: Ranker, gain: &GainConfig) -> Self {
+    /// Plans on `ranker`'s scores, its walk at `gain`'s hidden-surface rate (the planners' probe-ray
+    /// configuration) with `walk_rays` probe rays across and down the image (those the ranker was trained on).
+    pub fn with_ranker(mut self, ranker: Ranker, gain: &GainConfig, walk_rays: [u32; 2]) -> Self {
         self.ranker = Some(Arc::new(RankedWalk {
             ranker,
-            walk: WalkScorer::new(gain),
+            walk: WalkScorer::new(gain, walk_rays),
         }));
         self
     }
@@ -85,11 +86,11 @@ impl ViewGainPlanner {
     }
 
     /// Loads `view-gain.json` and `view-gain.safetensors` from a model directory, and its `ranker.json` where
-    /// there is one (its walks probing with `gain`'s rays).
+    /// there is one (its walk at `gain`'s hidden-surface rate, with the rays the ranker was trained on).
     pub fn load(dir: &Path, gain: &GainConfig) -> Result<Self, LearnError> {
         let planner = Self::load_network(dir)?;
         Ok(match RankerManifest::load(dir)? {
-            Some(manifest) => planner.with_ranker(manifest.ranker, gain),
+            Some(manifest) => planner.with_ranker(manifest.ranker, gain, manifest.config.walk_rays),
             None => planner,
         })
     }
@@ -182,7 +183,7 @@ impl ViewGainPlanner {
             ranked.walk.scores(&blind_context, open)
         } else {
             ranked.walk.scores(context, open)
-        };
+        }?;
         let poses: Vec<[f32; 5]> = open
             .iter()
             .map(|&i| pose_values(&context.candidates[i].pose))

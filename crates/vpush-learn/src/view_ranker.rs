@@ -45,6 +45,10 @@ pub struct RankerConfig {
     pub epochs: usize,
     /// Seed of the initial weights and of the order of the steps.
     pub seed: u64,
+    /// Probe rays across and down the image of the walk whose scores are the ranker's inputs. Finer than the
+    /// candidates' own 24 x 18 of GMC: on development scenes the local gain of a 48 x 36 walk kept 0.728 of
+    /// the best true gain per step against 0.617 (docs/learning.md), at four times the walk's cost.
+    pub walk_rays: [u32; 2],
 }
 
 impl Default for RankerConfig {
@@ -56,6 +60,7 @@ impl Default for RankerConfig {
             steps_per_update: 8,
             epochs: 20,
             seed: 0,
+            walk_rays: [48, 36],
         }
     }
 }
@@ -78,6 +83,9 @@ impl RankerConfig {
         }
         if !(1..=10_000).contains(&self.epochs) {
             return bad("epochs must be 1 to 10000");
+        }
+        if !self.walk_rays.iter().all(|n| (1..=1024).contains(n)) {
+            return bad("walk_rays must be 1 to 1024 each");
         }
         Ok(())
     }

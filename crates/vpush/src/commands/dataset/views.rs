@@ -89,7 +89,8 @@ pub fn run(args: &ViewsArgs) -> Result<()> {
         seeds,
         source,
         GIT_REV,
-    );
+    )
+    .with_walk_rays(config.views.ranker.walk_rays);
     let mut shard = create_shard(&args.out, "view-gains", index, count, "vpgains")?;
     let mut writer = ViewGainWriter::new(&mut shard.file, header)?;
     let t0 = std::time::Instant::now();
@@ -104,7 +105,7 @@ pub fn run(args: &ViewsArgs) -> Result<()> {
         label_camera: &label_camera,
         steps: args.steps,
         explore: args.explore,
-        walk: WalkScorer::new(&config.eval.gain),
+        walk: WalkScorer::new(&config.eval.gain, config.views.ranker.walk_rays),
     };
     let mut candidates = 0usize;
     // Scenes in parallel (each step's candidates too), written in seed order, a batch at a time.
@@ -198,7 +199,7 @@ impl LabelJob<'_> {
                 .filter(|(_, g)| g.is_finite())
                 .collect();
             let reachable_indices: Vec<usize> = reachable.iter().map(|&(i, _)| i).collect();
-            let walk = self.walk.scores(&context, &reachable_indices);
+            let walk = self.walk.scores(&context, &reachable_indices)?;
             let Some(&best) = reachable
                 .iter()
                 .max_by(|a, b| a.1.total_cmp(&b.1).then(b.0.cmp(&a.0)))
@@ -259,7 +260,7 @@ mod tests {
             label_camera: setup.camera(),
             steps: 3,
             explore: 0.0,
-            walk: WalkScorer::new(&config.eval.gain),
+            walk: WalkScorer::new(&config.eval.gain, config.views.ranker.walk_rays),
         };
         let seed = 5;
         let labelled = job.label_scene(seed).expect("labels");
@@ -306,7 +307,7 @@ mod tests {
             label_camera: setup.camera(),
             steps: 2,
             explore: 0.5,
-            walk: WalkScorer::new(&config.eval.gain),
+            walk: WalkScorer::new(&config.eval.gain, config.views.ranker.walk_rays),
         };
         assert_eq!(
             job.label_scene(8).expect("labels"),

@@ -57,6 +57,26 @@ const SCORE_COLUMN: usize = 4;
 /// The best epoch's weights, rewritten whenever an epoch beats the ones before (`ranker.json` holds them too).
 const BEST_WEIGHTS_FILE: &str = "ranker-best.weights";
 
+/// Refuses label files whose walk scores were probed with other rays than the ranker will plan with.
+fn check_walk_rays(files: &[PathBuf], walk_rays: [u32; 2]) -> Result<()> {
+    for path in files {
+        let file =
+            std::fs::File::open(path).with_context(|| format!("cannot open {}", path.display()))?;
+        let reader = vpush_formats::ViewGainReader::new(std::io::BufReader::new(file))
+            .with_context(|| format!("cannot read {}", path.display()))?;
+        let [x, y] = reader.header().walk_rays;
+        if [x, y] != walk_rays {
+            anyhow::bail!(
+                "{} has walk scores of {x} x {y} probe rays, but views.ranker.walk_rays is {} x {}: label again or set walk_rays = [{x}, {y}]",
+                path.display(),
+                walk_rays[0],
+                walk_rays[1]
+            );
+        }
+    }
+    Ok(())
+}
+
 /// Runs `vpush train ranker`.
 pub fn run(args: &RankerArgs) -> Result<()> {
     let config = VpushConfig::load(args.config.as_deref())?;
@@ -77,6 +97,7 @@ pub fn run(args: &RankerArgs) -> Result<()> {
         )
     })?;
     let files = dataset_files(&args.data, "vpgains")?;
+    check_walk_rays(&files, ranker_config.walk_rays)?;
     let t0 = std::time::Instant::now();
     let data = load_view_gain_examples(&files, &config.camera, &config.map)?;
     let steps = ranker_steps(&data, &network)?;
