@@ -563,5 +563,31 @@ fn the_view_gain_planner_labels_trains_resumes_and_evaluates_end_to_end() {
     .expect("json");
     assert!(report["model"]["crc32"]["view-gain.safetensors"].is_string());
     assert!(report["model"]["crc32"]["ranker.json"].is_string());
+    // A ranker must plan with the walk its labels were scored with.
+    let coarse = dir.join("coarse.toml");
+    let tiny = std::fs::read_to_string(&config).expect("config");
+    std::fs::write(
+        &coarse,
+        format!("{tiny}\n[views.ranker]\nwalk_rays = [24, 18]\n"),
+    )
+    .expect("write config");
+    let coarse = path(&coarse);
+    let refused = vpush(&[
+        "train",
+        "ranker",
+        "--data",
+        &labels,
+        "--model",
+        &model,
+        "--config",
+        &coarse,
+        "--out",
+        &path(&dir.join("refused")),
+    ]);
+    let stderr = String::from_utf8_lossy(&refused.stderr);
+    assert!(
+        !refused.status.success() && stderr.contains("walk_rays") && stderr.lines().count() == 1,
+        "{stderr}"
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
