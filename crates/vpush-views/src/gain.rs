@@ -277,11 +277,12 @@ impl<const N: usize> OtherRates<N> {
     #[inline(always)]
     fn pass(&mut self, run: UnknownRun, horizontal: f32, rates_per_m: &[f32; N]) {
         if let UnknownRun::Cell { length_m, .. } = run {
-            for k in 0..N {
-                let x = rates_per_m[k] * length_m * horizontal;
+            let rays = self.vis.iter_mut().zip(self.revealed.iter_mut());
+            for (rate, (vis, revealed)) in rates_per_m.iter().zip(rays) {
+                let x = rate * length_m * horizontal;
                 let q = (x - 0.5 * x * x).clamp(0.0, 1.0);
-                self.revealed[k] += self.vis[k] * q;
-                self.vis[k] *= 1.0 - q;
+                *revealed += *vis * q;
+                *vis *= 1.0 - q;
             }
         }
         for vis in &mut self.vis {
