@@ -26,7 +26,8 @@ pub struct PushProposalConfig {
     pub rays_per_origin: usize,
     /// Keep every k-th distinct start.
     pub keep_every: usize,
-    /// Push directions, evenly spaced over the full turn starting at +x.
+    /// Push directions, evenly spaced over the full turn starting at +x; at most 36 (every 10 degrees): each
+    /// direction adds a full set of proposals, and 360 took one scene's push labels 6 minutes.
     pub directions: usize,
     /// How far along a direction an object cell must lie for the push to engage the object, metres.
     pub engage_probe_m: f32,
@@ -69,7 +70,7 @@ impl PushProposalConfig {
             1,
             100_000,
         )?;
-        check(&format!("{section}.directions"), self.directions, 1, 360)?;
+        check(&format!("{section}.directions"), self.directions, 1, 36)?;
         check_positive(
             &format!("{section}.engage_probe_m"),
             self.engage_probe_m,
