@@ -41,16 +41,14 @@ impl WalkScorer {
         context: &PlanContext<'_>,
         open: &[usize],
     ) -> Result<Vec<[f32; WALK_SCORES]>, PlanError> {
-        let built: Vec<ViewRays> = if self.candidate_rays {
-            Vec::new()
-        } else {
-            open.iter()
-                .map(|&i| ViewRays::new(context.camera, &context.candidates[i].pose, &self.gain))
-                .collect::<Result<_, _>>()?
-        };
+        let built: Vec<ViewRays>;
         let rays: Vec<&ViewRays> = if self.candidate_rays {
             open.iter().map(|&i| &context.candidates[i].rays).collect()
         } else {
+            built = open
+                .iter()
+                .map(|&i| ViewRays::new(context.camera, &context.candidates[i].pose, &self.gain))
+                .collect::<Result<_, _>>()?;
             built.iter().collect()
         };
         let (main, other_rates): (Vec<_>, Vec<_>) =

@@ -397,12 +397,9 @@ pub fn score_views(
     config: &GainConfig,
     want_covered: bool,
 ) -> Vec<ViewScore> {
-    // Which cells are unknown space and where known columns stand, once per planning step; the occupancy
-    // probability (an `exp`) is read only where a ray ends.
-    let columns = ColumnTable::new(map);
-    views
-        .par_iter()
-        .map(|rays| score_view_with(map, &columns, rays, config, want_covered))
+    score_views_at_rates(map, views, config, want_covered, [])
+        .into_iter()
+        .map(|(score, [])| score)
         .collect()
 }
 
@@ -416,6 +413,8 @@ pub fn score_views_at_rates<const N: usize>(
     want_covered: bool,
     rates_per_m: [f32; N],
 ) -> Vec<(ViewScore, [f32; N])> {
+    // Which cells are unknown space and where known columns stand, once per planning step; the occupancy
+    // probability (an `exp`) is read only where a ray ends.
     let columns = ColumnTable::new(map);
     views
         .par_iter()
