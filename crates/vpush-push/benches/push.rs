@@ -10,9 +10,9 @@ use criterion::{criterion_group, criterion_main, Criterion};
 use vpush_arm::HOME_JOINTS;
 use vpush_env::{Setup, SetupConfig, ViewEnv};
 use vpush_push::{
-    executable_pushes, execute_push, propose_pushes, run_first_views, LookaheadConfig,
-    LookaheadPushScorer, PipelineConfig, PushArmConfig, PushCommand, PushConfig, PushContext,
-    PushScorer, PushUtility, Pusher, PusherBody,
+    executable_pushes, execute_push, propose_pushes, run_first_views, with_shorter_pushes,
+    LookaheadConfig, LookaheadPushScorer, PipelineConfig, PushArmConfig, PushCommand, PushConfig,
+    PushContext, PushScorer, PushUtility, Pusher, PusherBody,
 };
 use vpush_sim::{sample_scene, CameraConfig, PhysicsConfig, SceneSamplerConfig, ShelfGeometry};
 use vpush_views::{make_planner, GainConfig};
@@ -80,10 +80,6 @@ fn lookahead_decision(c: &mut Criterion) {
         env.joints().expect("joints"),
     );
     let board_z = map.config().board_top_z_m;
-    let proposals =
-        propose_pushes(map, &config.proposals, config.push.approach_m).expect("proposals");
-    let executable = executable_pushes(arm, &joints, proposals, &config.push, &config.arm, board_z)
-        .expect("executable");
     let mut scorer = LookaheadPushScorer::new(
         LookaheadConfig::default(),
         PushUtility::default(),
@@ -92,6 +88,13 @@ fn lookahead_decision(c: &mut Criterion) {
         setup.views_3p(),
     )
     .expect("scorer");
+    // As the pipeline offers them: every proposal, and its shorter versions where the scorer weighs them.
+    let proposals = with_shorter_pushes(
+        propose_pushes(map, &config.proposals, config.push.approach_m).expect("proposals"),
+        scorer.shorter_pushes(),
+    );
+    let executable = executable_pushes(arm, &joints, proposals, &config.push, &config.arm, board_z)
+        .expect("executable");
     let context = PushContext {
         map,
         proposals: &executable,

@@ -37,7 +37,7 @@ pub use pipeline::{
     episode_poses, prepare_views_after_push, run_first_views, run_pipeline, run_view_phase,
     PipelineConfig, PipelineOutcome, PipelineTimings, PushRecord,
 };
-pub use proposal::{propose_pushes, PushProposal, PushProposalConfig};
+pub use proposal::{propose_pushes, with_shorter_pushes, PushProposal, PushProposalConfig};
 pub use push_env::{PushEnv, PushStep};
 pub use push_map::{push_map, PushMap, PushMapConfig, PUSH_MAP_CHANNELS};
 pub use pusher::{trapezoid_positions, Pusher, PusherBody};

@@ -44,26 +44,34 @@ pub struct LookaheadConfig {
     /// network knows which pushes stall, slide or move little, which the rigid forecast does not.
     pub learned_weight: f32,
     /// The scorer declines to push (and the pipeline stops pushing) when no proposal is forecast to uncover
-    /// this fraction of the evaluation region.
+    /// this fraction of the evaluation region: the pipeline's own rule (`push.pipeline.tau_push`) stops only
+    /// after a push that uncovered too little, and its displacement is then spent.
     pub min_forecast_gain: f32,
     /// Objects the pushed object runs into are carried along (a chain); without, only the pushed object moves.
     pub chains: bool,
     /// Look from the episode's views so far as well as the 3P views (the views the push labels look again
     /// from).
     pub episode_views: bool,
+    /// Also weigh every proposal pushed only these fractions of its length (each in (0, 1), at most 4): the
+    /// scorer then chooses how far to push as well as where, by the same utility, so a shorter push that
+    /// uncovers as much wins by moving less. Empty: the proposals' own length only.
+    pub shorten_to: Vec<f32>,
 }
 
 impl Default for LookaheadConfig {
     fn default() -> Self {
         // 1 cm: an object's shadow a few centimetres wide gets several points; 30 cm is the deepest shadow a
-        // 10 cm tall object casts toward the back of a 40 cm board from the 3P views.
+        // 10 cm tall object casts toward the back of a 40 cm board from the 3P views. A forecast gain of 1 %
+        // (tau_push): on 50 development scenes after `learned` it kept the entropy reduction (46.5 against
+        // 46.9 %) for 9 % less displacement; 2 % lost 9 points.
         Self {
             sample_spacing_m: 0.01,
             reach_m: 0.3,
             learned_weight: 1.0,
-            min_forecast_gain: 0.0,
+            min_forecast_gain: 0.01,
             chains: true,
             episode_views: true,
+            shorten_to: Vec::new(),
         }
     }
 }
@@ -89,6 +97,22 @@ impl LookaheadConfig {
             0.0,
             1.0,
         )?;
+        let key = "push.lookahead.shorten_to";
+        if self.shorten_to.len() > 4 {
+            return Err(vpush_core::SettingError::new(
+                key,
+                format!("{key} has {} fractions: at most 4", self.shorten_to.len()),
+            )
+            .into());
+        }
+        for (i, &f) in self.shorten_to.iter().enumerate() {
+            if !(f > 0.0 && f < 1.0) {
+                let name = format!("{key}[{i}]");
+                let message =
+                    format!("{name} = {f}: a fraction of the proposal's length lies in (0, 1)");
+                return Err(vpush_core::SettingError::new(name, message).into());
+            }
+        }
         Ok(())
     }
 }
@@ -680,5 +704,9 @@ impl PushScorer for LookaheadPushScorer {
             return Ok(None);
         }
         best_value(&values).map(Some)
+    }
+
+    fn shorter_pushes(&self) -> &[f32] {
+        &self.config.shorten_to
     }
 }

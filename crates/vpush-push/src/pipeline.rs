@@ -13,8 +13,9 @@ use vpush_views::{
 };
 
 use crate::{
-    executable_pushes, plan_push_approach, propose_pushes, push_in_env, PushArmConfig, PushConfig,
-    PushContext, PushError, PushOutcome, PushProposal, PushProposalConfig, PushScorer,
+    executable_pushes, plan_push_approach, propose_pushes, push_in_env, with_shorter_pushes,
+    PushArmConfig, PushConfig, PushContext, PushError, PushOutcome, PushProposal,
+    PushProposalConfig, PushScorer,
 };
 
 /// How the pipeline runs.
@@ -232,9 +233,14 @@ fn decide_push(
     let board_z = map.config().board_top_z_m;
     let proposals = propose_pushes(map, &config.proposals, config.push.approach_m)?;
     let count = proposals.len();
+    let proposals = with_shorter_pushes(proposals, scorer.shorter_pushes());
     let mut executable =
         executable_pushes(arm, &joints, proposals, &config.push, &config.arm, board_z)?;
-    let executable_count = executable.len();
+    // The proposals as made, not their shorter versions: the same count whichever scorer chooses.
+    let executable_count = executable
+        .iter()
+        .filter(|p| p.length_m == config.proposals.length_m)
+        .count();
     let mut chosen = None;
     let mut planning = Duration::ZERO;
     while !executable.is_empty() {

@@ -112,6 +112,23 @@ impl PushProposal {
     }
 }
 
+/// Every proposal followed by its shorter versions, at each of `fractions` of its length (in that order): the
+/// choices of a scorer that also decides how far to push ([`crate::PushScorer::shorter_pushes`]).
+pub fn with_shorter_pushes(proposals: Vec<PushProposal>, fractions: &[f32]) -> Vec<PushProposal> {
+    if fractions.is_empty() {
+        return proposals;
+    }
+    proposals
+        .into_iter()
+        .flat_map(|p| {
+            std::iter::once(p).chain(fractions.iter().map(move |&f| PushProposal {
+                length_m: p.length_m * f,
+                ..p
+            }))
+        })
+        .collect()
+}
+
 /// The first occupied object cell on each ray, distinct, in ray order.
 fn ray_starts(map: &OccupancyHeightMap, config: &PushProposalConfig) -> Vec<usize> {
     let region = map.evaluation_region();

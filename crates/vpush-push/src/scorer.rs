@@ -27,6 +27,12 @@ pub trait PushScorer: Send {
     /// The index of the chosen proposal (`proposals` is never empty), or `None` when the scorer judges no
     /// proposal worth pushing: the pipeline then stops pushing, as it does when no push can be executed.
     fn choose(&mut self, context: &PushContext<'_>) -> Result<Option<usize>, PushError>;
+    /// Fractions of each proposal's length at which the scorer is also offered the push (none by default):
+    /// a scorer that forecasts what a push uncovers can choose a shorter push that uncovers as much and moves
+    /// less.
+    fn shorter_pushes(&self) -> &[f32] {
+        &[]
+    }
 }
 
 /// A scorer that values every proposal, in the utility's units (a fraction of the evaluation region: h(M)

@@ -4,8 +4,8 @@
 use vpush_env::{Setup, SetupConfig};
 use vpush_map::{OccupancyHeightMap, LABEL_NONE};
 use vpush_push::{
-    LookaheadConfig, LookaheadPushScorer, PushContext, PushForecast, PushProposal, PushScorer,
-    PushUtility,
+    with_shorter_pushes, LookaheadConfig, LookaheadPushScorer, PushContext, PushForecast,
+    PushProposal, PushScorer, PushUtility,
 };
 use vpush_views::GainConfig;
 
@@ -162,13 +162,84 @@ fn the_scorer_declines_when_no_push_is_forecast_to_uncover_enough() {
         proposals: &proposals,
         views: &views,
     };
-    assert_eq!(scorer(&setup).choose(&context).expect("choice"), Some(0));
-    let mut demanding = scorer_with(
-        &setup,
-        LookaheadConfig {
-            min_forecast_gain: 0.5,
-            ..LookaheadConfig::default()
-        },
+    let gain = forecast(&setup, &map, &proposals)[0].entropy_gain;
+    assert!(gain > 0.0 && gain < 0.01, "{gain}");
+    let with_least = |min_forecast_gain: f32| {
+        scorer_with(
+            &setup,
+            LookaheadConfig {
+                min_forecast_gain,
+                ..LookaheadConfig::default()
+            },
+        )
+        .choose(&context)
+        .expect("choice")
+    };
+    assert_eq!(with_least(0.0), Some(0));
+    assert_eq!(with_least(0.5 * gain), Some(0));
+    assert_eq!(with_least(2.0 * gain), None);
+    assert_eq!(
+        scorer(&setup).choose(&context).expect("choice"),
+        None,
+        "by default a push must be forecast to uncover 1 % of the region"
     );
-    assert_eq!(demanding.choose(&context).expect("choice"), None);
+}
+
+#[test]
+fn with_shorter_pushes_the_scorer_trades_what_a_push_uncovers_against_how_far_it_moves() {
+    let setup = Setup::new(SetupConfig::default()).expect("setup");
+    let map = shelf_with_a_box(&setup, false);
+    let proposals = with_shorter_pushes(vec![push(0.0, BOX_LABEL)], &[0.6, 0.8]);
+    let lengths: Vec<f32> = proposals.iter().map(|p| p.length_m).collect();
+    assert_eq!(lengths, [0.05, 0.05 * 0.6, 0.05 * 0.8]);
+    let f = forecast(&setup, &map, &proposals);
+    // The box slides out of its shadow: the farther, the more it uncovers.
+    assert!(
+        f[0].entropy_gain > f[2].entropy_gain && f[2].entropy_gain > f[1].entropy_gain,
+        "{f:?}"
+    );
+    let views = [];
+    let context = PushContext {
+        map: &map,
+        proposals: &proposals,
+        views: &views,
+    };
+    let chooser = |displacement_weight_per_m: f32| {
+        let config = LookaheadConfig {
+            shorten_to: vec![0.6, 0.8],
+            min_forecast_gain: 0.0,
+            ..LookaheadConfig::default()
+        };
+        let utility = PushUtility {
+            displacement_weight_per_m,
+            ..PushUtility::default()
+        };
+        let mut scorer = LookaheadPushScorer::new(
+            config,
+            utility,
+            &GainConfig::default(),
+            setup.camera(),
+            setup.views_3p(),
+        )
+        .expect("scorer");
+        assert_eq!(scorer.shorter_pushes(), [0.6, 0.8]);
+        scorer.choose(&context).expect("choice")
+    };
+    assert_eq!(chooser(0.0), Some(0), "uncovering alone: the whole push");
+    assert_eq!(chooser(100.0), Some(1), "moving dear: the shortest push");
+}
+
+#[test]
+fn shorter_pushes_are_fractions_of_the_proposal_strictly_between_zero_and_one() {
+    for bad in [vec![0.0], vec![1.0], vec![0.5, f32::NAN], vec![0.2; 5]] {
+        let config = LookaheadConfig {
+            shorten_to: bad.clone(),
+            ..LookaheadConfig::default()
+        };
+        let error = config.validate().expect_err("refused").to_string();
+        assert!(
+            error.contains("push.lookahead.shorten_to"),
+            "{bad:?}: {error}"
+        );
+    }
 }
