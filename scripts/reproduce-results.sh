@@ -18,5 +18,9 @@ $B eval views --planners paper,random,gmc,rse --scenes 50 --seed-start 900000 $O
 $B eval views --planners paper,random,gmc,rse --scenes 50 --seed-start 900000 --paper-model models/paper-alpha1 $OLD_GMC --out "$O/learned-validation-alpha1"
 $B eval views --planners paper,paper-blind,random --scenes 50 --seed-start 900000 --paper-model models/paper-alpha1 $OLD_GMC --out "$O/learned-validation-alpha1-blind"
 $B arm reach --samples 10000 --scenes 100 > "$O/arm-reach.json"
-$B eval push --pushers random,learned,lookahead,learned+lookahead --push-length-cm 2,5,7,10 --scenes 100 --out "$O/push-100"
-$B eval push --pushers random,lookahead --planner oracle --scenes 20 --out "$O/push-oracle-20"
+# These two predate the lookahead's threshold of forecast gain (git 17ae953).
+OLD_LOOKAHEAD="--config configs/lookahead-no-threshold.toml"
+$B eval push --pushers random,learned,lookahead,learned+lookahead --push-length-cm 2,5,7,10 --scenes 100 $OLD_LOOKAHEAD --out "$O/push-100"
+$B eval push --pushers random,lookahead --planner oracle --scenes 20 $OLD_LOOKAHEAD --out "$O/push-oracle-20"
+$B eval push --pushers random,learned,lookahead,learned+lookahead --planner learned --scenes 100 --out "$O/push-learned-100"
+$B eval push --pushers lookahead --planner learned --scenes 100 --config configs/lookahead-shorter-pushes.toml --out "$O/push-learned-100-short"

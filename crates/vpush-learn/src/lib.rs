@@ -74,7 +74,8 @@ pub use view_gain_train::{
     ViewGainValidation,
 };
 pub use view_ranker::{
-    ranker_inputs, ranker_steps, validate_ranker, Ranker, RankerConfig, RankerInput,
-    RankerManifest, RankerStep, RankerTrainer, RankerValidation, RANKER_FILE, RANKER_INPUTS,
+    ranker_inputs, ranker_steps, validate_ranker, validation_ranker_steps, Ranker, RankerConfig,
+    RankerInput, RankerManifest, RankerStep, RankerTrainer, RankerValidation, RANKER_FILE,
+    RANKER_INPUTS,
 };
 pub use walk_scores::WalkScorer;

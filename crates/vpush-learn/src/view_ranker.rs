@@ -383,22 +383,40 @@ pub fn ranker_steps(
     planner: &ViewGainPlanner,
 ) -> Result<Vec<RankerStep>, LearnError> {
     (0..data.len())
-        .map(|i| {
-            let step = &data.steps[i];
-            if step.walk.len() != step.poses.len() {
-                return Err(LearnError::Data(format!(
-                    "scene {} step {} has no ray-walk scores (labels written before they were recorded: run `vpush dataset views` again)",
-                    step.seed, step.step
-                )));
-            }
-            let predicted = data.predicted_gains(i, planner)?;
-            Ok(RankerStep {
-                inputs: ranker_inputs(&step.walk, &predicted, &step.poses, usize::from(step.step)),
-                gains: step.gains.clone(),
-                validation: data.is_validation(i),
-            })
-        })
+        .map(|i| ranker_step(data, planner, i))
         .collect()
+}
+
+/// [`ranker_steps`] of the validation split alone: what scoring a ranker needs, for a tenth of the network's
+/// predictions.
+pub fn validation_ranker_steps(
+    data: &ViewGainExamples,
+    planner: &ViewGainPlanner,
+) -> Result<Vec<RankerStep>, LearnError> {
+    (0..data.len())
+        .filter(|&i| data.is_validation(i))
+        .map(|i| ranker_step(data, planner, i))
+        .collect()
+}
+
+fn ranker_step(
+    data: &ViewGainExamples,
+    planner: &ViewGainPlanner,
+    i: usize,
+) -> Result<RankerStep, LearnError> {
+    let step = &data.steps[i];
+    if step.walk.len() != step.poses.len() {
+        return Err(LearnError::Data(format!(
+            "scene {} step {} has no ray-walk scores (labels written before they were recorded: run `vpush dataset views` again)",
+            step.seed, step.step
+        )));
+    }
+    let predicted = data.predicted_gains(i, planner)?;
+    Ok(RankerStep {
+        inputs: ranker_inputs(&step.walk, &predicted, &step.poses, usize::from(step.step)),
+        gains: step.gains.clone(),
+        validation: data.is_validation(i),
+    })
 }
 
 /// How well a ranker picks each validation step's best candidate.

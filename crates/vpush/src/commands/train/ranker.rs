@@ -139,7 +139,7 @@ pub fn run(args: &RankerArgs) -> Result<()> {
     };
     let validation = vpush_learn::validate_ranker(&best, &steps, ranker_config.temperature);
     let blind_network = network.clone().blind();
-    let blind_steps = ranker_steps(&data, &blind_network)?;
+    let blind_steps = vpush_learn::validation_ranker_steps(&data, &blind_network)?;
     copy_network(&net_dir, &args.out)?;
     let manifest = RankerManifest {
         config: ranker_config.clone(),
