@@ -30,18 +30,23 @@ impl ColumnTable {
         let rect = map.evaluation_region();
         let mut kinds = Vec::with_capacity(rect.cell_count());
         for row in rect.row_begin..rect.row_end {
-            kinds.extend((rect.col_begin..rect.col_end).map(|col| {
-                let i = map.grid.index(row, col);
-                if map.counts_as_unknown(i) {
-                    UNKNOWN
-                } else if map.state_at(i) == CellState::Occupied {
-                    COLUMN
-                } else {
-                    KNOWN_EMPTY
-                }
-            }));
+            kinds.extend(
+                (rect.col_begin..rect.col_end).map(|col| kind_of(map, map.grid.index(row, col))),
+            );
         }
         Self { rect, kinds }
+    }
+
+    /// Takes cell `index` (of the map's grid) again from `map`, after the cell was written: a table kept beside
+    /// a map that is edited a few cells at a time (a forecast of a push) need not be built again. Cells outside
+    /// the region are not in the table.
+    pub fn refresh(&mut self, map: &OccupancyHeightMap, index: usize) {
+        let (row, col) = (index / map.grid.cols, index % map.grid.cols);
+        let r = &self.rect;
+        if r.contains(row, col) {
+            let local = (row - r.row_begin) * (r.col_end - r.col_begin) + col - r.col_begin;
+            self.kinds[local] = kind_of(map, index);
+        }
     }
 
     /// Whether cell `index` (of the map's grid) is unknown space; cells outside the region are not.
@@ -52,6 +57,18 @@ impl ColumnTable {
         r.contains(row, col)
             && self.kinds[(row - r.row_begin) * (r.col_end - r.col_begin) + col - r.col_begin]
                 == UNKNOWN
+    }
+}
+
+/// A cell's kind in the table: unknown space where the cell counts as unknown, else a column where it is
+/// occupied, else known empty.
+fn kind_of(map: &OccupancyHeightMap, index: usize) -> u8 {
+    if map.counts_as_unknown(index) {
+        UNKNOWN
+    } else if map.state_at(index) == CellState::Occupied {
+        COLUMN
+    } else {
+        KNOWN_EMPTY
     }
 }
 
@@ -478,7 +495,7 @@ impl Walk {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::MapConfig;
+    use crate::{CellRecord, MapConfig};
 
     #[test]
     fn a_ray_down_onto_an_empty_map_ends_on_the_board_in_the_cell_below() {
@@ -603,5 +620,57 @@ mod tests {
         }
         // The patchwork is crossed, not missed: most rays end on the board or a column.
         assert!(rays > 2000, "{rays} rays ended");
+    }
+
+    #[test]
+    fn a_table_refreshed_at_the_cells_written_equals_a_table_built_anew() {
+        let mut map = patchwork_map();
+        let mut table = ColumnTable::new(&map);
+        let r = map.evaluation_region();
+        let records = [
+            CellRecord {
+                log_odds: 0.0,
+                observations: 0,
+                height_m: 0.0,
+                label: 0,
+            },
+            CellRecord {
+                log_odds: map.config().log_odds_max,
+                observations: 1,
+                height_m: 0.12,
+                label: 5,
+            },
+            CellRecord {
+                log_odds: map.config().log_odds_min,
+                observations: 1,
+                height_m: 0.0,
+                label: 0,
+            },
+        ];
+        // A block across the region's corner, so that some written cells lie outside the table.
+        let mut written = Vec::new();
+        for row in r.row_begin.saturating_sub(3)..r.row_begin + 40 {
+            for col in r.col_begin.saturating_sub(3)..r.col_begin + 40 {
+                let i = map.grid().index(row, col);
+                map.set_cell_record(i, records[(row + 2 * col) % 3]);
+                written.push(i);
+            }
+        }
+        let anew = ColumnTable::new(&map);
+        let changed = table
+            .kinds
+            .iter()
+            .zip(&anew.kinds)
+            .filter(|(a, b)| a != b)
+            .count();
+        assert!(
+            changed > 500,
+            "the writes change the kinds of {changed} cells"
+        );
+        for &i in &written {
+            table.refresh(&map, i);
+        }
+        assert_eq!(table.kinds, anew.kinds);
+        assert_eq!(table.rect, anew.rect);
     }
 }

@@ -21,7 +21,8 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use vpush_core::setting::check_positive;
 use vpush_map::{
-    CellRecord, CellRect, GridGeometry, OccupancyHeightMap, PinholeIntrinsics, RayEnd, LABEL_NONE,
+    CellRecord, CellRect, ColumnTable, GridGeometry, OccupancyHeightMap, PinholeIntrinsics, RayEnd,
+    UnknownRun, LABEL_NONE,
 };
 use vpush_sim::{CameraConfig, ToolTipPose};
 use vpush_views::GainConfig;
@@ -249,7 +250,8 @@ impl LookaheadPushScorer {
         for pose in more_views {
             views.push(self.look_from(pose)?);
         }
-        let lattice = self.lattice(map, &views);
+        let table = ColumnTable::new(map);
+        let lattice = self.lattice(map, &table, &views);
         let objects = object_cells(map);
         let region_cells = map.evaluation_region().cell_count().max(1) as f32;
         // The forecast moves the whole object, so proposals that differ only in where the gripper touches it
@@ -278,7 +280,7 @@ impl LookaheadPushScorer {
         let forecasts: Vec<PushForecast> = firsts
             .par_chunks(chunk)
             .flat_map_iter(|chunk| {
-                let mut scratch = map.clone();
+                let mut scratch = (map.clone(), table.clone());
                 chunk
                     .iter()
                     .map(|&i| {
@@ -310,7 +312,12 @@ impl LookaheadPushScorer {
     }
 
     /// The lattice over the evaluation region, with every unknown point's visibility from each view now.
-    fn lattice(&self, map: &OccupancyHeightMap, views: &[LookFrom]) -> Lattice {
+    fn lattice(
+        &self,
+        map: &OccupancyHeightMap,
+        table: &ColumnTable,
+        views: &[LookFrom],
+    ) -> Lattice {
         let g = map.grid();
         let region = map.evaluation_region();
         let [x0, y0] = g.cell_centre(region.row_begin, region.col_begin);
@@ -340,7 +347,7 @@ impl LookaheadPushScorer {
                     if known {
                         f32::NAN
                     } else {
-                        self.visibility_now(map, view, point, cell)
+                        self.visibility_now(map, table, view, point, cell)
                     }
                 })
             })
@@ -360,6 +367,7 @@ impl LookaheadPushScorer {
     fn visibility_now(
         &self,
         map: &OccupancyHeightMap,
+        table: &ColumnTable,
         view: &LookFrom,
         point_m: [f32; 2],
         cell: usize,
@@ -368,33 +376,43 @@ impl LookaheadPushScorer {
         if !view.sees_in_frustum(target) {
             return -1.0;
         }
-        self.visibility(map, view.origin, target, cell)
+        self.visibility(map, table, view.origin, target, cell)
     }
 
     /// The chance that a ray from `origin` reaches the board at `target` (in `cell`): zero when it ends on the
     /// board or a known column before, else the product over the unknown cells it crosses of their chance of
-    /// hiding nothing.
-    fn visibility(&self, map: &OccupancyHeightMap, origin: Vec3, target: Vec3, cell: usize) -> f32 {
+    /// hiding nothing. `table` is `map`'s (the walk reads the cells' kinds from it, as the view planners do).
+    fn visibility(
+        &self,
+        map: &OccupancyHeightMap,
+        table: &ColumnTable,
+        origin: Vec3,
+        target: Vec3,
+        cell: usize,
+    ) -> f32 {
         let direction = target - origin;
         let distance = direction.length();
         let horizontal = direction.truncate().length() / distance.max(1e-9);
         let g = map.grid();
         let mut optical_depth = 0.0f32;
-        let end = map.march_ray_within(
-            map.evaluation_region(),
+        let (end, _) = map.march_ray_through(
+            table,
             self.ceiling_m,
             origin,
             direction,
             distance + 3.0 * g.cell_size_m,
-            |visit| {
-                if !visit.ends_here && visit.index != cell && map.counts_as_unknown(visit.index) {
-                    optical_depth += self.hidden_surface_per_m * visit.length_m * horizontal;
+            |run| {
+                if let UnknownRun::Cell { index, length_m } = run {
+                    if index != cell {
+                        optical_depth += self.hidden_surface_per_m * length_m * horizontal;
+                    }
                 }
-                // Past an optical depth of 7 the point is seen with a chance under 0.1 %: stop marching
-                // (an open end counts as unseen).
-                optical_depth < MAX_OPTICAL_DEPTH
             },
         );
+        // Past an optical depth of 7 the point is seen with a chance under 0.1 %: it counts as unseen.
+        if optical_depth >= MAX_OPTICAL_DEPTH {
+            return 0.0;
+        }
         let near_target = |end: usize| {
             let (r0, c0) = (end / g.cols, end % g.cols);
             let (r1, c1) = (cell / g.cols, cell % g.cols);
@@ -407,11 +425,11 @@ impl LookaheadPushScorer {
     }
 
     /// The revealed cells of one push and the summed distance its objects move, metres. `scratch` is a copy of
-    /// `map`, edited for the forecast and restored before it returns.
+    /// `map` and its column table, edited for the forecast and restored before it returns.
     fn forecast_one(
         &self,
         map: &OccupancyHeightMap,
-        scratch: &mut OccupancyHeightMap,
+        (scratch, scratch_table): &mut (OccupancyHeightMap, ColumnTable),
         lattice: &Lattice,
         views: &[LookFrom],
         objects: &BTreeMap<u16, Vec<usize>>,
@@ -423,6 +441,9 @@ impl LookaheadPushScorer {
         let g = map.grid();
         let moves = bulldoze(map, objects, proposal, self.config.chains);
         let edit = move_objects(map, scratch, objects, &moves);
+        for &(index, _) in &edit.saved {
+            scratch_table.refresh(scratch, index);
+        }
         let cell_m = g.cell_size_m;
         let per_point = (lattice.spacing_m / cell_m).powi(2);
         let mut revealed = edit.covered_unknown as f32;
@@ -456,7 +477,13 @@ impl LookaheadPushScorer {
                     }
                     let vis_after = if segment_meets_box(view.origin, point, edit.bounds_m) {
                         let target = board_target(map, point);
-                        self.visibility(scratch, view.origin, target, lattice.cells[k])
+                        self.visibility(
+                            scratch,
+                            scratch_table,
+                            view.origin,
+                            target,
+                            lattice.cells[k],
+                        )
                     } else {
                         vis_now
                     };
@@ -469,6 +496,9 @@ impl LookaheadPushScorer {
         }
         for &(index, record) in edit.saved.iter().rev() {
             scratch.set_cell_record(index, record);
+        }
+        for &(index, _) in &edit.saved {
+            scratch_table.refresh(scratch, index);
         }
         let moved_m = moves.iter().map(|m| m.distance_m).sum();
         (revealed, moved_m)
