@@ -2,7 +2,7 @@
 # Re-runs every shipped evaluation in results/ from the same seeds and models, into OUT (default
 # out/reproduce), with the release binary BIN (default target/release/vpush). Compare with
 #   python3 scripts/compare-results.py results OUT
-# which checks everything but timings, git revisions and the charts. About an hour on 2 cores, most of it the
+# which checks everything but timings, git revisions and the charts. About an hour and a half on 2 cores, most of it the
 # oracle's.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -24,3 +24,5 @@ $B eval push --pushers random,learned,lookahead,learned+lookahead --push-length-
 $B eval push --pushers random,lookahead --planner oracle --scenes 20 $OLD_LOOKAHEAD --out "$O/push-oracle-20"
 $B eval push --pushers random,learned,lookahead,learned+lookahead --planner learned --scenes 100 --out "$O/push-learned-100"
 $B eval push --pushers lookahead --planner learned --scenes 100 --config configs/lookahead-shorter-pushes.toml --out "$O/push-learned-100-short"
+$B eval push --pushers random,lookahead --planner learned --push-length-cm 2,7,10 --scenes 100 --out "$O/push-learned-100-ablation"
+$B eval push --pushers lookahead --planner learned --push-length-cm 2 --scenes 100 $OLD_LOOKAHEAD --out "$O/push-learned-100-2cm-no-threshold"

@@ -46,7 +46,8 @@ pub struct LookaheadConfig {
     pub learned_weight: f32,
     /// The scorer declines to push (and the pipeline stops pushing) when no proposal is forecast to uncover
     /// this fraction of the evaluation region: the pipeline's own rule (`push.pipeline.tau_push`) stops only
-    /// after a push that uncovered too little, and its displacement is then spent.
+    /// after a push that uncovered too little, and its displacement is then spent. Chosen for 5 cm pushes;
+    /// lower it in proportion for shorter ones.
     pub min_forecast_gain: f32,
     /// Objects the pushed object runs into are carried along (a chain); without, only the pushed object moves.
     pub chains: bool,
@@ -64,7 +65,8 @@ impl Default for LookaheadConfig {
         // 1 cm: an object's shadow a few centimetres wide gets several points; 30 cm is the deepest shadow a
         // 10 cm tall object casts toward the back of a 40 cm board from the 3P views. A forecast gain of 1 %
         // (tau_push): on 50 development scenes after `learned` it kept the entropy reduction (46.5 against
-        // 46.9 %) for 9 % less displacement; 2 % lost 9 points.
+        // 46.9 %) for 9 % less displacement; 2 % lost 9 points. It is a threshold for 5 cm pushes: at 2 cm it
+        // stops the pushing too early (docs/pushing.md), and shorter pushes want it lower.
         Self {
             sample_spacing_m: 0.01,
             reach_m: 0.3,
