@@ -47,5 +47,5 @@ pub use map::{
     information_gain, probability_of_log_odds, CellRecord, CellState, OccupancyHeightMap,
     StateCounts,
 };
-pub use raymarch::{CellVisit, ColumnTable, RayEnd, UnknownRun};
+pub use raymarch::{CellVisit, ColumnTable, RayEnd, TableWalk, UnknownRun};
 pub use region::UnknownRegion;

@@ -25,6 +25,22 @@ const UNKNOWN: u8 = 1;
 const COLUMN: u8 = 2;
 
 impl ColumnTable {
+    /// The kind of a cell of unknown space.
+    pub const UNKNOWN: u8 = UNKNOWN;
+    /// The kind of a cell where a known column stands (its height is the map's).
+    pub const COLUMN: u8 = COLUMN;
+
+    /// The kind of every cell of the region, row by row ([`Self::UNKNOWN`], [`Self::COLUMN`] or known empty):
+    /// what a walk of many rays at once reads.
+    pub fn kinds(&self) -> &[u8] {
+        &self.kinds
+    }
+
+    /// The region the table covers.
+    pub fn region(&self) -> CellRect {
+        self.rect
+    }
+
     /// The table of a map's evaluation region (cells that count as unknown are unknown space).
     pub fn new(map: &OccupancyHeightMap) -> Self {
         let rect = map.evaluation_region();
@@ -119,6 +135,45 @@ struct ClippedRay {
     t1: f32,
     rows: (i64, i64),
     cols: (i64, i64),
+}
+
+/// The start of a ray's walk through a [`ColumnTable`], for walks of many rays at once that must take each
+/// ray as [`OccupancyHeightMap::march_ray_through`] does; each step is that function's loop, which says what
+/// it reads and in which order.
+#[derive(Clone, Copy, Debug)]
+pub struct TableWalk {
+    /// Where the ray enters the region and the band, metres along it.
+    pub t0: f32,
+    /// Where it leaves them (or its range ends), metres along it.
+    pub t1: f32,
+    /// Its first cell in the map's grid.
+    pub index: i64,
+    /// Its first cell in the table.
+    pub local: i64,
+    /// The step to the next cell along a row (the same in the grid and the table): 1 or -1.
+    pub step_col: i64,
+    /// The step to the next cell along a column in the grid.
+    pub index_row_step: i64,
+    /// The step to the next cell along a column in the table.
+    pub local_row_step: i64,
+    /// Steps along a row left before the walk leaves the region.
+    pub cols_left: i64,
+    /// Steps along a column left before the walk leaves the region.
+    pub rows_left: i64,
+    /// Where the ray next crosses a column boundary, metres along it.
+    pub t_next_col: f32,
+    /// Where it next crosses a row boundary, metres along it.
+    pub t_next_row: f32,
+    /// Metres along the ray between two column boundaries.
+    pub dt_col: f32,
+    /// Metres along the ray between two row boundaries.
+    pub dt_row: f32,
+    /// The origin's height, metres.
+    pub origin_z: f32,
+    /// The unit direction's z.
+    pub dz: f32,
+    /// The ray's height where it starts, which stays its lowest where it does not descend, metres.
+    pub z_level: f32,
 }
 
 impl OccupancyHeightMap {
@@ -231,44 +286,37 @@ impl OccupancyHeightMap {
         max_range_m: f32,
         mut run: impl FnMut(UnknownRun),
     ) -> (RayEnd, f32) {
-        // The same arithmetic as `march_ray_within`, with its per-step work pared down: the boundary chosen
-        // once per step, the rectangle left when a per-axis count of steps runs out, no NaN rule in the
-        // minimum (no boundary distance is NaN).
-        let g = &self.grid;
-        let board = self.config.board_top_z_m;
-        let Some((d, clipped, walk)) =
-            self.begin_walk(table.rect, ceiling_m, origin, direction, max_range_m)
-        else {
+        let Some(walk) = self.table_walk(table, ceiling_m, origin, direction, max_range_m) else {
             return (RayEnd::Open, 0.0);
         };
-        let ClippedRay { t0, t1, rows, cols } = clipped;
-        let width = cols.1 - cols.0;
-        let mut index = walk.row * g.cols as i64 + walk.col;
-        let mut local = (walk.row - rows.0) * width + walk.col - cols.0;
-        let (index_row_step, local_row_step) =
-            (walk.step_row * g.cols as i64, walk.step_row * width);
-        // Steps left before the walk leaves the rectangle, along columns and along rows.
-        let mut cols_left = if walk.step_col > 0 {
-            cols.1 - 1 - walk.col
-        } else {
-            walk.col - cols.0
-        };
-        let mut rows_left = if walk.step_row > 0 {
-            rows.1 - 1 - walk.row
-        } else {
-            walk.row - rows.0
-        };
-        let (mut t_next_col, mut t_next_row) = (walk.t_next_col, walk.t_next_row);
+        let TableWalk {
+            t0,
+            t1,
+            mut index,
+            mut local,
+            step_col,
+            index_row_step,
+            local_row_step,
+            mut cols_left,
+            mut rows_left,
+            mut t_next_col,
+            mut t_next_row,
+            dt_col,
+            dt_row,
+            origin_z,
+            dz,
+            z_level,
+        } = walk;
+        let board = self.config.board_top_z_m;
         let kinds = &table.kinds[..];
-        let descending = d.z < 0.0;
-        let z_level = origin.z + d.z * t0.max(0.0);
+        let descending = dz < 0.0;
         let (mut t_enter, mut in_unknown) = (t0, false);
         loop {
             let along_col = t_next_col < t_next_row;
             let t = if along_col { t_next_col } else { t_next_row };
             let t_exit = if t < t1 { t } else { t1 };
             let z_low = if descending {
-                origin.z + d.z * t_exit
+                origin_z + dz * t_exit
             } else {
                 z_level
             };
@@ -277,7 +325,7 @@ impl OccupancyHeightMap {
             let kind = kinds[local as usize];
             if height <= 1e-4 {
                 let t_end = if descending {
-                    ((board - origin.z) / d.z).clamp(t_enter, t_exit)
+                    ((board - origin_z) / dz).clamp(t_enter, t_exit)
                 } else {
                     t_exit
                 };
@@ -301,15 +349,15 @@ impl OccupancyHeightMap {
             }
             t_enter = t_exit;
             if along_col {
-                t_next_col += walk.dt_col;
-                index += walk.step_col;
-                local += walk.step_col;
+                t_next_col += dt_col;
+                index += step_col;
+                local += step_col;
                 cols_left -= 1;
                 if cols_left < 0 {
                     return (RayEnd::Open, t_exit);
                 }
             } else {
-                t_next_row += walk.dt_row;
+                t_next_row += dt_row;
                 index += index_row_step;
                 local += local_row_step;
                 rows_left -= 1;
@@ -318,6 +366,56 @@ impl OccupancyHeightMap {
                 }
             }
         }
+    }
+
+    /// Where the walk of a ray through `table` starts, as [`Self::march_ray_through`] takes it; None for a
+    /// degenerate ray or one that misses the table's region and the band (which ends open at distance 0).
+    #[inline]
+    pub fn table_walk(
+        &self,
+        table: &ColumnTable,
+        ceiling_m: f32,
+        origin: Vec3,
+        direction: Vec3,
+        max_range_m: f32,
+    ) -> Option<TableWalk> {
+        // The same arithmetic as `march_ray_within`, with its per-step work pared down: the boundary chosen
+        // once per step, the rectangle left when a per-axis count of steps runs out, no NaN rule in the
+        // minimum (no boundary distance is NaN).
+        let g = &self.grid;
+        let (d, clipped, walk) =
+            self.begin_walk(table.rect, ceiling_m, origin, direction, max_range_m)?;
+        let ClippedRay { t0, t1, rows, cols } = clipped;
+        let width = cols.1 - cols.0;
+        // Steps left before the walk leaves the rectangle, along columns and along rows.
+        let cols_left = if walk.step_col > 0 {
+            cols.1 - 1 - walk.col
+        } else {
+            walk.col - cols.0
+        };
+        let rows_left = if walk.step_row > 0 {
+            rows.1 - 1 - walk.row
+        } else {
+            walk.row - rows.0
+        };
+        Some(TableWalk {
+            t0,
+            t1,
+            index: walk.row * g.cols as i64 + walk.col,
+            local: (walk.row - rows.0) * width + walk.col - cols.0,
+            step_col: walk.step_col,
+            index_row_step: walk.step_row * g.cols as i64,
+            local_row_step: walk.step_row * width,
+            cols_left,
+            rows_left,
+            t_next_col: walk.t_next_col,
+            t_next_row: walk.t_next_row,
+            dt_col: walk.dt_col,
+            dt_row: walk.dt_row,
+            origin_z: origin.z,
+            dz: d.z,
+            z_level: origin.z + d.z * t0.max(0.0),
+        })
     }
 
     /// The unit direction, the part of the ray to walk and the walk's start; None for a degenerate ray or one

@@ -1,6 +1,10 @@
 //! Predicted information gain of candidate views: rays from a candidate camera through the map's 2.5D column
 //! model, scored three ways. The shared engine of RSE and GMC.
 
+mod lockstep;
+
+use lockstep::LaneTable;
+
 use glam::Vec3;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -175,17 +179,23 @@ pub fn score_view(
     config: &GainConfig,
     want_covered: bool,
 ) -> ViewScore {
-    score_view_with(map, &ColumnTable::new(map), rays, config, want_covered)
+    score_view_at_rates(map, &WalkTables::new(map), rays, config, want_covered, []).0
 }
 
-fn score_view_with(
-    map: &OccupancyHeightMap,
-    columns: &ColumnTable,
-    rays: &ViewRays,
-    config: &GainConfig,
-    want_covered: bool,
-) -> ViewScore {
-    score_view_at_rates(map, columns, rays, config, want_covered, []).0
+/// What the rays of a planning step read of the map, built once per step: which cells are unknown space and
+/// where known columns stand, and the lanes' copy of it where the rays walk in lanes. The occupancy probability
+/// (an `exp`) is read only where a ray ends.
+struct WalkTables {
+    columns: ColumnTable,
+    lanes: Option<LaneTable>,
+}
+
+impl WalkTables {
+    fn new(map: &OccupancyHeightMap) -> Self {
+        let columns = ColumnTable::new(map);
+        let lanes = LaneTable::new(map, &columns);
+        Self { columns, lanes }
+    }
 }
 
 /// Scores one view and, in the same walk, its revealed area at `rates_per_m` hidden-surface rates besides
@@ -193,7 +203,7 @@ fn score_view_with(
 /// and each rate's figure is bit for bit what a walk at that rate alone gives.
 fn score_view_at_rates<const N: usize>(
     map: &OccupancyHeightMap,
-    columns: &ColumnTable,
+    tables: &WalkTables,
     rays: &ViewRays,
     config: &GainConfig,
     want_covered: bool,
@@ -201,50 +211,36 @@ fn score_view_at_rates<const N: usize>(
 ) -> (ViewScore, [f32; N]) {
     let mut score = ViewScore::default();
     let mut revealed_at_rates = [0.0f32; N];
-    let g = map.grid();
-    let constants = RayConstants {
-        hidden_surface_per_m: config.hidden_surface_per_m,
-        h_unknown: entropy(0.5),
-        cell_size_m: g.cell_size_m,
-        rse_visibility_uses_p: config.rse_visibility_uses_p,
+    let columns = &tables.columns;
+    let walk = RayWalk {
+        map,
+        columns,
+        lanes: tables.lanes.as_ref(),
+        rays,
+        ceiling_m: config.unknown_column_height_m,
+        constants: RayConstants {
+            hidden_surface_per_m: config.hidden_surface_per_m,
+            h_unknown: entropy(0.5),
+            cell_size_m: map.grid().cell_size_m,
+            rse_visibility_uses_p: config.rse_visibility_uses_p,
+        },
+        rates_per_m,
     };
-    for &direction in &rays.directions {
-        let horizontal = (1.0 - direction.z * direction.z).max(0.0).sqrt();
-        let mut state = RayState {
-            vis: 1.0,
-            revealed: 0.0,
-            run_ig: 0.0,
-            rse_vis: 1.0,
-            in_run: false,
-        };
-        let mut others = OtherRates {
-            vis: [1.0; N],
-            revealed: [0.0; N],
-        };
-        let (end, end_distance) = map.march_ray_through(
-            columns,
-            config.unknown_column_height_m,
-            rays.origin,
-            direction,
-            rays.max_range_m,
-            |run| {
-                state.pass(run, horizontal, &constants);
-                others.pass(run, horizontal, &rates_per_m);
-            },
-        );
-        score.revealed += state.revealed;
-        for (total, ray) in revealed_at_rates.iter_mut().zip(&others.revealed) {
-            *total += ray;
+    // Summed in the rays' order, however they were walked.
+    for (ray, &direction) in walk.outcomes().iter().zip(&rays.directions) {
+        score.revealed += ray.state.revealed;
+        for (total, revealed) in revealed_at_rates.iter_mut().zip(&ray.other_revealed) {
+            *total += revealed;
         }
-        if let RayEnd::Board(end_cell) | RayEnd::Column(end_cell) = end {
+        if let RayEnd::Board(end_cell) | RayEnd::Column(end_cell) = ray.end {
             let end = RayEndpoint {
                 cell: end_cell,
-                distance_m: end_distance,
+                distance_m: ray.end_distance_m,
                 incidence_cos: direction.z.abs().max(0.05),
             };
             let footprint = score_end(
                 &mut score,
-                &state,
+                &ray.state,
                 &end,
                 columns,
                 map,
@@ -253,7 +249,7 @@ fn score_view_at_rates<const N: usize>(
                 want_covered,
             );
             if let Some(footprint) = footprint {
-                for (total, vis) in revealed_at_rates.iter_mut().zip(&others.vis) {
+                for (total, vis) in revealed_at_rates.iter_mut().zip(&ray.other_vis) {
                     *total += vis * footprint;
                 }
             }
@@ -266,34 +262,94 @@ fn score_view_at_rates<const N: usize>(
     (score, revealed_at_rates)
 }
 
-/// The visibility and revealed area of one ray at other hidden-surface rates: the same arithmetic as
-/// [`RayState::pass`]'s, so that each rate's figure equals a walk at that rate alone.
-struct OtherRates<const N: usize> {
-    vis: [f32; N],
-    revealed: [f32; N],
+/// The walk of one view's rays through the map: what every ray needs, and what it gathers.
+struct RayWalk<'a, const N: usize> {
+    map: &'a OccupancyHeightMap,
+    columns: &'a ColumnTable,
+    /// The lanes' copy of `columns`, where the rays walk in lanes.
+    lanes: Option<&'a LaneTable>,
+    rays: &'a ViewRays,
+    ceiling_m: f32,
+    constants: RayConstants,
+    rates_per_m: [f32; N],
 }
 
-impl<const N: usize> OtherRates<N> {
-    #[inline(always)]
-    fn pass(&mut self, run: UnknownRun, horizontal: f32, rates_per_m: &[f32; N]) {
-        if let UnknownRun::Cell { length_m, .. } = run {
-            let rays = self.vis.iter_mut().zip(self.revealed.iter_mut());
-            for (rate, (vis, revealed)) in rates_per_m.iter().zip(rays) {
-                let x = rate * length_m * horizontal;
-                let q = (x - 0.5 * x * x).clamp(0.0, 1.0);
-                *revealed += *vis * q;
-                *vis *= 1.0 - q;
-            }
+impl<const N: usize> RayWalk<'_, N> {
+    /// What each ray gathered, in the rays' order: eight rays at a time where the CPU has AVX2
+    /// ([`lockstep`]), else one at a time; the two are the same, bit for bit.
+    fn outcomes(&self) -> Vec<RayOutcome<N>> {
+        match self.lanes {
+            Some(table) => lockstep::walk_rays(self, table),
+            None => self.outcomes_one_ray_at_a_time(),
         }
-        for vis in &mut self.vis {
-            if *vis < 1e-20 {
-                *vis = 0.0;
+    }
+
+    /// Each ray walked on its own ([`OccupancyHeightMap::march_ray_through`]).
+    fn outcomes_one_ray_at_a_time(&self) -> Vec<RayOutcome<N>> {
+        let (c, rates) = (&self.constants, &self.rates_per_m);
+        let rays = self.rays;
+        let ray_outcome = |&direction: &Vec3| {
+            let horizontal = (1.0 - direction.z * direction.z).max(0.0).sqrt();
+            let mut state = RayState::start();
+            let (mut other_vis, mut other_revealed) = ([1.0f32; N], [0.0f32; N]);
+            let (end, end_distance_m) = self.map.march_ray_through(
+                self.columns,
+                self.ceiling_m,
+                rays.origin,
+                direction,
+                rays.max_range_m,
+                |run| {
+                    state.pass(run, horizontal, c);
+                    for k in 0..N {
+                        let other = (&mut other_vis[k], &mut other_revealed[k]);
+                        pass_at_rate(other, run, horizontal, rates[k]);
+                    }
+                },
+            );
+            RayOutcome {
+                end,
+                end_distance_m,
+                state,
+                other_vis,
+                other_revealed,
             }
-        }
+        };
+        rays.directions.iter().map(ray_outcome).collect()
     }
 }
 
+/// A ray's visibility and revealed area at another hidden-surface rate: the same arithmetic as
+/// [`RayState::pass`]'s, so that each rate's figure equals a walk at that rate alone.
+#[inline(always)]
+fn pass_at_rate(
+    (vis, revealed): (&mut f32, &mut f32),
+    run: UnknownRun,
+    horizontal: f32,
+    rate: f32,
+) {
+    if let UnknownRun::Cell { length_m, .. } = run {
+        let x = rate * length_m * horizontal;
+        let q = (x - 0.5 * x * x).clamp(0.0, 1.0);
+        *revealed += *vis * q;
+        *vis *= 1.0 - q;
+    }
+    if *vis < 1e-20 {
+        *vis = 0.0;
+    }
+}
+
+/// What one ray gathered on its walk, kept until the view's rays are summed in order.
+#[derive(Clone, Copy, Debug)]
+struct RayOutcome<const N: usize> {
+    end: RayEnd,
+    end_distance_m: f32,
+    state: RayState,
+    other_vis: [f32; N],
+    other_revealed: [f32; N],
+}
+
 /// What every ray of a view shares while it accumulates.
+#[derive(Clone, Copy, Debug)]
 struct RayConstants {
     hidden_surface_per_m: f32,
     h_unknown: f32,
@@ -302,7 +358,7 @@ struct RayConstants {
 }
 
 /// What a ray has accumulated so far.
-#[derive(Clone, Copy)]
+#[derive(Clone, Copy, Debug)]
 struct RayState {
     /// Probability that nothing hidden has stopped the ray yet.
     vis: f32,
@@ -315,6 +371,17 @@ struct RayState {
 }
 
 impl RayState {
+    /// Before the ray has crossed anything.
+    fn start() -> Self {
+        Self {
+            vis: 1.0,
+            revealed: 0.0,
+            run_ig: 0.0,
+            rse_vis: 1.0,
+            in_run: false,
+        }
+    }
+
     /// The ray crosses an unknown cell, or enters a known cell after unknown ones (known cells further on
     /// would change nothing more: the run is over); `horizontal` is the horizontal share of its direction.
     #[inline(always)]
@@ -413,12 +480,10 @@ pub fn score_views_at_rates<const N: usize>(
     want_covered: bool,
     rates_per_m: [f32; N],
 ) -> Vec<(ViewScore, [f32; N])> {
-    // Which cells are unknown space and where known columns stand, once per planning step; the occupancy
-    // probability (an `exp`) is read only where a ray ends.
-    let columns = ColumnTable::new(map);
+    let tables = WalkTables::new(map);
     views
         .par_iter()
-        .map(|rays| score_view_at_rates(map, &columns, rays, config, want_covered, rates_per_m))
+        .map(|rays| score_view_at_rates(map, &tables, rays, config, want_covered, rates_per_m))
         .collect()
 }
 
@@ -477,6 +542,94 @@ mod tests {
             }
         });
         map
+    }
+
+    /// Every field of two rays' outcomes as bits.
+    fn outcome_bits<const N: usize>(o: &RayOutcome<N>) -> (RayEnd, Vec<u32>, bool) {
+        let s = &o.state;
+        let mut bits = vec![o.end_distance_m, s.vis, s.revealed, s.run_ig, s.rse_vis];
+        bits.extend(o.other_vis.iter().chain(&o.other_revealed));
+        (
+            o.end,
+            bits.into_iter().map(f32::to_bits).collect(),
+            s.in_run,
+        )
+    }
+
+    #[test]
+    fn rays_walked_in_lanes_gather_what_each_ray_walked_alone_gathers_bit_for_bit() {
+        use vpush_env::{scan_views, ActionSpace, ArmInScene};
+        use vpush_sim::{sample_scene, Renderer, THREE_P_VIEWS};
+        let camera = vpush_sim::CameraConfig {
+            width: 160,
+            height: 120,
+            ..Default::default()
+        };
+        let mut ends = [0usize; 3];
+        for seed in [3, 11] {
+            let scene = sample_scene(
+                seed,
+                &Default::default(),
+                &Default::default(),
+                &Default::default(),
+            )
+            .expect("scene");
+            let renderer = Renderer::new(&scene, &camera).expect("renderer");
+            let mut map = OccupancyHeightMap::new(MapConfig::default()).expect("map");
+            scan_views(&renderer, &mut map, &THREE_P_VIEWS, seed).expect("3P");
+            let arm = ArmInScene::new(&scene, &camera, Default::default());
+            let tables = WalkTables::new(&map);
+            let columns = &tables.columns;
+            // GMC's fan and the ranker's denser one, RSE's visibility both ways.
+            for (rays_x, rays_y, rse_visibility_uses_p) in [(24, 18, false), (48, 36, true)] {
+                let config = GainConfig {
+                    rays_x,
+                    rays_y,
+                    rse_visibility_uses_p,
+                    ..GainConfig::default()
+                };
+                let space = ActionSpace::default();
+                let candidates = crate::sample_candidates(32, seed, &space, &camera, &config, &arm)
+                    .expect("candidates");
+                for candidate in &candidates {
+                    let walk = RayWalk {
+                        map: &map,
+                        columns,
+                        lanes: None,
+                        rays: &candidate.rays,
+                        ceiling_m: config.unknown_column_height_m,
+                        constants: RayConstants {
+                            hidden_surface_per_m: config.hidden_surface_per_m,
+                            h_unknown: entropy(0.5),
+                            cell_size_m: map.grid().cell_size_m,
+                            rse_visibility_uses_p,
+                        },
+                        rates_per_m: [0.0, 15.0],
+                    };
+                    let alone = walk.outcomes_one_ray_at_a_time();
+                    let Some(table) = &tables.lanes else {
+                        // Only a CPU without AVX2 walks no lanes; this project's machines have it.
+                        assert!(
+                            !cfg!(target_arch = "x86_64")
+                                || !std::arch::is_x86_feature_detected!("avx2")
+                        );
+                        return;
+                    };
+                    let lanes = lockstep::walk_rays(&walk, table);
+                    assert_eq!(lanes.len(), alone.len());
+                    for (a, b) in lanes.iter().zip(&alone) {
+                        assert_eq!(outcome_bits(a), outcome_bits(b));
+                        ends[match b.end {
+                            RayEnd::Board(_) => 0,
+                            RayEnd::Column(_) => 1,
+                            RayEnd::Open => 2,
+                        }] += 1;
+                    }
+                }
+            }
+        }
+        // The rays end on the board, against known columns and open, and many cross unknown space.
+        assert!(ends.iter().all(|&n| n > 500), "{ends:?}");
     }
 
     #[test]
