@@ -512,7 +512,10 @@ mod tests {
         }
     }
 
-    fn observe_region(map: &mut OccupancyHeightMap, height: impl Fn(usize, usize) -> Option<f32>) {
+    fn observe_region(
+        map: &mut OccupancyHeightMap,
+        mut height: impl FnMut(usize, usize) -> Option<f32>,
+    ) {
         let r = map.evaluation_region();
         for row in r.row_begin..r.row_end {
             for col in r.col_begin..r.col_end {
@@ -630,6 +633,98 @@ mod tests {
         }
         // The rays end on the board, against known columns and open, and many cross unknown space.
         assert!(ends.iter().all(|&n| n > 500), "{ends:?}");
+    }
+
+    #[test]
+    fn rays_walked_in_lanes_agree_with_one_ray_walks_on_random_maps_and_odd_rays() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let (mut compared, mut columns_hit) = (0, 0);
+        for _ in 0..6 {
+            // Unknown, free and occupied cells at random, columns up to 30 cm (above the 25 cm band too).
+            let mut map = OccupancyHeightMap::new(MapConfig::default()).expect("map");
+            let (p_unknown, p_column) = (rng.random_range(0.1..0.9), rng.random_range(0.0..0.3));
+            observe_region(&mut map, |_, _| {
+                let x: f32 = rng.random();
+                (x >= p_unknown).then(|| {
+                    if x < p_unknown + p_column * (1.0 - p_unknown) {
+                        rng.random_range(0.005..0.3)
+                    } else {
+                        0.0
+                    }
+                })
+            });
+            let tables = WalkTables::new(&map);
+            let Some(table) = &tables.lanes else {
+                assert!(
+                    !cfg!(target_arch = "x86_64") || !std::arch::is_x86_feature_detected!("avx2")
+                );
+                return;
+            };
+            let [cx, cy] = map
+                .grid()
+                .cell_centre(map.evaluation_region().row_begin + 40, 60);
+            // Odd rays among ordinary ones: along an axis, straight down, level, upwards, zero, not a number.
+            let mut directions: Vec<Vec3> = (0..300)
+                .map(|_| {
+                    Vec3::new(
+                        rng.random_range(-1.0..1.0),
+                        rng.random_range(-0.2..1.0),
+                        rng.random_range(-1.0..0.2),
+                    )
+                    .normalize_or_zero()
+                })
+                .collect();
+            directions.extend([
+                Vec3::X,
+                -Vec3::X,
+                Vec3::Y,
+                Vec3::new(0.0, 0.6, -0.8),
+                Vec3::new(0.6, 0.0, -0.8),
+                -Vec3::Z,
+                Vec3::Z,
+                Vec3::ZERO,
+                Vec3::new(f32::NAN, 0.0, -1.0),
+            ]);
+            // From above the board in front, from inside the band over the region and in front of it (where
+            // a level ray enters the region at some distance), from far away.
+            let board = map.config().board_top_z_m;
+            for origin in [
+                Vec3::new(cx, cy - 0.3, board + 0.4),
+                Vec3::new(cx, cy + 0.05, board + 0.1),
+                Vec3::new(cx, cy - 0.5, board + 0.05),
+                Vec3::new(cx + 0.2, cy - 1.5, board + 0.9),
+            ] {
+                let rays = ViewRays {
+                    origin,
+                    directions: directions.clone(),
+                    max_range_m: rng.random_range(0.3..2.0),
+                    solid_angle_sr: 1e-4,
+                };
+                let walk = RayWalk {
+                    map: &map,
+                    columns: &tables.columns,
+                    lanes: None,
+                    rays: &rays,
+                    ceiling_m: 0.25,
+                    constants: RayConstants {
+                        hidden_surface_per_m: rng.random_range(0.0..40.0),
+                        h_unknown: entropy(0.5),
+                        cell_size_m: map.grid().cell_size_m,
+                        rse_visibility_uses_p: rng.random(),
+                    },
+                    rates_per_m: [0.0, 15.0, 100.0],
+                };
+                let lanes = lockstep::walk_rays(&walk, table);
+                for (a, b) in lanes.iter().zip(&walk.outcomes_one_ray_at_a_time()) {
+                    assert_eq!(outcome_bits(a), outcome_bits(b));
+                    columns_hit += usize::from(matches!(b.end, RayEnd::Column(_)));
+                    compared += 1;
+                }
+            }
+        }
+        assert_eq!(compared, 6 * 4 * 309);
+        assert!(columns_hit > 200, "{columns_hit}");
     }
 
     #[test]
