@@ -104,9 +104,11 @@ mod avx2 {
     const LANES: usize = 8;
 
     /// A lane's value of a vector.
+    #[inline(always)]
     fn lane_f(v: __m256, lane: usize) -> f32 {
         cast::<__m256, [f32; LANES]>(v)[lane]
     }
+    #[inline(always)]
     fn lane_i(v: __m256i, lane: usize) -> i32 {
         cast::<__m256i, [i32; LANES]>(v)[lane]
     }
@@ -249,14 +251,15 @@ mod avx2 {
             if _mm256_testz_si256(s.ended, s.ended) != 0 {
                 continue;
             }
-            for lane in 0..LANES {
-                if lane_i(s.ended, lane) != 0 {
-                    let (end, end_distance_m) = lanes.end_of(lane, &s, board_m, &region);
-                    outcomes[lanes.ray[lane]] = gathered.outcome(lane, end, end_distance_m);
-                    match starts.next() {
-                        Some(start) => lanes.load(lane, start, &mut gathered),
-                        None => put_i(&mut lanes.active, lane_mask(lane), 0),
-                    }
+            let mut ended = _mm256_movemask_ps(_mm256_castsi256_ps(s.ended)) as u32;
+            while ended != 0 {
+                let lane = ended.trailing_zeros() as usize;
+                ended &= ended - 1;
+                let (end, end_distance_m) = lanes.end_of(lane, &s, board_m, &region);
+                outcomes[lanes.ray[lane]] = gathered.outcome(lane, end, end_distance_m);
+                match starts.next() {
+                    Some(start) => lanes.load(lane, start, &mut gathered),
+                    None => put_i(&mut lanes.active, lane_mask(lane), 0),
                 }
             }
         }
