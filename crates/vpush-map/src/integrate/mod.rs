@@ -74,12 +74,14 @@ struct PixelBuffers {
     linked_down: Vec<bool>,
 }
 
-/// A copy of a map gets fresh working memory, not the last frame's pixel buffers: between frames they hold
+/// A copy of a map gets no working memory, not the last frame's pixel buffers: between frames they hold
 /// nothing a later frame reads (it overwrites them), and copying them cost megabytes per copy where maps are
-/// copied per candidate view or per measured push.
+/// copied per candidate view or per measured push. A copy's first frame makes its own; copies that are never
+/// integrated into (the push lookahead's scratch maps, one per forecast chunk) pay nothing: making the cells'
+/// working memory was 7 % of the lookahead's decision on one thread.
 impl Clone for FrameScratch {
     fn clone(&self) -> Self {
-        Self::new(self.cells.top_z.len())
+        Self::default()
     }
 }
 
@@ -200,6 +202,9 @@ impl OccupancyHeightMap {
     ) -> Result<FrameIntegration, MapError> {
         check_frame(image, intrinsics, world_from_camera)?;
         let mut scratch = std::mem::take(&mut self.scratch);
+        if scratch.cells.top_z.len() != self.grid.cell_count() {
+            scratch = FrameScratch::for_map(self);
+        }
         let mut stats =
             self.touch_frame(&mut scratch, image, intrinsics, world_from_camera, |_| true);
         self.observe_touched(&mut scratch, &mut stats);
