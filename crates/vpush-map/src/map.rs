@@ -104,21 +104,6 @@ impl OccupancyHeightMap {
         })
     }
 
-    /// Makes this map a copy of `other`, reusing this map's memory where it is large enough (`clone` would
-    /// allocate the layers anew; a caller that copies maps often, as the push lookahead does for its scratch
-    /// maps, pays only the copy). The working memory of integration is not copied, as with `clone`.
-    pub fn copy_from(&mut self, other: &Self) {
-        self.config.clone_from(&other.config);
-        self.grid = other.grid;
-        self.evaluation = other.evaluation;
-        self.log_odds.clone_from(&other.log_odds);
-        self.observations.clone_from(&other.observations);
-        self.height_m.clone_from(&other.height_m);
-        self.labels.clone_from(&other.labels);
-        self.occupied_above = other.occupied_above;
-        self.free_below = other.free_below;
-    }
-
     /// Forgets everything (all cells unknown), keeping the allocation.
     pub fn clear(&mut self) {
         self.log_odds.fill(0.0);

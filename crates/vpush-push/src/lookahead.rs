@@ -168,54 +168,6 @@ pub struct LookaheadPushScorer {
     views: Vec<LookFrom>,
     /// The largest forecast gain of the last proposals valued.
     best_forecast_gain: f32,
-    /// Scratch copies of the map kept between decisions.
-    scratch: ScratchPool,
-}
-
-/// Scratch copies of the map (and its column table) that the forecasts edit, kept between decisions so that
-/// each decision copies the map into memory it already has: a fresh copy of several megabytes per forecast
-/// chunk cost more in allocating and first touching its pages than in copying. A copy of the scorer starts
-/// with an empty pool.
-#[derive(Default)]
-struct ScratchPool(std::sync::Mutex<Vec<(OccupancyHeightMap, ColumnTable)>>);
-
-impl ScratchPool {
-    /// A scratch copy of `map` and `table`: a kept one overwritten, or a new one.
-    fn take(
-        &self,
-        map: &OccupancyHeightMap,
-        table: &ColumnTable,
-    ) -> (OccupancyHeightMap, ColumnTable) {
-        let kept = self.0.lock().ok().and_then(|mut pool| pool.pop());
-        match kept {
-            Some((mut scratch, mut scratch_table)) => {
-                scratch.copy_from(map);
-                scratch_table.clone_from(table);
-                (scratch, scratch_table)
-            }
-            None => (map.clone(), table.clone()),
-        }
-    }
-
-    /// Keeps a scratch copy for the next decision.
-    fn put(&self, scratch: (OccupancyHeightMap, ColumnTable)) {
-        if let Ok(mut pool) = self.0.lock() {
-            pool.push(scratch);
-        }
-    }
-}
-
-impl Clone for ScratchPool {
-    fn clone(&self) -> Self {
-        Self::default()
-    }
-}
-
-impl std::fmt::Debug for ScratchPool {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        let kept = self.0.lock().map_or(0, |pool| pool.len());
-        write!(f, "ScratchPool({kept} kept)")
-    }
 }
 
 /// The lattice of board points over the evaluation region and their visibility from each view now.
@@ -268,7 +220,6 @@ impl LookaheadPushScorer {
             intrinsics: camera.intrinsics()?,
             views: Vec::new(),
             best_forecast_gain: f32::INFINITY,
-            scratch: ScratchPool::default(),
         };
         scorer.views = views
             .iter()
@@ -331,8 +282,8 @@ impl LookaheadPushScorer {
         let forecasts: Vec<PushForecast> = firsts
             .par_chunks(chunk)
             .flat_map_iter(|chunk| {
-                let mut scratch = self.scratch.take(map, &table);
-                let forecasts = chunk
+                let mut scratch = (map.clone(), table.clone());
+                chunk
                     .iter()
                     .map(|&i| {
                         let proposal = &proposals[i];
@@ -353,9 +304,7 @@ impl LookaheadPushScorer {
                                 - self.utility.displacement_weight_per_m * displacement_m,
                         }
                     })
-                    .collect::<Vec<_>>();
-                self.scratch.put(scratch);
-                forecasts
+                    .collect::<Vec<_>>()
             })
             .collect();
         Ok(proposals

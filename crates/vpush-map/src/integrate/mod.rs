@@ -77,8 +77,7 @@ struct PixelBuffers {
 /// A copy of a map gets no working memory, not the last frame's pixel buffers: between frames they hold
 /// nothing a later frame reads (it overwrites them), and copying them cost megabytes per copy where maps are
 /// copied per candidate view or per measured push. A copy's first frame makes its own; copies that are never
-/// integrated into (the push lookahead's scratch maps, one per forecast chunk) pay nothing: making the cells'
-/// working memory was 7 % of the lookahead's decision on one thread.
+/// integrated into (the push lookahead's scratch maps, one per forecast chunk) hold none.
 impl Clone for FrameScratch {
     fn clone(&self) -> Self {
         Self::default()

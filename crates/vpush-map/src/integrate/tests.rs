@@ -118,50 +118,28 @@ fn a_copy_of_a_map_integrates_the_next_frame_as_the_original_does() {
     let mut map = OccupancyHeightMap::new(MapConfig::default()).expect("map");
     map.integrate(&flat_board(&k, 0.4), &k, &looking_down(0.4))
         .expect("first frame");
-    // Copies start without working memory; the next frame must not see the difference. One is a clone, one
-    // a map of another grid and thresholds (4 mm cells, a narrower uncertain band) that integrated a frame of its
-    // own and then copied the map in.
+    // The copy starts without working memory; the next frame must not see the difference.
     let mut copy = map.clone();
-    let mut overwritten = OccupancyHeightMap::new(MapConfig {
-        cell_size_m: 0.004,
-        tau_unknown: 0.05,
-        ..MapConfig::default()
-    })
-    .expect("coarser map");
-    overwritten
-        .integrate(&flat_board(&k, 0.35), &k, &looking_down(0.35))
-        .expect("its own frame");
-    overwritten.copy_from(&map);
     let next = looking_down(0.3);
     map.integrate(&flat_board(&k, 0.3), &k, &next)
         .expect("original");
-    for copy in [&mut copy, &mut overwritten] {
-        copy.integrate(&flat_board(&k, 0.3), &k, &next)
-            .expect("copy");
-        // Bit for bit (unobserved heights are NaN, which `==` never matches).
-        let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<u32>>();
-        assert!(
-            bits(map.log_odds()) == bits(copy.log_odds()),
-            "log-odds differ"
-        );
-        assert!(
-            bits(map.height_m()) == bits(copy.height_m()),
-            "heights differ"
-        );
-        assert!(map.labels() == copy.labels(), "labels differ");
-        assert!(
-            map.observation_counts() == copy.observation_counts(),
-            "counts differ"
-        );
-        assert_eq!(map.grid(), copy.grid());
-        assert_eq!(map.config(), copy.config());
-        // And the thresholds that make states of log-odds.
-        let n = map.grid().cell_count();
-        assert!(
-            (0..n).all(|i| map.state_at(i) == copy.state_at(i)),
-            "states differ"
-        );
-    }
+    copy.integrate(&flat_board(&k, 0.3), &k, &next)
+        .expect("copy");
+    // Bit for bit (unobserved heights are NaN, which `==` never matches).
+    let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<u32>>();
+    assert!(
+        bits(map.log_odds()) == bits(copy.log_odds()),
+        "log-odds differ"
+    );
+    assert!(
+        bits(map.height_m()) == bits(copy.height_m()),
+        "heights differ"
+    );
+    assert!(map.labels() == copy.labels(), "labels differ");
+    assert!(
+        map.observation_counts() == copy.observation_counts(),
+        "counts differ"
+    );
 }
 
 #[test]
