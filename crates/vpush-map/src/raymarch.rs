@@ -57,10 +57,7 @@ impl ColumnTable {
     /// a map that is edited a few cells at a time (a forecast of a push) need not be built again. Cells outside
     /// the region are not in the table.
     pub fn refresh(&mut self, map: &OccupancyHeightMap, index: usize) {
-        let (row, col) = (index / map.grid.cols, index % map.grid.cols);
-        let r = &self.rect;
-        if r.contains(row, col) {
-            let local = (row - r.row_begin) * (r.col_end - r.col_begin) + col - r.col_begin;
+        if let Some(local) = self.local_of(map, index) {
             self.kinds[local] = kind_of(map, index);
         }
     }
@@ -68,11 +65,27 @@ impl ColumnTable {
     /// Whether cell `index` (of the map's grid) is unknown space; cells outside the region are not.
     #[inline]
     pub fn is_unknown(&self, map: &OccupancyHeightMap, index: usize) -> bool {
+        self.local_of(map, index)
+            .is_some_and(|local| self.kinds[local] == UNKNOWN)
+    }
+
+    /// The table's cell of grid cell `index` of `map`, or None outside the region.
+    #[inline]
+    fn local_of(&self, map: &OccupancyHeightMap, index: usize) -> Option<usize> {
         let (row, col) = (index / map.grid.cols, index % map.grid.cols);
         let r = &self.rect;
         r.contains(row, col)
-            && self.kinds[(row - r.row_begin) * (r.col_end - r.col_begin) + col - r.col_begin]
-                == UNKNOWN
+            .then(|| (row - r.row_begin) * (r.col_end - r.col_begin) + col - r.col_begin)
+    }
+
+    /// The grid index in `map` of the table's cell `local` (which must lie in the table): where a walk that
+    /// keeps only the table's cell ends.
+    #[inline]
+    pub fn grid_index(&self, map: &OccupancyHeightMap, local: usize) -> usize {
+        let r = &self.rect;
+        let width = r.col_end - r.col_begin;
+        map.grid
+            .index(r.row_begin + local / width, r.col_begin + local % width)
     }
 }
 
@@ -311,6 +324,9 @@ impl OccupancyHeightMap {
         let kinds = &table.kinds[..];
         let descending = dz < 0.0;
         let (mut t_enter, mut in_unknown) = (t0, false);
+        // The same arithmetic as `march_ray_within`, with its per-step work pared down: the boundary chosen
+        // once per step, the rectangle left when a per-axis count of steps runs out, no NaN rule in the
+        // minimum (no boundary distance is NaN).
         loop {
             let along_col = t_next_col < t_next_row;
             let t = if along_col { t_next_col } else { t_next_row };
@@ -379,9 +395,6 @@ impl OccupancyHeightMap {
         direction: Vec3,
         max_range_m: f32,
     ) -> Option<TableWalk> {
-        // The same arithmetic as `march_ray_within`, with its per-step work pared down: the boundary chosen
-        // once per step, the rectangle left when a per-axis count of steps runs out, no NaN rule in the
-        // minimum (no boundary distance is NaN).
         let g = &self.grid;
         let (d, clipped, walk) =
             self.begin_walk(table.rect, ceiling_m, origin, direction, max_range_m)?;

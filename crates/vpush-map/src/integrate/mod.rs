@@ -90,6 +90,14 @@ impl FrameScratch {
         Self::new(map.grid.cell_count())
     }
 
+    /// Made anew for `map` unless it is already for a map of its grid: a copied map's memory is made on its
+    /// first frame, and a caller's scratch may be for another grid.
+    fn fit(&mut self, map: &OccupancyHeightMap) {
+        if self.cells.top_z.len() != map.grid.cell_count() {
+            *self = Self::for_map(map);
+        }
+    }
+
     pub(crate) fn new(cells: usize) -> Self {
         Self {
             cells: CellTops {
@@ -201,9 +209,7 @@ impl OccupancyHeightMap {
     ) -> Result<FrameIntegration, MapError> {
         check_frame(image, intrinsics, world_from_camera)?;
         let mut scratch = std::mem::take(&mut self.scratch);
-        if scratch.cells.top_z.len() != self.grid.cell_count() {
-            scratch = FrameScratch::for_map(self);
-        }
+        scratch.fit(self);
         let mut stats =
             self.touch_frame(&mut scratch, image, intrinsics, world_from_camera, |_| true);
         self.observe_touched(&mut scratch, &mut stats);
@@ -224,9 +230,7 @@ impl OccupancyHeightMap {
         world_from_camera: &Affine3A,
     ) -> Result<i64, MapError> {
         check_frame(image, intrinsics, world_from_camera)?;
-        if scratch.cells.top_z.len() != self.grid.cell_count() {
-            *scratch = FrameScratch::for_map(self);
-        }
+        scratch.fit(self);
         if !self.config.unknown_counts_uncertain {
             // Only never-observed cells count as unknown, so a cell is revealed exactly when the frame touches
             // it: the frame's cells are filtered before any per-cell work (most are known), and the count is

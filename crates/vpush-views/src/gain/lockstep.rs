@@ -30,7 +30,7 @@ use super::{RayOutcome, RayWalk};
 /// What the lanes read of each cell of a [`ColumnTable`]'s region, as one float: NaN for unknown space, the
 /// column's top (metres above the board) where a known column stands, minus infinity where the cell is known
 /// empty. So one load per lane and step tells both whether the cell is unknown and whether the ray's height is
-/// at or below a column's top (the comparisons are false for NaN and for minus infinity).
+/// at or below a column's top (the comparisons are false for NaN and for minus infinity). Never empty.
 pub(super) struct LaneTable {
     cells: Vec<f32>,
 }
@@ -42,16 +42,12 @@ impl LaneTable {
             return None;
         }
         let region = columns.region();
-        let (width, heights) = (region.col_end - region.col_begin, map.height_m());
-        let cells = columns
-            .kinds()
-            .iter()
-            .enumerate()
-            .map(|(local, &kind)| {
-                let (row, col) = (
-                    region.row_begin + local / width,
-                    region.col_begin + local % width,
-                );
+        let width = region.col_end - region.col_begin;
+        let heights = map.height_m();
+        let mut cells = Vec::with_capacity(columns.kinds().len());
+        for (row, kinds) in (region.row_begin..).zip(columns.kinds().chunks_exact(width)) {
+            let cols = region.col_begin..region.col_end;
+            cells.extend(cols.zip(kinds).map(|(col, &kind)| {
                 match kind {
                     ColumnTable::UNKNOWN => f32::NAN,
                     // A column whose top is not a number never stops the one-ray walk either.
@@ -62,8 +58,8 @@ impl LaneTable {
                         .unwrap_or(f32::NEG_INFINITY),
                     _ => f32::NEG_INFINITY,
                 }
-            })
-            .collect();
+            }));
+        }
         Some(Self { cells })
     }
 }
@@ -97,9 +93,9 @@ mod avx2 {
     use std::arch::x86_64::*;
 
     use bytemuck::cast;
-    use vpush_map::{CellRect, RayEnd, TableWalk};
+    use vpush_map::{RayEnd, TableWalk};
 
-    use super::super::{RayOutcome, RayState, RayWalk};
+    use super::super::{horizontal_share, RayOutcome, RayState, RayWalk};
 
     const LANES: usize = 8;
 
@@ -185,40 +181,20 @@ mod avx2 {
         ended: __m256i,
     }
 
-    /// The table's region in the map's grid.
-    struct Region {
-        rect: CellRect,
-        grid_cols: usize,
-    }
-
-    impl Region {
-        /// The grid index of table cell `local`.
-        fn cell_of(&self, local: i32) -> usize {
-            let width = self.rect.col_end - self.rect.col_begin;
-            let local = local as usize;
-            (self.rect.row_begin + local / width) * self.grid_cols
-                + self.rect.col_begin
-                + local % width
-        }
-    }
-
-    /// Walks every ray of `walk` through `cells` (the lane table of its columns, not empty), eight at a time.
+    /// Walks every ray of `walk` through `cells` (the lane table of its columns), eight at a time.
     #[target_feature(enable = "avx2")]
     pub(super) fn walk_rays<const N: usize>(
         walk: &RayWalk<'_, N>,
         cells: &[f32],
     ) -> Vec<RayOutcome<N>> {
-        let unset = RayOutcome {
-            end: RayEnd::Open,
-            end_distance_m: 0.0,
-            state: RayState::start(),
-            other_vis: [1.0; N],
-            other_revealed: [0.0; N],
-        };
         let rays = walk.rays;
-        let mut outcomes = vec![unset; rays.directions.len()];
-        // Each ray's start first, apart from the lanes: a ray that misses the region and the band keeps its
-        // unset outcome (open at distance 0, nothing gathered), as the one-ray walk ends it.
+        // A ray that misses the region and the band keeps the outcome of a ray not walked, as the one-ray
+        // walk ends it.
+        let mut outcomes = vec![RayOutcome::unwalked(); rays.directions.len()];
+        if cells.is_empty() {
+            return walk.outcomes_one_ray_at_a_time();
+        }
+        // Each ray's start first, apart from the lanes.
         let starts: Vec<(usize, TableWalk, f32)> = rays
             .directions
             .iter()
@@ -231,15 +207,16 @@ mod avx2 {
                     d,
                     rays.max_range_m,
                 )?;
-                Some((ray, start, (1.0 - d.z * d.z).max(0.0).sqrt()))
+                Some((ray, start, horizontal_share(d)))
             })
             .collect();
         let mut starts = starts.iter();
-        let region = Region {
-            rect: walk.columns.region(),
-            grid_cols: walk.map.grid().cols,
-        };
         let board_m = walk.map.config().board_top_z_m;
+        let table = LaneCells {
+            cells,
+            last: _mm256_set1_epi32((cells.len() - 1).min(i32::MAX as usize) as i32),
+            board_m: _mm256_set1_ps(board_m),
+        };
         let (mut lanes, mut gathered) = (Lanes::idle(), Gathered::<N>::idle());
         for lane in 0..LANES {
             if let Some(start) = starts.next() {
@@ -247,7 +224,7 @@ mod avx2 {
             }
         }
         while _mm256_testz_si256(lanes.active, lanes.active) == 0 {
-            let s = lanes.step(walk, cells, _mm256_set1_ps(board_m), &mut gathered);
+            let s = lanes.step(walk, &table, &mut gathered);
             if _mm256_testz_si256(s.ended, s.ended) != 0 {
                 continue;
             }
@@ -255,7 +232,7 @@ mod avx2 {
             while ended != 0 {
                 let lane = ended.trailing_zeros() as usize;
                 ended &= ended - 1;
-                let (end, end_distance_m) = lanes.end_of(lane, &s, board_m, &region);
+                let (end, end_distance_m) = lanes.end_of(lane, &s, board_m, walk);
                 outcomes[lanes.ray[lane]] = gathered.outcome(lane, end, end_distance_m);
                 match starts.next() {
                     Some(start) => lanes.load(lane, start, &mut gathered),
@@ -264,6 +241,14 @@ mod avx2 {
             }
         }
         outcomes
+    }
+
+    /// The lane table with what every step compares against: its last index and the board's height.
+    struct LaneCells<'a> {
+        /// Not empty.
+        cells: &'a [f32],
+        last: __m256i,
+        board_m: __m256,
     }
 
     impl Lanes {
@@ -334,16 +319,15 @@ mod avx2 {
         fn step<const N: usize>(
             &mut self,
             walk: &RayWalk<'_, N>,
-            cells: &[f32],
-            board_m: __m256,
+            table: &LaneCells<'_>,
             gathered: &mut Gathered<N>,
         ) -> Step {
             let along_col = _mm256_cmp_ps::<_CMP_LT_OQ>(self.t_next_col, self.t_next_row);
             let t = _mm256_blendv_ps(self.t_next_row, self.t_next_col, along_col);
             let t_exit = _mm256_blendv_ps(self.t1, t, _mm256_cmp_ps::<_CMP_LT_OQ>(t, self.t1));
             let z_low = _mm256_add_ps(self.z_at_zero, _mm256_mul_ps(self.z_per_m, t_exit));
-            let height = _mm256_sub_ps(z_low, board_m);
-            let cell = gather(cells, self.local);
+            let height = _mm256_sub_ps(z_low, table.board_m);
+            let cell = gather(table, self.local);
             let is_unknown = _mm256_castps_si256(_mm256_cmp_ps::<_CMP_UNORD_Q>(cell, cell));
             let low = _mm256_cmp_ps::<_CMP_LE_OQ>(height, _mm256_set1_ps(1e-4));
             let on_board = _mm256_and_si256(self.active, _mm256_castps_si256(low));
@@ -410,8 +394,16 @@ mod avx2 {
         }
 
         /// How the ray in `lane` ended this step, and its distance along the ray.
-        fn end_of(&self, lane: usize, s: &Step, board_m: f32, region: &Region) -> (RayEnd, f32) {
-            let cell = region.cell_of(lane_i(s.local, lane));
+        fn end_of<const N: usize>(
+            &self,
+            lane: usize,
+            s: &Step,
+            board_m: f32,
+            walk: &RayWalk<'_, N>,
+        ) -> (RayEnd, f32) {
+            let cell = walk
+                .columns
+                .grid_index(walk.map, lane_i(s.local, lane) as usize);
             let t_exit = lane_f(s.t_exit, lane);
             if lane_i(s.on_board, lane) != 0 {
                 let dz = self.dz[lane];
@@ -434,13 +426,11 @@ mod avx2 {
     /// into the table (their values are masked away).
     #[target_feature(enable = "avx2")]
     #[inline]
-    fn gather(cells: &[f32], local: __m256i) -> __m256 {
-        let last = _mm256_set1_epi32(cells.len().saturating_sub(1).min(i32::MAX as usize) as i32);
-        let index = _mm256_min_epi32(_mm256_max_epi32(local, _mm256_setzero_si256()), last);
-        assert!(!cells.is_empty(), "the lane table of an empty region");
+    fn gather(table: &LaneCells<'_>, local: __m256i) -> __m256 {
+        let index = _mm256_min_epi32(_mm256_max_epi32(local, _mm256_setzero_si256()), table.last);
         // SAFETY: every index is clamped into [0, len - 1] of a table that is not empty, and each reads
         // one f32 (scale 4).
-        unsafe { _mm256_i32gather_ps::<4>(cells.as_ptr(), index) }
+        unsafe { _mm256_i32gather_ps::<4>(table.cells.as_ptr(), index) }
     }
 
     /// 1 - exp(-x) to second order for x = `rate` `length_m` `horizontal` (products in that order), clamped

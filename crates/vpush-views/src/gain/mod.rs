@@ -218,12 +218,7 @@ fn score_view_at_rates<const N: usize>(
         lanes: tables.lanes.as_ref(),
         rays,
         ceiling_m: config.unknown_column_height_m,
-        constants: RayConstants {
-            hidden_surface_per_m: config.hidden_surface_per_m,
-            h_unknown: entropy(0.5),
-            cell_size_m: map.grid().cell_size_m,
-            rse_visibility_uses_p: config.rse_visibility_uses_p,
-        },
+        constants: RayConstants::new(config, map),
         rates_per_m,
     };
     // Summed in the rays' order, however they were walked.
@@ -289,30 +284,23 @@ impl<const N: usize> RayWalk<'_, N> {
         let (c, rates) = (&self.constants, &self.rates_per_m);
         let rays = self.rays;
         let ray_outcome = |&direction: &Vec3| {
-            let horizontal = (1.0 - direction.z * direction.z).max(0.0).sqrt();
-            let mut state = RayState::start();
-            let (mut other_vis, mut other_revealed) = ([1.0f32; N], [0.0f32; N]);
-            let (end, end_distance_m) = self.map.march_ray_through(
+            let horizontal = horizontal_share(direction);
+            let mut ray = RayOutcome::unwalked();
+            (ray.end, ray.end_distance_m) = self.map.march_ray_through(
                 self.columns,
                 self.ceiling_m,
                 rays.origin,
                 direction,
                 rays.max_range_m,
                 |run| {
-                    state.pass(run, horizontal, c);
-                    for k in 0..N {
-                        let other = (&mut other_vis[k], &mut other_revealed[k]);
-                        pass_at_rate(other, run, horizontal, rates[k]);
+                    ray.state.pass(run, horizontal, c);
+                    let others = ray.other_vis.iter_mut().zip(&mut ray.other_revealed);
+                    for (other, &rate) in others.zip(rates) {
+                        pass_at_rate(other, run, horizontal, rate);
                     }
                 },
             );
-            RayOutcome {
-                end,
-                end_distance_m,
-                state,
-                other_vis,
-                other_revealed,
-            }
+            ray
         };
         rays.directions.iter().map(ray_outcome).collect()
     }
@@ -348,6 +336,26 @@ struct RayOutcome<const N: usize> {
     other_revealed: [f32; N],
 }
 
+impl<const N: usize> RayOutcome<N> {
+    /// A ray that has crossed nothing yet, open at distance 0: how a ray that misses the region ends.
+    fn unwalked() -> Self {
+        Self {
+            end: RayEnd::Open,
+            end_distance_m: 0.0,
+            state: RayState::start(),
+            other_vis: [1.0; N],
+            other_revealed: [0.0; N],
+        }
+    }
+}
+
+/// The horizontal share of a unit direction: hidden surfaces stand on the board, so what a ray crosses counts by
+/// its length over the board (the one value both walks must compute alike).
+#[inline]
+fn horizontal_share(direction: Vec3) -> f32 {
+    (1.0 - direction.z * direction.z).max(0.0).sqrt()
+}
+
 /// What every ray of a view shares while it accumulates.
 #[derive(Clone, Copy, Debug)]
 struct RayConstants {
@@ -355,6 +363,17 @@ struct RayConstants {
     h_unknown: f32,
     cell_size_m: f32,
     rse_visibility_uses_p: bool,
+}
+
+impl RayConstants {
+    fn new(config: &GainConfig, map: &OccupancyHeightMap) -> Self {
+        Self {
+            hidden_surface_per_m: config.hidden_surface_per_m,
+            h_unknown: entropy(0.5),
+            cell_size_m: map.grid().cell_size_m,
+            rse_visibility_uses_p: config.rse_visibility_uses_p,
+        }
+    }
 }
 
 /// What a ray has accumulated so far.
@@ -601,12 +620,7 @@ mod tests {
                         lanes: None,
                         rays: &candidate.rays,
                         ceiling_m: config.unknown_column_height_m,
-                        constants: RayConstants {
-                            hidden_surface_per_m: config.hidden_surface_per_m,
-                            h_unknown: entropy(0.5),
-                            cell_size_m: map.grid().cell_size_m,
-                            rse_visibility_uses_p,
-                        },
+                        constants: RayConstants::new(&config, &map),
                         rates_per_m: [0.0, 15.0],
                     };
                     let alone = walk.outcomes_one_ray_at_a_time();
@@ -707,12 +721,14 @@ mod tests {
                     lanes: None,
                     rays: &rays,
                     ceiling_m: 0.25,
-                    constants: RayConstants {
-                        hidden_surface_per_m: rng.random_range(0.0..40.0),
-                        h_unknown: entropy(0.5),
-                        cell_size_m: map.grid().cell_size_m,
-                        rse_visibility_uses_p: rng.random(),
-                    },
+                    constants: RayConstants::new(
+                        &GainConfig {
+                            hidden_surface_per_m: rng.random_range(0.0..40.0),
+                            rse_visibility_uses_p: rng.random(),
+                            ..GainConfig::default()
+                        },
+                        &map,
+                    ),
                     rates_per_m: [0.0, 15.0, 100.0],
                 };
                 let lanes = lockstep::walk_rays(&walk, table);
