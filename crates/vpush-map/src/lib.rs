@@ -41,7 +41,7 @@ pub use config::{HeightUpdate, MapConfig};
 pub use depth_image::{DepthImage, LABEL_NONE};
 pub use error::MapError;
 pub use grid::{CellRect, GridGeometry};
-pub use integrate::{FrameIntegration, FrameScratch};
+pub use integrate::{FrameIntegration, FrameScratch, RevealCounter};
 pub use intrinsics::PinholeIntrinsics;
 pub use map::{
     information_gain, probability_of_log_odds, CellRecord, CellState, OccupancyHeightMap,

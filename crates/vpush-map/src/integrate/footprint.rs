@@ -2,6 +2,7 @@
 
 use glam::Vec3;
 
+use super::reveal::CellSums;
 use crate::LABEL_NONE;
 
 /// Decides whether two neighbouring depth points lie on one surface or straddle a depth jump (an occlusion
@@ -38,23 +39,80 @@ pub(super) struct CellTouch {
     pub(super) label: u16,
 }
 
+/// Whether two neighbouring pixels lie on one surface: the tables of a linked frame, or the test itself where
+/// only some pixels are covered ([`LinkTest`]).
+pub(super) trait PixelLinks {
+    /// Pixel `i` (in column `u`) and its right neighbour.
+    fn right(&self, i: usize, u: usize) -> bool;
+    /// Pixel `i` (in row `v`) and the pixel below it.
+    fn down(&self, i: usize, v: usize) -> bool;
+}
+
+/// The links of every pixel, computed in one pass before the footprints (`link_pixels`).
+pub(super) struct LinkTables<'a> {
+    pub(super) right: &'a [bool],
+    pub(super) down: &'a [bool],
+}
+
+impl PixelLinks for LinkTables<'_> {
+    #[inline(always)]
+    fn right(&self, i: usize, _u: usize) -> bool {
+        self.right[i]
+    }
+    #[inline(always)]
+    fn down(&self, i: usize, _v: usize) -> bool {
+        self.down[i]
+    }
+}
+
+/// The links tested where a footprint asks for them: for frames of which most pixels are dropped before they
+/// are covered (`RevealCounter`), whose links would mostly go unread. The same test as the tables'.
+pub(super) struct LinkTest<'a> {
+    pub(super) test: SurfaceTest,
+    pub(super) points: &'a [Vec3],
+    pub(super) inside: &'a [bool],
+    pub(super) width: usize,
+    pub(super) height: usize,
+}
+
+impl LinkTest<'_> {
+    /// Whether pixels `i` and `j` lie on one surface: on one side of the interior's boundary, and linked.
+    #[inline(always)]
+    pub(super) fn linked(&self, i: usize, j: usize) -> bool {
+        self.inside[i] == self.inside[j] && self.test.linked(self.points[i], self.points[j])
+    }
+}
+
+impl PixelLinks for LinkTest<'_> {
+    #[inline(always)]
+    fn right(&self, i: usize, u: usize) -> bool {
+        u + 1 < self.width && self.linked(i, i + 1)
+    }
+    #[inline(always)]
+    fn down(&self, i: usize, v: usize) -> bool {
+        v + 1 < self.height && self.linked(i, i + self.width)
+    }
+}
+
 /// What computing a pixel's footprint needs to see.
-pub(super) struct Footprints<'a> {
+pub(super) struct Footprints<'a, L> {
     pub(super) grid: crate::GridGeometry,
     pub(super) region: crate::CellRect,
     pub(super) inside: &'a [bool],
     pub(super) points: &'a [Vec3],
     pub(super) depth: &'a [f32],
-    pub(super) linked_right: &'a [bool],
-    pub(super) linked_down: &'a [bool],
+    pub(super) links: L,
     pub(super) labels: Option<&'a [u16]>,
     pub(super) width: usize,
     pub(super) height: usize,
     pub(super) half_u: Vec3,
     pub(super) half_v: Vec3,
+    /// Where only some cells are wanted: the table of those cells, and a pixel whose footprint cannot reach
+    /// one is dropped before its links are asked for.
+    pub(super) reach: Option<&'a CellSums>,
 }
 
-impl Footprints<'_> {
+impl<L: PixelLinks> Footprints<'_, L> {
     /// The cells under the footprints of band `band` of [`FOOTPRINT_BAND_ROWS`] image rows, pixel by pixel.
     /// Only cells that `wanted` accepts are tested and touched.
     pub(super) fn cover_band(
@@ -96,28 +154,33 @@ impl Footprints<'_> {
             (true, false) => 0.5 * (p - pts[before]),
             (false, false) => fronto * self.depth[i],
         };
-        let left = u > 0 && self.linked_right[i - 1];
-        let up = v > 0 && self.linked_down[i - w];
-        let du = half_step(
-            left,
-            self.linked_right[i],
-            i.saturating_sub(1),
-            i + 1,
-            self.half_u,
-        );
-        let dv = half_step(
-            up,
-            self.linked_down[i],
-            i.saturating_sub(w),
-            i + w,
-            self.half_v,
-        );
         let g = &self.grid;
         let inv_cell = 1.0 / g.cell_size_m;
         // Grid coordinates with cell centres at integers.
         let (gx, gy) = (
             (p.x - g.x_min_m) * inv_cell - 0.5,
             (p.y - g.y_min_m) * inv_cell - 0.5,
+        );
+        if let Some(reach) = self.reach {
+            if !self.may_reach(reach, u, v, (gx, gy), inv_cell) {
+                return;
+            }
+        }
+        let left = u > 0 && self.links.right(i - 1, u - 1);
+        let up = v > 0 && self.links.down(i - w, v - 1);
+        let du = half_step(
+            left,
+            self.links.right(i, u),
+            i.saturating_sub(1),
+            i + 1,
+            self.half_u,
+        );
+        let dv = half_step(
+            up,
+            self.links.down(i, v),
+            i.saturating_sub(w),
+            i + w,
+            self.half_v,
         );
         let ex = (du.x.abs() + dv.x.abs()) * inv_cell;
         let ey = (du.y.abs() + dv.y.abs()) * inv_cell;
@@ -152,6 +215,60 @@ impl Footprints<'_> {
                 }
             }
         }
+    }
+
+    /// Whether the footprint of pixel (`u`, `v`), at grid point `(gx, gy)`, may hold a cell of `reach`,
+    /// whatever its links: its half steps are bounded by the largest each could be (each computed as
+    /// [`Self::cover`] computes it, so by the rounding's monotony the bound holds to the bit), and a footprint
+    /// covers only cells inside its bounding box.
+    #[inline]
+    fn may_reach(
+        &self,
+        reach: &CellSums,
+        u: usize,
+        v: usize,
+        g: (f32, f32),
+        inv_cell: f32,
+    ) -> bool {
+        let (w, pts) = (self.width, self.points);
+        let i = v * w + u;
+        let p = pts[i];
+        // The largest |x| and |y| any of the half steps along one image axis could have. A neighbour with no
+        // point (NaN) is never linked, and `f32::max` ignores its NaN (glam's `max` would not).
+        let bound = |before: Option<usize>, after: Option<usize>, fronto: Vec3| {
+            let widest = |b: (f32, f32), step: Vec3| (b.0.max(step.x.abs()), b.1.max(step.y.abs()));
+            let f = fronto * self.depth[i];
+            let mut b = (f.x.abs(), f.y.abs());
+            if let Some(a) = after {
+                b = widest(b, 0.5 * (pts[a] - p));
+                if let Some(f) = before {
+                    b = widest(b, 0.25 * (pts[a] - pts[f]));
+                }
+            }
+            if let Some(f) = before {
+                b = widest(b, 0.5 * (p - pts[f]));
+            }
+            b
+        };
+        let bu = bound(
+            (u > 0).then(|| i - 1),
+            (u + 1 < w).then_some(i + 1),
+            self.half_u,
+        );
+        let bv = bound(
+            (v > 0).then(|| i - w),
+            (v + 1 < self.height).then_some(i + w),
+            self.half_v,
+        );
+        let ex = (bu.0 + bv.0) * inv_cell;
+        let ey = (bu.1 + bv.1) * inv_cell;
+        let (gx, gy) = g;
+        reach.any_in(
+            floor_i32(gy - ey) + 1,
+            floor_i32(gy + ey),
+            floor_i32(gx - ex) + 1,
+            floor_i32(gx + ex),
+        )
     }
 }
 

@@ -27,11 +27,16 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 mod footprint;
+mod reveal;
 mod side;
 #[cfg(test)]
 mod tests;
 
-use footprint::{CellTouch, Footprints, SurfaceTest, FOOTPRINT_BAND_ROWS};
+use footprint::{
+    CellTouch, Footprints, LinkTables, LinkTest, PixelLinks, SurfaceTest, FOOTPRINT_BAND_ROWS,
+};
+use reveal::CellSums;
+pub use reveal::RevealCounter;
 use side::InteriorSide;
 
 use crate::{DepthImage, MapError, OccupancyHeightMap, PinholeIntrinsics, LABEL_NONE};
@@ -44,6 +49,14 @@ pub struct FrameScratch {
     pixels: PixelBuffers,
     /// The touches of each band of rows, collected in parallel on the main thread; kept, not reallocated.
     band_touches: Vec<Vec<CellTouch>>,
+}
+
+/// Where a frame's touches go: the cells, the bands' lists where they are collected in parallel, and the
+/// frame's statistics.
+struct TouchSinks<'s> {
+    cells: &'s mut CellTops,
+    band_touches: &'s mut Vec<Vec<CellTouch>>,
+    stats: &'s mut FrameIntegration,
 }
 
 /// What a frame measured per cell.
@@ -60,9 +73,11 @@ struct CellTops {
 /// Per pixel of a frame.
 #[derive(Debug, Default)]
 struct PixelBuffers {
-    /// The optical-frame ray of each pixel (z = 1) and the intrinsics they are for: the two divisions per
-    /// pixel are paid once per camera, not once per frame.
-    rays: Vec<Vec3>,
+    /// The optical-frame rays of the pixels (z = 1), by column (their x) and by row (their y), and the
+    /// intrinsics they are for: the two divisions per pixel are paid once per camera, not once per frame, and
+    /// the frame reads `w + h` floats for its rays, not a vector per pixel.
+    ray_x: Vec<f32>,
+    ray_y: Vec<f32>,
     rays_for: Option<PinholeIntrinsics>,
     /// World point of each pixel; NaN where the pixel is invalid or outside the z band.
     points: Vec<Vec3>,
@@ -210,67 +225,17 @@ impl OccupancyHeightMap {
         check_frame(image, intrinsics, world_from_camera)?;
         let mut scratch = std::mem::take(&mut self.scratch);
         scratch.fit(self);
-        let mut stats =
-            self.touch_frame(&mut scratch, image, intrinsics, world_from_camera, |_| true);
+        let mut stats = self.touch_frame(
+            &mut scratch,
+            image,
+            intrinsics,
+            world_from_camera,
+            |_| true,
+            None,
+        );
         self.observe_touched(&mut scratch, &mut stats);
         self.scratch = scratch;
         Ok(stats)
-    }
-
-    /// How many more cells of the evaluation region would count as known after integrating this frame, without
-    /// changing the map: exactly `unknown_cell_count()` before minus after [`Self::integrate`] on a copy, but
-    /// touching only the cells under the frame (no copy of the map). What a clairvoyant planner or a view-gain
-    /// label counts per candidate; `scratch` is per thread. Negative only where uncertain cells count as
-    /// unknown and the frame makes known cells uncertain.
-    pub fn unknown_revealed_by(
-        &self,
-        scratch: &mut FrameScratch,
-        image: &DepthImage,
-        intrinsics: &PinholeIntrinsics,
-        world_from_camera: &Affine3A,
-    ) -> Result<i64, MapError> {
-        check_frame(image, intrinsics, world_from_camera)?;
-        scratch.fit(self);
-        if !self.config.unknown_counts_uncertain {
-            // Only never-observed cells count as unknown, so a cell is revealed exactly when the frame touches
-            // it: the frame's cells are filtered before any per-cell work (most are known), and the count is
-            // how many it touched.
-            let wanted = |index: u32| {
-                let i = index as usize;
-                self.counts_as_unknown(i)
-                    && self
-                        .evaluation
-                        .contains(i / self.grid.cols, i % self.grid.cols)
-            };
-            self.touch_frame(scratch, image, intrinsics, world_from_camera, wanted);
-            let cells = &mut scratch.cells;
-            for &index in &cells.touched {
-                cells.top_z[index as usize] = f32::NEG_INFINITY;
-            }
-            let revealed = cells.touched.len() as i64;
-            cells.touched.clear();
-            return Ok(revealed);
-        }
-        self.touch_frame(scratch, image, intrinsics, world_from_camera, |_| true);
-        let board = self.config.board_top_z_m;
-        let cols = self.grid.cols;
-        let mut revealed = 0i64;
-        let cells = &mut scratch.cells;
-        for &index in &cells.touched {
-            let i = index as usize;
-            let top_height = cells.top_z[i] - board;
-            cells.top_z[i] = f32::NEG_INFINITY;
-            if !self.evaluation.contains(i / cols, i % cols) {
-                continue;
-            }
-            let after = self.counts_as_unknown_of(
-                self.observations[i].saturating_add(1),
-                self.observed_log_odds(i, top_height),
-            );
-            revealed += i64::from(self.counts_as_unknown(i)) - i64::from(after);
-        }
-        cells.touched.clear();
-        Ok(revealed)
     }
 
     /// Steps 1 to 3 and the merge: every cell the frame touches and `wanted` accepts, with the highest z it
@@ -289,44 +254,85 @@ impl OccupancyHeightMap {
         intrinsics: &PinholeIntrinsics,
         world_from_camera: &Affine3A,
         wanted: impl Fn(u32) -> bool + Sync,
+        reach: Option<&CellSums>,
     ) -> FrameIntegration {
         let mut stats = FrameIntegration::default();
+        stats.valid_pixels =
+            self.world_points(&mut scratch.pixels, image, intrinsics, world_from_camera);
+        stats.invalid_pixels = image.depth_m().len() - stats.valid_pixels;
         let FrameScratch {
             cells,
             pixels,
             band_touches,
         } = scratch;
-        self.world_points(pixels, image, intrinsics, world_from_camera);
-        let depth = image.depth_m();
-        stats.valid_pixels = depth
-            .iter()
-            .filter(|d| DepthImage::is_valid_depth(**d))
-            .count();
-        stats.invalid_pixels = depth.len() - stats.valid_pixels;
-        if self.config.surface_fill {
-            self.link_pixels(pixels, image, world_from_camera);
+        let mut sinks = TouchSinks {
+            cells,
+            band_touches,
+            stats: &mut stats,
+        };
+        if !self.config.surface_fill {
+            let none: Option<&Footprints<'_, LinkTables<'_>>> = None;
+            self.touch_bands(&mut sinks, pixels, image, none, &wanted);
+            return stats;
         }
-        let pixels = &*pixels;
-        let footprints = self
-            .config
-            .surface_fill
-            .then(|| self.footprints(pixels, image, intrinsics, world_from_camera));
+        let test = self.surface_test(world_from_camera);
+        match reach {
+            None => {
+                self.link_pixels(pixels, image, test);
+                let links = LinkTables {
+                    right: &pixels.linked_right,
+                    down: &pixels.linked_down,
+                };
+                let footprints =
+                    self.footprints(pixels, image, intrinsics, world_from_camera, links, None);
+                self.touch_bands(&mut sinks, pixels, image, Some(&footprints), &wanted);
+            }
+            Some(reach) => {
+                let links = LinkTest {
+                    test,
+                    points: &pixels.points,
+                    inside: &pixels.inside,
+                    width: image.width() as usize,
+                    height: image.height() as usize,
+                };
+                let (pose, reach) = (world_from_camera, Some(reach));
+                let footprints = self.footprints(pixels, image, intrinsics, pose, links, reach);
+                self.touch_bands(&mut sinks, pixels, image, Some(&footprints), &wanted);
+            }
+        }
+        stats
+    }
+
+    /// Step 2 and the footprints' cover, band by band, into the frame's cells (see [`Self::touch_frame`]).
+    fn touch_bands<L: PixelLinks + Sync>(
+        &self,
+        sinks: &mut TouchSinks<'_>,
+        pixels: &PixelBuffers,
+        image: &DepthImage,
+        footprints: Option<&Footprints<'_, L>>,
+        wanted: &(impl Fn(u32) -> bool + Sync),
+    ) {
+        let TouchSinks {
+            cells,
+            band_touches,
+            stats,
+        } = sinks;
         let bands = (image.height() as usize).div_ceil(FOOTPRINT_BAND_ROWS);
         // With one thread to run on (inside a parallel loop, or a pool of one), lists and a merge are pure
         // overhead.
         if rayon::current_thread_index().is_some() || rayon::current_num_threads() == 1 {
             for band in 0..bands {
-                self.band_points(pixels, image, band, &wanted, |t| {
+                self.band_points(pixels, image, band, wanted, |t| {
                     stats.points_in_map += 1;
                     cells.apply(t);
                 });
             }
-            if let Some(footprints) = &footprints {
+            if let Some(footprints) = footprints {
                 for band in 0..bands {
-                    footprints.cover_band(band, &wanted, |t| cells.apply(t));
+                    footprints.cover_band(band, wanted, |t| cells.apply(t));
                 }
             }
-            return stats;
+            return;
         }
         let lists = if footprints.is_some() {
             2 * bands
@@ -340,66 +346,75 @@ impl OccupancyHeightMap {
             .enumerate()
             .for_each(|(band, out)| {
                 out.clear();
-                self.band_points(pixels, image, band, &wanted, |t| out.push(t));
+                self.band_points(pixels, image, band, wanted, |t| out.push(t));
             });
         stats.points_in_map = point_lists.iter().map(Vec::len).sum();
-        if let Some(footprints) = &footprints {
+        if let Some(footprints) = footprints {
             footprint_lists
                 .par_iter_mut()
                 .enumerate()
                 .for_each(|(band, out)| {
                     out.clear();
-                    footprints.cover_band(band, &wanted, |t| out.push(t));
+                    footprints.cover_band(band, wanted, |t| out.push(t));
                 });
         }
-        cells.apply_lists(band_touches);
-        stats
+        cells.apply_lists(&band_touches[..lists]);
     }
 
     /// Step 1: world points, row by row in parallel; NaN where invalid or outside the z band. And each point's
-    /// side of the interior's boundary (see the module documentation).
+    /// side of the interior's boundary (see the module documentation). Returns the number of valid pixels.
     fn world_points(
         &self,
         pixels: &mut PixelBuffers,
         image: &DepthImage,
         intrinsics: &PinholeIntrinsics,
         world_from_camera: &Affine3A,
-    ) {
+    ) -> usize {
         let (w, h) = (image.width() as usize, image.height() as usize);
         let depth = image.depth_m();
         let [z_lo, z_hi] = self.config.z_range_m;
         let camera_origin: Vec3 = world_from_camera.translation.into();
         let side = InteriorSide::new(&self.grid, self.evaluation_region());
-        if pixels.rays_for != Some(*intrinsics) || pixels.rays.len() != w * h {
-            pixels.rays.clear();
-            pixels.rays.extend(
-                (0..h as u32)
-                    .flat_map(|v| (0..w as u32).map(move |u| intrinsics.ray_through_pixel(u, v))),
-            );
+        if pixels.rays_for != Some(*intrinsics)
+            || pixels.ray_x.len() != w
+            || pixels.ray_y.len() != h
+        {
+            // `ray_through_pixel`'s x depends on the column alone and its y on the row alone.
+            pixels.ray_x = (0..w as u32)
+                .map(|u| intrinsics.ray_through_pixel(u, 0).x)
+                .collect();
+            pixels.ray_y = (0..h as u32)
+                .map(|v| intrinsics.ray_through_pixel(0, v).y)
+                .collect();
             pixels.rays_for = Some(*intrinsics);
         }
         pixels.points.resize(w * h, Vec3::NAN);
         pixels.inside.resize(w * h, false);
-        let rays = &pixels.rays;
+        let (ray_x, ray_y) = (&pixels.ray_x, &pixels.ray_y);
         pixels
             .points
             .par_chunks_mut(w)
             .zip(pixels.inside.par_chunks_mut(w))
             .enumerate()
-            .for_each(|(v, (row, inside))| {
+            .map(|(v, (row, inside))| {
+                let mut valid = 0;
                 for (u, point) in row.iter_mut().enumerate() {
                     let d = depth[v * w + u];
                     *point = Vec3::NAN;
                     inside[u] = false;
                     if DepthImage::is_valid_depth(d) {
-                        let p = world_from_camera.transform_point3(rays[v * w + u] * d);
+                        valid += 1;
+                        let ray = Vec3::new(ray_x[u], ray_y[v], 1.0);
+                        let p = world_from_camera.transform_point3(ray * d);
                         if p.z >= z_lo && p.z <= z_hi {
                             *point = p;
                             inside[u] = side.inside(p, camera_origin);
                         }
                     }
                 }
-            });
+                valid
+            })
+            .sum()
     }
 
     /// Step 2: each point of band `band` (of [`FOOTPRINT_BAND_ROWS`] image rows) touches the cell it falls in
@@ -433,19 +448,18 @@ impl OccupancyHeightMap {
         }
     }
 
-    /// Step 3a: which neighbouring pixels lie on one surface, row by row in parallel.
-    fn link_pixels(
-        &self,
-        pixels: &mut PixelBuffers,
-        image: &DepthImage,
-        world_from_camera: &Affine3A,
-    ) {
-        let (w, h) = (image.width() as usize, image.height() as usize);
-        let test = SurfaceTest {
+    /// Which pixels lie on one surface, by [`SurfaceTest`] (the camera's origin and the map's thresholds).
+    fn surface_test(&self, world_from_camera: &Affine3A) -> SurfaceTest {
+        SurfaceTest {
             camera_origin: world_from_camera.translation.into(),
             max_cos_to_ray: self.config.max_incidence_deg.to_radians().sin(),
             max_gap_sq: self.config.max_neighbour_gap_m * self.config.max_neighbour_gap_m,
-        };
+        }
+    }
+
+    /// Step 3a: which neighbouring pixels lie on one surface, row by row in parallel.
+    fn link_pixels(&self, pixels: &mut PixelBuffers, image: &DepthImage, test: SurfaceTest) {
+        let (w, h) = (image.width() as usize, image.height() as usize);
         let PixelBuffers {
             points,
             inside,
@@ -453,19 +467,15 @@ impl OccupancyHeightMap {
             linked_down,
             ..
         } = pixels;
-        // A function, not a closure: the profile showed the closure called out of line, twice per pixel.
-        #[inline(always)]
-        fn linked(
-            test: &SurfaceTest,
-            inside: &[bool],
-            points: &[Vec3],
-            i: usize,
-            j: usize,
-        ) -> bool {
-            inside[i] == inside[j] && test.linked(points[i], points[j])
-        }
         linked_right.resize(w * h, false);
         linked_down.resize(w * h, false);
+        let links = LinkTest {
+            test,
+            points,
+            inside,
+            width: w,
+            height: h,
+        };
         linked_right
             .par_chunks_mut(w)
             .zip(linked_down.par_chunks_mut(w))
@@ -473,34 +483,37 @@ impl OccupancyHeightMap {
             .for_each(|(v, (right, down))| {
                 for u in 0..w {
                     let i = v * w + u;
-                    right[u] = u + 1 < w && linked(&test, inside, points, i, i + 1);
-                    down[u] = v + 1 < h && linked(&test, inside, points, i, i + w);
+                    right[u] = links.right(i, u);
+                    down[u] = links.down(i, v);
                 }
             });
     }
 
-    /// Step 3b: the pixel footprints of a linked frame.
-    fn footprints<'a>(
+    /// Step 3b: the pixel footprints of a frame, with its links (tables or the test) and, where only some cells
+    /// are wanted, the table of those that drops the pixels that cannot reach one.
+    fn footprints<'a, L: PixelLinks>(
         &self,
         pixels: &'a PixelBuffers,
         image: &'a DepthImage,
         intrinsics: &PinholeIntrinsics,
         world_from_camera: &Affine3A,
-    ) -> Footprints<'a> {
+        links: L,
+        reach: Option<&'a CellSums>,
+    ) -> Footprints<'a, L> {
         Footprints {
             grid: self.grid,
             region: self.evaluation_region(),
             inside: &pixels.inside,
             points: &pixels.points,
             depth: image.depth_m(),
-            linked_right: &pixels.linked_right,
-            linked_down: &pixels.linked_down,
+            links,
             labels: image.labels(),
             width: image.width() as usize,
             height: image.height() as usize,
             // Half a pixel at the pixel's own depth, for sides with no neighbour on the same surface.
             half_u: world_from_camera.transform_vector3(Vec3::new(0.5 / intrinsics.fx, 0.0, 0.0)),
             half_v: world_from_camera.transform_vector3(Vec3::new(0.0, 0.5 / intrinsics.fy, 0.0)),
+            reach,
         }
     }
 

@@ -232,3 +232,47 @@ fn a_frame_integrated_inside_a_parallel_loop_gives_the_map_of_the_main_thread() 
         |m: &OccupancyHeightMap| m.height_m().iter().map(|h| h.to_bits()).collect::<Vec<_>>();
     assert_eq!(heights(&on_main), heights(&in_loop));
 }
+
+#[test]
+fn a_counter_that_drops_pixels_counts_what_integrating_every_pixel_reveals() {
+    // Grazing, tilted views of steps and holes at two sizes (large footprints at the smaller): most pixels of
+    // the later frames look at known cells and are dropped, those near unknown cells are covered.
+    for (w, h) in [(160, 120), (48, 36)] {
+        let k = PinholeIntrinsics::from_vertical_fov(w, h, 58f32.to_radians()).expect("valid");
+        let mut image = flat_board(&k, 0.4);
+        let wu = w as usize;
+        for (i, d) in image.depth_m_mut().iter_mut().enumerate() {
+            let (u, v) = (i % wu, i / wu);
+            let step = (u * 7 / wu + v * 5 / h as usize) % 3;
+            *d = match (i * 7919) % 53 {
+                0 => f32::NAN,
+                _ => 0.3 + 0.003 * (v * 160 / wu) as f32 - 0.04 * step as f32,
+            };
+        }
+        let pose = |pitch_deg: f32, dx: f32, dy: f32| {
+            let rotation = Mat3::from_rotation_x(pitch_deg.to_radians())
+                * Mat3::from_cols(Vec3::X, -Vec3::Y, -Vec3::Z);
+            Affine3A::from_mat3_translation(rotation, Vec3::new(dx, 0.8 + dy, 1.25))
+        };
+        let mut map = OccupancyHeightMap::new(MapConfig::default()).expect("map");
+        let mut scratch = FrameScratch::for_map(&map);
+        let poses = [
+            pose(30.0, 0.0, 0.0),
+            pose(35.0, 0.04, 0.02),
+            pose(25.0, -0.06, 0.05),
+            pose(40.0, 0.1, -0.03),
+            pose(30.0, 0.0, 0.01),
+        ];
+        for (step, pose) in poses.iter().enumerate() {
+            let predicted = map
+                .reveal_counter()
+                .unknown_revealed_by(&mut scratch, &image, &k, pose)
+                .expect("counts");
+            let before = map.unknown_cell_count() as i64;
+            map.integrate(&image, &k, pose).expect("integrates");
+            let actual = before - map.unknown_cell_count() as i64;
+            assert_eq!(predicted, actual, "{w} x {h}, frame {step}");
+            assert!(actual > 0, "{w} x {h}, frame {step} reveals nothing");
+        }
+    }
+}

@@ -1,7 +1,7 @@
 //! The clairvoyant oracle: the ceiling of greedy viewpoint planning. It may see the simulator: each step it
 //! renders every unvisited candidate (with the arm where it would stand, its pixels masked as in a real view),
 //! counts the unknown cells it would reveal (what integrating it into a copy of the map would, without the
-//! copy: [`vpush_map::OccupancyHeightMap::unknown_revealed_by`]), and takes the view that reveals the most. No planner
+//! copy: [`vpush_map::RevealCounter`]), and takes the view that reveals the most. No planner
 //! that only sees the map can choose better one step ahead; the evaluation reports every planner's share of the
 //! oracle's gain over random.
 
@@ -28,6 +28,8 @@ impl Oracle {
         ))?;
         let open = open_candidates(context);
         let (renderer, map) = (world.renderer, context.map);
+        // The map's revealable cells, tabled once for all candidates.
+        let counter = map.reveal_counter();
         let gains = open
             .par_iter()
             .map_init(
@@ -52,7 +54,7 @@ impl Oracle {
                             0,
                         )?),
                     };
-                    let revealed = map.unknown_revealed_by(
+                    let revealed = counter.unknown_revealed_by(
                         scratch,
                         image,
                         renderer.intrinsics(),
