@@ -2,6 +2,7 @@
 
 use glam::Vec3;
 
+use super::lanes::FootprintLanes;
 use super::reveal::CellSums;
 use crate::LABEL_NONE;
 
@@ -110,6 +111,9 @@ pub(super) struct Footprints<'a, L> {
     /// Where only some cells are wanted: the table of those cells, and a pixel whose footprint cannot reach
     /// one is dropped before its links are asked for.
     pub(super) reach: Option<&'a CellSums>,
+    /// Where the CPU runs them and the links are tables: the lanes that drop, eight pixels at a time, the
+    /// pixels whose footprint holds no cell centre.
+    pub(super) lanes: Option<FootprintLanes<'a>>,
 }
 
 impl<L: PixelLinks> Footprints<'_, L> {
@@ -122,8 +126,24 @@ impl<L: PixelLinks> Footprints<'_, L> {
         mut sink: impl FnMut(CellTouch),
     ) {
         let rows = band * FOOTPRINT_BAND_ROWS..((band + 1) * FOOTPRINT_BAND_ROWS).min(self.height);
+        let n = FootprintLanes::LANES;
         for v in rows {
-            for u in 0..self.width {
+            let mut u = 0;
+            // The lanes need a neighbour on every side: not on the first and last rows and columns. Pixels are
+            // covered in the order of the columns all the same, so the touches come in the same order.
+            if let Some(lanes) = self.lanes.as_ref().filter(|_| v > 0 && v + 1 < self.height) {
+                self.cover(0, v, wanted, &mut sink);
+                u = 1;
+                while u + n < self.width {
+                    let mut kept = lanes.may_hold_a_centre(v * self.width + u);
+                    while kept != 0 {
+                        self.cover(u + kept.trailing_zeros() as usize, v, wanted, &mut sink);
+                        kept &= kept - 1;
+                    }
+                    u += n;
+                }
+            }
+            for u in u..self.width {
                 self.cover(u, v, wanted, &mut sink);
             }
         }
@@ -131,7 +151,8 @@ impl<L: PixelLinks> Footprints<'_, L> {
 
     /// The cells whose centres lie under the footprint of pixel (`u`, `v`). The pixel comes as its column and
     /// row, not its index, so that no pixel pays two integer divisions to find them again.
-    #[inline]
+    // Inlined at both of `cover_band`'s calls: out of line, the call cost a tenth of integration.
+    #[inline(always)]
     fn cover(
         &self,
         u: usize,

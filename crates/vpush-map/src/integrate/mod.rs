@@ -27,6 +27,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 mod footprint;
+mod lanes;
 mod reveal;
 mod side;
 #[cfg(test)]
@@ -81,6 +82,10 @@ struct PixelBuffers {
     rays_for: Option<PinholeIntrinsics>,
     /// World point of each pixel; NaN where the pixel is invalid or outside the z band.
     points: Vec<Vec3>,
+    /// The same points by coordinate, as the lanes load them (`lanes`).
+    xs: Vec<f32>,
+    ys: Vec<f32>,
+    zs: Vec<f32>,
     /// Whether pixel `i`'s point is on the interior's side of the evaluation region's boundary.
     inside: Vec<bool>,
     /// Whether pixel `i` and its right neighbour lie on one surface.
@@ -283,8 +288,9 @@ impl OccupancyHeightMap {
                     right: &pixels.linked_right,
                     down: &pixels.linked_down,
                 };
-                let footprints =
+                let mut footprints =
                     self.footprints(pixels, image, intrinsics, world_from_camera, links, None);
+                footprints.lanes = self.footprint_lanes(pixels, &footprints).where_supported();
                 self.touch_bands(&mut sinks, pixels, image, Some(&footprints), &wanted);
             }
             Some(reach) => {
@@ -388,29 +394,42 @@ impl OccupancyHeightMap {
                 .collect();
             pixels.rays_for = Some(*intrinsics);
         }
+        for buffer in [&mut pixels.xs, &mut pixels.ys, &mut pixels.zs] {
+            buffer.resize(w * h, f32::NAN);
+        }
         pixels.points.resize(w * h, Vec3::NAN);
         pixels.inside.resize(w * h, false);
         let (ray_x, ray_y) = (&pixels.ray_x, &pixels.ray_y);
-        pixels
-            .points
-            .par_chunks_mut(w)
-            .zip(pixels.inside.par_chunks_mut(w))
-            .enumerate()
-            .map(|(v, (row, inside))| {
-                let mut valid = 0;
-                for (u, point) in row.iter_mut().enumerate() {
-                    let d = depth[v * w + u];
-                    *point = Vec3::NAN;
-                    inside[u] = false;
-                    if DepthImage::is_valid_depth(d) {
-                        valid += 1;
-                        let ray = Vec3::new(ray_x[u], ray_y[v], 1.0);
-                        let p = world_from_camera.transform_point3(ray * d);
-                        if p.z >= z_lo && p.z <= z_hi {
-                            *point = p;
-                            inside[u] = side.inside(p, camera_origin);
-                        }
-                    }
+        let lanes = lanes::has_avx2();
+        let PixelBuffers {
+            points,
+            xs,
+            ys,
+            zs,
+            inside,
+            ..
+        } = pixels;
+        let rows = (xs.par_chunks_mut(w).zip(ys.par_chunks_mut(w)))
+            .zip(zs.par_chunks_mut(w).zip(points.par_chunks_mut(w)))
+            .zip(inside.par_chunks_mut(w));
+        rows.enumerate()
+            .map(|(v, (((x, y), (z, points)), inside))| {
+                let frame = lanes::RowFrame {
+                    depth: &depth[v * w..(v + 1) * w],
+                    ray_x,
+                    ray_y: ray_y[v],
+                    world_from_camera,
+                    z_band: [z_lo, z_hi],
+                };
+                let valid = frame.points(&mut lanes::PointRow { x, y, z }, lanes);
+                let coordinates = x.iter().zip(y.iter()).zip(z.iter());
+                for (((&x, &y), &z), (point, inside)) in
+                    coordinates.zip(points.iter_mut().zip(inside.iter_mut()))
+                {
+                    let p = Vec3::new(x, y, z);
+                    *point = p;
+                    // A point is kept (not NaN) exactly where it lies in the z band.
+                    *inside = !p.z.is_nan() && side.inside(p, camera_origin);
                 }
                 valid
             })
@@ -461,7 +480,9 @@ impl OccupancyHeightMap {
     fn link_pixels(&self, pixels: &mut PixelBuffers, image: &DepthImage, test: SurfaceTest) {
         let (w, h) = (image.width() as usize, image.height() as usize);
         let PixelBuffers {
-            points,
+            xs,
+            ys,
+            zs,
             inside,
             linked_right,
             linked_down,
@@ -469,23 +490,20 @@ impl OccupancyHeightMap {
         } = pixels;
         linked_right.resize(w * h, false);
         linked_down.resize(w * h, false);
-        let links = LinkTest {
-            test,
-            points,
-            inside,
-            width: w,
-            height: h,
+        let lanes = lanes::has_avx2();
+        let row = |v: usize| lanes::LinkRow {
+            x: &xs[v * w..(v + 1) * w],
+            y: &ys[v * w..(v + 1) * w],
+            z: &zs[v * w..(v + 1) * w],
+            inside: &inside[v * w..(v + 1) * w],
         };
         linked_right
             .par_chunks_mut(w)
             .zip(linked_down.par_chunks_mut(w))
             .enumerate()
-            .for_each(|(v, (right, down))| {
-                for u in 0..w {
-                    let i = v * w + u;
-                    right[u] = links.right(i, u);
-                    down[u] = links.down(i, v);
-                }
+            .for_each(|(v, links)| {
+                let next = (v + 1 < h).then(|| row(v + 1));
+                lanes::link_row(&test, row(v), next, links, lanes);
             });
     }
 
@@ -514,6 +532,28 @@ impl OccupancyHeightMap {
             half_u: world_from_camera.transform_vector3(Vec3::new(0.5 / intrinsics.fx, 0.0, 0.0)),
             half_v: world_from_camera.transform_vector3(Vec3::new(0.0, 0.5 / intrinsics.fy, 0.0)),
             reach,
+            lanes: None,
+        }
+    }
+
+    /// The lanes that drop the pixels whose footprint holds no cell centre, for the footprints of a linked frame.
+    fn footprint_lanes<'a>(
+        &self,
+        pixels: &'a PixelBuffers,
+        footprints: &Footprints<'a, LinkTables<'a>>,
+    ) -> lanes::FootprintLanes<'a> {
+        lanes::FootprintLanes {
+            x: &pixels.xs,
+            y: &pixels.ys,
+            depth: footprints.depth,
+            right: footprints.links.right,
+            down: footprints.links.down,
+            width: footprints.width,
+            half_u: footprints.half_u,
+            half_v: footprints.half_v,
+            x_min_m: self.grid.x_min_m,
+            y_min_m: self.grid.y_min_m,
+            inv_cell: 1.0 / self.grid.cell_size_m,
         }
     }
 

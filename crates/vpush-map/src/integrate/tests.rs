@@ -276,3 +276,50 @@ fn a_counter_that_drops_pixels_counts_what_integrating_every_pixel_reveals() {
         }
     }
 }
+
+#[test]
+fn footprints_covered_after_the_lanes_drop_pixels_touch_what_every_pixel_touches() {
+    if !lanes::has_avx2() {
+        return;
+    }
+    for (w, h) in [(160, 120), (61, 37)] {
+        let k = PinholeIntrinsics::from_vertical_fov(w, h, 58f32.to_radians()).expect("valid");
+        let mut image = flat_board(&k, 0.4);
+        let wu = w as usize;
+        for (i, d) in image.depth_m_mut().iter_mut().enumerate() {
+            let (u, v) = (i % wu, i / wu);
+            *d = match (i * 7919) % 41 {
+                0 => f32::NAN,
+                1 => 1e30,
+                _ => 0.3 + 0.003 * v as f32 - 0.04 * ((u * 5 / wu + v * 3 / h as usize) % 3) as f32,
+            };
+        }
+        let rotation = Mat3::from_rotation_x(0.55) * Mat3::from_cols(Vec3::X, -Vec3::Y, -Vec3::Z);
+        let pose = Affine3A::from_mat3_translation(rotation, Vec3::new(0.01, 0.8, 1.25));
+        let map = OccupancyHeightMap::new(MapConfig::default()).expect("map");
+        let mut pixels = PixelBuffers::default();
+        map.world_points(&mut pixels, &image, &k, &pose);
+        map.link_pixels(&mut pixels, &image, map.surface_test(&pose));
+        let links = LinkTables {
+            right: &pixels.linked_right,
+            down: &pixels.linked_down,
+        };
+        let mut footprints = map.footprints(&pixels, &image, &k, &pose, links, None);
+        let touches = |footprints: &Footprints<'_, LinkTables<'_>>| {
+            let mut all = Vec::new();
+            for band in 0..(h as usize).div_ceil(FOOTPRINT_BAND_ROWS) {
+                footprints.cover_band(band, &|_| true, |t| all.push((t.index, t.z.to_bits())));
+            }
+            all
+        };
+        let every_pixel = touches(&footprints);
+        footprints.lanes = map.footprint_lanes(&pixels, &footprints).where_supported();
+        assert!(footprints.lanes.is_some());
+        assert_eq!(touches(&footprints), every_pixel, "{w} x {h}");
+        assert!(
+            every_pixel.len() > 1000,
+            "{w} x {h}: {} touches",
+            every_pixel.len()
+        );
+    }
+}

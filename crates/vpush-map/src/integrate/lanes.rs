@@ -1,0 +1,544 @@
+//! A frame's world points and its pixels' surface links, eight pixels at a time in AVX2 lanes.
+//!
+//! Both passes are the same few multiplies and adds for every pixel, but as scalar code each pixel costs its
+//! branches (an invalid pixel returns early, a link tests for a gap before the angle) and the vectors of a
+//! point's three coordinates. Here each lane is a pixel: the coordinates are a vector each, the branches are
+//! masks, and every lane does the scalar pass's arithmetic in its order (no fused multiply-adds, the same
+//! comparisons, the same NaN rules), so every point and every link is the scalar pass's, bit for bit; tests
+//! hold the two together. Without AVX2, or off x86-64, the scalar passes run.
+//!
+//! One of the three modules of vpush with `unsafe` code (with `vpush-learn`'s SIMD dispatch and `vpush-views`'
+//! ray lanes): a function compiled for AVX2 may be called only once the CPU is known to have it. The vectors
+//! are loaded from and stored to slices through `bytemuck`, so no pointer is read.
+#![allow(unsafe_code)]
+
+use glam::{Affine3A, Vec3};
+
+use super::footprint::SurfaceTest;
+use crate::DepthImage;
+
+/// Whether the CPU runs the lanes.
+pub(super) fn has_avx2() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    return std::arch::is_x86_feature_detected!("avx2");
+    #[cfg(not(target_arch = "x86_64"))]
+    return false;
+}
+
+/// One image row's world points by coordinate: NaN where the pixel is invalid or its point outside the z band.
+pub(super) struct PointRow<'a> {
+    pub(super) x: &'a mut [f32],
+    pub(super) y: &'a mut [f32],
+    pub(super) z: &'a mut [f32],
+}
+
+/// What a row's points are made from: its depths, the rays' x by column and the row's ray y, the pose and the
+/// z band.
+pub(super) struct RowFrame<'a> {
+    pub(super) depth: &'a [f32],
+    pub(super) ray_x: &'a [f32],
+    pub(super) ray_y: f32,
+    pub(super) world_from_camera: &'a Affine3A,
+    pub(super) z_band: [f32; 2],
+}
+
+impl RowFrame<'_> {
+    /// The world point of column `u`, or NaN: what the scalar pass has always computed
+    /// (`world_from_camera.transform_point3(ray * d)` for a valid depth in the z band).
+    #[inline(always)]
+    fn point(&self, u: usize) -> (bool, Vec3) {
+        let d = self.depth[u];
+        if !DepthImage::is_valid_depth(d) {
+            return (false, Vec3::NAN);
+        }
+        let ray = Vec3::new(self.ray_x[u], self.ray_y, 1.0);
+        let p = self.world_from_camera.transform_point3(ray * d);
+        let [z_lo, z_hi] = self.z_band;
+        (
+            true,
+            if p.z >= z_lo && p.z <= z_hi {
+                p
+            } else {
+                Vec3::NAN
+            },
+        )
+    }
+
+    /// Columns `from..` of the row, one pixel at a time; returns how many of them were valid.
+    fn points_one_at_a_time(&self, out: &mut PointRow<'_>, from: usize) -> usize {
+        let mut valid = 0;
+        for u in from..self.depth.len() {
+            let (is_valid, p) = self.point(u);
+            valid += usize::from(is_valid);
+            (out.x[u], out.y[u], out.z[u]) = (p.x, p.y, p.z);
+        }
+        valid
+    }
+
+    /// The row's points into `out`; returns how many pixels were valid.
+    pub(super) fn points(&self, out: &mut PointRow<'_>, lanes: bool) -> usize {
+        #[cfg(target_arch = "x86_64")]
+        if lanes {
+            // SAFETY: `lanes` is set only where `has_avx2` said the CPU has AVX2, the only feature the lanes
+            // are compiled for.
+            let (valid, done) = unsafe { avx2::points(self, out) };
+            return valid + self.points_one_at_a_time(out, done);
+        }
+        let _ = lanes;
+        self.points_one_at_a_time(out, 0)
+    }
+}
+
+/// The points of two rows by coordinate, and which side of the interior's boundary each pixel is on: what a
+/// row's links read.
+#[derive(Clone, Copy)]
+pub(super) struct LinkRow<'a> {
+    pub(super) x: &'a [f32],
+    pub(super) y: &'a [f32],
+    pub(super) z: &'a [f32],
+    pub(super) inside: &'a [bool],
+}
+
+impl LinkRow<'_> {
+    #[inline(always)]
+    fn point(&self, u: usize) -> Vec3 {
+        Vec3::new(self.x[u], self.y[u], self.z[u])
+    }
+}
+
+/// Whether pixel `a` of row `from` and pixel `b` of row `to` lie on one surface: the scalar rule.
+#[inline(always)]
+fn linked_at(test: &SurfaceTest, from: LinkRow<'_>, a: usize, to: LinkRow<'_>, b: usize) -> bool {
+    from.inside[a] == to.inside[b] && test.linked(from.point(a), to.point(b))
+}
+
+/// The links of one row: `right[u]`, pixel `u` with pixel `u + 1` (false at the last column), and `down[u]`,
+/// pixel `u` with the pixel below it in `next` (all false on the last row, where `next` is None).
+pub(super) fn link_row(
+    test: &SurfaceTest,
+    row: LinkRow<'_>,
+    next: Option<LinkRow<'_>>,
+    (right, down): (&mut [bool], &mut [bool]),
+    lanes: bool,
+) {
+    let w = right.len();
+    let mut done = 0;
+    #[cfg(target_arch = "x86_64")]
+    if lanes {
+        // SAFETY: as in `RowFrame::points`.
+        done = unsafe { avx2::link_row(test, row, next, right, down) };
+    }
+    let _ = lanes;
+    for u in done..w {
+        right[u] = u + 1 < w && linked_at(test, row, u, row, u + 1);
+        down[u] = next.is_some_and(|next| linked_at(test, row, u, next, u));
+    }
+}
+
+/// What the lanes read to tell, eight pixels at a time, which footprints may hold a cell centre: the points by
+/// coordinate, the depths, the link tables, and the grid's origin and scale. The footprint pass covers only the
+/// pixels they keep, so most of a frame's valid pixels (81 % at 640 x 480) cost no scalar work.
+pub(super) struct FootprintLanes<'a> {
+    pub(super) x: &'a [f32],
+    pub(super) y: &'a [f32],
+    pub(super) depth: &'a [f32],
+    pub(super) right: &'a [bool],
+    pub(super) down: &'a [bool],
+    pub(super) width: usize,
+    pub(super) half_u: Vec3,
+    pub(super) half_v: Vec3,
+    pub(super) x_min_m: f32,
+    pub(super) y_min_m: f32,
+    pub(super) inv_cell: f32,
+}
+
+impl FootprintLanes<'_> {
+    /// Pixels a group of lanes covers at once.
+    pub(super) const LANES: usize = 8;
+
+    /// The lanes, where the CPU runs them (None: every pixel goes through the footprint pass).
+    pub(super) fn where_supported(self) -> Option<Self> {
+        has_avx2().then_some(self)
+    }
+
+    /// A bit per pixel `i..i + 8` whose footprint may hold a cell centre: clear only where the footprint pass
+    /// itself would return before any cell (a pixel with no point, or a footprint between cell centres), by the
+    /// same arithmetic; set where its values are too large for the lanes' integer conversion to be the pass's.
+    /// The pixels must have neighbours on all four sides.
+    #[inline]
+    pub(super) fn may_hold_a_centre(&self, i: usize) -> u32 {
+        #[cfg(target_arch = "x86_64")]
+        {
+            // SAFETY: the lanes exist only where `has_avx2` said the CPU has AVX2 (`where_supported`).
+            unsafe { avx2::may_hold_a_centre(self, i) }
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        {
+            let _ = i;
+            0xff
+        }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+mod avx2 {
+    use std::arch::x86_64::*;
+
+    use super::{FootprintLanes, LinkRow, PointRow, RowFrame, SurfaceTest};
+
+    const LANES: usize = 8;
+
+    /// Eight floats from `s[at..]`, one bounds check and one unaligned load.
+    #[inline(always)]
+    fn load(s: &[f32], at: usize) -> __m256 {
+        bytemuck::pod_read_unaligned(bytemuck::cast_slice(&s[at..at + LANES]))
+    }
+
+    #[inline(always)]
+    fn store(s: &mut [f32], at: usize, v: __m256) {
+        bytemuck::cast_slice_mut(&mut s[at..at + LANES]).copy_from_slice(bytemuck::bytes_of(&v));
+    }
+
+    /// The row's points eight columns at a time, as far as whole groups of eight go; returns how many were
+    /// valid and the first column not done.
+    #[target_feature(enable = "avx2")]
+    pub(super) fn points(frame: &RowFrame<'_>, out: &mut PointRow<'_>) -> (usize, usize) {
+        let m = frame.world_from_camera;
+        let (xa, ya, za, t) = (
+            m.matrix3.x_axis,
+            m.matrix3.y_axis,
+            m.matrix3.z_axis,
+            m.translation,
+        );
+        let set = _mm256_set1_ps;
+        let ray_y = set(frame.ray_y);
+        let (z_lo, z_hi) = (set(frame.z_band[0]), set(frame.z_band[1]));
+        let (zero, inf, nan) = (set(0.0), set(f32::INFINITY), set(f32::NAN));
+        let (mut valid, w) = (0, frame.depth.len());
+        let mut u = 0;
+        while u + LANES <= w {
+            let d = load(frame.depth, u);
+            // `is_valid_depth`: finite and positive, which for a positive depth is below infinity.
+            let is_valid = _mm256_and_ps(
+                _mm256_cmp_ps(d, zero, _CMP_GT_OQ),
+                _mm256_cmp_ps(d, inf, _CMP_LT_OQ),
+            );
+            valid += _mm256_movemask_ps(is_valid).count_ones() as usize;
+            // `ray * d`: the ray's z is 1, so its product is the depth itself.
+            let (rx, ry, rz) = (
+                _mm256_mul_ps(load(frame.ray_x, u), d),
+                _mm256_mul_ps(ray_y, d),
+                d,
+            );
+            // `transform_point3`: ((x_axis * x + y_axis * y) + z_axis * z) + translation, per coordinate.
+            let coordinate = |a: f32, b: f32, c: f32, t: f32| {
+                let sum = _mm256_add_ps(_mm256_mul_ps(set(a), rx), _mm256_mul_ps(set(b), ry));
+                _mm256_add_ps(_mm256_add_ps(sum, _mm256_mul_ps(set(c), rz)), set(t))
+            };
+            let px = coordinate(xa.x, ya.x, za.x, t.x);
+            let py = coordinate(xa.y, ya.y, za.y, t.y);
+            let pz = coordinate(xa.z, ya.z, za.z, t.z);
+            let in_band = _mm256_and_ps(
+                _mm256_cmp_ps(pz, z_lo, _CMP_GE_OQ),
+                _mm256_cmp_ps(pz, z_hi, _CMP_LE_OQ),
+            );
+            let keep = _mm256_and_ps(is_valid, in_band);
+            store(out.x, u, _mm256_blendv_ps(nan, px, keep));
+            store(out.y, u, _mm256_blendv_ps(nan, py, keep));
+            store(out.z, u, _mm256_blendv_ps(nan, pz, keep));
+            u += LANES;
+        }
+        (valid, u)
+    }
+
+    /// Eight `inside` flags as lanes of 0 or 1.
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    fn inside_lanes(inside: &[bool], at: usize) -> __m256i {
+        let bytes: u64 =
+            bytemuck::pod_read_unaligned(bytemuck::cast_slice(&inside[at..at + LANES]));
+        _mm256_cvtepu8_epi32(_mm_cvtsi64_si128(bytes as i64))
+    }
+
+    /// [`SurfaceTest::linked`] of eight pairs of points, and their sides equal, as a bit per lane: every term
+    /// computed as the scalar rule computes it, the early returns as masks.
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    fn linked(test: &SurfaceTest, a: LinkRow<'_>, ia: usize, b: LinkRow<'_>, ib: usize) -> u32 {
+        let set = _mm256_set1_ps;
+        let (ax, ay, az) = (load(a.x, ia), load(a.y, ia), load(a.z, ia));
+        let (bx, by, bz) = (load(b.x, ib), load(b.y, ib), load(b.z, ib));
+        let (gx, gy, gz) = (
+            _mm256_sub_ps(bx, ax),
+            _mm256_sub_ps(by, ay),
+            _mm256_sub_ps(bz, az),
+        );
+        // `length_squared` and `dot`: (x * x' + y * y') + z * z'.
+        let dot = |x: __m256, y: __m256, z: __m256, x2: __m256, y2: __m256, z2: __m256| {
+            let xy = _mm256_add_ps(_mm256_mul_ps(x, x2), _mm256_mul_ps(y, y2));
+            _mm256_add_ps(xy, _mm256_mul_ps(z, z2))
+        };
+        let gap_sq = dot(gx, gy, gz, gx, gy, gz);
+        let o = test.camera_origin;
+        let half = set(0.5);
+        let mid = |p: __m256, q: __m256, o: f32| {
+            _mm256_sub_ps(_mm256_mul_ps(half, _mm256_add_ps(p, q)), set(o))
+        };
+        let (rx, ry, rz) = (mid(ax, bx, o.x), mid(ay, by, o.y), mid(az, bz, o.z));
+        let along = dot(gx, gy, gz, rx, ry, rz);
+        let ray_sq = dot(rx, ry, rz, rx, ry, rz);
+        let cos_sq = set(test.max_cos_to_ray * test.max_cos_to_ray);
+        let bound = _mm256_mul_ps(_mm256_mul_ps(cos_sq, gap_sq), ray_sq);
+        let across = _mm256_cmp_ps(_mm256_mul_ps(along, along), bound, _CMP_LE_OQ);
+        // Not NaN at either end, and not `gap_sq > max_gap_sq` (true where the gap is NaN, as `!(x > y)` is).
+        let ends = _mm256_and_ps(
+            _mm256_cmp_ps(ax, ax, _CMP_ORD_Q),
+            _mm256_cmp_ps(bx, bx, _CMP_ORD_Q),
+        );
+        let near = _mm256_cmp_ps(gap_sq, set(test.max_gap_sq), _CMP_NGT_UQ);
+        let same_side = _mm256_castsi256_ps(_mm256_cmpeq_epi32(
+            inside_lanes(a.inside, ia),
+            inside_lanes(b.inside, ib),
+        ));
+        let all = _mm256_and_ps(_mm256_and_ps(ends, near), _mm256_and_ps(across, same_side));
+        _mm256_movemask_ps(all) as u32
+    }
+
+    /// The row's links eight columns at a time, as far as whole groups of eight go with a right neighbour for
+    /// each; returns the first column not done.
+    #[target_feature(enable = "avx2")]
+    pub(super) fn link_row(
+        test: &SurfaceTest,
+        row: LinkRow<'_>,
+        next: Option<LinkRow<'_>>,
+        right: &mut [bool],
+        down: &mut [bool],
+    ) -> usize {
+        let w = right.len();
+        let mut u = 0;
+        while u + LANES < w {
+            let to_right = linked(test, row, u, row, u + 1);
+            let to_below = next.map_or(0, |next| linked(test, row, u, next, u));
+            for k in 0..LANES {
+                right[u + k] = (to_right >> k) & 1 == 1;
+                down[u + k] = (to_below >> k) & 1 == 1;
+            }
+            u += LANES;
+        }
+        u
+    }
+
+    /// Eight link flags as a mask of all-ones lanes.
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    fn flag_mask(flags: &[bool], at: usize) -> __m256 {
+        let lanes = inside_lanes(flags, at);
+        _mm256_castsi256_ps(_mm256_cmpgt_epi32(lanes, _mm256_setzero_si256()))
+    }
+
+    /// `x.floor()` as an integer, as `floor_i32` computes it for values inside the `i32` range.
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    fn floor(x: __m256) -> __m256i {
+        let t = _mm256_cvttps_epi32(x);
+        let above = _mm256_castps_si256(_mm256_cmp_ps(_mm256_cvtepi32_ps(t), x, _CMP_GT_OQ));
+        // An all-ones lane is -1.
+        _mm256_add_epi32(t, above)
+    }
+
+    /// [`FootprintLanes::may_hold_a_centre`]: the footprint pass's half steps, bounds and early return, lane by
+    /// lane (its `match` on the links as selects).
+    #[target_feature(enable = "avx2")]
+    pub(super) fn may_hold_a_centre(f: &FootprintLanes<'_>, i: usize) -> u32 {
+        let set = _mm256_set1_ps;
+        let w = f.width;
+        let (px, py) = (load(f.x, i), load(f.y, i));
+        let depth = load(f.depth, i);
+        // `half_step` of one image axis: (back, ahead) -> the central difference, half the way ahead, half the
+        // way back, or the fronto-parallel half pixel at the pixel's depth.
+        let half_step = |back: __m256,
+                         ahead: __m256,
+                         before: usize,
+                         after: usize,
+                         fronto: f32,
+                         p: __m256,
+                         s: &[f32]| {
+            let (b, a) = (load(s, before), load(s, after));
+            let both = _mm256_mul_ps(set(0.25), _mm256_sub_ps(a, b));
+            let only_ahead = _mm256_mul_ps(set(0.5), _mm256_sub_ps(a, p));
+            let only_back = _mm256_mul_ps(set(0.5), _mm256_sub_ps(p, b));
+            let neither = _mm256_mul_ps(set(fronto), depth);
+            let one = _mm256_blendv_ps(
+                _mm256_blendv_ps(neither, only_back, back),
+                only_ahead,
+                ahead,
+            );
+            _mm256_blendv_ps(one, both, _mm256_and_ps(back, ahead))
+        };
+        let (left, right) = (flag_mask(f.right, i - 1), flag_mask(f.right, i));
+        let (up, down) = (flag_mask(f.down, i - w), flag_mask(f.down, i));
+        let du_x = half_step(left, right, i - 1, i + 1, f.half_u.x, px, f.x);
+        let du_y = half_step(left, right, i - 1, i + 1, f.half_u.y, py, f.y);
+        let dv_x = half_step(up, down, i - w, i + w, f.half_v.x, px, f.x);
+        let dv_y = half_step(up, down, i - w, i + w, f.half_v.y, py, f.y);
+        let abs = |v: __m256| _mm256_andnot_ps(set(-0.0), v);
+        let inv_cell = set(f.inv_cell);
+        let gx = _mm256_sub_ps(
+            _mm256_mul_ps(_mm256_sub_ps(px, set(f.x_min_m)), inv_cell),
+            set(0.5),
+        );
+        let gy = _mm256_sub_ps(
+            _mm256_mul_ps(_mm256_sub_ps(py, set(f.y_min_m)), inv_cell),
+            set(0.5),
+        );
+        let ex = _mm256_mul_ps(_mm256_add_ps(abs(du_x), abs(dv_x)), inv_cell);
+        let ey = _mm256_mul_ps(_mm256_add_ps(abs(du_y), abs(dv_y)), inv_cell);
+        // The pass returns where (floor(g + e) as f32) < g - e on either axis.
+        let between = |g: __m256, e: __m256| {
+            let last = _mm256_cvtepi32_ps(floor(_mm256_add_ps(g, e)));
+            _mm256_cmp_ps(last, _mm256_sub_ps(g, e), _CMP_LT_OQ)
+        };
+        let returns = _mm256_or_ps(between(gx, ex), between(gy, ey));
+        // Values whose sums reach 2^24 are left to the pass: its saturating conversion, not the lanes'.
+        let small = |v: __m256| _mm256_cmp_ps(abs(v), set(8.0e6), _CMP_LT_OQ);
+        let in_range = _mm256_and_ps(
+            _mm256_and_ps(small(gx), small(gy)),
+            _mm256_and_ps(small(ex), small(ey)),
+        );
+        let has_point = _mm256_cmp_ps(px, px, _CMP_ORD_Q);
+        let dropped = _mm256_and_ps(_mm256_and_ps(in_range, returns), has_point);
+        let no_point = _mm256_cmp_ps(px, px, _CMP_UNORD_Q);
+        !(_mm256_movemask_ps(_mm256_or_ps(dropped, no_point)) as u32) & 0xff
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use glam::Mat3;
+
+    /// A depth row of every kind of value: valid depths near and far, NaN, infinities, zero and negatives.
+    fn depths(n: usize, seed: u32) -> Vec<f32> {
+        (0..n as u32)
+            .map(|i| {
+                let h = (i.wrapping_mul(2_654_435_761) ^ seed).wrapping_mul(40_503);
+                match h % 11 {
+                    0 => f32::NAN,
+                    1 => f32::INFINITY,
+                    2 => 0.0,
+                    3 => -0.2,
+                    4 => 1e-30,
+                    _ => 0.2 + (h % 1000) as f32 * 7.3e-4,
+                }
+            })
+            .collect()
+    }
+
+    #[test]
+    fn points_in_lanes_are_the_points_one_at_a_time_bit_for_bit() {
+        if !has_avx2() {
+            return;
+        }
+        let rotation = Mat3::from_rotation_x(0.6) * Mat3::from_cols(Vec3::X, -Vec3::Y, -Vec3::Z);
+        let pose = Affine3A::from_mat3_translation(rotation, Vec3::new(0.03, 0.5, 1.2));
+        for (w, seed) in [(37, 1), (64, 2), (320, 3)] {
+            let depth = depths(w, seed);
+            let ray_x: Vec<f32> = (0..w)
+                .map(|u| (u as f32 - 0.4 * w as f32) * 3.1e-3)
+                .collect();
+            let frame = RowFrame {
+                depth: &depth,
+                ray_x: &ray_x,
+                ray_y: -0.21,
+                world_from_camera: &pose,
+                z_band: [0.85, 1.2],
+            };
+            let run = |lanes: bool| {
+                let (mut x, mut y, mut z) = (vec![0.0; w], vec![0.0; w], vec![0.0; w]);
+                let mut row = PointRow {
+                    x: &mut x,
+                    y: &mut y,
+                    z: &mut z,
+                };
+                let valid = frame.points(&mut row, lanes);
+                let bits = |v: &[f32]| v.iter().map(|f| f.to_bits()).collect::<Vec<_>>();
+                (valid, bits(&x), bits(&y), bits(&z))
+            };
+            let (lanes, scalar) = (run(true), run(false));
+            assert_eq!(lanes, scalar, "row of {w}");
+            let kept = scalar
+                .3
+                .iter()
+                .filter(|&&b| !f32::from_bits(b).is_nan())
+                .count();
+            assert!(
+                kept > w / 4 && kept < scalar.0,
+                "row of {w}: {kept} of {} kept",
+                scalar.0
+            );
+        }
+    }
+
+    #[test]
+    fn links_in_lanes_are_the_links_one_at_a_time() {
+        if !has_avx2() {
+            return;
+        }
+        let test = SurfaceTest {
+            camera_origin: Vec3::new(0.0, 0.3, 1.3),
+            max_cos_to_ray: 85f32.to_radians().sin(),
+            max_gap_sq: 0.05 * 0.05,
+        };
+        // Points along a surface with steps, jumps, NaN gaps and both sides of the boundary.
+        let row_of = |w: usize, shift: f32| {
+            let (mut x, mut y, mut z, mut inside) = (vec![], vec![], vec![], vec![]);
+            for u in 0..w {
+                let h = (u as u32).wrapping_mul(2_654_435_761) >> 7;
+                let nan = h.is_multiple_of(13);
+                let step = if h.is_multiple_of(5) { 0.04 } else { 0.0 };
+                let jump = if h.is_multiple_of(17) { 0.3 } else { 0.0 };
+                let p = Vec3::new(u as f32 * 2e-3, 0.8 + shift + jump, 0.92 + step);
+                let p = if nan { Vec3::NAN } else { p };
+                x.push(p.x);
+                y.push(p.y);
+                z.push(p.z);
+                inside.push(!h.is_multiple_of(7));
+            }
+            (x, y, z, inside)
+        };
+        for w in [9, 31, 64, 321] {
+            let (a, b) = (row_of(w, 0.0), row_of(w, 1.5e-3));
+            let row = LinkRow {
+                x: &a.0,
+                y: &a.1,
+                z: &a.2,
+                inside: &a.3,
+            };
+            let next = LinkRow {
+                x: &b.0,
+                y: &b.1,
+                z: &b.2,
+                inside: &b.3,
+            };
+            for below in [Some(next), None] {
+                let run = |lanes: bool| {
+                    let (mut right, mut down) = (vec![true; w], vec![true; w]);
+                    link_row(&test, row, below, (&mut right, &mut down), lanes);
+                    (right, down)
+                };
+                let (lanes, scalar) = (run(true), run(false));
+                assert_eq!(
+                    lanes,
+                    scalar,
+                    "row of {w}, a row below: {}",
+                    below.is_some()
+                );
+                let linked = scalar.0.iter().filter(|&&l| l).count();
+                assert!(
+                    linked > w / 3 && linked < w,
+                    "row of {w}: {linked} linked to the right"
+                );
+            }
+        }
+    }
+}
