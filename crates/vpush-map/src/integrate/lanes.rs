@@ -122,13 +122,18 @@ pub(super) fn link_row(
     lanes: bool,
 ) {
     let w = right.len();
-    let mut done = 0;
     #[cfg(target_arch = "x86_64")]
-    if lanes {
-        // SAFETY: as in `RowFrame::points`.
-        done = unsafe { avx2::link_row(test, row, next, right, down) };
-    }
-    let _ = lanes;
+    // SAFETY: as in `RowFrame::points`.
+    let done = if lanes {
+        unsafe { avx2::link_row(test, row, next, right, down) }
+    } else {
+        0
+    };
+    #[cfg(not(target_arch = "x86_64"))]
+    let done = {
+        let _ = lanes;
+        0
+    };
     for u in done..w {
         right[u] = u + 1 < w && linked_at(test, row, u, row, u + 1);
         down[u] = next.is_some_and(|next| linked_at(test, row, u, next, u));
