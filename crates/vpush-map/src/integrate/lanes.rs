@@ -1,11 +1,14 @@
-//! A frame's world points and its pixels' surface links, eight pixels at a time in AVX2 lanes.
+//! A frame's world points, its pixels' surface links and the footprints' first test, eight pixels at a time in
+//! AVX2 lanes.
 //!
-//! Both passes are the same few multiplies and adds for every pixel, but as scalar code each pixel costs its
-//! branches (an invalid pixel returns early, a link tests for a gap before the angle) and the vectors of a
-//! point's three coordinates. Here each lane is a pixel: the coordinates are a vector each, the branches are
-//! masks, and every lane does the scalar pass's arithmetic in its order (no fused multiply-adds, the same
-//! comparisons, the same NaN rules), so every point and every link is the scalar pass's, bit for bit; tests
-//! hold the two together. Without AVX2, or off x86-64, the scalar passes run.
+//! The passes are the same few multiplies and adds for every pixel, but as scalar code each pixel costs its
+//! branches (an invalid pixel returns early, a link tests for a gap before the angle, a footprint picks one of
+//! four half steps) and the vectors of a point's three coordinates. Here each lane is a pixel: the coordinates
+//! are a vector each, the branches are masks and selects, and every lane does the scalar pass's arithmetic in
+//! its order (no fused multiply-adds, the same comparisons, the same NaN rules), so every point, every link and
+//! every footprint the lanes drop is the scalar pass's, bit for bit; tests hold the two together. Without AVX2,
+//! or off x86-64, the scalar passes run. Measured inside `vpush map` (docs/performance.md): a 640 x 480 frame's
+//! integration 0.7 to 0.8 times the scalar passes' time.
 //!
 //! One of the three modules of vpush with `unsafe` code (with `vpush-learn`'s SIMD dispatch and `vpush-views`'
 //! ray lanes): a function compiled for AVX2 may be called only once the CPU is known to have it. The vectors
