@@ -15,6 +15,7 @@
 #![warn(missing_docs)]
 
 pub mod checksum;
+pub mod cpu;
 mod error;
 pub mod generation;
 pub mod memory;

@@ -16,7 +16,7 @@
 #[inline(always)]
 pub(crate) fn with_wide_vectors<R>(f: impl FnOnce() -> R) -> R {
     #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") {
+    if vpush_core::cpu::has_avx2() {
         // SAFETY: the CPU has just been checked for AVX2, the only feature the function enables.
         return unsafe { avx2(f) };
     }

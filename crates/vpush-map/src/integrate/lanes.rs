@@ -20,13 +20,7 @@ use glam::{Affine3A, Vec3};
 use super::footprint::SurfaceTest;
 use crate::DepthImage;
 
-/// Whether the CPU runs the lanes.
-pub(super) fn has_avx2() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    return std::arch::is_x86_feature_detected!("avx2");
-    #[cfg(not(target_arch = "x86_64"))]
-    return false;
-}
+pub(super) use vpush_core::cpu::has_avx2;
 
 /// One image row's world points by coordinate: NaN where the pixel is invalid or its point outside the z band.
 pub(super) struct PointRow<'a> {

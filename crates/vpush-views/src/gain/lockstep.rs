@@ -24,6 +24,7 @@
 //! indices are clamped into the table). Without AVX2, or off x86-64, the rays walk one at a time.
 #![allow(unsafe_code)]
 
+use vpush_core::cpu::has_avx2;
 use vpush_map::{ColumnTable, OccupancyHeightMap};
 
 use super::{RayOutcome, RayWalk};
@@ -63,13 +64,6 @@ impl LaneTable {
         }
         Some(Self { cells })
     }
-}
-
-fn has_avx2() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    return std::arch::is_x86_feature_detected!("avx2");
-    #[cfg(not(target_arch = "x86_64"))]
-    return false;
 }
 
 /// Each ray's outcome, walked eight at a time.

@@ -626,10 +626,7 @@ mod tests {
                     let alone = walk.outcomes_one_ray_at_a_time();
                     let Some(table) = &tables.lanes else {
                         // Only a CPU without AVX2 walks no lanes; this project's machines have it.
-                        assert!(
-                            !cfg!(target_arch = "x86_64")
-                                || !std::arch::is_x86_feature_detected!("avx2")
-                        );
+                        assert!(!vpush_core::cpu::has_avx2());
                         return;
                     };
                     let lanes = lockstep::walk_rays(&walk, table);
@@ -670,9 +667,7 @@ mod tests {
             });
             let tables = WalkTables::new(&map);
             let Some(table) = &tables.lanes else {
-                assert!(
-                    !cfg!(target_arch = "x86_64") || !std::arch::is_x86_feature_detected!("avx2")
-                );
+                assert!(!vpush_core::cpu::has_avx2());
                 return;
             };
             let [cx, cy] = map
