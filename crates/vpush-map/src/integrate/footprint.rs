@@ -111,8 +111,8 @@ pub(super) struct Footprints<'a, L> {
     /// Where only some cells are wanted: the table of those cells, and a pixel whose footprint cannot reach
     /// one is dropped before its links are asked for.
     pub(super) reach: Option<&'a CellSums>,
-    /// Where the CPU runs them and the links are tables: the lanes that drop, eight pixels at a time, the
-    /// pixels whose footprint holds no cell centre.
+    /// Where the CPU runs them: the lanes that drop, eight pixels at a time, the pixels whose footprint holds
+    /// no cell centre (the links are tables) or cannot reach a wanted cell (`reach`).
     pub(super) lanes: Option<FootprintLanes<'a>>,
 }
 
@@ -135,7 +135,7 @@ impl<L: PixelLinks> Footprints<'_, L> {
                 self.cover(0, v, wanted, &mut sink);
                 u = 1;
                 while u + n < self.width {
-                    let mut kept = lanes.may_hold_a_centre(v * self.width + u);
+                    let mut kept = lanes.kept(v * self.width + u);
                     while kept != 0 {
                         self.cover(u + kept.trailing_zeros() as usize, v, wanted, &mut sink);
                         kept &= kept - 1;

@@ -1,5 +1,6 @@
-//! A frame's world points, its pixels' surface links and the footprints' first test, eight pixels at a time in
-//! AVX2 lanes.
+//! A frame's world points, its pixels' surface links and the footprints' first test (a footprint between cell
+//! centres when a frame is integrated, one that cannot reach a wanted cell when it is counted), eight pixels at a
+//! time in AVX2 lanes.
 //!
 //! The passes are the same few multiplies and adds for every pixel, but as scalar code each pixel costs its
 //! branches (an invalid pixel returns early, a link tests for a gap before the angle, a footprint picks one of
@@ -18,6 +19,7 @@
 use glam::{Affine3A, Vec3};
 
 use super::footprint::SurfaceTest;
+use super::reveal::CellSums;
 use crate::DepthImage;
 
 pub(super) use vpush_core::cpu::has_avx2;
@@ -137,15 +139,15 @@ pub(super) fn link_row(
     }
 }
 
-/// What the lanes read to tell, eight pixels at a time, which footprints may hold a cell centre: the points by
-/// coordinate, the depths, the link tables, and the grid's origin and scale. The footprint pass covers only the
-/// pixels they keep, so most of a frame's valid pixels (81 % at 640 x 480) cost no scalar work.
+/// What the lanes read to tell, eight pixels at a time, which footprints the footprint pass need cover: the
+/// points by coordinate, the depths, the grid's origin and scale, and what decides ([`FootprintFilter`]). The
+/// footprint pass covers only the pixels they keep, so most of a frame's valid pixels (81 % at 640 x 480
+/// integrated, more counted against a map that knows most cells) cost no scalar work.
 pub(super) struct FootprintLanes<'a> {
     pub(super) x: &'a [f32],
     pub(super) y: &'a [f32],
     pub(super) depth: &'a [f32],
-    pub(super) right: &'a [bool],
-    pub(super) down: &'a [bool],
+    pub(super) filter: FootprintFilter<'a>,
     pub(super) width: usize,
     pub(super) half_u: Vec3,
     pub(super) half_v: Vec3,
@@ -154,9 +156,55 @@ pub(super) struct FootprintLanes<'a> {
     pub(super) inv_cell: f32,
 }
 
+/// Which pixels the lanes drop.
+pub(super) enum FootprintFilter<'a> {
+    /// A linked frame's: those whose footprint holds no cell centre (by the link tables, right and down).
+    Centres { right: &'a [bool], down: &'a [bool] },
+    /// A counted frame's: those whose footprint cannot reach a wanted cell, whatever their links.
+    Reach(&'a CellSums),
+}
+
 impl FootprintLanes<'_> {
     /// Pixels a group of lanes covers at once.
     pub(super) const LANES: usize = 8;
+
+    /// A bit per pixel `i..i + 8` that the footprint pass must cover: clear only where the pass would return
+    /// before touching a cell, by the same arithmetic. The pixels must have neighbours on all four sides.
+    #[inline]
+    pub(super) fn kept(&self, i: usize) -> u32 {
+        match self.filter {
+            FootprintFilter::Centres { right, down } => self.may_hold_a_centre(right, down, i),
+            FootprintFilter::Reach(sums) => self.may_reach(sums, i),
+        }
+    }
+
+    /// A bit per pixel `i..i + 8` whose footprint's bounding box, bounded over every link case as the pass's
+    /// reach test bounds it, may hold a cell of `sums`: the boxes in lanes (their floors were a third of the
+    /// oracle's pass as scalar code), the blocks' table read one pixel at a time. Set where values are too
+    /// large for the lanes' integer conversion; clear where a pixel has no point.
+    #[inline]
+    fn may_reach(&self, sums: &CellSums, i: usize) -> u32 {
+        #[cfg(target_arch = "x86_64")]
+        {
+            // SAFETY: the lanes exist only where `has_avx2` said the CPU has AVX2 (`where_supported`).
+            let boxes = unsafe { avx2::reach_boxes(self, i) };
+            let mut kept = boxes.unsure;
+            let mut open = boxes.sure;
+            while open != 0 {
+                let k = open.trailing_zeros() as usize;
+                open &= open - 1;
+                if sums.any_in(boxes.r0[k], boxes.r1[k], boxes.c0[k], boxes.c1[k]) {
+                    kept |= 1 << k;
+                }
+            }
+            kept
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        {
+            let _ = (sums, i);
+            0xff
+        }
+    }
 
     /// The lanes, where the CPU runs them (None: every pixel goes through the footprint pass).
     pub(super) fn where_supported(self) -> Option<Self> {
@@ -168,15 +216,15 @@ impl FootprintLanes<'_> {
     /// same arithmetic; set where its values are too large for the lanes' integer conversion to be the pass's.
     /// The pixels must have neighbours on all four sides.
     #[inline]
-    pub(super) fn may_hold_a_centre(&self, i: usize) -> u32 {
+    fn may_hold_a_centre(&self, right: &[bool], down: &[bool], i: usize) -> u32 {
         #[cfg(target_arch = "x86_64")]
         {
             // SAFETY: the lanes exist only where `has_avx2` said the CPU has AVX2 (`where_supported`).
-            unsafe { avx2::may_hold_a_centre(self, i) }
+            unsafe { avx2::may_hold_a_centre(self, [right, down], i) }
         }
         #[cfg(not(target_arch = "x86_64"))]
         {
-            let _ = i;
+            let _ = (right, down, i);
             0xff
         }
     }
@@ -351,7 +399,11 @@ mod avx2 {
     /// [`FootprintLanes::may_hold_a_centre`]: the footprint pass's half steps, bounds and early return, lane by
     /// lane (its `match` on the links as selects).
     #[target_feature(enable = "avx2")]
-    pub(super) fn may_hold_a_centre(f: &FootprintLanes<'_>, i: usize) -> u32 {
+    pub(super) fn may_hold_a_centre(
+        f: &FootprintLanes<'_>,
+        [right, down]: [&[bool]; 2],
+        i: usize,
+    ) -> u32 {
         let set = _mm256_set1_ps;
         let w = f.width;
         let (px, py) = (load(f.x, i), load(f.y, i));
@@ -377,22 +429,14 @@ mod avx2 {
             );
             _mm256_blendv_ps(one, both, _mm256_and_ps(back, ahead))
         };
-        let (left, right) = (flag_mask(f.right, i - 1), flag_mask(f.right, i));
-        let (up, down) = (flag_mask(f.down, i - w), flag_mask(f.down, i));
+        let (left, right) = (flag_mask(right, i - 1), flag_mask(right, i));
+        let (up, down) = (flag_mask(down, i - w), flag_mask(down, i));
         let du_x = half_step(left, right, i - 1, i + 1, f.half_u.x, px, f.x);
         let du_y = half_step(left, right, i - 1, i + 1, f.half_u.y, py, f.y);
         let dv_x = half_step(up, down, i - w, i + w, f.half_v.x, px, f.x);
         let dv_y = half_step(up, down, i - w, i + w, f.half_v.y, py, f.y);
-        let abs = |v: __m256| _mm256_andnot_ps(set(-0.0), v);
+        let (gx, gy) = grid_point(f, px, py);
         let inv_cell = set(f.inv_cell);
-        let gx = _mm256_sub_ps(
-            _mm256_mul_ps(_mm256_sub_ps(px, set(f.x_min_m)), inv_cell),
-            set(0.5),
-        );
-        let gy = _mm256_sub_ps(
-            _mm256_mul_ps(_mm256_sub_ps(py, set(f.y_min_m)), inv_cell),
-            set(0.5),
-        );
         let ex = _mm256_mul_ps(_mm256_add_ps(abs(du_x), abs(dv_x)), inv_cell);
         let ey = _mm256_mul_ps(_mm256_add_ps(abs(du_y), abs(dv_y)), inv_cell);
         // The pass returns where (floor(g + e) as f32) < g - e on either axis.
@@ -401,16 +445,111 @@ mod avx2 {
             _mm256_cmp_ps(last, _mm256_sub_ps(g, e), _CMP_LT_OQ)
         };
         let returns = _mm256_or_ps(between(gx, ex), between(gy, ey));
-        // Values whose sums reach 2^24 are left to the pass: its saturating conversion, not the lanes'.
-        let small = |v: __m256| _mm256_cmp_ps(abs(v), set(8.0e6), _CMP_LT_OQ);
-        let in_range = _mm256_and_ps(
-            _mm256_and_ps(small(gx), small(gy)),
-            _mm256_and_ps(small(ex), small(ey)),
-        );
+        let in_range = in_range([gx, gy, ex, ey]);
         let has_point = _mm256_cmp_ps(px, px, _CMP_ORD_Q);
         let dropped = _mm256_and_ps(_mm256_and_ps(in_range, returns), has_point);
         let no_point = _mm256_cmp_ps(px, px, _CMP_UNORD_Q);
         !(_mm256_movemask_ps(_mm256_or_ps(dropped, no_point)) as u32) & 0xff
+    }
+
+    /// `|v|`, lane by lane.
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    fn abs(v: __m256) -> __m256 {
+        _mm256_andnot_ps(_mm256_set1_ps(-0.0), v)
+    }
+
+    /// The pixels' grid coordinates with cell centres at integers, as the footprint pass computes them.
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    fn grid_point(f: &FootprintLanes<'_>, px: __m256, py: __m256) -> (__m256, __m256) {
+        let (set, inv_cell) = (_mm256_set1_ps, _mm256_set1_ps(f.inv_cell));
+        let at = |p: __m256, min: f32| {
+            _mm256_sub_ps(
+                _mm256_mul_ps(_mm256_sub_ps(p, set(min)), inv_cell),
+                set(0.5),
+            )
+        };
+        (at(px, f.x_min_m), at(py, f.y_min_m))
+    }
+
+    /// The lanes whose values all stay below 2^23, so that their sums stay below 2^24 and the lanes' integer
+    /// conversion is the pass's saturating one; the others are left to the pass.
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    fn in_range(values: [__m256; 4]) -> __m256 {
+        let small = |v: __m256| _mm256_cmp_ps(abs(v), _mm256_set1_ps(8.0e6), _CMP_LT_OQ);
+        let [a, b, c, d] = values;
+        _mm256_and_ps(
+            _mm256_and_ps(small(a), small(b)),
+            _mm256_and_ps(small(c), small(d)),
+        )
+    }
+
+    /// Eight pixels' reach boxes (rows `r0..=r1`, columns `c0..=c1`, as the footprint pass's reach test
+    /// computes them), the pixels whose box is sure (a point, values in range) and those left to the pass.
+    pub(super) struct ReachBoxes {
+        pub(super) r0: [i32; LANES],
+        pub(super) r1: [i32; LANES],
+        pub(super) c0: [i32; LANES],
+        pub(super) c1: [i32; LANES],
+        pub(super) sure: u32,
+        pub(super) unsure: u32,
+    }
+
+    /// [`FootprintLanes::may_reach`]'s boxes: each half step bounded by the largest of its link cases (the
+    /// central difference, half the way ahead, half the way back, the fronto-parallel half pixel), with
+    /// `f32::max`'s rule that a NaN (a neighbour with no point) is ignored: `max_ps` returns its second
+    /// operand where either is NaN, and the bound, never NaN, is always the second.
+    #[target_feature(enable = "avx2")]
+    pub(super) fn reach_boxes(f: &FootprintLanes<'_>, i: usize) -> ReachBoxes {
+        let set = _mm256_set1_ps;
+        let w = f.width;
+        let (px, py) = (load(f.x, i), load(f.y, i));
+        let depth = load(f.depth, i);
+        let bound = |before: usize, after: usize, fronto: f32, p: __m256, s: &[f32]| {
+            let (b, a) = (load(s, before), load(s, after));
+            let mut widest = abs(_mm256_mul_ps(set(fronto), depth));
+            for step in [
+                _mm256_mul_ps(set(0.5), _mm256_sub_ps(a, p)),
+                _mm256_mul_ps(set(0.25), _mm256_sub_ps(a, b)),
+                _mm256_mul_ps(set(0.5), _mm256_sub_ps(p, b)),
+            ] {
+                widest = _mm256_max_ps(abs(step), widest);
+            }
+            widest
+        };
+        let bu_x = bound(i - 1, i + 1, f.half_u.x, px, f.x);
+        let bu_y = bound(i - 1, i + 1, f.half_u.y, py, f.y);
+        let bv_x = bound(i - w, i + w, f.half_v.x, px, f.x);
+        let bv_y = bound(i - w, i + w, f.half_v.y, py, f.y);
+        let inv_cell = set(f.inv_cell);
+        let ex = _mm256_mul_ps(_mm256_add_ps(bu_x, bv_x), inv_cell);
+        let ey = _mm256_mul_ps(_mm256_add_ps(bu_y, bv_y), inv_cell);
+        let (gx, gy) = grid_point(f, px, py);
+        let one = _mm256_set1_epi32(1);
+        let first = |g: __m256, e: __m256| {
+            cast::<[i32; LANES]>(_mm256_add_epi32(floor(_mm256_sub_ps(g, e)), one))
+        };
+        let last = |g: __m256, e: __m256| cast::<[i32; LANES]>(floor(_mm256_add_ps(g, e)));
+        let has_point = _mm256_cmp_ps(px, px, _CMP_ORD_Q);
+        let in_range = in_range([gx, gy, ex, ey]);
+        let sure = _mm256_movemask_ps(_mm256_and_ps(has_point, in_range)) as u32;
+        let unsure = _mm256_movemask_ps(_mm256_andnot_ps(in_range, has_point)) as u32;
+        ReachBoxes {
+            r0: first(gy, ey),
+            r1: last(gy, ey),
+            c0: first(gx, ex),
+            c1: last(gx, ex),
+            sure,
+            unsure,
+        }
+    }
+
+    /// A vector's lanes as an array.
+    #[inline(always)]
+    fn cast<T: bytemuck::Pod>(v: __m256i) -> T {
+        bytemuck::cast(v)
     }
 }
 

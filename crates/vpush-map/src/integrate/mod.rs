@@ -290,7 +290,13 @@ impl OccupancyHeightMap {
                 };
                 let mut footprints =
                     self.footprints(pixels, image, intrinsics, world_from_camera, links, None);
-                footprints.lanes = self.footprint_lanes(pixels, &footprints).where_supported();
+                let filter = lanes::FootprintFilter::Centres {
+                    right: &pixels.linked_right,
+                    down: &pixels.linked_down,
+                };
+                footprints.lanes = self
+                    .footprint_lanes(pixels, &footprints, filter)
+                    .where_supported();
                 self.touch_bands(&mut sinks, pixels, image, Some(&footprints), &wanted);
             }
             Some(reach) => {
@@ -301,8 +307,13 @@ impl OccupancyHeightMap {
                     width: image.width() as usize,
                     height: image.height() as usize,
                 };
-                let (pose, reach) = (world_from_camera, Some(reach));
-                let footprints = self.footprints(pixels, image, intrinsics, pose, links, reach);
+                let pose = world_from_camera;
+                let mut footprints =
+                    self.footprints(pixels, image, intrinsics, pose, links, Some(reach));
+                let filter = lanes::FootprintFilter::Reach(reach);
+                footprints.lanes = self
+                    .footprint_lanes(pixels, &footprints, filter)
+                    .where_supported();
                 self.touch_bands(&mut sinks, pixels, image, Some(&footprints), &wanted);
             }
         }
@@ -536,18 +547,18 @@ impl OccupancyHeightMap {
         }
     }
 
-    /// The lanes that drop the pixels whose footprint holds no cell centre, for the footprints of a linked frame.
-    fn footprint_lanes<'a>(
+    /// The lanes that drop the pixels `filter` says the footprints of a frame need not cover.
+    fn footprint_lanes<'a, L>(
         &self,
         pixels: &'a PixelBuffers,
-        footprints: &Footprints<'a, LinkTables<'a>>,
+        footprints: &Footprints<'a, L>,
+        filter: lanes::FootprintFilter<'a>,
     ) -> lanes::FootprintLanes<'a> {
         lanes::FootprintLanes {
             x: &pixels.xs,
             y: &pixels.ys,
             depth: footprints.depth,
-            right: footprints.links.right,
-            down: footprints.links.down,
+            filter,
             width: footprints.width,
             half_u: footprints.half_u,
             half_v: footprints.half_v,

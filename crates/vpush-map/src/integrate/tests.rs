@@ -277,25 +277,41 @@ fn a_counter_that_drops_pixels_counts_what_integrating_every_pixel_reveals() {
     }
 }
 
+/// A tilted view of steps of three heights at `w x h`, with NaN and 1e30 depths among them: frames whose
+/// footprints the lanes must drop and keep as the scalar pass does.
+fn tilted_steps_frame(w: u32, h: u32) -> (PinholeIntrinsics, DepthImage, Affine3A) {
+    let k = PinholeIntrinsics::from_vertical_fov(w, h, 58f32.to_radians()).expect("valid");
+    let mut image = flat_board(&k, 0.4);
+    let wu = w as usize;
+    for (i, d) in image.depth_m_mut().iter_mut().enumerate() {
+        let (u, v) = (i % wu, i / wu);
+        *d = match (i * 7919) % 41 {
+            0 => f32::NAN,
+            1 => 1e30,
+            _ => 0.3 + 0.003 * v as f32 - 0.04 * ((u * 5 / wu + v * 3 / h as usize) % 3) as f32,
+        };
+    }
+    let rotation = Mat3::from_rotation_x(0.55) * Mat3::from_cols(Vec3::X, -Vec3::Y, -Vec3::Z);
+    let pose = Affine3A::from_mat3_translation(rotation, Vec3::new(0.01, 0.8, 1.25));
+    (k, image, pose)
+}
+
+/// Every touch of a frame's footprints, band by band, in order: the cell and the height's bits.
+fn every_touch<L: PixelLinks>(footprints: &Footprints<'_, L>, h: u32) -> Vec<(u32, u32)> {
+    let mut all = Vec::new();
+    for band in 0..(h as usize).div_ceil(FOOTPRINT_BAND_ROWS) {
+        footprints.cover_band(band, &|_| true, |t| all.push((t.index, t.z.to_bits())));
+    }
+    all
+}
+
 #[test]
 fn footprints_covered_after_the_lanes_drop_pixels_touch_what_every_pixel_touches() {
     if !lanes::has_avx2() {
         return;
     }
     for (w, h) in [(160, 120), (61, 37)] {
-        let k = PinholeIntrinsics::from_vertical_fov(w, h, 58f32.to_radians()).expect("valid");
-        let mut image = flat_board(&k, 0.4);
-        let wu = w as usize;
-        for (i, d) in image.depth_m_mut().iter_mut().enumerate() {
-            let (u, v) = (i % wu, i / wu);
-            *d = match (i * 7919) % 41 {
-                0 => f32::NAN,
-                1 => 1e30,
-                _ => 0.3 + 0.003 * v as f32 - 0.04 * ((u * 5 / wu + v * 3 / h as usize) % 3) as f32,
-            };
-        }
-        let rotation = Mat3::from_rotation_x(0.55) * Mat3::from_cols(Vec3::X, -Vec3::Y, -Vec3::Z);
-        let pose = Affine3A::from_mat3_translation(rotation, Vec3::new(0.01, 0.8, 1.25));
+        let (k, image, pose) = tilted_steps_frame(w, h);
         let map = OccupancyHeightMap::new(MapConfig::default()).expect("map");
         let mut pixels = PixelBuffers::default();
         map.world_points(&mut pixels, &image, &k, &pose);
@@ -305,15 +321,15 @@ fn footprints_covered_after_the_lanes_drop_pixels_touch_what_every_pixel_touches
             down: &pixels.linked_down,
         };
         let mut footprints = map.footprints(&pixels, &image, &k, &pose, links, None);
-        let touches = |footprints: &Footprints<'_, LinkTables<'_>>| {
-            let mut all = Vec::new();
-            for band in 0..(h as usize).div_ceil(FOOTPRINT_BAND_ROWS) {
-                footprints.cover_band(band, &|_| true, |t| all.push((t.index, t.z.to_bits())));
-            }
-            all
-        };
+        let touches = |footprints: &Footprints<'_, _>| every_touch(footprints, h);
         let every_pixel = touches(&footprints);
-        footprints.lanes = map.footprint_lanes(&pixels, &footprints).where_supported();
+        let filter = lanes::FootprintFilter::Centres {
+            right: &pixels.linked_right,
+            down: &pixels.linked_down,
+        };
+        footprints.lanes = map
+            .footprint_lanes(&pixels, &footprints, filter)
+            .where_supported();
         assert!(footprints.lanes.is_some());
         assert_eq!(touches(&footprints), every_pixel, "{w} x {h}");
         assert!(
@@ -321,5 +337,42 @@ fn footprints_covered_after_the_lanes_drop_pixels_touch_what_every_pixel_touches
             "{w} x {h}: {} touches",
             every_pixel.len()
         );
+    }
+}
+
+#[test]
+fn footprints_counted_after_the_reach_lanes_drop_pixels_touch_what_the_reach_test_alone_touches() {
+    if !lanes::has_avx2() {
+        return;
+    }
+    for (w, h) in [(160, 120), (61, 37)] {
+        let (k, image, pose) = tilted_steps_frame(w, h);
+        let wu = w as usize;
+        let map = OccupancyHeightMap::new(MapConfig::default()).expect("map");
+        let cols = map.grid.cols;
+        // Wanted cells in sparse patches, so that the boxes of most pixels miss them and some reach them.
+        let reach = CellSums::of(map.grid.rows, cols, |i| {
+            let (row, col) = (i / cols, i % cols);
+            (row / 9 + col / 13) % 7 == 0 && (row * 31 + col * 17) % 5 < 2
+        });
+        let mut pixels = PixelBuffers::default();
+        map.world_points(&mut pixels, &image, &k, &pose);
+        let links = LinkTest {
+            test: map.surface_test(&pose),
+            points: &pixels.points,
+            inside: &pixels.inside,
+            width: wu,
+            height: h as usize,
+        };
+        let mut footprints = map.footprints(&pixels, &image, &k, &pose, links, Some(&reach));
+        let touches = |footprints: &Footprints<'_, _>| every_touch(footprints, h);
+        let scalar = touches(&footprints);
+        let filter = lanes::FootprintFilter::Reach(&reach);
+        footprints.lanes = map
+            .footprint_lanes(&pixels, &footprints, filter)
+            .where_supported();
+        assert!(footprints.lanes.is_some());
+        assert_eq!(touches(&footprints), scalar, "{w} x {h}");
+        assert!(scalar.len() > 500, "{w} x {h}: {} touches", scalar.len());
     }
 }
