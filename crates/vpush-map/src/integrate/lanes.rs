@@ -11,8 +11,8 @@
 //! or off x86-64, the scalar passes run. Measured inside `vpush map` (docs/performance.md): a 640 x 480 frame's
 //! integration 0.7 to 0.8 times the scalar passes' time.
 //!
-//! One of the three modules of vpush with `unsafe` code (with `vpush-learn`'s SIMD dispatch and `vpush-views`'
-//! ray lanes): a function compiled for AVX2 may be called only once the CPU is known to have it. The vectors
+//! One of the four modules of vpush with `unsafe` code (with `vpush-learn`'s SIMD dispatch, `vpush-views`' ray
+//! lanes and `vpush-sim`'s span lanes): a function compiled for AVX2 may be called only once the CPU is known to have it. The vectors
 //! are loaded from and stored to slices through `bytemuck`, so no pointer is read.
 #![allow(unsafe_code)]
 

@@ -1,5 +1,6 @@
 //! Depth and label images of a scene from a camera pose.
 
+mod lanes;
 mod primitives;
 mod raster;
 mod raycast;

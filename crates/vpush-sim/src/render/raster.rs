@@ -9,6 +9,8 @@ use glam::{Affine3A, Vec3};
 use rayon::prelude::*;
 use vpush_map::{PinholeIntrinsics, LABEL_NONE};
 
+use super::lanes::{lanes_supported, Span};
+
 /// A triangle in image space, ready to fill.
 struct ScreenTriangle {
     /// Image coordinates of the corners (pixel centres at k + 0.5), counter-clockwise in the edge-function sense.
@@ -111,6 +113,7 @@ fn fill_row(
     width: usize,
     depth_row: &mut [f32],
     label_row: &mut [u16],
+    lanes: bool,
 ) {
     // Edge k runs between the two corners other than k; its edge function is the barycentric weight of corner k.
     let mut lo = 0.0f32;
@@ -138,18 +141,17 @@ fn fill_row(
         return;
     }
     let last = (last as usize).min(width - 1);
-    let (a_iz, b_iz) = (a_iz / t.area, b_iz / t.area);
-    for u in first..=last {
-        let inv_z = a_iz * (u as f32 + 0.5) + b_iz;
-        if inv_z <= 0.0 {
-            continue;
-        }
-        let z = 1.0 / inv_z;
-        if z < depth_row[u] {
-            depth_row[u] = z;
-            label_row[u] = t.label;
-        }
+    if first > last {
+        return;
     }
+    let span = Span {
+        a_iz: a_iz / t.area,
+        b_iz: b_iz / t.area,
+        first,
+        last,
+        label: t.label,
+    };
+    span.fill(depth_row, label_row, lanes);
 }
 
 /// Renders triangles into depth and label buffers (row-major, `k.width * k.height`): `triangles[0]` in the
@@ -172,6 +174,7 @@ pub(crate) fn rasterise(
         &Affine3A::IDENTITY,
     ));
     let w = k.width as usize;
+    let lanes = lanes_supported();
     depth.fill(f32::INFINITY);
     labels.fill(LABEL_NONE);
     depth
@@ -194,6 +197,7 @@ pub(crate) fn rasterise(
                         w,
                         &mut depth_band[offset..offset + w],
                         &mut label_band[offset..offset + w],
+                        lanes,
                     );
                 }
             }
