@@ -6,7 +6,7 @@ use std::collections::VecDeque;
 use glam::Vec3;
 use serde::{Deserialize, Serialize};
 use vpush_arm::{Joints, HOME_JOINTS};
-use vpush_map::{information_gain, DepthImage, OccupancyHeightMap};
+use vpush_map::{DepthImage, OccupancyHeightMap};
 use vpush_sim::{Renderer, Scene, ToolTipPose, THREE_P_VIEWS};
 
 use crate::{
@@ -99,7 +99,6 @@ impl Episode {
     /// motion, and remembers the change of h(M) for the termination rule.
     fn view(&mut self, pose: &ToolTipPose, noise_seed: u64) -> Result<(f32, f32), EnvError> {
         let before = self.renderer.camera().world_from_camera(&self.pose)?;
-        let unknown_before = self.map.unknown_cell_count();
         let entropy_before = self.map.entropy();
         let robot = self.arm.robot_capsules(&self.joints);
         let (record, _) = scan_view_into(
@@ -117,8 +116,8 @@ impl Episode {
         }
         self.entropy_changes
             .push_back(entropy_before - record.entropy);
-        let ig = information_gain(unknown_before, self.map.unknown_cell_count());
-        Ok((ig, motion))
+        // The view's IG, counted before and after it as the environment would count it.
+        Ok((record.ig, motion))
     }
 
     /// Whether the last three changes of h(M) end the episode.
@@ -430,9 +429,10 @@ impl ViewEnv {
         let terminated = collision || episode.settled(&self.termination);
         let truncated = !terminated && episode.steps >= self.termination.max_steps;
         episode.done = terminated || truncated;
+        let unknown = episode.map.unknown_cell_count();
         let info = StepInfo {
-            entropy: episode.map.entropy(),
-            coverage: episode.map.coverage(),
+            entropy: episode.map.entropy_of(unknown),
+            coverage: episode.map.coverage_of(unknown),
             ig,
             motion_cost_m: motion_m,
             collision,

@@ -258,12 +258,24 @@ impl OccupancyHeightMap {
 
     /// h(M): the fraction of the evaluation region that is unknown (paper eq. 1; not Shannon entropy).
     pub fn entropy(&self) -> f32 {
-        self.unknown_cell_count() as f32 / self.evaluation.cell_count() as f32
+        self.entropy_of(self.unknown_cell_count())
     }
 
     /// Coverage: the fraction of the evaluation region that is known, 1 - h(M).
     pub fn coverage(&self) -> f32 {
-        1.0 - self.entropy()
+        self.coverage_of(self.unknown_cell_count())
+    }
+
+    /// h(M) of `unknown_cells` (what [`Self::unknown_cell_count`] returned), without counting them again: each
+    /// count reads every cell of the region, and a step that needs h(M) and the coverage before and after a
+    /// view would count them many times.
+    pub fn entropy_of(&self, unknown_cells: usize) -> f32 {
+        unknown_cells as f32 / self.evaluation.cell_count() as f32
+    }
+
+    /// The coverage of `unknown_cells`, 1 - h(M), as [`Self::entropy_of`].
+    pub fn coverage_of(&self, unknown_cells: usize) -> f32 {
+        1.0 - self.entropy_of(unknown_cells)
     }
 
     /// Everything the map holds about one cell, by index: to copy it, or to put it back after an edit.
