@@ -9,10 +9,11 @@ use vpush_arm::{Joints, HOME_JOINTS};
 use vpush_map::{DepthImage, OccupancyHeightMap};
 use vpush_sim::{Renderer, Scene, ToolTipPose, THREE_P_VIEWS};
 
+use crate::scan::scan_view_counted;
 use crate::{
-    frame_seed, map_accuracy, run_three_p, scan_view_into, ActionSpace, ArmInScene, EnvError,
-    MapAccuracy, MapEncoder, MoveOutcome, Observation, Setup, TerminationConfig, TerminationRule,
-    TrueMap, ZeroEncoder, OBSERVATION_LEN,
+    frame_seed, map_accuracy, run_three_p, ActionSpace, ArmInScene, EnvError, MapAccuracy,
+    MapEncoder, MoveOutcome, Observation, Setup, TerminationConfig, TerminationRule, TrueMap,
+    ZeroEncoder, OBSERVATION_LEN,
 };
 
 /// Everything `step` reports besides observation and reward.
@@ -95,19 +96,21 @@ struct Episode {
 }
 
 impl Episode {
-    /// Scans the view at `pose` (the arm is already there): returns its information gain and the camera's
-    /// motion, and remembers the change of h(M) for the termination rule.
-    fn view(&mut self, pose: &ToolTipPose, noise_seed: u64) -> Result<(f32, f32), EnvError> {
+    /// Scans the view at `pose` (the arm is already there): returns its information gain, the camera's motion
+    /// and the map's unknown cells after it, and remembers the change of h(M) for the termination rule.
+    fn view(&mut self, pose: &ToolTipPose, noise_seed: u64) -> Result<(f32, f32, usize), EnvError> {
         let before = self.renderer.camera().world_from_camera(&self.pose)?;
-        let entropy_before = self.map.entropy();
+        let unknown_before = self.map.unknown_cell_count();
+        let entropy_before = self.map.entropy_of(unknown_before);
         let robot = self.arm.robot_capsules(&self.joints);
-        let (record, _) = scan_view_into(
+        let (record, _, unknown_after) = scan_view_counted(
             &self.renderer,
             &mut self.map,
             pose,
             &robot,
             noise_seed,
             &mut self.image,
+            unknown_before,
         )?;
         let motion = Vec3::from(record.camera_position_m).distance(before.translation.into());
         self.pose = *pose;
@@ -116,8 +119,7 @@ impl Episode {
         }
         self.entropy_changes
             .push_back(entropy_before - record.entropy);
-        // The view's IG, counted before and after it as the environment would count it.
-        Ok((record.ig, motion))
+        Ok((record.ig, motion, unknown_after))
     }
 
     /// Whether the last three changes of h(M) end the episode.
@@ -410,8 +412,8 @@ impl ViewEnv {
             MoveOutcome::Collision(what) => (Some(what.clone()), false, 0.0),
         };
         let collision = collision_with.is_some();
-        let (ig, motion_m) = if collision {
-            (0.0, 0.0)
+        let (ig, motion_m, unknown) = if collision {
+            (0.0, 0.0, episode.map.unknown_cell_count())
         } else {
             let viewed = episode.view(&pose, frame_seed(episode.seed, views_3p + episode.steps))?;
             if let Some(events) = self.events.as_mut() {
@@ -429,7 +431,6 @@ impl ViewEnv {
         let terminated = collision || episode.settled(&self.termination);
         let truncated = !terminated && episode.steps >= self.termination.max_steps;
         episode.done = terminated || truncated;
-        let unknown = episode.map.unknown_cell_count();
         let info = StepInfo {
             entropy: episode.map.entropy_of(unknown),
             coverage: episode.map.coverage_of(unknown),

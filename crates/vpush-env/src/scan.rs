@@ -99,8 +99,32 @@ pub fn scan_view_into(
     noise_seed: u64,
     image: &mut DepthImage,
 ) -> Result<(ViewRecord, ViewTimings), EnvError> {
-    let world_from_camera = renderer.camera().world_from_camera(pose)?;
     let unknown_before = map.unknown_cell_count();
+    let (record, timings, _) = scan_view_counted(
+        renderer,
+        map,
+        pose,
+        robot,
+        noise_seed,
+        image,
+        unknown_before,
+    )?;
+    Ok((record, timings))
+}
+
+/// [`scan_view_into`] for a caller that has counted the map's unknown cells (`unknown_before`) and wants the
+/// count after the view too: each count reads every cell of the region, and the environment's step needs them
+/// for the IG, h(M) before and after, and the coverage.
+pub(crate) fn scan_view_counted(
+    renderer: &Renderer,
+    map: &mut OccupancyHeightMap,
+    pose: &ToolTipPose,
+    robot: &[RobotCapsule],
+    noise_seed: u64,
+    image: &mut DepthImage,
+    unknown_before: usize,
+) -> Result<(ViewRecord, ViewTimings, usize), EnvError> {
+    let world_from_camera = renderer.camera().world_from_camera(pose)?;
     let t0 = Instant::now();
     renderer.capture_into(&world_from_camera, robot, noise_seed, image)?;
     let render_ms = t0.elapsed().as_secs_f64() * 1e3;
@@ -122,7 +146,7 @@ pub fn scan_view_into(
         render_ms,
         integrate_ms,
     };
-    Ok((record, timings))
+    Ok((record, timings, unknown_after))
 }
 
 /// Maps a scene from `views` in order; view `i` uses noise seed `frame_seed(seed, i)`.
