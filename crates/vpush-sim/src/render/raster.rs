@@ -13,15 +13,82 @@ use super::lanes::{lanes_supported, Span};
 
 /// A triangle in image space, ready to fill.
 struct ScreenTriangle {
-    /// Image coordinates of the corners (pixel centres at k + 0.5), counter-clockwise in the edge-function sense.
-    xy: [[f32; 2]; 3],
     /// 1 / depth at the corners.
     inv_z: [f32; 3],
     /// Twice the signed area (positive).
     area: f32,
+    /// What each row's edge functions need that does not depend on the row.
+    edges: [Edge; 3],
+    /// d(1/z)/dx over the triangle: the same on every row.
+    a_iz: f32,
     row_first: usize,
     row_last: usize,
     label: u16,
+}
+
+/// Edge k of a triangle, between the two corners other than k: its edge function (the barycentric weight of
+/// corner k) at (px, py) is `ea px + eb` with `eb = dx (py - ay) + c`.
+#[derive(Clone, Copy)]
+struct Edge {
+    ea: f32,
+    dx: f32,
+    ay: f32,
+    c: f32,
+}
+
+impl ScreenTriangle {
+    /// The edges and d(1/z)/dx of corners `xy` (image coordinates, pixel centres at k + 0.5, counter-clockwise
+    /// in the edge-function sense) with `inv_z` and twice the area `area`, as each row once
+    /// computed them.
+    fn edges(xy: &[[f32; 2]; 3], inv_z: &[f32; 3], area: f32) -> ([Edge; 3], f32) {
+        let edge = |k: usize| {
+            let (a, b) = (xy[(k + 1) % 3], xy[(k + 2) % 3]);
+            // E(px) = (b.x - a.x)(py - a.y) - (b.y - a.y)(px - a.x) = ea * px + eb
+            Edge {
+                ea: -(b[1] - a[1]),
+                dx: b[0] - a[0],
+                ay: a[1],
+                c: (b[1] - a[1]) * a[0],
+            }
+        };
+        let edges = [edge(0), edge(1), edge(2)];
+        let mut a_iz = 0.0f32;
+        for (e, iz) in edges.iter().zip(inv_z) {
+            a_iz += e.ea * iz;
+        }
+        (edges, a_iz / area)
+    }
+}
+
+/// `x.ceil()` without the libm call it is on baseline x86-64 (a twentieth of a render), the same value where
+/// it matters: exact below 2^23 in magnitude, libm's beyond and for NaN.
+#[inline]
+fn ceil(x: f32) -> f32 {
+    if x.abs() < 8.0e6 {
+        let t = x as i32 as f32;
+        if t < x {
+            t + 1.0
+        } else {
+            t
+        }
+    } else {
+        x.ceil()
+    }
+}
+
+/// `x.floor()` as [`ceil`] computes `ceil`.
+#[inline]
+fn floor(x: f32) -> f32 {
+    if x.abs() < 8.0e6 {
+        let t = x as i32 as f32;
+        if t > x {
+            t - 1.0
+        } else {
+            t
+        }
+    } else {
+        x.floor()
+    }
 }
 
 const BAND_ROWS: usize = 8;
@@ -63,8 +130,8 @@ fn screen_triangle(k: &PinholeIntrinsics, p: [Vec3; 3], label: u16) -> Option<Sc
     let y_min = xy[0][1].min(xy[1][1]).min(xy[2][1]);
     let y_max = xy[0][1].max(xy[1][1]).max(xy[2][1]);
     // Rows whose centre v + 0.5 lies in [y_min, y_max].
-    let first = (y_min - 0.5).ceil().max(0.0);
-    let last = (y_max - 0.5).floor().min(k.height as f32 - 1.0);
+    let first = ceil(y_min - 0.5).max(0.0);
+    let last = floor(y_max - 0.5).min(k.height as f32 - 1.0);
     let (x_min, x_max) = (
         xy[0][0].min(xy[1][0]).min(xy[2][0]),
         xy[0][0].max(xy[1][0]).max(xy[2][0]),
@@ -72,10 +139,12 @@ fn screen_triangle(k: &PinholeIntrinsics, p: [Vec3; 3], label: u16) -> Option<Sc
     if first > last || x_max < 0.0 || x_min > k.width as f32 {
         return None;
     }
+    let (edges, a_iz) = ScreenTriangle::edges(&xy, &inv_z, area);
     Some(ScreenTriangle {
-        xy,
         inv_z,
         area,
+        edges,
+        a_iz,
         row_first: first as usize,
         row_last: last as usize,
         label,
@@ -118,14 +187,10 @@ fn fill_row(
     // Edge k runs between the two corners other than k; its edge function is the barycentric weight of corner k.
     let mut lo = 0.0f32;
     let mut hi = width as f32;
-    let (mut a_iz, mut b_iz) = (0.0f32, 0.0f32);
-    for k in 0..3 {
-        let (a, b) = (t.xy[(k + 1) % 3], t.xy[(k + 2) % 3]);
-        // E(px) = (b.x - a.x)(py - a.y) - (b.y - a.y)(px - a.x) = ea * px + eb
-        let ea = -(b[1] - a[1]);
-        let eb = (b[0] - a[0]) * (py - a[1]) + (b[1] - a[1]) * a[0];
-        a_iz += ea * t.inv_z[k];
-        b_iz += eb * t.inv_z[k];
+    let mut b_iz = 0.0f32;
+    for (e, iz) in t.edges.iter().zip(&t.inv_z) {
+        let (ea, eb) = (e.ea, e.dx * (py - e.ay) + e.c);
+        b_iz += eb * iz;
         // A hair of slack so that edges shared by two triangles never leave a pixel uncovered.
         if ea > 0.0 {
             lo = lo.max(-eb / ea - 1e-4);
@@ -135,8 +200,8 @@ fn fill_row(
             return;
         }
     }
-    let first = (lo - 0.5).ceil().max(0.0) as usize;
-    let last = (hi - 0.5).floor();
+    let first = ceil(lo - 0.5).max(0.0) as usize;
+    let last = floor(hi - 0.5);
     if last < 0.0 {
         return;
     }
@@ -145,13 +210,53 @@ fn fill_row(
         return;
     }
     let span = Span {
-        a_iz: a_iz / t.area,
+        a_iz: t.a_iz,
         b_iz: b_iz / t.area,
         first,
         last,
         label: t.label,
     };
     span.fill(depth_row, label_row, lanes);
+}
+
+/// The triangles of each band of rows, in the list's order (a tie in depth keeps the first triangle drawn):
+/// each band then walks only its own, where every band once tested every triangle of the frame.
+struct BandBins {
+    /// Band `b`'s triangles are `indices[starts[b]..starts[b + 1]]`.
+    starts: Vec<usize>,
+    indices: Vec<u32>,
+}
+
+impl BandBins {
+    fn of(tris: &[ScreenTriangle], bands: usize) -> Self {
+        let band_range = |t: &ScreenTriangle| {
+            (t.row_first / BAND_ROWS).min(bands)..(t.row_last / BAND_ROWS + 1).min(bands)
+        };
+        let mut starts = vec![0usize; bands + 1];
+        for t in tris {
+            for b in band_range(t) {
+                starts[b + 1] += 1;
+            }
+        }
+        for b in 0..bands {
+            starts[b + 1] += starts[b];
+        }
+        let mut next = starts.clone();
+        let mut indices = vec![0u32; starts[bands]];
+        for (i, t) in tris.iter().enumerate() {
+            for b in band_range(t) {
+                indices[next[b]] = i as u32;
+                next[b] += 1;
+            }
+        }
+        Self { starts, indices }
+    }
+
+    fn of_band(&self, band: usize) -> &[u32] {
+        self.starts
+            .get(band..band + 2)
+            .map_or(&[], |s| &self.indices[s[0]..s[1]])
+    }
 }
 
 /// Renders triangles into depth and label buffers (row-major, `k.width * k.height`): `triangles[0]` in the
@@ -175,6 +280,7 @@ pub(crate) fn rasterise(
     ));
     let w = k.width as usize;
     let lanes = lanes_supported();
+    let bins = BandBins::of(&tris, (k.height as usize).div_ceil(BAND_ROWS));
     depth.fill(f32::INFINITY);
     labels.fill(LABEL_NONE);
     depth
@@ -184,10 +290,7 @@ pub(crate) fn rasterise(
         .for_each(|(band, (depth_band, label_band))| {
             let row0 = band * BAND_ROWS;
             let rows = depth_band.len() / w;
-            for t in &tris {
-                if t.row_last < row0 || t.row_first >= row0 + rows {
-                    continue;
-                }
+            for t in bins.of_band(band).iter().map(|&i| &tris[i as usize]) {
                 let (r_first, r_last) = (t.row_first.max(row0), t.row_last.min(row0 + rows - 1));
                 for v in r_first..=r_last {
                     let offset = (v - row0) * w;
@@ -208,4 +311,43 @@ pub(crate) fn rasterise(
                 }
             }
         });
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ceil_and_floor_are_libms_wherever_a_span_or_a_row_is_taken_from_them() {
+        let mut values = vec![
+            0.0, -0.0, 0.5, -0.5, 1.0, -1.0, 7.999_999, 8.0, 8.000_001, -3.25, 1e-30,
+        ];
+        values.extend([
+            8.0e6,
+            -8.0e6,
+            8.4e6,
+            3e9,
+            -3e9,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            f32::NAN,
+        ]);
+        values.extend((0..20_000).map(|i| (i as f32 - 10_000.0) * 0.137 + 0.5));
+        for x in values {
+            // -0.0 and 0.0 give the same row and column (both `as usize` and every comparison agree).
+            let same = |a: f32, b: f32| a == b || (a.is_nan() && b.is_nan());
+            assert!(
+                same(ceil(x), x.ceil()),
+                "ceil({x}) = {} against {}",
+                ceil(x),
+                x.ceil()
+            );
+            assert!(
+                same(floor(x), x.floor()),
+                "floor({x}) = {} against {}",
+                floor(x),
+                x.floor()
+            );
+        }
+    }
 }
