@@ -132,31 +132,35 @@ impl<L: PixelLinks> Footprints<'_, L> {
             // The lanes need a neighbour on every side: not on the first and last rows and columns. Pixels are
             // covered in the order of the columns all the same, so the touches come in the same order.
             if let Some(lanes) = self.lanes.as_ref().filter(|_| v > 0 && v + 1 < self.height) {
-                self.cover(0, v, wanted, &mut sink);
+                self.cover(0, v, false, wanted, &mut sink);
                 u = 1;
                 while u + n < self.width {
-                    let mut kept = lanes.kept(v * self.width + u);
+                    let (mut kept, reached) = lanes.kept(v * self.width + u);
                     while kept != 0 {
-                        self.cover(u + kept.trailing_zeros() as usize, v, wanted, &mut sink);
+                        let k = kept.trailing_zeros();
+                        let known = (reached >> k) & 1 == 1;
+                        self.cover(u + k as usize, v, known, wanted, &mut sink);
                         kept &= kept - 1;
                     }
                     u += n;
                 }
             }
             for u in u..self.width {
-                self.cover(u, v, wanted, &mut sink);
+                self.cover(u, v, false, wanted, &mut sink);
             }
         }
     }
 
     /// The cells whose centres lie under the footprint of pixel (`u`, `v`). The pixel comes as its column and
-    /// row, not its index, so that no pixel pays two integer divisions to find them again.
+    /// row, not its index, so that no pixel pays two integer divisions to find them again. `reached`: the lanes
+    /// have already found that its footprint may reach a wanted cell, so the reach test is not run again.
     // Inlined at both of `cover_band`'s calls: out of line, the call cost a tenth of integration.
     #[inline(always)]
     fn cover(
         &self,
         u: usize,
         v: usize,
+        reached: bool,
         wanted: &impl Fn(u32) -> bool,
         sink: &mut impl FnMut(CellTouch),
     ) {
@@ -182,7 +186,7 @@ impl<L: PixelLinks> Footprints<'_, L> {
             (p.x - g.x_min_m) * inv_cell - 0.5,
             (p.y - g.y_min_m) * inv_cell - 0.5,
         );
-        if let Some(reach) = self.reach {
+        if let Some(reach) = self.reach.filter(|_| !reached) {
             if !self.may_reach(reach, u, v, (gx, gy), inv_cell) {
                 return;
             }

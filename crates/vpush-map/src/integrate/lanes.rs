@@ -168,12 +168,13 @@ impl FootprintLanes<'_> {
     /// Pixels a group of lanes covers at once.
     pub(super) const LANES: usize = 8;
 
-    /// A bit per pixel `i..i + 8` that the footprint pass must cover: clear only where the pass would return
-    /// before touching a cell, by the same arithmetic. The pixels must have neighbours on all four sides.
+    /// A bit per pixel `i..i + 8` that the footprint pass must cover (clear only where the pass would return
+    /// before touching a cell, by the same arithmetic), and a bit per pixel among them whose reach test the
+    /// lanes have decided, which the pass need not repeat. The pixels must have neighbours on all four sides.
     #[inline]
-    pub(super) fn kept(&self, i: usize) -> u32 {
+    pub(super) fn kept(&self, i: usize) -> (u32, u32) {
         match self.filter {
-            FootprintFilter::Centres { right, down } => self.may_hold_a_centre(right, down, i),
+            FootprintFilter::Centres { right, down } => (self.may_hold_a_centre(right, down, i), 0),
             FootprintFilter::Reach(sums) => self.may_reach(sums, i),
         }
     }
@@ -181,28 +182,29 @@ impl FootprintLanes<'_> {
     /// A bit per pixel `i..i + 8` whose footprint's bounding box, bounded over every link case as the pass's
     /// reach test bounds it, may hold a cell of `sums`: the boxes in lanes (their floors were a third of the
     /// oracle's pass as scalar code), the blocks' table read one pixel at a time. Set where values are too
-    /// large for the lanes' integer conversion; clear where a pixel has no point.
+    /// large for the lanes' integer conversion (the pass's own test then decides); clear where a pixel has no
+    /// point. And the bits the lanes decided: the kept pixels whose values were in range.
     #[inline]
-    fn may_reach(&self, sums: &CellSums, i: usize) -> u32 {
+    fn may_reach(&self, sums: &CellSums, i: usize) -> (u32, u32) {
         #[cfg(target_arch = "x86_64")]
         {
             // SAFETY: the lanes exist only where `has_avx2` said the CPU has AVX2 (`where_supported`).
             let boxes = unsafe { avx2::reach_boxes(self, i) };
-            let mut kept = boxes.unsure;
+            let mut reached = 0;
             let mut open = boxes.sure;
             while open != 0 {
                 let k = open.trailing_zeros() as usize;
                 open &= open - 1;
                 if sums.any_in(boxes.r0[k], boxes.r1[k], boxes.c0[k], boxes.c1[k]) {
-                    kept |= 1 << k;
+                    reached |= 1 << k;
                 }
             }
-            kept
+            (reached | boxes.unsure, reached)
         }
         #[cfg(not(target_arch = "x86_64"))]
         {
             let _ = (sums, i);
-            0xff
+            (0xff, 0)
         }
     }
 
