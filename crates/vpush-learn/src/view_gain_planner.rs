@@ -167,6 +167,41 @@ impl ViewGainPlanner {
         let Some(ranked) = &self.ranker else {
             return Ok(predicted);
         };
+        let walk = self.walk_scores(ranked, context, open)?;
+        Ok(self.ranked_scores(ranked, context, open, &walk, &predicted))
+    }
+
+    /// The planner's scores of `open`'s candidates given their walk scores on the step's map (those
+    /// `WalkScorer` gives with the ray count this planner was trained on), so a caller that walked them already
+    /// does not walk them twice. Without a ranker (or blind, whose walks run on an empty map) the walk is not
+    /// the planner's, so it scores as [`Self::scores`] does.
+    pub fn scores_with_walk(
+        &self,
+        context: &PlanContext<'_>,
+        open: &[usize],
+        walk: &[[f32; vpush_formats::WALK_SCORES]],
+    ) -> Result<Vec<f32>, LearnError> {
+        match &self.ranker {
+            Some(ranked) if !self.blind && walk.len() == open.len() => {
+                let predicted = self.predicted_gains(context, open)?;
+                Ok(self.ranked_scores(ranked, context, open, walk, &predicted))
+            }
+            _ => self.scores(context, open),
+        }
+    }
+
+    /// The walk rays per image axis the ranker was trained on, if the planner has a ranker.
+    pub fn walk_rays(&self) -> Option<[u32; 2]> {
+        self.ranker.as_ref().map(|r| r.walk.rays())
+    }
+
+    /// The ranker's walk scores of `open`'s candidates (on an empty map when blind).
+    fn walk_scores(
+        &self,
+        ranked: &RankedWalk,
+        context: &PlanContext<'_>,
+        open: &[usize],
+    ) -> Result<Vec<[f32; vpush_formats::WALK_SCORES]>, LearnError> {
         let blank;
         let walk = if self.blind {
             blank = OccupancyHeightMap::new(context.map.config().clone())?;
@@ -184,12 +219,24 @@ impl ViewGainPlanner {
         } else {
             ranked.walk.scores(context, open)
         }?;
+        Ok(walk)
+    }
+
+    /// The ranker's scores from its inputs.
+    fn ranked_scores(
+        &self,
+        ranked: &RankedWalk,
+        context: &PlanContext<'_>,
+        open: &[usize],
+        walk: &[[f32; vpush_formats::WALK_SCORES]],
+        predicted: &[f32],
+    ) -> Vec<f32> {
         let poses: Vec<[f32; 5]> = open
             .iter()
             .map(|&i| pose_values(&context.candidates[i].pose))
             .collect();
-        let inputs = ranker_inputs(&walk, &predicted, &poses, context.step);
-        Ok(ranked.ranker.scores(&inputs))
+        let inputs = ranker_inputs(walk, predicted, &poses, context.step);
+        ranked.ranker.scores(&inputs)
     }
 }
 

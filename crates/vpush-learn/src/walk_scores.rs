@@ -35,6 +35,11 @@ impl WalkScorer {
         }
     }
 
+    /// The probe rays across and down the image.
+    pub fn rays(&self) -> [u32; 2] {
+        [self.gain.rays_x, self.gain.rays_y]
+    }
+
     /// Each of `open`'s candidates' scores, in `vpush_formats::WALK_SCORE_NAMES`' order.
     pub fn scores(
         &self,

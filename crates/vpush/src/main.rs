@@ -79,9 +79,7 @@ fn main() {
     };
     if let Err(error) = result {
         // One line, whatever the source: a TOML parser's message carries a snippet over several lines.
-        let text = format!("{error:#}");
-        let line = text.split_whitespace().collect::<Vec<_>>().join(" ");
-        eprintln!("vpush: error: {line}");
+        eprintln!("vpush: error: {}", ui::error_line(&error));
         std::process::exit(1);
     }
 }

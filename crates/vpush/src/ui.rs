@@ -95,3 +95,53 @@ impl TermLike for ProgressLog {
         std::io::stderr().flush()
     }
 }
+
+/// An error and its causes on one line, each cause once: a library error whose message already quotes its
+/// source (`"{path}: {source}"`) would otherwise print the source twice.
+pub fn error_line(error: &anyhow::Error) -> String {
+    let mut text = String::new();
+    for cause in error.chain() {
+        let part = cause.to_string();
+        if text.contains(&part) {
+            continue;
+        }
+        if !text.is_empty() {
+            text.push_str(": ");
+        }
+        text.push_str(&part);
+    }
+    text.split_whitespace().collect::<Vec<_>>().join(" ")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A library error whose message names its source, as `thiserror`'s `"{path}: {source}"` does.
+    #[derive(Debug)]
+    struct Quoting(std::io::Error);
+
+    impl std::fmt::Display for Quoting {
+        fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+            write!(f, "/x/view-gain.json: {}", self.0)
+        }
+    }
+
+    impl std::error::Error for Quoting {
+        fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+            Some(&self.0)
+        }
+    }
+
+    #[test]
+    fn an_error_line_names_each_cause_once_on_one_line() {
+        let io = std::io::Error::new(std::io::ErrorKind::NotFound, "No such file");
+        let error = anyhow::Error::new(Quoting(io)).context("cannot load\nthe model");
+        assert_eq!(
+            error_line(&error),
+            "cannot load the model: /x/view-gain.json: No such file"
+        );
+        let plain = anyhow::anyhow!("bad seed").context("--seed-start");
+        assert_eq!(error_line(&plain), "--seed-start: bad seed");
+    }
+}

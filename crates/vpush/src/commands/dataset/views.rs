@@ -3,7 +3,9 @@
 //! would reveal are counted, exactly what the environment would measure; the step's map input, the candidates
 //! and their gains go to the shard file, with each candidate's ray-walk scores (the view ranker's inputs). The
 //! episode goes on with the best candidate, or with probability
-//! `--explore` a random one, so the maps cover more than the oracle's path.
+//! `--explore` a random one, so the maps cover more than the oracle's path. With `--policy-model` it goes on with
+//! a learned planner's choice instead of the best candidate, so the labels are of the maps that planner itself
+//! reaches (DAgger's data: a ranker trained on the oracle's maps alone never sees its own mistakes' maps).
 
 use std::path::PathBuf;
 
@@ -14,15 +16,16 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde_json::json;
 use vpush_env::{Setup, TerminationConfig, ViewEnv, World};
-use vpush_formats::{ViewGainHeader, ViewGainSample, ViewGainStep, ViewGainWriter};
+use vpush_formats::{ViewGainHeader, ViewGainSample, ViewGainStep, ViewGainWriter, WALK_SCORES};
 use vpush_learn::map_input::{INPUT_COLS, INPUT_ROWS};
 use vpush_learn::view_gain_input::{gain_input_from_map, pose_values, GAIN_INPUT_CHANNELS};
-use vpush_learn::WalkScorer;
-use vpush_sim::Renderer;
-use vpush_views::{sample_candidates, Oracle, PlanContext};
+use vpush_learn::{ViewGainPlanner, WalkScorer};
+use vpush_sim::{Renderer, Scene};
+use vpush_views::{sample_candidates, Candidate, Oracle, PlanContext};
 
 use super::{create_shard, finish_shard, parse_shard, shard_seeds};
 use crate::config::VpushConfig;
+use crate::models::{load_view_gain, ModelFiles};
 use crate::ui::progress_bar;
 use crate::GIT_REV;
 
@@ -44,6 +47,10 @@ pub struct ViewsArgs {
     /// Probability that the episode goes on with a random candidate instead of the best one.
     #[arg(long, default_value_t = 0.3)]
     pub explore: f64,
+    /// Go on with this learned planner's choice (a `vpush train ranker` model directory) instead of the
+    /// best candidate's, so the maps are those the planner reaches. Default: the best candidate.
+    #[arg(long)]
+    pub policy_model: Option<PathBuf>,
     /// The candidates are rendered at the camera's resolution divided by this (1: exactly the gain the
     /// environment measures; 2 at 320 x 240 ranks the candidates as 320 x 240 does, Spearman 0.98, at a third
     /// of the cost).
@@ -79,8 +86,26 @@ pub fn run(args: &ViewsArgs) -> Result<()> {
         .with_context(|| format!("--label-scale {}", args.label_scale))?;
     let range = shard_seeds(args.seed_start, args.scenes, index, count)?;
     let seeds = range.half_open();
+    let policy = match &args.policy_model {
+        Some(dir) => {
+            let planner = load_view_gain(dir, &config.eval.gain)
+                .with_context(|| format!("--policy-model {}", dir.display()))?;
+            if planner.walk_rays().is_none() {
+                bail!(
+                    "--policy-model {} has no ranker.json: the policy must be a `vpush train ranker` model",
+                    dir.display()
+                );
+            }
+            Some((planner, ModelFiles::of_dir(dir)?))
+        }
+        None => None,
+    };
+    let chooser = match &policy {
+        Some((_, files)) => json!({"model": files}),
+        None => json!("best"),
+    };
     let source = json!({
-        "policy": {"best_with_probability": 1.0 - args.explore, "else": "random"},
+        "policy": {"chooser": chooser, "with_probability": 1.0 - args.explore, "else": "random"},
         "steps": args.steps, "label_camera": [label_camera.width, label_camera.height],
         "shard": [index, count], "scenes": args.scenes, "config": config,
     });
@@ -106,6 +131,7 @@ pub fn run(args: &ViewsArgs) -> Result<()> {
         steps: args.steps,
         explore: args.explore,
         walk: WalkScorer::new(&config.eval.gain, config.views.ranker.walk_rays),
+        policy: policy.as_ref().map(|(planner, _)| planner),
     };
     let mut candidates = 0usize;
     // Scenes in parallel (each step's candidates too), written in seed order, a batch at a time.
@@ -146,6 +172,8 @@ struct LabelJob<'a> {
     steps: usize,
     explore: f64,
     walk: WalkScorer,
+    /// The learned planner whose choice the episode follows; none: the best candidate.
+    policy: Option<&'a ViewGainPlanner>,
 }
 
 impl LabelJob<'_> {
@@ -160,16 +188,7 @@ impl LabelJob<'_> {
         };
         let mut env = ViewEnv::new(setup).with_termination(fixed)?;
         env.reset(&scene, seed)?;
-        let arm = setup.arm(&scene);
-        let eval = &self.config.eval;
-        let candidates = sample_candidates(
-            eval.candidates,
-            seed,
-            env.action_space(),
-            setup.camera(),
-            &eval.gain,
-            &arm,
-        )?;
+        let candidates = self.candidates(&env, &scene, seed)?;
         let label_renderer = Renderer::new(&scene, self.label_camera)?;
         let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x71E3_6A1B);
         let mut visited = vec![false; candidates.len()];
@@ -206,6 +225,16 @@ impl LabelJob<'_> {
             else {
                 break;
             };
+            let chosen = if rng.random::<f64>() < self.explore {
+                reachable[rng.random_range(0..reachable.len())].0
+            } else {
+                match self.policy {
+                    Some(planner) => {
+                        self.policy_choice(planner, &context, &reachable_indices, &walk)?
+                    }
+                    None => best.0,
+                }
+            };
             out.push(ViewGainSample {
                 step: ViewGainStep {
                     seed,
@@ -219,11 +248,6 @@ impl LabelJob<'_> {
                 },
                 input: gain_input_from_map(map),
             });
-            let chosen = if rng.random::<f64>() < self.explore {
-                reachable[rng.random_range(0..reachable.len())].0
-            } else {
-                best.0
-            };
             visited[chosen] = true;
             let action = env.action_space().to_action(&candidates[chosen].pose);
             let result = env.step(&action)?;
@@ -233,6 +257,42 @@ impl LabelJob<'_> {
         }
         Ok(out)
     }
+
+    /// The scene's candidate views, sampled as the evaluation samples them.
+    fn candidates(&self, env: &ViewEnv, scene: &Scene, seed: u64) -> Result<Vec<Candidate>> {
+        let eval = &self.config.eval;
+        Ok(sample_candidates(
+            eval.candidates,
+            seed,
+            env.action_space(),
+            self.setup.camera(),
+            &eval.gain,
+            &self.setup.arm(scene),
+        )?)
+    }
+
+    /// The reachable candidate `planner` would take (the first of equal scores), its walk reused when it was
+    /// trained on this job's walk.
+    fn policy_choice(
+        &self,
+        planner: &ViewGainPlanner,
+        context: &PlanContext<'_>,
+        reachable: &[usize],
+        walk: &[[f32; WALK_SCORES]],
+    ) -> Result<usize> {
+        let scores = if planner.walk_rays() == Some(self.walk.rays()) {
+            planner.scores_with_walk(context, reachable, walk)?
+        } else {
+            planner.scores(context, reachable)?
+        };
+        let best = first_best(&scores).context("no reachable candidate to choose")?;
+        Ok(reachable[best])
+    }
+}
+
+/// The index of the largest score, the first of equal ones (as the planners break ties).
+fn first_best(scores: &[f32]) -> Option<usize> {
+    (0..scores.len()).max_by(|&a, &b| scores[a].total_cmp(&scores[b]).then(b.cmp(&a)))
 }
 
 #[cfg(test)]
@@ -250,26 +310,44 @@ mod tests {
         config
     }
 
+    /// A label job of `steps` steps at the camera's own resolution.
+    fn label_job<'a>(
+        config: &'a VpushConfig,
+        setup: &'a Setup,
+        steps: usize,
+        explore: f64,
+        policy: Option<&'a ViewGainPlanner>,
+    ) -> LabelJob<'a> {
+        LabelJob {
+            config,
+            setup,
+            label_camera: setup.camera(),
+            steps,
+            explore,
+            walk: WalkScorer::new(&config.eval.gain, config.views.ranker.walk_rays),
+            policy,
+        }
+    }
+
+    /// A fresh environment on scene `seed`, to replay a labelled episode.
+    fn replay_env(setup: &Setup, seed: u64) -> ViewEnv {
+        let scene = setup.sample_scene(seed).expect("scene");
+        let mut env = ViewEnv::new(setup);
+        env.reset(&scene, seed).expect("reset");
+        env
+    }
+
     #[test]
     fn a_label_is_the_gain_the_environment_measures_when_it_takes_that_view() {
         let config = job_config();
         let setup = config.setup().expect("setup");
-        let job = LabelJob {
-            config: &config,
-            setup: &setup,
-            label_camera: setup.camera(),
-            steps: 3,
-            explore: 0.0,
-            walk: WalkScorer::new(&config.eval.gain, config.views.ranker.walk_rays),
-        };
+        let job = label_job(&config, &setup, 3, 0.0, None);
         let seed = 5;
         let labelled = job.label_scene(seed).expect("labels");
         assert!(labelled.len() >= 2, "{} steps labelled", labelled.len());
         // Replay the episode: each step takes the best labelled candidate, and the map must lose exactly as
         // many unknown cells as its label says.
-        let scene = setup.sample_scene(seed).expect("scene");
-        let mut env = ViewEnv::new(&setup);
-        env.reset(&scene, seed).expect("reset");
+        let mut env = replay_env(&setup, seed);
         for sample in &labelled {
             let step = &sample.step;
             assert_eq!(sample.input, gain_input_from_map(env.map().expect("map")));
@@ -278,9 +356,7 @@ mod tests {
                 step.poses.len(),
                 "one set of walk scores per candidate"
             );
-            let best = (0..step.gains.len())
-                .max_by(|&a, &b| step.gains[a].total_cmp(&step.gains[b]).then(b.cmp(&a)))
-                .expect("a candidate");
+            let best = first_best(&step.gains).expect("a candidate");
             let pose = vpush_learn::view_gain_input::pose_of_values(&step.poses[best]);
             let before = env.map().expect("map").unknown_cell_count() as i64;
             let result = env
@@ -297,18 +373,91 @@ mod tests {
         }
     }
 
+    /// The shipped learned planner, from the repository's `models/learned`.
+    fn shipped_planner(config: &VpushConfig) -> ViewGainPlanner {
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/learned");
+        load_view_gain(&dir, &config.eval.gain).expect("the shipped learned planner")
+    }
+
+    #[test]
+    fn a_policy_episode_takes_the_planners_own_choice_and_its_labels_are_what_the_environment_measures(
+    ) {
+        let config = job_config();
+        let setup = config.setup().expect("setup");
+        let planner = shipped_planner(&config);
+        let job = label_job(&config, &setup, 4, 0.0, Some(&planner));
+        assert_eq!(
+            planner.walk_rays(),
+            Some(job.walk.rays()),
+            "the walk is reused"
+        );
+        let seed = 5;
+        let labelled = job.label_scene(seed).expect("labels");
+        assert!(labelled.len() >= 3, "{} steps labelled", labelled.len());
+        // Replay: each step takes the candidate the planner scores best with its own walk; the map inputs must
+        // follow, and the taken view's label must be what the map loses.
+        let mut env = replay_env(&setup, seed);
+        let scene = setup.sample_scene(seed).expect("scene");
+        let candidates = job.candidates(&env, &scene, seed).expect("candidates");
+        let mut visited = vec![false; candidates.len()];
+        let mut off_the_oracles_path = 0;
+        for sample in &labelled {
+            let step = &sample.step;
+            let map = env.map().expect("map");
+            assert!(
+                sample.input == gain_input_from_map(map),
+                "the map input of step {} is not the replayed map's",
+                step.step
+            );
+            let open: Vec<usize> = step
+                .poses
+                .iter()
+                .map(|p| {
+                    (0..candidates.len())
+                        .find(|&i| !visited[i] && pose_values(&candidates[i].pose) == *p)
+                        .expect("a labelled pose is an open candidate")
+                })
+                .collect();
+            let current = env.pose().expect("pose");
+            let context = PlanContext {
+                map,
+                current: &current,
+                camera: setup.camera(),
+                candidates: &candidates,
+                visited: &visited,
+                step: step.step as usize,
+                observation: None,
+                world: None,
+            };
+            let scores = planner.scores(&context, &open).expect("scores");
+            let taken = first_best(&scores).expect("a candidate");
+            let best_gain = step.gains.iter().copied().fold(f32::MIN, f32::max);
+            if step.gains[taken] < best_gain {
+                off_the_oracles_path += 1;
+            }
+            let before = map.unknown_cell_count() as i64;
+            visited[open[taken]] = true;
+            env.step(&env.action_space().to_action(&candidates[open[taken]].pose))
+                .expect("steps");
+            let after = env.map().expect("map").unknown_cell_count() as i64;
+            assert_eq!(
+                step.gains[taken] as i64,
+                before - after,
+                "step {}",
+                step.step
+            );
+        }
+        assert!(
+            off_the_oracles_path > 0,
+            "the planner took the best view at every step, so the replay cannot tell its path from the oracle's"
+        );
+    }
+
     #[test]
     fn the_same_seed_gives_the_same_labels() {
         let config = job_config();
         let setup = config.setup().expect("setup");
-        let job = LabelJob {
-            config: &config,
-            setup: &setup,
-            label_camera: setup.camera(),
-            steps: 2,
-            explore: 0.5,
-            walk: WalkScorer::new(&config.eval.gain, config.views.ranker.walk_rays),
-        };
+        let job = label_job(&config, &setup, 2, 0.5, None);
         assert_eq!(
             job.label_scene(8).expect("labels"),
             job.label_scene(8).expect("labels")
