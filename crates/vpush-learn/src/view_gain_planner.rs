@@ -168,23 +168,32 @@ impl ViewGainPlanner {
             return Ok(predicted);
         };
         let walk = self.walk_scores(ranked, context, open)?;
-        Ok(self.ranked_scores(ranked, context, open, &walk, &predicted))
+        Ok(ranked.scores(context, open, &walk, &predicted))
     }
 
-    /// The planner's scores of `open`'s candidates given their walk scores on the step's map (those
-    /// `WalkScorer` gives with the ray count this planner was trained on), so a caller that walked them already
-    /// does not walk them twice. Without a ranker (or blind, whose walks run on an empty map) the walk is not
-    /// the planner's, so it scores as [`Self::scores`] does.
+    /// The planner's scores of `open`'s candidates given their walk scores on the step's map, walked with
+    /// `walk_rays` probe rays, so a caller that walked them already does not walk them twice. The walk is the
+    /// planner's own only when it has a ranker trained on that many rays and is not blind (whose walks run on
+    /// an empty map); otherwise it scores as [`Self::scores`] does. A walk of another length than `open` is
+    /// the caller's error.
     pub fn scores_with_walk(
         &self,
         context: &PlanContext<'_>,
         open: &[usize],
         walk: &[[f32; vpush_formats::WALK_SCORES]],
+        walk_rays: [u32; 2],
     ) -> Result<Vec<f32>, LearnError> {
         match &self.ranker {
-            Some(ranked) if !self.blind && walk.len() == open.len() => {
+            Some(ranked) if !self.blind && ranked.walk.rays() == walk_rays => {
+                if walk.len() != open.len() {
+                    return Err(LearnError::Data(format!(
+                        "{} walk scores for {} candidates",
+                        walk.len(),
+                        open.len()
+                    )));
+                }
                 let predicted = self.predicted_gains(context, open)?;
-                Ok(self.ranked_scores(ranked, context, open, walk, &predicted))
+                Ok(ranked.scores(context, open, walk, &predicted))
             }
             _ => self.scores(context, open),
         }
@@ -221,11 +230,13 @@ impl ViewGainPlanner {
         }?;
         Ok(walk)
     }
+}
 
-    /// The ranker's scores from its inputs.
-    fn ranked_scores(
+impl RankedWalk {
+    /// The ranker's scores of `open`'s candidates from their inputs: the walk's scores, the network's
+    /// predictions, the poses and the step.
+    fn scores(
         &self,
-        ranked: &RankedWalk,
         context: &PlanContext<'_>,
         open: &[usize],
         walk: &[[f32; vpush_formats::WALK_SCORES]],
@@ -236,7 +247,7 @@ impl ViewGainPlanner {
             .map(|&i| pose_values(&context.candidates[i].pose))
             .collect();
         let inputs = ranker_inputs(walk, predicted, &poses, context.step);
-        ranked.ranker.scores(&inputs)
+        self.ranker.scores(&inputs)
     }
 }
 

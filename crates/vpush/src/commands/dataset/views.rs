@@ -219,10 +219,8 @@ impl LabelJob<'_> {
                 .collect();
             let reachable_indices: Vec<usize> = reachable.iter().map(|&(i, _)| i).collect();
             let walk = self.walk.scores(&context, &reachable_indices)?;
-            let Some(&best) = reachable
-                .iter()
-                .max_by(|a, b| a.1.total_cmp(&b.1).then(b.0.cmp(&a.0)))
-            else {
+            let gains: Vec<f32> = reachable.iter().map(|&(_, g)| g).collect();
+            let Some(best) = first_best(&gains) else {
                 break;
             };
             let chosen = if rng.random::<f64>() < self.explore {
@@ -232,7 +230,7 @@ impl LabelJob<'_> {
                     Some(planner) => {
                         self.policy_choice(planner, &context, &reachable_indices, &walk)?
                     }
-                    None => best.0,
+                    None => reachable_indices[best],
                 }
             };
             out.push(ViewGainSample {
@@ -243,7 +241,7 @@ impl LabelJob<'_> {
                         .iter()
                         .map(|&(i, _)| pose_values(&candidates[i].pose))
                         .collect(),
-                    gains: reachable.iter().map(|&(_, g)| g).collect(),
+                    gains,
                     walk,
                 },
                 input: gain_input_from_map(map),
@@ -280,11 +278,7 @@ impl LabelJob<'_> {
         reachable: &[usize],
         walk: &[[f32; WALK_SCORES]],
     ) -> Result<usize> {
-        let scores = if planner.walk_rays() == Some(self.walk.rays()) {
-            planner.scores_with_walk(context, reachable, walk)?
-        } else {
-            planner.scores(context, reachable)?
-        };
+        let scores = planner.scores_with_walk(context, reachable, walk, self.walk.rays())?;
         let best = first_best(&scores).context("no reachable candidate to choose")?;
         Ok(reachable[best])
     }
@@ -430,6 +424,19 @@ mod tests {
                 world: None,
             };
             let scores = planner.scores(&context, &open).expect("scores");
+            assert_eq!(
+                planner
+                    .scores_with_walk(&context, &open, &step.walk, job.walk.rays())
+                    .expect("scores"),
+                scores,
+                "the labels' walk, reused, scores as the planner's own"
+            );
+            assert!(
+                planner
+                    .scores_with_walk(&context, &open, &step.walk[1..], job.walk.rays())
+                    .is_err(),
+                "a walk of other candidates than the open ones is an error"
+            );
             let taken = first_best(&scores).expect("a candidate");
             let best_gain = step.gains.iter().copied().fold(f32::MIN, f32::max);
             if step.gains[taken] < best_gain {
