@@ -18,5 +18,5 @@ pub use maps::{DatasetHeader, DatasetReader, DatasetWriter, MapSnapshot, DATASET
 pub use pushes::{PushDatasetHeader, PushDatasetReader, PushDatasetWriter, PUSH_DATASET_MAGIC};
 pub use view_gains::{
     ViewGainHeader, ViewGainReader, ViewGainSample, ViewGainStep, ViewGainWriter, LEGACY_WALK_RAYS,
-    VIEW_GAIN_MAGIC, WALK_SCORES, WALK_SCORE_NAMES,
+    NO_WALK_RAYS, VIEW_GAIN_MAGIC, WALK_SCORES, WALK_SCORE_NAMES,
 };

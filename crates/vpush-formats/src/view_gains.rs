@@ -45,6 +45,10 @@ pub struct ViewGainHeader {
 /// The walk's probe rays in files written before the header recorded them.
 pub const LEGACY_WALK_RAYS: [u32; 2] = [24, 18];
 
+/// The walk's probe rays in the header of files labelled without walk scores (`vpush dataset views
+/// --no-walk`): none.
+pub const NO_WALK_RAYS: [u32; 2] = [0, 0];
+
 fn legacy_walk_rays() -> [u32; 2] {
     LEGACY_WALK_RAYS
 }

@@ -159,7 +159,7 @@ fn view_gain_planner(c: &mut Criterion) {
         b.iter(|| planner.plan(&context).expect("plan"))
     });
     // The ranker's step: the network's predictions, one ray walk at three hidden-surface rates and GMC's
-    // coverage, the ranker's scores; with the default 48 x 36 walk and with the candidates' own 24 x 18 rays.
+    // coverage, the ranker's scores; with the default 96 x 72 walk and with the candidates' own 24 x 18 rays.
     group.bench_function("ranker_plan_step_128_candidates", |b| {
         b.iter(|| ranked.plan(&context).expect("plan"))
     });

@@ -47,7 +47,8 @@ pub struct RankerConfig {
     pub seed: u64,
     /// Probe rays across and down the image of the walk whose scores are the ranker's inputs. Finer than the
     /// candidates' own 24 x 18 of GMC: on development scenes the local gain of a 48 x 36 walk kept 0.728 of
-    /// the best true gain per step against 0.617 (docs/learning.md), at four times the walk's cost.
+    /// the best true gain per step against 0.617, and the ranker on a 96 x 72 walk planned 0.8 points of
+    /// entropy reduction better than on 48 x 36 (docs/learning.md), at four times the walk's cost each time.
     pub walk_rays: [u32; 2],
 }
 
@@ -60,7 +61,7 @@ impl Default for RankerConfig {
             steps_per_update: 8,
             epochs: 20,
             seed: 0,
-            walk_rays: [48, 36],
+            walk_rays: [96, 72],
         }
     }
 }
@@ -407,7 +408,7 @@ fn ranker_step(
     let step = &data.steps[i];
     if step.walk.len() != step.poses.len() {
         return Err(LearnError::Data(format!(
-            "scene {} step {} has no ray-walk scores (labels written before they were recorded: run `vpush dataset views` again)",
+            "scene {} step {} has no ray-walk scores (labels written before they were recorded or with `--no-walk`: run `vpush dataset views` again without it)",
             step.seed, step.step
         )));
     }

@@ -16,7 +16,9 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde_json::json;
 use vpush_env::{Setup, TerminationConfig, ViewEnv, World};
-use vpush_formats::{ViewGainHeader, ViewGainSample, ViewGainStep, ViewGainWriter, WALK_SCORES};
+use vpush_formats::{
+    ViewGainHeader, ViewGainSample, ViewGainStep, ViewGainWriter, NO_WALK_RAYS, WALK_SCORES,
+};
 use vpush_learn::map_input::{INPUT_COLS, INPUT_ROWS};
 use vpush_learn::view_gain_input::{gain_input_from_map, pose_values, GAIN_INPUT_CHANNELS};
 use vpush_learn::{ViewGainPlanner, WalkScorer};
@@ -56,6 +58,11 @@ pub struct ViewsArgs {
     /// of the cost).
     #[arg(long, default_value_t = 1)]
     pub label_scale: u32,
+    /// Leave out the candidates' ray-walk scores: labels for `vpush train views` alone, which does not read
+    /// them (`vpush train ranker` refuses such files), without the walk's cost (with the ranker's 96 x 72
+    /// probe rays, more than half of a label step's).
+    #[arg(long)]
+    pub no_walk: bool,
     /// TOML configuration over the embedded defaults.
     #[arg(long)]
     pub config: Option<PathBuf>,
@@ -115,7 +122,11 @@ pub fn run(args: &ViewsArgs) -> Result<()> {
         source,
         GIT_REV,
     )
-    .with_walk_rays(config.views.ranker.walk_rays);
+    .with_walk_rays(if args.no_walk {
+        NO_WALK_RAYS
+    } else {
+        config.views.ranker.walk_rays
+    });
     let mut shard = create_shard(&args.out, "view-gains", index, count, "vpgains")?;
     let mut writer = ViewGainWriter::new(&mut shard.file, header)?;
     let t0 = std::time::Instant::now();
@@ -130,7 +141,8 @@ pub fn run(args: &ViewsArgs) -> Result<()> {
         label_camera: &label_camera,
         steps: args.steps,
         explore: args.explore,
-        walk: WalkScorer::new(&config.eval.gain, config.views.ranker.walk_rays),
+        walk: (!args.no_walk)
+            .then(|| WalkScorer::new(&config.eval.gain, config.views.ranker.walk_rays)),
         policy: policy.as_ref().map(|(planner, _)| planner),
     };
     let mut candidates = 0usize;
@@ -171,7 +183,8 @@ struct LabelJob<'a> {
     label_camera: &'a vpush_sim::CameraConfig,
     steps: usize,
     explore: f64,
-    walk: WalkScorer,
+    /// The walk whose scores go beside the labels; none: labels without them (`--no-walk`).
+    walk: Option<WalkScorer>,
     /// The learned planner whose choice the episode follows; none: the best candidate.
     policy: Option<&'a ViewGainPlanner>,
 }
@@ -218,7 +231,10 @@ impl LabelJob<'_> {
                 .filter(|(_, g)| g.is_finite())
                 .collect();
             let reachable_indices: Vec<usize> = reachable.iter().map(|&(i, _)| i).collect();
-            let walk = self.walk.scores(&context, &reachable_indices)?;
+            let walk = match &self.walk {
+                Some(walk) => walk.scores(&context, &reachable_indices)?,
+                None => Vec::new(),
+            };
             let gains: Vec<f32> = reachable.iter().map(|&(_, g)| g).collect();
             let Some(best) = first_best(&gains) else {
                 break;
@@ -269,8 +285,8 @@ impl LabelJob<'_> {
         )?)
     }
 
-    /// The reachable candidate `planner` would take (the first of equal scores), its walk reused when it was
-    /// trained on this job's walk.
+    /// The reachable candidate `planner` would take (the first of equal scores), the job's walk reused when
+    /// the planner was trained on it.
     fn policy_choice(
         &self,
         planner: &ViewGainPlanner,
@@ -278,7 +294,12 @@ impl LabelJob<'_> {
         reachable: &[usize],
         walk: &[[f32; WALK_SCORES]],
     ) -> Result<usize> {
-        let scores = planner.scores_with_walk(context, reachable, walk, self.walk.rays())?;
+        let scores = match &self.walk {
+            Some(job_walk) => {
+                planner.scores_with_walk(context, reachable, walk, job_walk.rays())?
+            }
+            None => planner.scores(context, reachable)?,
+        };
         let best = first_best(&scores).context("no reachable candidate to choose")?;
         Ok(reachable[best])
     }
@@ -318,9 +339,17 @@ mod tests {
             label_camera: setup.camera(),
             steps,
             explore,
-            walk: WalkScorer::new(&config.eval.gain, config.views.ranker.walk_rays),
+            walk: Some(WalkScorer::new(
+                &config.eval.gain,
+                config.views.ranker.walk_rays,
+            )),
             policy,
         }
+    }
+
+    /// The probe rays of a job's walk.
+    fn job_walk_rays(job: &LabelJob<'_>) -> [u32; 2] {
+        job.walk.as_ref().expect("a walk").rays()
     }
 
     /// A fresh environment on scene `seed`, to replay a labelled episode.
@@ -382,7 +411,7 @@ mod tests {
         let job = label_job(&config, &setup, 4, 0.0, Some(&planner));
         assert_eq!(
             planner.walk_rays(),
-            Some(job.walk.rays()),
+            Some(job_walk_rays(&job)),
             "the walk is reused"
         );
         let seed = 5;
@@ -426,14 +455,14 @@ mod tests {
             let scores = planner.scores(&context, &open).expect("scores");
             assert_eq!(
                 planner
-                    .scores_with_walk(&context, &open, &step.walk, job.walk.rays())
+                    .scores_with_walk(&context, &open, &step.walk, job_walk_rays(&job))
                     .expect("scores"),
                 scores,
                 "the labels' walk, reused, scores as the planner's own"
             );
             assert!(
                 planner
-                    .scores_with_walk(&context, &open, &step.walk[1..], job.walk.rays())
+                    .scores_with_walk(&context, &open, &step.walk[1..], job_walk_rays(&job))
                     .is_err(),
                 "a walk of other candidates than the open ones is an error"
             );
@@ -458,6 +487,30 @@ mod tests {
             off_the_oracles_path > 0,
             "the planner took the best view at every step, so the replay cannot tell its path from the oracle's"
         );
+    }
+
+    #[test]
+    fn labels_without_the_walk_are_the_same_labels_without_its_scores() {
+        let config = job_config();
+        let setup = config.setup().expect("setup");
+        let with_walk = label_job(&config, &setup, 2, 0.5, None);
+        let without = LabelJob {
+            walk: None,
+            ..label_job(&config, &setup, 2, 0.5, None)
+        };
+        let (a, b) = (
+            with_walk.label_scene(8).expect("labels"),
+            without.label_scene(8).expect("labels"),
+        );
+        assert_eq!(a.len(), b.len());
+        for (a, b) in a.iter().zip(&b) {
+            assert!(b.step.walk.is_empty() && !a.step.walk.is_empty());
+            assert_eq!(a.input, b.input);
+            assert_eq!(
+                (&a.step.poses, &a.step.gains),
+                (&b.step.poses, &b.step.gains)
+            );
+        }
     }
 
     #[test]

@@ -65,6 +65,12 @@ fn check_walk_rays(files: &[PathBuf], walk_rays: [u32; 2]) -> Result<()> {
         let reader = vpush_formats::ViewGainReader::new(std::io::BufReader::new(file))
             .with_context(|| format!("cannot read {}", path.display()))?;
         let [x, y] = reader.header().walk_rays;
+        if [x, y] == vpush_formats::NO_WALK_RAYS {
+            anyhow::bail!(
+                "{} was labelled with --no-walk: it has no ray-walk scores for the ranker",
+                path.display()
+            );
+        }
         if [x, y] != walk_rays {
             anyhow::bail!(
                 "{} has walk scores of {x} x {y} probe rays, but views.ranker.walk_rays is {} x {}: label again or set walk_rays = [{x}, {y}]",
@@ -244,5 +250,48 @@ impl EpochTraining for RankerRun<'_> {
     fn load_state(&mut self, path: &Path) -> Result<()> {
         self.trainer = RankerTrainer::load_checkpoint(path)?;
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use vpush_formats::{ViewGainHeader, ViewGainWriter, NO_WALK_RAYS};
+
+    /// A label file with no steps whose header says its walk had `walk_rays` probe rays.
+    fn label_file(name: &str, walk_rays: [u32; 2]) -> PathBuf {
+        let path =
+            std::env::temp_dir().join(format!("vpush-{}-{name}.vpgains", std::process::id()));
+        let header = ViewGainHeader::new([3, 4, 5], [0, 1], serde_json::json!({}), "test")
+            .with_walk_rays(walk_rays);
+        let mut file = std::fs::File::create(&path).expect("create");
+        ViewGainWriter::new(&mut file, header)
+            .expect("header")
+            .finish()
+            .expect("finish");
+        path
+    }
+
+    #[test]
+    fn labels_of_other_walks_or_none_are_refused_by_name() {
+        let (same, other, none) = (
+            label_file("same", [96, 72]),
+            label_file("other", [48, 36]),
+            label_file("none", NO_WALK_RAYS),
+        );
+        assert!(check_walk_rays(std::slice::from_ref(&same), [96, 72]).is_ok());
+        let other_error = format!(
+            "{:#}",
+            check_walk_rays(std::slice::from_ref(&other), [96, 72]).expect_err("refused")
+        );
+        assert!(other_error.contains("48 x 36"), "{other_error}");
+        let none_error = format!(
+            "{:#}",
+            check_walk_rays(std::slice::from_ref(&none), [96, 72]).expect_err("refused")
+        );
+        assert!(none_error.contains("--no-walk"), "{none_error}");
+        for path in [same, other, none] {
+            let _ = std::fs::remove_file(path);
+        }
     }
 }
