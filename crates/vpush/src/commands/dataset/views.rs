@@ -116,17 +116,15 @@ pub fn run(args: &ViewsArgs) -> Result<()> {
         "steps": args.steps, "label_camera": [label_camera.width, label_camera.height],
         "shard": [index, count], "scenes": args.scenes, "config": config,
     });
+    let walk =
+        (!args.no_walk).then(|| WalkScorer::new(&config.eval.gain, config.views.ranker.walk_rays));
     let header = ViewGainHeader::new(
         [GAIN_INPUT_CHANNELS, INPUT_ROWS, INPUT_COLS],
         seeds,
         source,
         GIT_REV,
     )
-    .with_walk_rays(if args.no_walk {
-        NO_WALK_RAYS
-    } else {
-        config.views.ranker.walk_rays
-    });
+    .with_walk_rays(walk.as_ref().map_or(NO_WALK_RAYS, WalkScorer::rays));
     let mut shard = create_shard(&args.out, "view-gains", index, count, "vpgains")?;
     let mut writer = ViewGainWriter::new(&mut shard.file, header)?;
     let t0 = std::time::Instant::now();
@@ -141,8 +139,7 @@ pub fn run(args: &ViewsArgs) -> Result<()> {
         label_camera: &label_camera,
         steps: args.steps,
         explore: args.explore,
-        walk: (!args.no_walk)
-            .then(|| WalkScorer::new(&config.eval.gain, config.views.ranker.walk_rays)),
+        walk,
         policy: policy.as_ref().map(|(planner, _)| planner),
     };
     let mut candidates = 0usize;
