@@ -112,7 +112,7 @@ pub(super) struct Footprints<'a, L> {
     /// one is dropped before its links are asked for.
     pub(super) reach: Option<&'a CellSums>,
     /// Where the CPU runs them: the lanes that drop, eight pixels at a time, the pixels whose footprint holds
-    /// no cell centre (the links are tables) or cannot reach a wanted cell (`reach`).
+    /// no cell centre (by the link tables). A count finds its pixels itself (`reveal`) and has none.
     pub(super) lanes: Option<FootprintLanes<'a>>,
 }
 
@@ -135,11 +135,10 @@ impl<L: PixelLinks> Footprints<'_, L> {
                 self.cover(0, v, false, wanted, &mut sink);
                 u = 1;
                 while u + n < self.width {
-                    let (mut kept, reached) = lanes.kept(v * self.width + u);
+                    let mut kept = lanes.kept(v * self.width + u);
                     while kept != 0 {
                         let k = kept.trailing_zeros();
-                        let known = (reached >> k) & 1 == 1;
-                        self.cover(u + k as usize, v, known, wanted, &mut sink);
+                        self.cover(u + k as usize, v, false, wanted, &mut sink);
                         kept &= kept - 1;
                     }
                     u += n;
@@ -152,11 +151,11 @@ impl<L: PixelLinks> Footprints<'_, L> {
     }
 
     /// The cells whose centres lie under the footprint of pixel (`u`, `v`). The pixel comes as its column and
-    /// row, not its index, so that no pixel pays two integer divisions to find them again. `reached`: the lanes
-    /// have already found that its footprint may reach a wanted cell, so the reach test is not run again.
+    /// row, not its index, so that no pixel pays two integer divisions to find them again. `reached`: the
+    /// caller has already found that its footprint may reach a wanted cell, so the reach test is not run again.
     // Inlined at both of `cover_band`'s calls: out of line, the call cost a tenth of integration.
     #[inline(always)]
-    fn cover(
+    pub(super) fn cover(
         &self,
         u: usize,
         v: usize,

@@ -19,7 +19,6 @@
 use glam::{Affine3A, Vec3};
 
 use super::footprint::SurfaceTest;
-use super::reveal::CellSums;
 use crate::DepthImage;
 
 pub(super) use vpush_core::cpu::has_avx2;
@@ -140,71 +139,83 @@ pub(super) fn link_row(
 }
 
 /// What the lanes read to tell, eight pixels at a time, which footprints the footprint pass need cover: the
-/// points by coordinate, the depths, the grid's origin and scale, and what decides ([`FootprintFilter`]). The
-/// footprint pass covers only the pixels they keep, so most of a frame's valid pixels (81 % at 640 x 480
-/// integrated, more counted against a map that knows most cells) cost no scalar work.
+/// points by coordinate, the depths, the grid's origin and scale, and, for an integrated frame, its link
+/// tables. The footprint pass covers only the pixels they keep, so most of a frame's valid pixels (81 % at
+/// 640 x 480 integrated) cost no scalar work; a counted frame asks for its pixels' reach boxes instead
+/// ([`Self::count_boxes`]).
 pub(super) struct FootprintLanes<'a> {
     pub(super) x: &'a [f32],
     pub(super) y: &'a [f32],
     pub(super) depth: &'a [f32],
-    pub(super) filter: FootprintFilter<'a>,
+    /// A linked frame's link tables, right and down: the lanes drop the pixels whose footprint holds no cell
+    /// centre. None for a counted frame, whose links are tested where asked for.
+    pub(super) links: Option<[&'a [bool]; 2]>,
     pub(super) width: usize,
     pub(super) half_u: Vec3,
     pub(super) half_v: Vec3,
     pub(super) x_min_m: f32,
     pub(super) y_min_m: f32,
     pub(super) inv_cell: f32,
+    /// The grid, for the points' own cells ([`Self::count_boxes`]).
+    pub(super) cell_size_m: f32,
+    pub(super) grid_cols: usize,
+    pub(super) grid_rows: usize,
+    /// The largest |x| or |y| a half step to a linked neighbour can have, with a margin for rounding: links
+    /// span at most `max_neighbour_gap_m`, so a half step (half a link, or a quarter of two) at most half of
+    /// it. Caps the linked cases of [`Self::count_boxes`], so that a pixel at a depth jump does not get a box
+    /// the size of the jump.
+    pub(super) max_linked_step_m: f32,
 }
 
-/// Which pixels the lanes drop.
-pub(super) enum FootprintFilter<'a> {
-    /// A linked frame's: those whose footprint holds no cell centre (by the link tables, right and down).
-    Centres { right: &'a [bool], down: &'a [bool] },
-    /// A counted frame's: those whose footprint cannot reach a wanted cell, whatever their links.
-    Reach(&'a CellSums),
+/// Eight pixels' boxes of cells (rows `r0..=r1`, columns `c0..=c1`) that hold every cell a pixel's footprint
+/// may cover (each half step bounded by the largest of its link cases, as the footprint pass's reach test
+/// bounds it, but with the linked cases capped at [`FootprintLanes::max_linked_step_m`]), and the index of
+/// the cell its point falls in (-1 for none). `sure`: the pixels with a point whose
+/// values were in the lanes' range (their boxes hold); `unsure`: those with a point but out of range, left
+/// to the scalar test.
+#[derive(Clone, Copy, Debug, Default)]
+pub(super) struct CountBoxes {
+    pub(super) r0: [i32; FootprintLanes::LANES],
+    pub(super) r1: [i32; FootprintLanes::LANES],
+    pub(super) c0: [i32; FootprintLanes::LANES],
+    pub(super) c1: [i32; FootprintLanes::LANES],
+    pub(super) cell: [i32; FootprintLanes::LANES],
+    pub(super) sure: u32,
+    pub(super) unsure: u32,
 }
 
 impl FootprintLanes<'_> {
     /// Pixels a group of lanes covers at once.
     pub(super) const LANES: usize = 8;
 
-    /// A bit per pixel `i..i + 8` that the footprint pass must cover (clear only where the pass would return
-    /// before touching a cell, by the same arithmetic), and a bit per pixel among them whose reach test the
-    /// lanes have decided, which the pass need not repeat. The pixels must have neighbours on all four sides.
+    /// A bit per pixel `i..i + 8` that the footprint pass must cover: clear only where the pass would return
+    /// before touching a cell, by the same arithmetic. Every bit is set without link tables. The pixels must
+    /// have neighbours on all four sides.
     #[inline]
-    pub(super) fn kept(&self, i: usize) -> (u32, u32) {
-        match self.filter {
-            FootprintFilter::Centres { right, down } => (self.may_hold_a_centre(right, down, i), 0),
-            FootprintFilter::Reach(sums) => self.may_reach(sums, i),
+    pub(super) fn kept(&self, i: usize) -> u32 {
+        match self.links {
+            Some([right, down]) => self.may_hold_a_centre(right, down, i),
+            None => 0xff,
         }
     }
 
-    /// A bit per pixel `i..i + 8` whose footprint's bounding box, bounded over every link case as the pass's
-    /// reach test bounds it, may hold a cell of `sums`: the boxes in lanes (their floors were a third of the
-    /// oracle's pass as scalar code), the blocks' table read one pixel at a time. Set where values are too
-    /// large for the lanes' integer conversion (the pass's own test then decides); clear where a pixel has no
-    /// point. And the bits the lanes decided: the kept pixels whose values were in range.
+    /// The boxes of pixels `i..i + 8` ([`CountBoxes`]): the bounds in lanes (their floors were a third of the
+    /// oracle's pass as scalar code). Without the lanes every pixel is unsure. The pixels must have neighbours
+    /// on all four sides.
     #[inline]
-    fn may_reach(&self, sums: &CellSums, i: usize) -> (u32, u32) {
+    pub(super) fn count_boxes(&self, i: usize) -> CountBoxes {
         #[cfg(target_arch = "x86_64")]
         {
             // SAFETY: the lanes exist only where `has_avx2` said the CPU has AVX2 (`where_supported`).
-            let boxes = unsafe { avx2::reach_boxes(self, i) };
-            let mut reached = 0;
-            let mut open = boxes.sure;
-            while open != 0 {
-                let k = open.trailing_zeros() as usize;
-                open &= open - 1;
-                if sums.any_in(boxes.r0[k], boxes.r1[k], boxes.c0[k], boxes.c1[k]) {
-                    reached |= 1 << k;
-                }
-            }
-            (reached | boxes.unsure, reached)
+            unsafe { avx2::count_boxes(self, i) }
         }
         #[cfg(not(target_arch = "x86_64"))]
         {
-            let _ = (sums, i);
-            (0xff, 0)
+            let _ = i;
+            CountBoxes {
+                unsure: 0xff,
+                ..CountBoxes::default()
+            }
         }
     }
 
@@ -236,7 +247,7 @@ impl FootprintLanes<'_> {
 mod avx2 {
     use std::arch::x86_64::*;
 
-    use super::{FootprintLanes, LinkRow, PointRow, RowFrame, SurfaceTest};
+    use super::{CountBoxes, FootprintLanes, LinkRow, PointRow, RowFrame, SurfaceTest};
 
     const LANES: usize = 8;
 
@@ -488,38 +499,30 @@ mod avx2 {
         )
     }
 
-    /// Eight pixels' reach boxes (rows `r0..=r1`, columns `c0..=c1`, as the footprint pass's reach test
-    /// computes them), the pixels whose box is sure (a point, values in range) and those left to the pass.
-    pub(super) struct ReachBoxes {
-        pub(super) r0: [i32; LANES],
-        pub(super) r1: [i32; LANES],
-        pub(super) c0: [i32; LANES],
-        pub(super) c1: [i32; LANES],
-        pub(super) sure: u32,
-        pub(super) unsure: u32,
-    }
-
-    /// [`FootprintLanes::may_reach`]'s boxes: each half step bounded by the largest of its link cases (the
-    /// central difference, half the way ahead, half the way back, the fronto-parallel half pixel), with
-    /// `f32::max`'s rule that a NaN (a neighbour with no point) is ignored: `max_ps` returns its second
-    /// operand where either is NaN, and the bound, never NaN, is always the second.
+    /// [`FootprintLanes::count_boxes`]: each half step bounded by the largest of its link cases (the central
+    /// difference, half the way ahead, half the way back, each at most what a link allows, and the
+    /// fronto-parallel half pixel), with `f32::max`'s rule that a NaN (a neighbour with no point) is ignored:
+    /// `max_ps` returns its second operand where either is NaN, and the bound, never NaN, is always the
+    /// second. And each point's own cell.
     #[target_feature(enable = "avx2")]
-    pub(super) fn reach_boxes(f: &FootprintLanes<'_>, i: usize) -> ReachBoxes {
+    pub(super) fn count_boxes(f: &FootprintLanes<'_>, i: usize) -> CountBoxes {
         let set = _mm256_set1_ps;
         let w = f.width;
         let (px, py) = (load(f.x, i), load(f.y, i));
         let depth = load(f.depth, i);
+        let cap = set(f.max_linked_step_m);
         let bound = |before: usize, after: usize, fronto: f32, p: __m256, s: &[f32]| {
             let (b, a) = (load(s, before), load(s, after));
-            let mut widest = abs(_mm256_mul_ps(set(fronto), depth));
+            let mut linked = _mm256_setzero_ps();
             for step in [
                 _mm256_mul_ps(set(0.5), _mm256_sub_ps(a, p)),
                 _mm256_mul_ps(set(0.25), _mm256_sub_ps(a, b)),
                 _mm256_mul_ps(set(0.5), _mm256_sub_ps(p, b)),
             ] {
-                widest = _mm256_max_ps(abs(step), widest);
+                linked = _mm256_max_ps(abs(step), linked);
             }
-            widest
+            let fronto = abs(_mm256_mul_ps(set(fronto), depth));
+            _mm256_max_ps(_mm256_min_ps(linked, cap), fronto)
         };
         let bu_x = bound(i - 1, i + 1, f.half_u.x, px, f.x);
         let bu_y = bound(i - 1, i + 1, f.half_u.y, py, f.y);
@@ -538,14 +541,47 @@ mod avx2 {
         let in_range = in_range([gx, gy, ex, ey]);
         let sure = _mm256_movemask_ps(_mm256_and_ps(has_point, in_range)) as u32;
         let unsure = _mm256_movemask_ps(_mm256_andnot_ps(in_range, has_point)) as u32;
-        ReachBoxes {
+        CountBoxes {
             r0: first(gy, ey),
             r1: last(gy, ey),
             c0: first(gx, ex),
             c1: last(gx, ex),
+            cell: point_cells(f, px, py),
             sure,
             unsure,
         }
+    }
+
+    /// The index of each point's cell as the grid's `cell_of` finds it (the same division and truncation),
+    /// or -1 where it has none (outside the grid, NaN).
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    fn point_cells(f: &FootprintLanes<'_>, px: __m256, py: __m256) -> [i32; LANES] {
+        let set = _mm256_set1_ps;
+        let col = _mm256_div_ps(_mm256_sub_ps(px, set(f.x_min_m)), set(f.cell_size_m));
+        let row = _mm256_div_ps(_mm256_sub_ps(py, set(f.y_min_m)), set(f.cell_size_m));
+        let zero = _mm256_setzero_ps();
+        // `col as usize < cols` is `col < cols` for `col >= 0`; both false for NaN.
+        let (cols, rows) = (f.grid_cols as f32, f.grid_rows as f32);
+        let inside = _mm256_and_ps(
+            _mm256_and_ps(
+                _mm256_cmp_ps(col, zero, _CMP_GE_OQ),
+                _mm256_cmp_ps(row, zero, _CMP_GE_OQ),
+            ),
+            _mm256_and_ps(
+                _mm256_cmp_ps(col, set(cols), _CMP_LT_OQ),
+                _mm256_cmp_ps(row, set(rows), _CMP_LT_OQ),
+            ),
+        );
+        let index = _mm256_add_epi32(
+            _mm256_mullo_epi32(
+                _mm256_cvttps_epi32(row),
+                _mm256_set1_epi32(f.grid_cols as i32),
+            ),
+            _mm256_cvttps_epi32(col),
+        );
+        let none = _mm256_set1_epi32(-1);
+        cast(_mm256_blendv_epi8(none, index, _mm256_castps_si256(inside)))
     }
 
     /// A vector's lanes as an array.

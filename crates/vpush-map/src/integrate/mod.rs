@@ -33,11 +33,9 @@ mod side;
 #[cfg(test)]
 mod tests;
 
-use footprint::{
-    CellTouch, Footprints, LinkTables, LinkTest, PixelLinks, SurfaceTest, FOOTPRINT_BAND_ROWS,
-};
-use reveal::CellSums;
+use footprint::{CellTouch, Footprints, LinkTables, PixelLinks, SurfaceTest, FOOTPRINT_BAND_ROWS};
 pub use reveal::RevealCounter;
+use reveal::{CellSums, CountScratch};
 use side::InteriorSide;
 
 use crate::{DepthImage, MapError, OccupancyHeightMap, PinholeIntrinsics, LABEL_NONE};
@@ -50,6 +48,8 @@ pub struct FrameScratch {
     pixels: PixelBuffers,
     /// The touches of each band of rows, collected in parallel on the main thread; kept, not reallocated.
     band_touches: Vec<Vec<CellTouch>>,
+    /// A counted frame's cells still to count and its row's pixels to cover (`reveal`).
+    count: CountScratch,
 }
 
 /// Where a frame's touches go: the cells, the bands' lists where they are collected in parallel, and the
@@ -127,6 +127,7 @@ impl FrameScratch {
             },
             pixels: PixelBuffers::default(),
             band_touches: Vec::new(),
+            count: CountScratch::default(),
         }
     }
 }
@@ -201,6 +202,15 @@ fn check_frame(
     Ok(())
 }
 
+/// Half a pixel along the image's columns and rows at unit depth, in the world frame: a footprint's half steps
+/// on the sides with no neighbour on the same surface, scaled by the pixel's own depth.
+fn half_pixel_steps(intrinsics: &PinholeIntrinsics, world_from_camera: &Affine3A) -> (Vec3, Vec3) {
+    (
+        world_from_camera.transform_vector3(Vec3::new(0.5 / intrinsics.fx, 0.0, 0.0)),
+        world_from_camera.transform_vector3(Vec3::new(0.0, 0.5 / intrinsics.fy, 0.0)),
+    )
+}
+
 /// What one frame did to the map.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct FrameIntegration {
@@ -230,14 +240,8 @@ impl OccupancyHeightMap {
         check_frame(image, intrinsics, world_from_camera)?;
         let mut scratch = std::mem::take(&mut self.scratch);
         scratch.fit(self);
-        let mut stats = self.touch_frame(
-            &mut scratch,
-            image,
-            intrinsics,
-            world_from_camera,
-            |_| true,
-            None,
-        );
+        let mut stats =
+            self.touch_frame(&mut scratch, image, intrinsics, world_from_camera, |_| true);
         self.observe_touched(&mut scratch, &mut stats);
         self.scratch = scratch;
         Ok(stats)
@@ -259,7 +263,6 @@ impl OccupancyHeightMap {
         intrinsics: &PinholeIntrinsics,
         world_from_camera: &Affine3A,
         wanted: impl Fn(u32) -> bool + Sync,
-        reach: Option<&CellSums>,
     ) -> FrameIntegration {
         let mut stats = FrameIntegration::default();
         stats.valid_pixels =
@@ -269,6 +272,7 @@ impl OccupancyHeightMap {
             cells,
             pixels,
             band_touches,
+            ..
         } = scratch;
         let mut sinks = TouchSinks {
             cells,
@@ -281,42 +285,18 @@ impl OccupancyHeightMap {
             return stats;
         }
         let test = self.surface_test(world_from_camera);
-        match reach {
-            None => {
-                self.link_pixels(pixels, image, test);
-                let links = LinkTables {
-                    right: &pixels.linked_right,
-                    down: &pixels.linked_down,
-                };
-                let mut footprints =
-                    self.footprints(pixels, image, intrinsics, world_from_camera, links, None);
-                let filter = lanes::FootprintFilter::Centres {
-                    right: &pixels.linked_right,
-                    down: &pixels.linked_down,
-                };
-                footprints.lanes = self
-                    .footprint_lanes(pixels, &footprints, filter)
-                    .where_supported();
-                self.touch_bands(&mut sinks, pixels, image, Some(&footprints), &wanted);
-            }
-            Some(reach) => {
-                let links = LinkTest {
-                    test,
-                    points: &pixels.points,
-                    inside: &pixels.inside,
-                    width: image.width() as usize,
-                    height: image.height() as usize,
-                };
-                let pose = world_from_camera;
-                let mut footprints =
-                    self.footprints(pixels, image, intrinsics, pose, links, Some(reach));
-                let filter = lanes::FootprintFilter::Reach(reach);
-                footprints.lanes = self
-                    .footprint_lanes(pixels, &footprints, filter)
-                    .where_supported();
-                self.touch_bands(&mut sinks, pixels, image, Some(&footprints), &wanted);
-            }
-        }
+        self.link_pixels(pixels, image, test);
+        let links = LinkTables {
+            right: &pixels.linked_right,
+            down: &pixels.linked_down,
+        };
+        let mut footprints =
+            self.footprints(pixels, image, intrinsics, world_from_camera, links, None);
+        let tables = [&pixels.linked_right[..], &pixels.linked_down[..]];
+        footprints.lanes = self
+            .footprint_lanes(pixels, &footprints, Some(tables))
+            .where_supported();
+        self.touch_bands(&mut sinks, pixels, image, Some(&footprints), &wanted);
         stats
     }
 
@@ -387,6 +367,20 @@ impl OccupancyHeightMap {
         intrinsics: &PinholeIntrinsics,
         world_from_camera: &Affine3A,
     ) -> usize {
+        self.world_points_as(pixels, image, intrinsics, world_from_camera, true)
+    }
+
+    /// Step 1 by coordinate (`xs`, `ys`, `zs`); with `vectors`, also the points as vectors and their sides
+    /// for every pixel. Without, those buffers are sized but hold whatever they held: a count (`reveal`) fills
+    /// them only around the pixels it covers. Returns the number of valid pixels.
+    fn world_points_as(
+        &self,
+        pixels: &mut PixelBuffers,
+        image: &DepthImage,
+        intrinsics: &PinholeIntrinsics,
+        world_from_camera: &Affine3A,
+        vectors: bool,
+    ) -> usize {
         let (w, h) = (image.width() as usize, image.height() as usize);
         let depth = image.depth_m();
         let [z_lo, z_hi] = self.config.z_range_m;
@@ -433,6 +427,9 @@ impl OccupancyHeightMap {
                     z_band: [z_lo, z_hi],
                 };
                 let valid = frame.points(&mut lanes::PointRow { x, y, z }, lanes);
+                if !vectors {
+                    return valid;
+                }
                 let coordinates = x.iter().zip(y.iter()).zip(z.iter());
                 for (((&x, &y), &z), (point, inside)) in
                     coordinates.zip(points.iter_mut().zip(inside.iter_mut()))
@@ -476,6 +473,13 @@ impl OccupancyHeightMap {
                 });
             }
         }
+    }
+
+    /// The largest |x| or |y| of a half step to a linked neighbour (`FootprintLanes::max_linked_step_m`): half
+    /// the largest link, and a thousandth more for the rounding of the gap's test and of the step (a few
+    /// ulps).
+    fn max_linked_step_m(&self) -> f32 {
+        0.5 * self.config.max_neighbour_gap_m * 1.001
     }
 
     /// Which pixels lie on one surface, by [`SurfaceTest`] (the camera's origin and the map's thresholds).
@@ -529,6 +533,7 @@ impl OccupancyHeightMap {
         links: L,
         reach: Option<&'a CellSums>,
     ) -> Footprints<'a, L> {
+        let (half_u, half_v) = half_pixel_steps(intrinsics, world_from_camera);
         Footprints {
             grid: self.grid,
             region: self.evaluation_region(),
@@ -539,32 +544,50 @@ impl OccupancyHeightMap {
             labels: image.labels(),
             width: image.width() as usize,
             height: image.height() as usize,
-            // Half a pixel at the pixel's own depth, for sides with no neighbour on the same surface.
-            half_u: world_from_camera.transform_vector3(Vec3::new(0.5 / intrinsics.fx, 0.0, 0.0)),
-            half_v: world_from_camera.transform_vector3(Vec3::new(0.0, 0.5 / intrinsics.fy, 0.0)),
+            half_u,
+            half_v,
             reach,
             lanes: None,
         }
     }
 
-    /// The lanes that drop the pixels `filter` says the footprints of a frame need not cover.
+    /// The lanes of a frame's footprints: with its link tables, they drop the pixels whose footprint holds no
+    /// cell centre; without, they give the pixels' boxes for a count (`reveal`).
     fn footprint_lanes<'a, L>(
         &self,
         pixels: &'a PixelBuffers,
         footprints: &Footprints<'a, L>,
-        filter: lanes::FootprintFilter<'a>,
+        links: Option<[&'a [bool]; 2]>,
+    ) -> lanes::FootprintLanes<'a> {
+        let coordinates = [&pixels.xs[..], &pixels.ys[..], footprints.depth];
+        let half_steps = (footprints.half_u, footprints.half_v);
+        self.lanes_of(coordinates, footprints.width, half_steps, links)
+    }
+
+    /// The lanes of a frame of `width` columns from its points' x and y and its depths, its half pixel steps
+    /// and its link tables, if any.
+    fn lanes_of<'a>(
+        &self,
+        [x, y, depth]: [&'a [f32]; 3],
+        width: usize,
+        (half_u, half_v): (Vec3, Vec3),
+        links: Option<[&'a [bool]; 2]>,
     ) -> lanes::FootprintLanes<'a> {
         lanes::FootprintLanes {
-            x: &pixels.xs,
-            y: &pixels.ys,
-            depth: footprints.depth,
-            filter,
-            width: footprints.width,
-            half_u: footprints.half_u,
-            half_v: footprints.half_v,
+            x,
+            y,
+            depth,
+            links,
+            width,
+            half_u,
+            half_v,
             x_min_m: self.grid.x_min_m,
             y_min_m: self.grid.y_min_m,
             inv_cell: 1.0 / self.grid.cell_size_m,
+            max_linked_step_m: self.max_linked_step_m(),
+            cell_size_m: self.grid.cell_size_m,
+            grid_cols: self.grid.cols,
+            grid_rows: self.grid.rows,
         }
     }
 

@@ -3,13 +3,20 @@
 //!
 //! Most pixels of a candidate's frame look at cells the map already knows, and a frame reveals only unknown
 //! cells. So the counter keeps a summed-area table of the cells that count (unknown, inside the evaluation
-//! region), made once per map state, and a pixel whose footprint cannot reach one of them is dropped before it
-//! is linked to its neighbours or covered: its touches would all be refused anyway, so the count is the same
-//! to the cell (a test holds it to the count with every pixel covered).
+//! region), made once per map state. A frame's count keeps the cells it has not touched yet (its open cells)
+//! and drops a pixel before any work beyond its point unless its point's cell is open or its footprint's box
+//! (bounded over every link case, eight pixels at a time) holds an open cell. Only the pixels kept get their
+//! side of the interior's boundary, their links and their cover. Their touches would all be refused or
+//! counted already, so the count is the same to the cell: a test holds it to integrating every pixel.
 
-use glam::Affine3A;
+use std::cell::Cell;
 
-use super::{check_frame, FrameScratch};
+use glam::{Affine3A, Vec3};
+
+use super::footprint::{CellTouch, Footprints, LinkTest};
+use super::lanes::{self, FootprintLanes};
+use super::side::InteriorSide;
+use super::{check_frame, FrameScratch, PixelBuffers};
 use crate::{CellRect, DepthImage, MapError, OccupancyHeightMap, PinholeIntrinsics};
 
 /// A set of cells as a bit per cell (what a touch asks: 19 kB for the default grid, where the map's layers
@@ -64,6 +71,11 @@ impl CellSums {
             cols,
             block_cols,
         }
+    }
+
+    /// The set, a bit per cell in row-major order.
+    fn bits(&self) -> &[u64] {
+        &self.bits
     }
 
     /// Whether cell `index` is in the set.
@@ -157,18 +169,17 @@ impl RevealCounter<'_> {
         let region: CellRect = map.evaluation;
         let cols = map.grid.cols;
         if let Some(revealable) = &self.revealable {
-            // A cell is revealed exactly when the frame touches it: the frame's cells are filtered before any
-            // per-cell work (most are known), its pixels before any per-pixel work beyond their points, and the
-            // count is how many cells it touched.
+            // A cell is revealed exactly when the frame touches it, so the count is how many revealable cells
+            // the frame touches.
+            if map.config.surface_fill {
+                let pose = world_from_camera;
+                let lanes = lanes::has_avx2();
+                let count =
+                    map.count_touched(scratch, (image, intrinsics, pose), revealable, lanes);
+                return Ok(count as i64);
+            }
             let wanted = |index: u32| revealable.contains(index);
-            map.touch_frame(
-                scratch,
-                image,
-                intrinsics,
-                world_from_camera,
-                wanted,
-                Some(revealable),
-            );
+            map.touch_frame(scratch, image, intrinsics, world_from_camera, wanted);
             let cells = &mut scratch.cells;
             for &index in &cells.touched {
                 cells.top_z[index as usize] = f32::NEG_INFINITY;
@@ -177,14 +188,7 @@ impl RevealCounter<'_> {
             cells.touched.clear();
             return Ok(revealed);
         }
-        map.touch_frame(
-            scratch,
-            image,
-            intrinsics,
-            world_from_camera,
-            |_| true,
-            None,
-        );
+        map.touch_frame(scratch, image, intrinsics, world_from_camera, |_| true);
         let board = map.config.board_top_z_m;
         let mut revealed = 0i64;
         let cells = &mut scratch.cells;
@@ -203,6 +207,265 @@ impl RevealCounter<'_> {
         }
         cells.touched.clear();
         Ok(revealed)
+    }
+}
+
+/// A counted frame's working memory, kept with its [`FrameScratch`].
+#[derive(Debug, Default)]
+pub(super) struct CountScratch {
+    /// The revealable cells not yet touched by the frame, a bit per cell: a touch clears its cell's bit, so
+    /// no cell is counted twice and a pixel whose cells are all counted already is dropped.
+    open: Vec<u64>,
+    /// The pixels of the row being counted that may touch an open cell: their column, and whether their
+    /// reach was decided (see `Footprints::cover`).
+    row_pixels: Vec<(u32, bool)>,
+    /// Whether a pixel's point and side are made this frame (each pixel is a neighbour of up to four).
+    made: Vec<bool>,
+}
+
+/// The open cells of a count as bits that a pixel's test and its touches share.
+struct OpenCells<'a> {
+    bits: &'a [Cell<u64>],
+    rows: usize,
+    cols: usize,
+}
+
+impl OpenCells<'_> {
+    #[inline(always)]
+    fn contains(&self, index: u32) -> bool {
+        let i = index as usize;
+        self.bits
+            .get(i / 64)
+            .is_some_and(|w| (w.get() >> (i % 64)) & 1 == 1)
+    }
+
+    /// Clears cell `index`; whether it was open.
+    #[inline(always)]
+    fn close(&self, index: u32) -> bool {
+        let i = index as usize;
+        let Some(word) = self.bits.get(i / 64) else {
+            return false;
+        };
+        let bit = 1u64 << (i % 64);
+        let was = word.get();
+        word.set(was & !bit);
+        was & bit != 0
+    }
+
+    /// Whether an open cell lies in rows `r0..=r1` and columns `c0..=c1` (clipped to the grid): a row's cells
+    /// are consecutive bits, so a row costs a word or two.
+    fn any_in(&self, r0: i32, r1: i32, c0: i32, c1: i32) -> bool {
+        let last = |n: usize| n as i32 - 1;
+        let (r0, r1) = (r0.max(0), r1.min(last(self.rows)));
+        let (c0, c1) = (c0.max(0), c1.min(last(self.cols)));
+        if c0 > c1 {
+            return false;
+        }
+        (r0..=r1).any(|r| {
+            let first = r as usize * self.cols + c0 as usize;
+            let end = first + (c1 - c0) as usize + 1;
+            self.any_bit_in(first, end)
+        })
+    }
+
+    /// Whether a bit of `first..end` is set.
+    fn any_bit_in(&self, first: usize, end: usize) -> bool {
+        let (w0, w1) = (first / 64, (end - 1) / 64);
+        (w0..=w1).any(|w| {
+            let Some(word) = self.bits.get(w) else {
+                return false;
+            };
+            let lo = if w == w0 { first % 64 } else { 0 };
+            let hi = if w == w1 { (end - 1) % 64 } else { 63 };
+            let mask = (u64::MAX >> (63 - hi)) & (u64::MAX << lo);
+            word.get() & mask != 0
+        })
+    }
+}
+
+impl OccupancyHeightMap {
+    /// How many cells of `revealable` the frame touches: what [`Self::touch_frame`] with `revealable` as its
+    /// wanted cells would touch, with no per-pixel work beyond the points for the pixels that cannot touch an
+    /// open cell (the lanes' boxes, then the open cells themselves), and none at all for the cells once
+    /// counted. The count does not depend on the order in which the pixels touch their cells, so the rows go
+    /// in order and each row's pixels in two passes: first those that may touch an open cell are found and
+    /// their points and sides (and their neighbours', which their footprints read) are made, then they are
+    /// covered. `lanes`: whether the CPU runs them (`has_avx2`); without, every pixel with a point is covered.
+    pub(super) fn count_touched(
+        &self,
+        scratch: &mut FrameScratch,
+        (image, intrinsics, pose): (&DepthImage, &PinholeIntrinsics, &Affine3A),
+        revealable: &CellSums,
+        lanes: bool,
+    ) -> usize {
+        self.world_points_as(&mut scratch.pixels, image, intrinsics, pose, false);
+        let (w, h) = (image.width() as usize, image.height() as usize);
+        let FrameScratch { pixels, count, .. } = scratch;
+        let CountScratch {
+            open,
+            row_pixels,
+            made,
+        } = count;
+        made.clear();
+        made.resize(w * h, false);
+        open.clear();
+        open.extend_from_slice(revealable.bits());
+        let open = OpenCells {
+            bits: Cell::from_mut(&mut open[..]).as_slice_of_cells(),
+            rows: self.grid.rows,
+            cols: self.grid.cols,
+        };
+        let PixelBuffers {
+            xs,
+            ys,
+            zs,
+            points,
+            inside,
+            ..
+        } = pixels;
+        points.resize(w * h, Vec3::NAN);
+        inside.resize(w * h, false);
+        let side = InteriorSide::new(&self.grid, self.evaluation_region());
+        let camera_origin: Vec3 = pose.translation.into();
+        let mut touched = 0;
+        let (half_u, half_v) = super::half_pixel_steps(intrinsics, pose);
+        let coordinates = [&xs[..], &ys[..], image.depth_m()];
+        let frame_lanes = self.lanes_of(coordinates, w, (half_u, half_v), None);
+        let lanes = lanes.then_some(&frame_lanes);
+        for v in 0..h {
+            row_pixels.clear();
+            open_pixels_of_row(v, (w, h), xs, lanes, revealable, &open, row_pixels);
+            let point = |j: usize| Vec3::new(xs[j], ys[j], zs[j]);
+            for_each_neighbourhood(row_pixels, v, (w, h), |j| {
+                if !made[j] {
+                    let p = point(j);
+                    points[j] = p;
+                    inside[j] = !p.z.is_nan() && side.inside(p, camera_origin);
+                    made[j] = true;
+                }
+            });
+            let footprints = Footprints {
+                grid: self.grid,
+                region: self.evaluation,
+                inside,
+                points,
+                depth: image.depth_m(),
+                links: LinkTest {
+                    test: self.surface_test(pose),
+                    points,
+                    inside,
+                    width: w,
+                    height: h,
+                },
+                labels: None,
+                width: w,
+                height: h,
+                half_u,
+                half_v,
+                reach: Some(revealable),
+                lanes: None,
+            };
+            let wanted = |index: u32| open.contains(index);
+            let mut sink = |t: CellTouch| touched += usize::from(open.close(t.index));
+            for &(u, reached) in row_pixels.iter() {
+                let i = v * w + u as usize;
+                let p = points[i];
+                if !inside[i] {
+                    // Every revealable cell lies in the interior, which a pixel outside it never touches.
+                    continue;
+                }
+                if let Some((row, col)) = self.grid.cell_of(p.x, p.y) {
+                    let index = self.grid.index(row, col) as u32;
+                    if self.evaluation.contains(row, col) && wanted(index) {
+                        sink(CellTouch {
+                            index,
+                            z: p.z,
+                            label: crate::LABEL_NONE,
+                        });
+                    }
+                }
+                footprints.cover(u as usize, v, reached, &wanted, &mut sink);
+            }
+        }
+        touched
+    }
+}
+
+/// Calls `f` with each pixel of row `v` in `row_pixels` and its four neighbours, those the footprint pass
+/// reads (a pixel may come more than once).
+fn for_each_neighbourhood(
+    row_pixels: &[(u32, bool)],
+    v: usize,
+    (w, h): (usize, usize),
+    mut f: impl FnMut(usize),
+) {
+    for &(u, _) in row_pixels {
+        let (u, i) = (u as usize, v * w + u as usize);
+        f(i);
+        if u > 0 {
+            f(i - 1);
+        }
+        if u + 1 < w {
+            f(i + 1);
+        }
+        if v > 0 {
+            f(i - w);
+        }
+        if v + 1 < h {
+            f(i + w);
+        }
+    }
+}
+
+/// The pixels of row `v` that may touch an open cell, into `out`: by the lanes' boxes, the blocks' table and
+/// then the open cells, where the lanes run (rows and columns with neighbours on all sides); elsewhere every
+/// pixel with a point (`xs` not NaN), its reach left to the footprint pass.
+fn open_pixels_of_row(
+    v: usize,
+    (w, h): (usize, usize),
+    xs: &[f32],
+    lanes: Option<&FootprintLanes<'_>>,
+    revealable: &CellSums,
+    open: &OpenCells<'_>,
+    out: &mut Vec<(u32, bool)>,
+) {
+    let n = FootprintLanes::LANES;
+    let mut unsure = |u: usize| {
+        if !xs[v * w + u].is_nan() {
+            out.push((u as u32, false));
+        }
+    };
+    let Some(lanes) = lanes.filter(|_| v > 0 && v + 1 < h && w > n + 1) else {
+        (0..w).for_each(unsure);
+        return;
+    };
+    unsure(0);
+    unsure(w - 1);
+    // Groups of eight from column 1; the last group ends at column w - 2 and may overlap the one before it
+    // (its pixels already done are masked off).
+    let mut u = 1;
+    while u < w - 1 {
+        let start = u.min(w - 1 - n);
+        let done = (1u32 << (u - start)) - 1;
+        let boxes = lanes.count_boxes(v * w + start);
+        let mut sure = boxes.sure & !done;
+        while sure != 0 {
+            let k = sure.trailing_zeros() as usize;
+            sure &= sure - 1;
+            let (r0, r1, c0, c1) = (boxes.r0[k], boxes.r1[k], boxes.c0[k], boxes.c1[k]);
+            let cell = boxes.cell[k];
+            let point_may = cell >= 0 && open.contains(cell as u32);
+            if point_may || (revealable.any_in(r0, r1, c0, c1) && open.any_in(r0, r1, c0, c1)) {
+                out.push(((start + k) as u32, true));
+            }
+        }
+        let mut left = boxes.unsure & !done;
+        while left != 0 {
+            let k = left.trailing_zeros() as usize;
+            left &= left - 1;
+            out.push(((start + k) as u32, false));
+        }
+        u = start + n;
     }
 }
 

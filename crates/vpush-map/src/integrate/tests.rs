@@ -323,12 +323,9 @@ fn footprints_covered_after_the_lanes_drop_pixels_touch_what_every_pixel_touches
         let mut footprints = map.footprints(&pixels, &image, &k, &pose, links, None);
         let touches = |footprints: &Footprints<'_, _>| every_touch(footprints, h);
         let every_pixel = touches(&footprints);
-        let filter = lanes::FootprintFilter::Centres {
-            right: &pixels.linked_right,
-            down: &pixels.linked_down,
-        };
+        let tables = [&pixels.linked_right[..], &pixels.linked_down[..]];
         footprints.lanes = map
-            .footprint_lanes(&pixels, &footprints, filter)
+            .footprint_lanes(&pixels, &footprints, Some(tables))
             .where_supported();
         assert!(footprints.lanes.is_some());
         assert_eq!(touches(&footprints), every_pixel, "{w} x {h}");
@@ -341,38 +338,50 @@ fn footprints_covered_after_the_lanes_drop_pixels_touch_what_every_pixel_touches
 }
 
 #[test]
-fn footprints_counted_after_the_reach_lanes_drop_pixels_touch_what_the_reach_test_alone_touches() {
-    if !lanes::has_avx2() {
-        return;
-    }
-    for (w, h) in [(160, 120), (61, 37)] {
-        let (k, image, pose) = tilted_steps_frame(w, h);
-        let wu = w as usize;
+fn a_count_touches_the_wanted_cells_that_integrating_every_pixel_touches() {
+    // Wanted cells in sparse patches, so that the boxes of most pixels miss them and some reach them; and a
+    // pattern of single cells, whose boxes are smallest.
+    let patches = |row: usize, col: usize| {
+        (row / 9 + col / 13).is_multiple_of(7) && (row * 31 + col * 17) % 5 < 2
+    };
+    let singles = |row: usize, col: usize| (row * 131 + col * 71).is_multiple_of(97);
+    // And a wall seen head-on, whose footprints have no area seen from above: only its points touch cells.
+    // The z band cuts its first and last rows, so that the interior rows' points are the ones that count.
+    let wall = |w: u32, h: u32| {
+        let k = PinholeIntrinsics::from_vertical_fov(w, h, 58f32.to_radians()).expect("valid");
+        let rotation = Mat3::from_cols(Vec3::X, -Vec3::Z, Vec3::Y);
+        let pose = Affine3A::from_mat3_translation(rotation, Vec3::new(0.02, 0.5, 1.025));
+        (k, flat_board(&k, 0.4), pose)
+    };
+    let frames =
+        [(160, 120), (61, 37)].map(|(w, h)| (format!("{w} x {h}"), tilted_steps_frame(w, h)));
+    let frames = frames
+        .into_iter()
+        .chain([("the wall".to_string(), wall(160, 120))]);
+    for (frame, (k, image, pose)) in frames {
         let map = OccupancyHeightMap::new(MapConfig::default()).expect("map");
         let cols = map.grid.cols;
-        // Wanted cells in sparse patches, so that the boxes of most pixels miss them and some reach them.
-        let reach = CellSums::of(map.grid.rows, cols, |i| {
-            let (row, col) = (i / cols, i % cols);
-            (row / 9 + col / 13) % 7 == 0 && (row * 31 + col * 17) % 5 < 2
-        });
-        let mut pixels = PixelBuffers::default();
-        map.world_points(&mut pixels, &image, &k, &pose);
-        let links = LinkTest {
-            test: map.surface_test(&pose),
-            points: &pixels.points,
-            inside: &pixels.inside,
-            width: wu,
-            height: h as usize,
-        };
-        let mut footprints = map.footprints(&pixels, &image, &k, &pose, links, Some(&reach));
-        let touches = |footprints: &Footprints<'_, _>| every_touch(footprints, h);
-        let scalar = touches(&footprints);
-        let filter = lanes::FootprintFilter::Reach(&reach);
-        footprints.lanes = map
-            .footprint_lanes(&pixels, &footprints, filter)
-            .where_supported();
-        assert!(footprints.lanes.is_some());
-        assert_eq!(touches(&footprints), scalar, "{w} x {h}");
-        assert!(scalar.len() > 500, "{w} x {h}: {} touches", scalar.len());
+        type Pattern<'p> = &'p dyn Fn(usize, usize) -> bool;
+        let patterns: [(&str, Pattern<'_>); 2] = [("patches", &patches), ("singles", &singles)];
+        for (name, pattern) in patterns {
+            let wanted = CellSums::of(map.grid.rows, cols, |i| {
+                pattern(i / cols, i % cols) && map.evaluation.contains(i / cols, i % cols)
+            });
+            let mut scratch = FrameScratch::for_map(&map);
+            map.touch_frame(&mut scratch, &image, &k, &pose, |i| wanted.contains(i));
+            let every_pixel = scratch.cells.touched.len();
+            assert!(every_pixel > 0, "{frame}, {name}: no cell");
+            for lanes in [false, lanes::has_avx2()] {
+                let mut scratch = FrameScratch::for_map(&map);
+                for repeat in 0..2 {
+                    let counted =
+                        map.count_touched(&mut scratch, (&image, &k, &pose), &wanted, lanes);
+                    assert_eq!(
+                        counted, every_pixel,
+                        "{frame}, {name}, lanes {lanes}, count {repeat}"
+                    );
+                }
+            }
+        }
     }
 }
