@@ -13,6 +13,8 @@
 
 use vpush_core::cpu::has_avx2;
 
+use super::raster::Edge;
+
 /// One triangle's row span: 1/z is `a_iz (u + 0.5) + b_iz` at pixel `u`.
 #[derive(Clone, Copy, Debug)]
 pub(super) struct Span {
@@ -56,6 +58,51 @@ impl Span {
     }
 }
 
+/// The spans of eight consecutive rows of one triangle, found as the rasteriser's `row_span` finds each (its
+/// edges' functions at the rows' centres, the bounds of the span, 1/z's offset), a lane per row: a
+/// triangle's per-row setup (three divisions and the edges' bounds) was half of a render at 320 x 240, where
+/// tall thin triangles (the cylinders' sides) cover a pixel or two per row.
+pub(super) struct RowSpans {
+    first: [i32; 8],
+    last: [i32; 8],
+    b_iz: [f32; 8],
+    /// A bit per row that has a span.
+    kept: u32,
+}
+
+impl RowSpans {
+    /// Rows `v0..v0 + 8` of the triangle of `edges`, corner depths `inv_z` and twice the area `area`, in an
+    /// image `width` pixels wide. Only where the CPU has AVX2 (`lanes_supported`); without, no row has a span.
+    #[inline]
+    pub(super) fn of(
+        edges: &[Edge; 3],
+        inv_z: &[f32; 3],
+        area: f32,
+        v0: usize,
+        width: usize,
+    ) -> Self {
+        #[cfg(target_arch = "x86_64")]
+        if lanes_supported() {
+            // SAFETY: the CPU has AVX2, the only feature the lanes are compiled for.
+            return unsafe { avx2::row_spans(edges, inv_z, area, v0, width) };
+        }
+        let _ = (edges, inv_z, area, v0, width);
+        Self {
+            first: [0; 8],
+            last: [0; 8],
+            b_iz: [0.0; 8],
+            kept: 0,
+        }
+    }
+
+    /// Row `j`'s span: its first and last pixel and 1/z's offset, or None.
+    #[inline]
+    pub(super) fn row(&self, j: usize) -> Option<(usize, usize, f32)> {
+        ((self.kept >> j) & 1 == 1)
+            .then(|| (self.first[j] as usize, self.last[j] as usize, self.b_iz[j]))
+    }
+}
+
 /// Whether spans fill in lanes on this CPU.
 pub(super) fn lanes_supported() -> bool {
     has_avx2()
@@ -65,9 +112,77 @@ pub(super) fn lanes_supported() -> bool {
 mod avx2 {
     use std::arch::x86_64::*;
 
-    use super::Span;
+    use super::{Edge, RowSpans, Span};
 
     const LANES: usize = 8;
+
+    /// `x.floor()` of values far below 2^23 in magnitude, exactly (truncation and a correction).
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    fn floor(x: __m256) -> __m256 {
+        let t = _mm256_cvtepi32_ps(_mm256_cvttps_epi32(x));
+        let above = _mm256_cmp_ps(t, x, _CMP_GT_OQ);
+        _mm256_sub_ps(t, _mm256_and_ps(above, _mm256_set1_ps(1.0)))
+    }
+
+    /// `x.ceil()` as [`floor`]: `-floor(-x)`, exact (its zero may be -0, which every use takes as 0).
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    fn ceil(x: __m256) -> __m256 {
+        let minus = _mm256_set1_ps(-0.0);
+        _mm256_xor_ps(floor(_mm256_xor_ps(x, minus)), minus)
+    }
+
+    /// [`RowSpans::of`]: `row_span`'s arithmetic in its order, lane by lane. Its `max` and `min` keep the
+    /// bound where the candidate is NaN (`max_ps` returns its second operand then, and the bound is never
+    /// NaN); the bounds are clamped to `[-1, width + 1]` before their floor and ceil, which keeps every row
+    /// that has a span as it is and leaves every other without one.
+    #[target_feature(enable = "avx2")]
+    pub(super) fn row_spans(
+        edges: &[Edge; 3],
+        inv_z: &[f32; 3],
+        area: f32,
+        v0: usize,
+        width: usize,
+    ) -> RowSpans {
+        let set = _mm256_set1_ps;
+        let offsets = _mm256_setr_ps(0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0);
+        // `v as f32 + 0.5` of each lane's row: exact, rows are far below 2^24.
+        let py = _mm256_add_ps(_mm256_add_ps(set(v0 as f32), offsets), set(0.5));
+        let zero = _mm256_setzero_ps();
+        let (mut lo, mut hi, mut b_iz, mut none) = (zero, set(width as f32), zero, zero);
+        for (e, iz) in edges.iter().zip(inv_z) {
+            let eb = _mm256_add_ps(
+                _mm256_mul_ps(set(e.dx), _mm256_sub_ps(py, set(e.ay))),
+                set(e.c),
+            );
+            b_iz = _mm256_add_ps(b_iz, _mm256_mul_ps(eb, set(*iz)));
+            let ratio = || _mm256_div_ps(_mm256_xor_ps(eb, set(-0.0)), set(e.ea));
+            if e.ea > 0.0 {
+                lo = _mm256_max_ps(_mm256_sub_ps(ratio(), set(1e-4)), lo);
+            } else if e.ea < 0.0 {
+                hi = _mm256_min_ps(_mm256_add_ps(ratio(), set(1e-4)), hi);
+            } else {
+                none = _mm256_or_ps(none, _mm256_cmp_ps(eb, zero, _CMP_LT_OQ));
+            }
+        }
+        let w = width as f32;
+        let first = _mm256_max_ps(
+            ceil(_mm256_sub_ps(_mm256_min_ps(lo, set(w + 1.0)), set(0.5))),
+            zero,
+        );
+        let last = floor(_mm256_sub_ps(_mm256_max_ps(hi, set(-1.0)), set(0.5)));
+        none = _mm256_or_ps(none, _mm256_cmp_ps(last, zero, _CMP_LT_OQ));
+        let last = _mm256_min_ps(last, set(w - 1.0));
+        none = _mm256_or_ps(none, _mm256_cmp_ps(first, last, _CMP_GT_OQ));
+        let b_iz = _mm256_div_ps(b_iz, set(area));
+        RowSpans {
+            first: bytemuck::cast(_mm256_cvttps_epi32(first)),
+            last: bytemuck::cast(_mm256_cvttps_epi32(last)),
+            b_iz: bytemuck::cast(b_iz),
+            kept: !(_mm256_movemask_ps(none) as u32) & 0xff,
+        }
+    }
 
     /// Fills whole groups of eight pixels from `span.first`; returns the first pixel not done.
     #[target_feature(enable = "avx2")]

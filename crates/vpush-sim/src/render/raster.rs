@@ -9,7 +9,7 @@ use glam::{Affine3A, Vec3};
 use rayon::prelude::*;
 use vpush_map::{PinholeIntrinsics, LABEL_NONE};
 
-use super::lanes::{lanes_supported, Span};
+use super::lanes::{lanes_supported, RowSpans, Span};
 
 /// A triangle in image space, ready to fill.
 struct ScreenTriangle {
@@ -29,11 +29,11 @@ struct ScreenTriangle {
 /// Edge k of a triangle, between the two corners other than k: its edge function (the barycentric weight of
 /// corner k) at (px, py) is `ea px + eb` with `eb = dx (py - ay) + c`.
 #[derive(Clone, Copy)]
-struct Edge {
-    ea: f32,
-    dx: f32,
-    ay: f32,
-    c: f32,
+pub(super) struct Edge {
+    pub(super) ea: f32,
+    pub(super) dx: f32,
+    pub(super) ay: f32,
+    pub(super) c: f32,
 }
 
 impl ScreenTriangle {
@@ -92,6 +92,8 @@ fn floor(x: f32) -> f32 {
 }
 
 const BAND_ROWS: usize = 8;
+// A triangle's rows in one band are found in one group of lanes (`fill_rows`).
+const _: () = assert!(BAND_ROWS <= 8);
 
 /// Clips a camera-frame triangle against `z >= near`, returning up to 4 vertices of the kept polygon.
 fn clip_near(p: [Vec3; 3], near: f32) -> ([Vec3; 4], usize) {
@@ -174,16 +176,9 @@ fn screen_triangles(
     out
 }
 
-/// Fills one row of one triangle into a band.
+/// The span of triangle `t` on the row whose pixel centres lie at `py`, if it has one.
 #[inline]
-fn fill_row(
-    t: &ScreenTriangle,
-    py: f32,
-    width: usize,
-    depth_row: &mut [f32],
-    label_row: &mut [u16],
-    lanes: bool,
-) {
+fn row_span(t: &ScreenTriangle, py: f32, width: usize) -> Option<Span> {
     // Edge k runs between the two corners other than k; its edge function is the barycentric weight of corner k.
     let mut lo = 0.0f32;
     let mut hi = width as f32;
@@ -197,26 +192,73 @@ fn fill_row(
         } else if ea < 0.0 {
             hi = hi.min(-eb / ea + 1e-4);
         } else if eb < 0.0 {
-            return;
+            return None;
         }
     }
     let first = ceil(lo - 0.5).max(0.0) as usize;
     let last = floor(hi - 0.5);
     if last < 0.0 {
-        return;
+        return None;
     }
     let last = (last as usize).min(width - 1);
     if first > last {
-        return;
+        return None;
     }
-    let span = Span {
+    Some(Span {
         a_iz: t.a_iz,
         b_iz: b_iz / t.area,
         first,
         last,
         label: t.label,
-    };
-    span.fill(depth_row, label_row, lanes);
+    })
+}
+
+/// Rows of a triangle in one band from which the rows' spans are found eight at a time ([`RowSpans`]): below,
+/// the lanes' setup costs more than the rows it saves.
+const ROWS_IN_LANES: usize = 3;
+
+/// Fills rows `r_first..=r_last` of triangle `t` into a band whose first row is `row0`, each row's span found
+/// by [`row_span`] or, for several rows where the CPU has AVX2, by [`RowSpans`] (the same spans, bit for bit).
+fn fill_rows(
+    t: &ScreenTriangle,
+    (r_first, r_last): (usize, usize),
+    row0: usize,
+    (w, depth_band, label_band): (usize, &mut [f32], &mut [u16]),
+    lanes: bool,
+) {
+    if lanes && r_last + 1 >= r_first + ROWS_IN_LANES {
+        let spans = RowSpans::of(&t.edges, &t.inv_z, t.area, r_first, w);
+        for (j, v) in (r_first..=r_last).enumerate() {
+            let Some((first, last, b_iz)) = spans.row(j) else {
+                continue;
+            };
+            let span = Span {
+                a_iz: t.a_iz,
+                b_iz,
+                first,
+                last,
+                label: t.label,
+            };
+            let offset = (v - row0) * w;
+            let rows = (
+                &mut depth_band[offset..offset + w],
+                &mut label_band[offset..offset + w],
+            );
+            span.fill(rows.0, rows.1, lanes);
+        }
+        return;
+    }
+    for v in r_first..=r_last {
+        let Some(span) = row_span(t, v as f32 + 0.5, w) else {
+            continue;
+        };
+        let offset = (v - row0) * w;
+        span.fill(
+            &mut depth_band[offset..offset + w],
+            &mut label_band[offset..offset + w],
+            lanes,
+        );
+    }
 }
 
 /// The triangles of each band of rows, in the list's order (a tie in depth keeps the first triangle drawn):
@@ -292,16 +334,9 @@ pub(crate) fn rasterise(
             let rows = depth_band.len() / w;
             for t in bins.of_band(band).iter().map(|&i| &tris[i as usize]) {
                 let (r_first, r_last) = (t.row_first.max(row0), t.row_last.min(row0 + rows - 1));
-                for v in r_first..=r_last {
-                    let offset = (v - row0) * w;
-                    fill_row(
-                        t,
-                        v as f32 + 0.5,
-                        w,
-                        &mut depth_band[offset..offset + w],
-                        &mut label_band[offset..offset + w],
-                        lanes,
-                    );
+                if r_first <= r_last {
+                    let band = (w, &mut *depth_band, &mut *label_band);
+                    fill_rows(t, (r_first, r_last), row0, band, lanes);
                 }
             }
             for (d, l) in depth_band.iter_mut().zip(label_band.iter_mut()) {
@@ -316,6 +351,52 @@ pub(crate) fn rasterise(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn row_spans_in_lanes_are_the_spans_of_each_row_bit_for_bit() {
+        if !lanes_supported() {
+            return;
+        }
+        let k = PinholeIntrinsics::from_vertical_fov(97, 64, 58f32.to_radians()).expect("valid");
+        let w = k.width as usize;
+        let (mut rows, mut spans) = (0, 0);
+        for n in 0..3000u32 {
+            let h = |i: u32| (n.wrapping_mul(2_654_435_761) ^ i.wrapping_mul(40_503)) % 10_007;
+            let coordinate = |i: u32, scale: f32| (h(i) as f32 / 10_007.0 - 0.5) * scale;
+            // Triangles of every size and slope, some thin, some with a horizontal edge, some reaching past
+            // the image and close to the camera.
+            let corner = |i: u32| {
+                let z = 0.05 + h(3 * i + 2) as f32 / 2000.0;
+                Vec3::new(
+                    coordinate(3 * i, 2.0) * z,
+                    coordinate(3 * i + 1, 1.5) * z,
+                    z,
+                )
+            };
+            let mut p = [corner(0), corner(1), corner(2)];
+            if n % 5 == 0 {
+                p[1].y = p[0].y * p[1].z / p[0].z;
+            }
+            if n % 7 == 0 {
+                p[2] = p[0] + (p[1] - p[0]) * 1e-3 + Vec3::new(0.0, 1e-4, 0.0);
+            }
+            let Some(t) = screen_triangle(&k, p, 1) else {
+                continue;
+            };
+            for v0 in (t.row_first..=t.row_last).step_by(8) {
+                let lanes = RowSpans::of(&t.edges, &t.inv_z, t.area, v0, w);
+                for j in 0..8 {
+                    let scalar = row_span(&t, (v0 + j) as f32 + 0.5, w)
+                        .map(|s| (s.first, s.last, s.b_iz.to_bits()));
+                    let lane = lanes.row(j).map(|(a, b, c)| (a, b, c.to_bits()));
+                    assert_eq!(lane, scalar, "triangle {n}, row {}", v0 + j);
+                    rows += 1;
+                    spans += usize::from(scalar.is_some());
+                }
+            }
+        }
+        assert!(spans > 5000 && rows > spans, "{spans} spans of {rows} rows");
+    }
 
     #[test]
     fn ceil_and_floor_are_libms_wherever_a_span_or_a_row_is_taken_from_them() {
