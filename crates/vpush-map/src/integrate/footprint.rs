@@ -8,6 +8,7 @@ use crate::LABEL_NONE;
 
 /// Decides whether two neighbouring depth points lie on one surface or straddle a depth jump (an occlusion
 /// edge): across a jump the segment between them runs almost along the view ray.
+#[derive(Clone, Copy)]
 pub(super) struct SurfaceTest {
     pub(super) camera_origin: Vec3,
     /// sin(max_incidence): a segment closer than 90 deg - max_incidence to the ray is a jump.

@@ -332,6 +332,7 @@ impl OccupancyHeightMap {
         let coordinates = [&xs[..], &ys[..], image.depth_m()];
         let frame_lanes = self.lanes_of(coordinates, w, (half_u, half_v), None);
         let lanes = lanes.then_some(&frame_lanes);
+        let test = self.surface_test(pose);
         for v in 0..h {
             row_pixels.clear();
             open_pixels_of_row(v, (w, h), xs, lanes, revealable, &open, row_pixels);
@@ -351,7 +352,7 @@ impl OccupancyHeightMap {
                 points,
                 depth: image.depth_m(),
                 links: LinkTest {
-                    test: self.surface_test(pose),
+                    test,
                     points,
                     inside,
                     width: w,
