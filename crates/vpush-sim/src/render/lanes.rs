@@ -60,8 +60,9 @@ impl Span {
 
 /// The spans of eight consecutive rows of one triangle, found as the rasteriser's `row_span` finds each (its
 /// edges' functions at the rows' centres, the bounds of the span, 1/z's offset), a lane per row: a
-/// triangle's per-row setup (three divisions and the edges' bounds) was half of a render at 320 x 240, where
-/// tall thin triangles (the cylinders' sides) cover a pixel or two per row.
+/// triangle's per-row setup (three divisions and the edges' bounds), the band loop's work, was two thirds of a
+/// render in the oracle's step at 320 x 240 (perf), where tall thin triangles (the cylinders' sides) cover a
+/// pixel or two per row.
 pub(super) struct RowSpans {
     first: [i32; 8],
     last: [i32; 8],
