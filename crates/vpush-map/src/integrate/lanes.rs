@@ -153,13 +153,9 @@ pub(super) struct FootprintLanes<'a> {
     pub(super) width: usize,
     pub(super) half_u: Vec3,
     pub(super) half_v: Vec3,
-    pub(super) x_min_m: f32,
-    pub(super) y_min_m: f32,
+    /// The grid the pixels' points fall on, and its cells per metre.
+    pub(super) grid: crate::GridGeometry,
     pub(super) inv_cell: f32,
-    /// The grid, for the points' own cells ([`Self::count_boxes`]).
-    pub(super) cell_size_m: f32,
-    pub(super) grid_cols: usize,
-    pub(super) grid_rows: usize,
     /// The largest |x| or |y| a half step to a linked neighbour can have, with a margin for rounding: links
     /// span at most `max_neighbour_gap_m`, so a half step (half a link, or a quarter of two) at most half of
     /// it. Caps the linked cases of [`Self::count_boxes`], so that a pixel at a depth jump does not get a box
@@ -483,7 +479,7 @@ mod avx2 {
                 set(0.5),
             )
         };
-        (at(px, f.x_min_m), at(py, f.y_min_m))
+        (at(px, f.grid.x_min_m), at(py, f.grid.y_min_m))
     }
 
     /// The lanes whose values all stay below 2^23, so that their sums stay below 2^24 and the lanes' integer
@@ -558,11 +554,17 @@ mod avx2 {
     #[inline]
     fn point_cells(f: &FootprintLanes<'_>, px: __m256, py: __m256) -> [i32; LANES] {
         let set = _mm256_set1_ps;
-        let col = _mm256_div_ps(_mm256_sub_ps(px, set(f.x_min_m)), set(f.cell_size_m));
-        let row = _mm256_div_ps(_mm256_sub_ps(py, set(f.y_min_m)), set(f.cell_size_m));
+        let col = _mm256_div_ps(
+            _mm256_sub_ps(px, set(f.grid.x_min_m)),
+            set(f.grid.cell_size_m),
+        );
+        let row = _mm256_div_ps(
+            _mm256_sub_ps(py, set(f.grid.y_min_m)),
+            set(f.grid.cell_size_m),
+        );
         let zero = _mm256_setzero_ps();
         // `col as usize < cols` is `col < cols` for `col >= 0`; both false for NaN.
-        let (cols, rows) = (f.grid_cols as f32, f.grid_rows as f32);
+        let (cols, rows) = (f.grid.cols as f32, f.grid.rows as f32);
         let inside = _mm256_and_ps(
             _mm256_and_ps(
                 _mm256_cmp_ps(col, zero, _CMP_GE_OQ),
@@ -576,7 +578,7 @@ mod avx2 {
         let index = _mm256_add_epi32(
             _mm256_mullo_epi32(
                 _mm256_cvttps_epi32(row),
-                _mm256_set1_epi32(f.grid_cols as i32),
+                _mm256_set1_epi32(f.grid.cols as i32),
             ),
             _mm256_cvttps_epi32(col),
         );

@@ -34,8 +34,8 @@ mod side;
 mod tests;
 
 use footprint::{CellTouch, Footprints, LinkTables, PixelLinks, SurfaceTest, FOOTPRINT_BAND_ROWS};
+use reveal::CountScratch;
 pub use reveal::RevealCounter;
-use reveal::{CellSums, CountScratch};
 use side::InteriorSide;
 
 use crate::{DepthImage, MapError, OccupancyHeightMap, PinholeIntrinsics, LABEL_NONE};
@@ -290,8 +290,7 @@ impl OccupancyHeightMap {
             right: &pixels.linked_right,
             down: &pixels.linked_down,
         };
-        let mut footprints =
-            self.footprints(pixels, image, intrinsics, world_from_camera, links, None);
+        let mut footprints = self.footprints(pixels, image, intrinsics, world_from_camera, links);
         let tables = [&pixels.linked_right[..], &pixels.linked_down[..]];
         footprints.lanes = self
             .footprint_lanes(pixels, &footprints, Some(tables))
@@ -522,8 +521,8 @@ impl OccupancyHeightMap {
             });
     }
 
-    /// Step 3b: the pixel footprints of a frame, with its links (tables or the test) and, where only some cells
-    /// are wanted, the table of those that drops the pixels that cannot reach one.
+    /// Step 3b: the pixel footprints of a frame, with its links, covering every cell (a count makes its own,
+    /// with its table of wanted cells: `reveal`).
     fn footprints<'a, L: PixelLinks>(
         &self,
         pixels: &'a PixelBuffers,
@@ -531,7 +530,6 @@ impl OccupancyHeightMap {
         intrinsics: &PinholeIntrinsics,
         world_from_camera: &Affine3A,
         links: L,
-        reach: Option<&'a CellSums>,
     ) -> Footprints<'a, L> {
         let (half_u, half_v) = half_pixel_steps(intrinsics, world_from_camera);
         Footprints {
@@ -546,7 +544,7 @@ impl OccupancyHeightMap {
             height: image.height() as usize,
             half_u,
             half_v,
-            reach,
+            reach: None,
             lanes: None,
         }
     }
@@ -581,13 +579,9 @@ impl OccupancyHeightMap {
             width,
             half_u,
             half_v,
-            x_min_m: self.grid.x_min_m,
-            y_min_m: self.grid.y_min_m,
+            grid: self.grid,
             inv_cell: 1.0 / self.grid.cell_size_m,
             max_linked_step_m: self.max_linked_step_m(),
-            cell_size_m: self.grid.cell_size_m,
-            grid_cols: self.grid.cols,
-            grid_rows: self.grid.rows,
         }
     }
 

@@ -19,6 +19,19 @@ use super::side::InteriorSide;
 use super::{check_frame, FrameScratch, PixelBuffers};
 use crate::{CellRect, DepthImage, MapError, OccupancyHeightMap, PinholeIntrinsics};
 
+/// Rows `r0..=r1` and columns `c0..=c1` (which may lie outside the grid) clipped to a grid of `rows x cols`,
+/// or None where nothing of them lies on it.
+fn clip_box(
+    (r0, r1, c0, c1): (i32, i32, i32, i32),
+    rows: usize,
+    cols: usize,
+) -> Option<(usize, usize, usize, usize)> {
+    let last = |n: usize| n as i32 - 1;
+    let (r0, r1) = (r0.max(0), r1.min(last(rows)));
+    let (c0, c1) = (c0.max(0), c1.min(last(cols)));
+    (r0 <= r1 && c0 <= c1).then_some((r0 as usize, r1 as usize, c0 as usize, c1 as usize))
+}
+
 /// A set of cells as a bit per cell (what a touch asks: 19 kB for the default grid, where the map's layers
 /// are 300 kB and more), and a summed-area table of the blocks of [`Self::BLOCK`] x [`Self::BLOCK`] cells that
 /// hold one (what a pixel asks: any member in a box, in four reads of a 38 kB table). Both stay in the core's
@@ -92,15 +105,12 @@ impl CellSums {
     /// overlaps holds one.
     #[inline]
     pub(super) fn any_in(&self, r0: i32, r1: i32, c0: i32, c1: i32) -> bool {
-        let last = |n: usize| n as i32 - 1;
-        let (r0, r1) = (r0.max(0), r1.min(last(self.rows)));
-        let (c0, c1) = (c0.max(0), c1.min(last(self.cols)));
-        if r0 > r1 || c0 > c1 {
+        let Some((r0, r1, c0, c1)) = clip_box((r0, r1, c0, c1), self.rows, self.cols) else {
             return false;
-        }
+        };
         let n = Self::BLOCK;
-        let (r0, r1) = (r0 as usize / n, r1 as usize / n + 1);
-        let (c0, c1) = (c0 as usize / n, c1 as usize / n + 1);
+        let (r0, r1) = (r0 / n, r1 / n + 1);
+        let (c0, c1) = (c0 / n, c1 / n + 1);
         let stride = self.block_cols + 1;
         let at = |r: usize, c: usize| self.block_sums[r * stride + c];
         at(r1, c1) + at(r0, c0) > at(r0, c1) + at(r1, c0)
@@ -255,16 +265,12 @@ impl OpenCells<'_> {
     /// Whether an open cell lies in rows `r0..=r1` and columns `c0..=c1` (clipped to the grid): a row's cells
     /// are consecutive bits, so a row costs a word or two.
     fn any_in(&self, r0: i32, r1: i32, c0: i32, c1: i32) -> bool {
-        let last = |n: usize| n as i32 - 1;
-        let (r0, r1) = (r0.max(0), r1.min(last(self.rows)));
-        let (c0, c1) = (c0.max(0), c1.min(last(self.cols)));
-        if c0 > c1 {
+        let Some((r0, r1, c0, c1)) = clip_box((r0, r1, c0, c1), self.rows, self.cols) else {
             return false;
-        }
+        };
         (r0..=r1).any(|r| {
-            let first = r as usize * self.cols + c0 as usize;
-            let end = first + (c1 - c0) as usize + 1;
-            self.any_bit_in(first, end)
+            let first = r * self.cols + c0;
+            self.any_bit_in(first, first + (c1 - c0) + 1)
         })
     }
 
@@ -375,9 +381,10 @@ impl OccupancyHeightMap {
                     // Every revealable cell lies in the interior, which a pixel outside it never touches.
                     continue;
                 }
+                // Its point's cell: an open cell lies in the interior, as the pixel does.
                 if let Some((row, col)) = self.grid.cell_of(p.x, p.y) {
                     let index = self.grid.index(row, col) as u32;
-                    if self.evaluation.contains(row, col) && wanted(index) {
+                    if wanted(index) {
                         sink(CellTouch {
                             index,
                             z: p.z,

@@ -1,5 +1,6 @@
 //! Frames whose observed cells are known.
 
+use super::reveal::CellSums;
 use super::*;
 use crate::{CellState, MapConfig};
 use glam::Mat3;
@@ -320,7 +321,7 @@ fn footprints_covered_after_the_lanes_drop_pixels_touch_what_every_pixel_touches
             right: &pixels.linked_right,
             down: &pixels.linked_down,
         };
-        let mut footprints = map.footprints(&pixels, &image, &k, &pose, links, None);
+        let mut footprints = map.footprints(&pixels, &image, &k, &pose, links);
         let touches = |footprints: &Footprints<'_, _>| every_touch(footprints, h);
         let every_pixel = touches(&footprints);
         let tables = [&pixels.linked_right[..], &pixels.linked_down[..]];
