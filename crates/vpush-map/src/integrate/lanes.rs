@@ -19,6 +19,7 @@
 use glam::{Affine3A, Vec3};
 
 use super::footprint::SurfaceTest;
+use super::side::InteriorSide;
 use crate::DepthImage;
 
 pub(super) use vpush_core::cpu::has_avx2;
@@ -239,11 +240,83 @@ impl FootprintLanes<'_> {
     }
 }
 
+/// The points of a band of pixels by coordinate, their sides, and the grid and region they fall on: what step
+/// 2 (each point touches its own cell) reads, eight pixels at a time. Only where the CPU has AVX2
+/// ([`Self::where_supported`]).
+pub(super) struct PointCells<'a> {
+    pub(super) x: &'a [f32],
+    pub(super) y: &'a [f32],
+    pub(super) inside: &'a [bool],
+    pub(super) grid: crate::GridGeometry,
+    pub(super) region: crate::CellRect,
+}
+
+impl PointCells<'_> {
+    /// Points a call reads at once.
+    pub(super) const LANES: usize = 8;
+
+    /// The lanes, where the CPU runs them (None: every point goes through the scalar test).
+    pub(super) fn where_supported(self) -> Option<Self> {
+        has_avx2().then_some(self)
+    }
+
+    /// For pixels `i..i + 8`: the index of each point's cell as [`crate::GridGeometry::cell_of`] finds it, and
+    /// a bit per pixel whose point has a cell, on the pixel's own side of the interior's boundary (where
+    /// step 2's scalar test touches it).
+    #[inline]
+    pub(super) fn observed(&self, i: usize) -> ([i32; PointCells::LANES], u32) {
+        #[cfg(target_arch = "x86_64")]
+        {
+            // SAFETY: the lanes exist only where `has_avx2` said the CPU has AVX2 (`where_supported`).
+            unsafe { avx2::observed_cells(self, i) }
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        {
+            let _ = i;
+            ([0; PointCells::LANES], 0)
+        }
+    }
+}
+
+/// Each point's side of the interior's boundary for a row of points by coordinate (`inside[u]` false where the
+/// pixel has no point), eight pixels at a time where `lanes`, by [`InteriorSide::inside`]'s arithmetic, so
+/// every side is the scalar one. A wall's face lies on the boundary, so its points all take the nudge.
+pub(super) fn row_sides(
+    side: &InteriorSide,
+    camera_origin: Vec3,
+    [x, y, z]: [&[f32]; 3],
+    inside: &mut [bool],
+    lanes: bool,
+) {
+    let scalar = |u: usize| {
+        let p = Vec3::new(x[u], y[u], z[u]);
+        !p.z.is_nan() && side.inside(p, camera_origin)
+    };
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: as in `RowFrame::points`.
+    let done = if lanes {
+        unsafe { avx2::row_sides(side, camera_origin, [x, y, z], inside) }
+    } else {
+        0
+    };
+    #[cfg(not(target_arch = "x86_64"))]
+    let done = {
+        let _ = lanes;
+        0
+    };
+    for (u, inside) in inside.iter_mut().enumerate().skip(done) {
+        *inside = scalar(u);
+    }
+}
+
 #[cfg(target_arch = "x86_64")]
 mod avx2 {
     use std::arch::x86_64::*;
 
-    use super::{CountBoxes, FootprintLanes, LinkRow, PointRow, RowFrame, SurfaceTest};
+    use super::{
+        CountBoxes, FootprintLanes, InteriorSide, LinkRow, PointCells, PointRow, RowFrame,
+        SurfaceTest,
+    };
 
     const LANES: usize = 8;
 
@@ -553,19 +626,26 @@ mod avx2 {
     #[target_feature(enable = "avx2")]
     #[inline]
     fn point_cells(f: &FootprintLanes<'_>, px: __m256, py: __m256) -> [i32; LANES] {
+        let (in_grid, row, col) = cells_of(&f.grid, px, py);
+        let index = _mm256_add_epi32(
+            _mm256_mullo_epi32(row, _mm256_set1_epi32(f.grid.cols as i32)),
+            col,
+        );
+        cast(_mm256_blendv_epi8(_mm256_set1_epi32(-1), index, in_grid))
+    }
+
+    /// The cells of eight points as `cell_of` finds them: all-ones lanes where the point has one, and its row
+    /// and column (meaningless elsewhere).
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    fn cells_of(grid: &crate::GridGeometry, px: __m256, py: __m256) -> (__m256i, __m256i, __m256i) {
         let set = _mm256_set1_ps;
-        let col = _mm256_div_ps(
-            _mm256_sub_ps(px, set(f.grid.x_min_m)),
-            set(f.grid.cell_size_m),
-        );
-        let row = _mm256_div_ps(
-            _mm256_sub_ps(py, set(f.grid.y_min_m)),
-            set(f.grid.cell_size_m),
-        );
+        let col = _mm256_div_ps(_mm256_sub_ps(px, set(grid.x_min_m)), set(grid.cell_size_m));
+        let row = _mm256_div_ps(_mm256_sub_ps(py, set(grid.y_min_m)), set(grid.cell_size_m));
         let zero = _mm256_setzero_ps();
         // `col as usize < cols` is `col < cols` for `col >= 0`; both false for NaN.
-        let (cols, rows) = (f.grid.cols as f32, f.grid.rows as f32);
-        let inside = _mm256_and_ps(
+        let (cols, rows) = (grid.cols as f32, grid.rows as f32);
+        let in_grid = _mm256_and_ps(
             _mm256_and_ps(
                 _mm256_cmp_ps(col, zero, _CMP_GE_OQ),
                 _mm256_cmp_ps(row, zero, _CMP_GE_OQ),
@@ -575,15 +655,101 @@ mod avx2 {
                 _mm256_cmp_ps(row, set(rows), _CMP_LT_OQ),
             ),
         );
-        let index = _mm256_add_epi32(
-            _mm256_mullo_epi32(
-                _mm256_cvttps_epi32(row),
-                _mm256_set1_epi32(f.grid.cols as i32),
-            ),
+        (
+            _mm256_castps_si256(in_grid),
+            _mm256_cvttps_epi32(row),
             _mm256_cvttps_epi32(col),
+        )
+    }
+
+    /// [`PointCells::observed`]: `cell_of`, then `region.contains(row, col) == inside` as masks.
+    #[target_feature(enable = "avx2")]
+    pub(super) fn observed_cells(p: &PointCells<'_>, i: usize) -> ([i32; LANES], u32) {
+        let (in_grid, row, col) = cells_of(&p.grid, load(p.x, i), load(p.y, i));
+        let r = &p.region;
+        // `begin <= v < end` as `v > begin - 1 && end > v`; the region's bounds are grid rows and columns.
+        let within = |v: __m256i, begin: usize, end: usize| {
+            _mm256_and_si256(
+                _mm256_cmpgt_epi32(v, _mm256_set1_epi32(begin as i32 - 1)),
+                _mm256_cmpgt_epi32(_mm256_set1_epi32(end as i32), v),
+            )
+        };
+        let in_region = _mm256_and_si256(
+            within(row, r.row_begin, r.row_end),
+            within(col, r.col_begin, r.col_end),
         );
-        let none = _mm256_set1_epi32(-1);
-        cast(_mm256_blendv_epi8(none, index, _mm256_castps_si256(inside)))
+        let inside = _mm256_cmpgt_epi32(inside_lanes(p.inside, i), _mm256_setzero_si256());
+        let same_side = _mm256_cmpeq_epi32(in_region, inside);
+        let index = _mm256_add_epi32(
+            _mm256_mullo_epi32(row, _mm256_set1_epi32(p.grid.cols as i32)),
+            col,
+        );
+        let observed = _mm256_and_si256(in_grid, same_side);
+        (
+            cast(index),
+            _mm256_movemask_ps(_mm256_castsi256_ps(observed)) as u32,
+        )
+    }
+
+    /// [`super::row_sides`] eight columns at a time, as far as whole groups of eight go: the nudge along the ray
+    /// as [`InteriorSide::inside`] computes it (glam's `normalize_or_zero`: the reciprocal of the square root
+    /// of `(x x + y y) + z z`, zero where it is not finite and positive). Returns the first column not done.
+    #[target_feature(enable = "avx2")]
+    pub(super) fn row_sides(
+        side: &InteriorSide,
+        camera_origin: glam::Vec3,
+        [x, y, z]: [&[f32]; 3],
+        inside: &mut [bool],
+    ) -> usize {
+        let set = _mm256_set1_ps;
+        let nudge = set(side.nudge_m);
+        let (x0, x1) = (set(side.x_m[0]), set(side.x_m[1]));
+        let (y0, y1) = (set(side.y_m[0]), set(side.y_m[1]));
+        let near =
+            |v: __m256, e: __m256| _mm256_cmp_ps(abs(_mm256_sub_ps(v, e)), nudge, _CMP_LT_OQ);
+        let within = |v: __m256, e0: __m256, e1: __m256| {
+            _mm256_and_ps(
+                _mm256_cmp_ps(v, e0, _CMP_GE_OQ),
+                _mm256_cmp_ps(v, e1, _CMP_LT_OQ),
+            )
+        };
+        let o = camera_origin;
+        let (w, mut u) = (inside.len(), 0);
+        while u + LANES <= w {
+            let (px, py, pz) = (load(x, u), load(y, u), load(z, u));
+            let near_any = _mm256_or_ps(
+                _mm256_or_ps(near(px, x0), near(px, x1)),
+                _mm256_or_ps(near(py, y0), near(py, y1)),
+            );
+            let (dx, dy, dz) = (
+                _mm256_sub_ps(px, set(o.x)),
+                _mm256_sub_ps(py, set(o.y)),
+                _mm256_sub_ps(pz, set(o.z)),
+            );
+            let dot = _mm256_add_ps(
+                _mm256_add_ps(_mm256_mul_ps(dx, dx), _mm256_mul_ps(dy, dy)),
+                _mm256_mul_ps(dz, dz),
+            );
+            let rcp = _mm256_div_ps(set(1.0), _mm256_sqrt_ps(dot));
+            let normal = _mm256_and_ps(
+                _mm256_cmp_ps(abs(rcp), set(f32::INFINITY), _CMP_LT_OQ),
+                _mm256_cmp_ps(rcp, _mm256_setzero_ps(), _CMP_GT_OQ),
+            );
+            // The unit vector's component times the nudge, added to the point: zero where not normal.
+            let nudged = |p: __m256, d: __m256| {
+                let unit = _mm256_and_ps(_mm256_mul_ps(d, rcp), normal);
+                _mm256_blendv_ps(p, _mm256_add_ps(p, _mm256_mul_ps(unit, nudge)), near_any)
+            };
+            let (qx, qy) = (nudged(px, dx), nudged(py, dy));
+            let has_point = _mm256_cmp_ps(pz, pz, _CMP_ORD_Q);
+            let inner = _mm256_and_ps(within(qx, x0, x1), within(qy, y0, y1));
+            let sides = _mm256_movemask_ps(_mm256_and_ps(has_point, inner)) as u32;
+            for k in 0..LANES {
+                inside[u + k] = (sides >> k) & 1 == 1;
+            }
+            u += LANES;
+        }
+        u
     }
 
     /// A vector's lanes as an array.
@@ -721,5 +887,107 @@ mod tests {
                 );
             }
         }
+    }
+
+    /// Points of every kind around the interior's boundary and the grid's edges: on the boundary, within the
+    /// nudge of it on either side, beyond the grid, NaN, and at the camera itself (a zero ray).
+    fn boundary_points(grid: &crate::GridGeometry, side: &InteriorSide, origin: Vec3) -> Vec<Vec3> {
+        let mut points = Vec::new();
+        let xs = [
+            side.x_m[0],
+            side.x_m[1],
+            grid.x_min_m,
+            grid.x_min_m + grid.cols as f32 * grid.cell_size_m,
+        ];
+        let ys = [side.y_m[0], side.y_m[1], grid.y_min_m, 0.8];
+        for (k, (&x, &y)) in xs.iter().zip(&ys).cycle().take(4 * 37).enumerate() {
+            let h = (k as u32).wrapping_mul(2_654_435_761) >> 9;
+            let offset = |h: u32| (h % 41) as f32 * 1e-5 - 2e-4;
+            let p = Vec3::new(x + offset(h), y + offset(h >> 6), 0.92 + offset(h >> 12));
+            points.push(match h % 9 {
+                0 => Vec3::NAN,
+                1 => origin,
+                2 => Vec3::new(x, 0.8, 0.95),
+                3 => Vec3::new(0.0, y, 0.95),
+                4 | 5 => Vec3::new(offset(h) * 100.0, 0.8 + offset(h >> 6) * 100.0, 0.93),
+                _ => p,
+            });
+        }
+        points
+    }
+
+    /// The default map's grid, its interior and the interior's side test.
+    fn default_sides() -> (crate::GridGeometry, crate::CellRect, InteriorSide) {
+        let config = crate::MapConfig::default();
+        let grid = crate::GridGeometry::from_config(&config).expect("grid");
+        let region = grid.cells_with_centres_in(config.evaluation_x_m, config.evaluation_y_m);
+        (grid, region, InteriorSide::new(&grid, region))
+    }
+
+    #[test]
+    fn sides_in_lanes_are_the_sides_one_at_a_time() {
+        if !has_avx2() {
+            return;
+        }
+        let (grid, _, side) = default_sides();
+        let origin = Vec3::new(0.01, 0.45, 1.3);
+        let points = boundary_points(&grid, &side, origin);
+        let (x, y, z): (Vec<f32>, Vec<f32>, Vec<f32>) = (
+            points.iter().map(|p| p.x).collect(),
+            points.iter().map(|p| p.y).collect(),
+            points.iter().map(|p| p.z).collect(),
+        );
+        let run = |lanes: bool| {
+            let mut inside = vec![true; points.len()];
+            row_sides(&side, origin, [&x, &y, &z], &mut inside, lanes);
+            inside
+        };
+        let (lanes, scalar) = (run(true), run(false));
+        assert_eq!(lanes, scalar);
+        let inside = scalar.iter().filter(|&&i| i).count();
+        assert!(
+            inside > points.len() / 5 && inside < points.len() * 2 / 3,
+            "{inside} of {} inside",
+            points.len()
+        );
+    }
+
+    #[test]
+    fn point_cells_in_lanes_are_cell_of_and_the_side_test() {
+        if !has_avx2() {
+            return;
+        }
+        let (grid, region, side) = default_sides();
+        let points = boundary_points(&grid, &side, Vec3::new(0.0, 0.4, 1.3));
+        let n = points.len() / 8 * 8;
+        let (x, y): (Vec<f32>, Vec<f32>) = points.iter().map(|p| (p.x, p.y)).unzip();
+        let inside: Vec<bool> = (0..points.len()).map(|i| i % 3 != 0).collect();
+        let cells = PointCells {
+            x: &x,
+            y: &y,
+            inside: &inside,
+            grid,
+            region,
+        }
+        .where_supported()
+        .expect("AVX2");
+        let mut observed = 0;
+        for group in (0..n).step_by(8) {
+            let (indices, bits) = cells.observed(group);
+            for (k, &index) in indices.iter().enumerate() {
+                let i = group + k;
+                let scalar = grid
+                    .cell_of(x[i], y[i])
+                    .filter(|&(row, col)| region.contains(row, col) == inside[i])
+                    .map(|(row, col)| grid.index(row, col) as i32);
+                let lane = ((bits >> k) & 1 == 1).then_some(index);
+                assert_eq!(lane, scalar, "point {i}: {:?}", points[i]);
+                observed += usize::from(scalar.is_some());
+            }
+        }
+        assert!(
+            observed > n / 5 && observed < n * 2 / 3,
+            "{observed} of {n} observed"
+        );
     }
 }

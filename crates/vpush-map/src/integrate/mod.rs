@@ -429,15 +429,11 @@ impl OccupancyHeightMap {
                 if !vectors {
                     return valid;
                 }
-                let coordinates = x.iter().zip(y.iter()).zip(z.iter());
-                for (((&x, &y), &z), (point, inside)) in
-                    coordinates.zip(points.iter_mut().zip(inside.iter_mut()))
-                {
-                    let p = Vec3::new(x, y, z);
-                    *point = p;
-                    // A point is kept (not NaN) exactly where it lies in the z band.
-                    *inside = !p.z.is_nan() && side.inside(p, camera_origin);
+                for (((&x, &y), &z), point) in x.iter().zip(y.iter()).zip(z.iter()).zip(points) {
+                    *point = Vec3::new(x, y, z);
                 }
+                // A point is kept (not NaN) exactly where it lies in the z band.
+                lanes::row_sides(&side, camera_origin, [x, y, z], inside, lanes);
                 valid
             })
             .sum()
@@ -458,18 +454,42 @@ impl OccupancyHeightMap {
         let (grid, region) = (self.grid, self.evaluation_region());
         let first = band * FOOTPRINT_BAND_ROWS * w;
         let last = (first + FOOTPRINT_BAND_ROWS * w).min(pixels.points.len());
-        for i in first..last {
+        let touch = |i: usize, index: u32| CellTouch {
+            index,
+            z: pixels.points[i].z,
+            label: labels.map_or(LABEL_NONE, |l| l[i]),
+        };
+        let cells = lanes::PointCells {
+            x: &pixels.xs,
+            y: &pixels.ys,
+            inside: &pixels.inside,
+            grid,
+            region,
+        };
+        let mut i = first;
+        if let Some(cells) = cells.where_supported() {
+            // The lanes' cells and sides are the scalar test's; the touches come in the pixels' order.
+            while i + lanes::PointCells::LANES <= last {
+                let (indices, mut observed) = cells.observed(i);
+                while observed != 0 {
+                    let k = observed.trailing_zeros() as usize;
+                    observed &= observed - 1;
+                    let index = indices[k] as u32;
+                    if wanted(index) {
+                        sink(touch(i + k, index));
+                    }
+                }
+                i += lanes::PointCells::LANES;
+            }
+        }
+        for i in i..last {
             let p = pixels.points[i];
             let Some((row, col)) = grid.cell_of(p.x, p.y) else {
                 continue;
             };
             let index = grid.index(row, col) as u32;
             if region.contains(row, col) == pixels.inside[i] && wanted(index) {
-                sink(CellTouch {
-                    index,
-                    z: p.z,
-                    label: labels.map_or(LABEL_NONE, |l| l[i]),
-                });
+                sink(touch(i, index));
             }
         }
     }

@@ -5,10 +5,10 @@ use glam::Vec3;
 /// Which side of the interior's boundary a point is on (see the module documentation).
 pub(super) struct InteriorSide {
     /// The boundary's x and y, metres.
-    x_m: [f32; 2],
-    y_m: [f32; 2],
+    pub(super) x_m: [f32; 2],
+    pub(super) y_m: [f32; 2],
     /// How far a point is moved along its ray to decide its side: a tenth of a cell.
-    nudge_m: f32,
+    pub(super) nudge_m: f32,
 }
 
 impl InteriorSide {
