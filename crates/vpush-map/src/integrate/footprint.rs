@@ -2,7 +2,7 @@
 
 use glam::Vec3;
 
-use super::lanes::FootprintLanes;
+use super::lanes::{CoverGroup, FootprintLanes};
 use super::reveal::CellSums;
 use crate::LABEL_NONE;
 
@@ -128,25 +128,61 @@ impl<L: PixelLinks> Footprints<'_, L> {
     ) {
         let rows = band * FOOTPRINT_BAND_ROWS..((band + 1) * FOOTPRINT_BAND_ROWS).min(self.height);
         let n = FootprintLanes::LANES;
+        let mut group = CoverGroup::new();
         for v in rows {
             let mut u = 0;
             // The lanes need a neighbour on every side: not on the first and last rows and columns. Pixels are
-            // covered in the order of the columns all the same, so the touches come in the same order.
+            // covered in the order of the columns all the same, each footprint's cells in the pass's order, so
+            // the touches come in the same order. The lanes cover the footprints whose box they hold, and the
+            // pass the others.
             if let Some(lanes) = self.lanes.as_ref().filter(|_| v > 0 && v + 1 < self.height) {
                 self.cover(0, v, false, wanted, &mut sink);
                 u = 1;
                 while u + n < self.width {
-                    let mut kept = lanes.kept(v * self.width + u);
+                    let i = v * self.width + u;
+                    let mut kept = lanes.kept(i);
+                    if kept != 0 {
+                        lanes.cover_group(i, kept, (self.inside, self.region), &mut group);
+                    }
                     while kept != 0 {
-                        let k = kept.trailing_zeros();
-                        self.cover(u + k as usize, v, false, wanted, &mut sink);
+                        let k = kept.trailing_zeros() as usize;
                         kept &= kept - 1;
+                        if (group.scalar >> k) & 1 == 1 {
+                            self.cover(u + k, v, false, wanted, &mut sink);
+                        } else {
+                            self.touch_covered(&group, k, i + k, wanted, &mut sink);
+                        }
                     }
                     u += n;
                 }
             }
             for u in u..self.width {
                 self.cover(u, v, false, wanted, &mut sink);
+            }
+        }
+    }
+
+    /// The touches the lanes found for lane `lane` of `group`, pixel `i`, in its box's order.
+    #[inline]
+    fn touch_covered(
+        &self,
+        group: &CoverGroup,
+        lane: usize,
+        i: usize,
+        wanted: &impl Fn(u32) -> bool,
+        sink: &mut impl FnMut(CellTouch),
+    ) {
+        let label = self.labels.map_or(LABEL_NONE, |l| l[i]);
+        for slot in 0..group.rows * group.cols {
+            if (group.covered[slot] >> lane) & 1 == 1 {
+                let index = group.index[slot][lane] as u32;
+                if wanted(index) {
+                    sink(CellTouch {
+                        index,
+                        z: group.z[slot][lane],
+                        label,
+                    });
+                }
             }
         }
     }

@@ -1,13 +1,14 @@
-//! A frame's world points, its pixels' surface links and the footprints' first test (a footprint between cell
-//! centres when a frame is integrated, one that cannot reach a wanted cell when it is counted), eight pixels at a
-//! time in AVX2 lanes.
+//! A frame's passes eight pixels at a time in AVX2 lanes: its world points and their sides of the interior's
+//! boundary, each point's own cell, its pixels' surface links, and its footprints: the first test (a footprint
+//! between cell centres when a frame is integrated, one that cannot reach a wanted cell when it is counted) and
+//! the cover of the footprints whose box of cells is small (at most [`CoverGroup::BOX_CELLS`] a side).
 //!
 //! The passes are the same few multiplies and adds for every pixel, but as scalar code each pixel costs its
 //! branches (an invalid pixel returns early, a link tests for a gap before the angle, a footprint picks one of
 //! four half steps) and the vectors of a point's three coordinates. Here each lane is a pixel: the coordinates
 //! are a vector each, the branches are masks and selects, and every lane does the scalar pass's arithmetic in
 //! its order (no fused multiply-adds, the same comparisons, the same NaN rules), so every point, every link and
-//! every footprint the lanes drop is the scalar pass's, bit for bit; tests hold the two together. Without AVX2,
+//! every footprint the lanes drop or cover is the scalar pass's, bit for bit; tests hold the two together. Without AVX2,
 //! or off x86-64, the scalar passes run. Measured inside `vpush map` (docs/performance.md): a 640 x 480 frame's
 //! integration 0.7 to 0.8 times the scalar passes' time.
 //!
@@ -139,14 +140,16 @@ pub(super) fn link_row(
     }
 }
 
-/// What the lanes read to tell, eight pixels at a time, which footprints the footprint pass need cover: the
-/// points by coordinate, the depths, the grid's origin and scale, and, for an integrated frame, its link
-/// tables. The footprint pass covers only the pixels they keep, so most of a frame's valid pixels (81 % at
-/// 640 x 480 integrated) cost no scalar work; a counted frame asks for its pixels' reach boxes instead
-/// ([`Self::count_boxes`]).
+/// What the lanes read to tell, eight pixels at a time, which footprints need covering and to cover the small
+/// ones: the points by coordinate, the depths, the grid's origin and scale, and, for an integrated frame, its
+/// link tables. Only the pixels they keep are covered (19 % of a frame's valid pixels at 640 x 480
+/// integrated), and of those the lanes cover those whose box is small ([`Self::cover_group`]), the scalar
+/// pass the rest; a counted frame asks for its pixels' reach boxes instead ([`Self::count_boxes`]).
 pub(super) struct FootprintLanes<'a> {
     pub(super) x: &'a [f32],
     pub(super) y: &'a [f32],
+    /// The points' z, which only the cover reads ([`Self::cover_group`]).
+    pub(super) z: &'a [f32],
     pub(super) depth: &'a [f32],
     /// A linked frame's link tables, right and down: the lanes drop the pixels whose footprint holds no cell
     /// centre. None for a counted frame, whose links are tested where asked for.
@@ -181,6 +184,40 @@ pub(super) struct CountBoxes {
     pub(super) unsure: u32,
 }
 
+/// The cells under the footprints of eight pixels, found in lanes ([`FootprintLanes::cover_group`]): for each
+/// offset `(dr, dc)` of the group's largest box (row-major, `rows x cols`), each lane's cell at that offset of
+/// its own box, the height there and a bit per lane whose footprint covers it on the pixel's side of the
+/// interior's boundary. A lane's offsets in order are its box's cells in the footprint pass's order.
+#[derive(Clone, Debug)]
+pub(super) struct CoverGroup {
+    pub(super) rows: usize,
+    pub(super) cols: usize,
+    pub(super) index: [[i32; FootprintLanes::LANES]; CoverGroup::OFFSETS],
+    pub(super) z: [[f32; FootprintLanes::LANES]; CoverGroup::OFFSETS],
+    pub(super) covered: [u32; CoverGroup::OFFSETS],
+    /// The kept lanes left to the footprint pass: a box of more than [`CoverGroup::BOX_CELLS`] cells a side,
+    /// or values out of the lanes' range.
+    pub(super) scalar: u32,
+}
+
+impl CoverGroup {
+    /// Cells a side of the largest box the lanes cover. At 640 x 480 nine footprints in ten that hold a cell
+    /// centre have a box of at most two; at 320 x 240 most have three or four.
+    pub(super) const BOX_CELLS: usize = 4;
+    const OFFSETS: usize = Self::BOX_CELLS * Self::BOX_CELLS;
+
+    pub(super) fn new() -> Self {
+        Self {
+            rows: 0,
+            cols: 0,
+            index: [[0; FootprintLanes::LANES]; Self::OFFSETS],
+            z: [[0.0; FootprintLanes::LANES]; Self::OFFSETS],
+            covered: [0; Self::OFFSETS],
+            scalar: 0,
+        }
+    }
+}
+
 impl FootprintLanes<'_> {
     /// Pixels a group of lanes covers at once.
     pub(super) const LANES: usize = 8;
@@ -193,6 +230,33 @@ impl FootprintLanes<'_> {
         match self.links {
             Some([right, down]) => self.may_hold_a_centre(right, down, i),
             None => 0xff,
+        }
+    }
+
+    /// The cells the footprints of the `kept` pixels among `i..i + 8` cover ([`CoverGroup`]), by the footprint
+    /// pass's arithmetic (its half steps, box, quadrilateral and the heights in its two triangles), with the
+    /// pixels' sides `inside` and the interior `region`. Needs the link tables (every kept lane is left to
+    /// the pass without them). The pixels must have neighbours on all four sides.
+    #[inline]
+    pub(super) fn cover_group(
+        &self,
+        i: usize,
+        kept: u32,
+        (inside, region): (&[bool], crate::CellRect),
+        out: &mut CoverGroup,
+    ) {
+        match self.links {
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: the lanes exist only where `has_avx2` said the CPU has AVX2 (`where_supported`).
+            Some(links) => unsafe {
+                avx2::cover_group(self, links, i, kept, (inside, region), out)
+            },
+            _ => {
+                let _ = (i, inside, region);
+                out.rows = 0;
+                out.cols = 0;
+                out.scalar = kept;
+            }
         }
     }
 
@@ -314,8 +378,8 @@ mod avx2 {
     use std::arch::x86_64::*;
 
     use super::{
-        CountBoxes, FootprintLanes, InteriorSide, LinkRow, PointCells, PointRow, RowFrame,
-        SurfaceTest,
+        CountBoxes, CoverGroup, FootprintLanes, InteriorSide, LinkRow, PointCells, PointRow,
+        RowFrame, SurfaceTest,
     };
 
     const LANES: usize = 8;
@@ -478,49 +542,85 @@ mod avx2 {
         _mm256_add_epi32(t, above)
     }
 
+    /// The flags of a kept pixel's links, as masks: left, right, up and down.
+    struct LinkMasks {
+        left: __m256,
+        right: __m256,
+        up: __m256,
+        down: __m256,
+    }
+
+    impl LinkMasks {
+        #[target_feature(enable = "avx2")]
+        #[inline]
+        fn at([right, down]: [&[bool]; 2], i: usize, w: usize) -> Self {
+            Self {
+                left: flag_mask(right, i - 1),
+                right: flag_mask(right, i),
+                up: flag_mask(down, i - w),
+                down: flag_mask(down, i),
+            }
+        }
+    }
+
+    /// One coordinate (`s`, the pixel's own `p`) of the footprint pass's `half_step` along an image axis:
+    /// (back, ahead) -> the central difference, half the way ahead, half the way back, or the fronto-parallel
+    /// half pixel (`fronto`) at the pixel's depth; neighbours `before` and `after`.
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    #[allow(clippy::too_many_arguments)]
+    fn half_step(
+        (back, ahead): (__m256, __m256),
+        (before, after): (usize, usize),
+        fronto: f32,
+        depth: __m256,
+        p: __m256,
+        s: &[f32],
+    ) -> __m256 {
+        let set = _mm256_set1_ps;
+        let (b, a) = (load(s, before), load(s, after));
+        let both = _mm256_mul_ps(set(0.25), _mm256_sub_ps(a, b));
+        let only_ahead = _mm256_mul_ps(set(0.5), _mm256_sub_ps(a, p));
+        let only_back = _mm256_mul_ps(set(0.5), _mm256_sub_ps(p, b));
+        let neither = _mm256_mul_ps(set(fronto), depth);
+        let one = _mm256_blendv_ps(
+            _mm256_blendv_ps(neither, only_back, back),
+            only_ahead,
+            ahead,
+        );
+        _mm256_blendv_ps(one, both, _mm256_and_ps(back, ahead))
+    }
+
+    /// The footprint's box in grid coordinates: its point's grid coordinates and half extents, `(gx, gy, ex,
+    /// ey)`, as the pass computes them from the half steps' x and y.
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    fn footprint_extent(
+        f: &FootprintLanes<'_>,
+        (px, py): (__m256, __m256),
+        [du_x, du_y, dv_x, dv_y]: [__m256; 4],
+    ) -> [__m256; 4] {
+        let (gx, gy) = grid_point(f, px, py);
+        let inv_cell = _mm256_set1_ps(f.inv_cell);
+        let ex = _mm256_mul_ps(_mm256_add_ps(abs(du_x), abs(dv_x)), inv_cell);
+        let ey = _mm256_mul_ps(_mm256_add_ps(abs(du_y), abs(dv_y)), inv_cell);
+        [gx, gy, ex, ey]
+    }
+
     /// [`FootprintLanes::may_hold_a_centre`]: the footprint pass's half steps, bounds and early return, lane by
     /// lane (its `match` on the links as selects).
     #[target_feature(enable = "avx2")]
-    pub(super) fn may_hold_a_centre(
-        f: &FootprintLanes<'_>,
-        [right, down]: [&[bool]; 2],
-        i: usize,
-    ) -> u32 {
-        let set = _mm256_set1_ps;
+    pub(super) fn may_hold_a_centre(f: &FootprintLanes<'_>, links: [&[bool]; 2], i: usize) -> u32 {
         let w = f.width;
         let (px, py) = (load(f.x, i), load(f.y, i));
         let depth = load(f.depth, i);
-        // `half_step` of one image axis: (back, ahead) -> the central difference, half the way ahead, half the
-        // way back, or the fronto-parallel half pixel at the pixel's depth.
-        let half_step = |back: __m256,
-                         ahead: __m256,
-                         before: usize,
-                         after: usize,
-                         fronto: f32,
-                         p: __m256,
-                         s: &[f32]| {
-            let (b, a) = (load(s, before), load(s, after));
-            let both = _mm256_mul_ps(set(0.25), _mm256_sub_ps(a, b));
-            let only_ahead = _mm256_mul_ps(set(0.5), _mm256_sub_ps(a, p));
-            let only_back = _mm256_mul_ps(set(0.5), _mm256_sub_ps(p, b));
-            let neither = _mm256_mul_ps(set(fronto), depth);
-            let one = _mm256_blendv_ps(
-                _mm256_blendv_ps(neither, only_back, back),
-                only_ahead,
-                ahead,
-            );
-            _mm256_blendv_ps(one, both, _mm256_and_ps(back, ahead))
-        };
-        let (left, right) = (flag_mask(right, i - 1), flag_mask(right, i));
-        let (up, down) = (flag_mask(down, i - w), flag_mask(down, i));
-        let du_x = half_step(left, right, i - 1, i + 1, f.half_u.x, px, f.x);
-        let du_y = half_step(left, right, i - 1, i + 1, f.half_u.y, py, f.y);
-        let dv_x = half_step(up, down, i - w, i + w, f.half_v.x, px, f.x);
-        let dv_y = half_step(up, down, i - w, i + w, f.half_v.y, py, f.y);
-        let (gx, gy) = grid_point(f, px, py);
-        let inv_cell = set(f.inv_cell);
-        let ex = _mm256_mul_ps(_mm256_add_ps(abs(du_x), abs(dv_x)), inv_cell);
-        let ey = _mm256_mul_ps(_mm256_add_ps(abs(du_y), abs(dv_y)), inv_cell);
+        let m = LinkMasks::at(links, i, w);
+        let (u_links, v_links) = ((m.left, m.right), (m.up, m.down));
+        let du_x = half_step(u_links, (i - 1, i + 1), f.half_u.x, depth, px, f.x);
+        let du_y = half_step(u_links, (i - 1, i + 1), f.half_u.y, depth, py, f.y);
+        let dv_x = half_step(v_links, (i - w, i + w), f.half_v.x, depth, px, f.x);
+        let dv_y = half_step(v_links, (i - w, i + w), f.half_v.y, depth, py, f.y);
+        let [gx, gy, ex, ey] = footprint_extent(f, (px, py), [du_x, du_y, dv_x, dv_y]);
         // The pass returns where (floor(g + e) as f32) < g - e on either axis.
         let between = |g: __m256, e: __m256| {
             let last = _mm256_cvtepi32_ps(floor(_mm256_add_ps(g, e)));
@@ -532,6 +632,192 @@ mod avx2 {
         let dropped = _mm256_and_ps(_mm256_and_ps(in_range, returns), has_point);
         let no_point = _mm256_cmp_ps(px, px, _CMP_UNORD_Q);
         !(_mm256_movemask_ps(_mm256_or_ps(dropped, no_point)) as u32) & 0xff
+    }
+
+    /// A footprint's quadrilateral, `p - du - dv`, `p + du - dv`, `p + du + dv`, `p - du + dv`, in grid
+    /// coordinates (x, y) and world z, corner by corner, as the pass computes it.
+    struct Quad {
+        gx: [__m256; 4],
+        gy: [__m256; 4],
+        z: [__m256; 4],
+    }
+
+    /// [`FootprintLanes::cover_group`].
+    #[target_feature(enable = "avx2")]
+    pub(super) fn cover_group(
+        f: &FootprintLanes<'_>,
+        links: [&[bool]; 2],
+        i: usize,
+        kept: u32,
+        (inside, region): (&[bool], crate::CellRect),
+        out: &mut CoverGroup,
+    ) {
+        let w = f.width;
+        let p = [load(f.x, i), load(f.y, i), load(f.z, i)];
+        let depth = load(f.depth, i);
+        let m = LinkMasks::at(links, i, w);
+        let (u_links, v_links) = ((m.left, m.right), (m.up, m.down));
+        let coordinates = [(f.x, 0), (f.y, 1), (f.z, 2)];
+        let du = coordinates
+            .map(|(s, c)| half_step(u_links, (i - 1, i + 1), f.half_u[c], depth, p[c], s));
+        let dv = coordinates
+            .map(|(s, c)| half_step(v_links, (i - w, i + w), f.half_v[c], depth, p[c], s));
+        let [gx, gy, ex, ey] = footprint_extent(f, (p[0], p[1]), [du[0], du[1], dv[0], dv[1]]);
+        let ints = _mm256_set1_epi32;
+        let one = ints(1);
+        let r0 = _mm256_max_epi32(_mm256_add_epi32(floor(_mm256_sub_ps(gy, ey)), one), ints(0));
+        let c0 = _mm256_max_epi32(_mm256_add_epi32(floor(_mm256_sub_ps(gx, ex)), one), ints(0));
+        let r1 = _mm256_min_epi32(floor(_mm256_add_ps(gy, ey)), ints(f.grid.rows as i32 - 1));
+        let c1 = _mm256_min_epi32(floor(_mm256_add_ps(gx, ex)), ints(f.grid.cols as i32 - 1));
+        let (rows, cols) = (_mm256_sub_epi32(r1, r0), _mm256_sub_epi32(c1, c0));
+        let limit = ints(CoverGroup::BOX_CELLS as i32 - 1);
+        let big = _mm256_or_si256(
+            _mm256_cmpgt_epi32(rows, limit),
+            _mm256_cmpgt_epi32(cols, limit),
+        );
+        let in_range = _mm256_movemask_ps(in_range([gx, gy, ex, ey])) as u32;
+        let big = _mm256_movemask_ps(_mm256_castsi256_ps(big)) as u32;
+        out.scalar = kept & (!in_range | big);
+        let lanes = kept & !out.scalar;
+        // The group's largest box among the lanes it covers (a box may be empty: fewer than one cell).
+        let sizes = (cast::<[i32; LANES]>(rows), cast::<[i32; LANES]>(cols));
+        let largest = |sizes: [i32; LANES]| {
+            (0..LANES)
+                .filter(|&k| (lanes >> k) & 1 == 1)
+                .map(|k| (sizes[k] + 1).max(0) as usize)
+                .max()
+                .unwrap_or(0)
+        };
+        (out.rows, out.cols) = (largest(sizes.0), largest(sizes.1));
+        let lane_bits = _mm256_and_si256(
+            _mm256_set1_epi32(lanes as i32),
+            _mm256_setr_epi32(1, 2, 4, 8, 16, 32, 64, 128),
+        );
+        let lanes = _mm256_cmpgt_epi32(lane_bits, _mm256_setzero_si256());
+        let corners = [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)];
+        let corner = |c: usize, (su, sv): (f32, f32)| {
+            let along = |p: __m256, d: __m256, sign: f32| {
+                if sign > 0.0 {
+                    _mm256_add_ps(p, d)
+                } else {
+                    _mm256_sub_ps(p, d)
+                }
+            };
+            along(along(p[c], du[c], su), dv[c], sv)
+        };
+        let quad_z = corners.map(|s| corner(2, s));
+        let quad = Quad {
+            gx: corners.map(|s| grid_point(f, corner(0, s), corner(1, s)).0),
+            gy: corners.map(|s| grid_point(f, corner(0, s), corner(1, s)).1),
+            z: quad_z,
+        };
+        let cells = CellsToCover {
+            r0,
+            c0,
+            rows,
+            cols,
+            lanes,
+            inside: _mm256_cmpgt_epi32(inside_lanes(inside, i), _mm256_setzero_si256()),
+            region,
+            grid_cols: f.grid.cols as i32,
+        };
+        for dr in 0..out.rows {
+            for dc in 0..out.cols {
+                cells.cover(&quad, (dr, dc), dr * out.cols + dc, out);
+            }
+        }
+    }
+
+    /// The boxes of a group's lanes and what decides which of their cells a footprint covers.
+    struct CellsToCover {
+        r0: __m256i,
+        c0: __m256i,
+        /// Each box's rows and columns less one (negative for an empty box).
+        rows: __m256i,
+        cols: __m256i,
+        /// The lanes the group covers, and their pixels' sides, as masks.
+        lanes: __m256i,
+        inside: __m256i,
+        region: crate::CellRect,
+        grid_cols: i32,
+    }
+
+    impl CellsToCover {
+        /// Offset `(dr, dc)` of every lane's box into `out`'s slot `slot`: the footprint pass's test of the
+        /// cell (in its box, on the pixel's side) and its height in the first triangle that holds the centre.
+        #[target_feature(enable = "avx2")]
+        #[inline]
+        fn cover(&self, quad: &Quad, (dr, dc): (usize, usize), slot: usize, out: &mut CoverGroup) {
+            let ints = _mm256_set1_epi32;
+            let (dr, dc) = (dr as i32, dc as i32);
+            let row = _mm256_add_epi32(self.r0, ints(dr));
+            let col = _mm256_add_epi32(self.c0, ints(dc));
+            let in_box = _mm256_and_si256(
+                _mm256_cmpgt_epi32(_mm256_add_epi32(self.rows, one()), ints(dr)),
+                _mm256_cmpgt_epi32(_mm256_add_epi32(self.cols, one()), ints(dc)),
+            );
+            let same_side = on_own_side(&self.region, (row, col), self.inside);
+            let centre = (_mm256_cvtepi32_ps(col), _mm256_cvtepi32_ps(row));
+            let (first, z_first) = height_in_triangle(quad, [0, 1, 2], centre);
+            let (second, z_second) = height_in_triangle(quad, [0, 2, 3], centre);
+            let z = _mm256_blendv_ps(z_second, z_first, first);
+            let held = _mm256_castps_si256(_mm256_or_ps(first, second));
+            let covered = _mm256_and_si256(
+                _mm256_and_si256(self.lanes, in_box),
+                _mm256_and_si256(same_side, held),
+            );
+            out.covered[slot] = _mm256_movemask_ps(_mm256_castsi256_ps(covered)) as u32;
+            out.z[slot] = bytemuck::cast(z);
+            out.index[slot] = cast(_mm256_add_epi32(
+                _mm256_mullo_epi32(row, ints(self.grid_cols)),
+                col,
+            ));
+        }
+    }
+
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    fn one() -> __m256i {
+        _mm256_set1_epi32(1)
+    }
+
+    /// The footprint pass's `height_in_triangle` in lanes: all-ones where triangle `t` of the quadrilateral
+    /// holds the centre `c` (edges included), and the height there. The pass's early rejection (an edge
+    /// function surely of the area's opposite sign) only skips weights that would be negative, so the weights'
+    /// signs alone decide here, with the same quotients and sums.
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    fn height_in_triangle(q: &Quad, t: [usize; 3], c: (__m256, __m256)) -> (__m256, __m256) {
+        let (sub, mul) = (_mm256_sub_ps, _mm256_mul_ps);
+        let point = |k: usize| (q.gx[t[k]], q.gy[t[k]]);
+        let (a, b, d) = (point(0), point(1), point(2));
+        let edge = |p: (__m256, __m256), r: (__m256, __m256), s: (__m256, __m256)| {
+            sub(
+                mul(sub(r.0, p.0), sub(s.1, p.1)),
+                mul(sub(r.1, p.1), sub(s.0, p.0)),
+            )
+        };
+        let area = edge(a, b, d);
+        let flat = _mm256_cmp_ps(abs(area), _mm256_set1_ps(1e-9), _CMP_LT_OQ);
+        let (w0, w1, w2) = (
+            _mm256_div_ps(edge(b, d, c), area),
+            _mm256_div_ps(edge(d, a, c), area),
+            _mm256_div_ps(edge(a, b, c), area),
+        );
+        let zero = _mm256_setzero_ps();
+        let non_negative = |w: __m256| _mm256_cmp_ps(w, zero, _CMP_GE_OQ);
+        let held = _mm256_andnot_ps(
+            flat,
+            _mm256_and_ps(
+                _mm256_and_ps(non_negative(w0), non_negative(w1)),
+                non_negative(w2),
+            ),
+        );
+        let z = _mm256_add_ps(
+            _mm256_add_ps(mul(w0, q.z[t[0]]), mul(w1, q.z[t[1]])),
+            mul(w2, q.z[t[2]]),
+        );
+        (held, z)
     }
 
     /// `|v|`, lane by lane.
@@ -662,11 +948,14 @@ mod avx2 {
         )
     }
 
-    /// [`PointCells::observed`]: `cell_of`, then `region.contains(row, col) == inside` as masks.
+    /// `region.contains(row, col) == inside` as masks (`inside`: all-ones lanes for the interior's side).
     #[target_feature(enable = "avx2")]
-    pub(super) fn observed_cells(p: &PointCells<'_>, i: usize) -> ([i32; LANES], u32) {
-        let (in_grid, row, col) = cells_of(&p.grid, load(p.x, i), load(p.y, i));
-        let r = &p.region;
+    #[inline]
+    fn on_own_side(
+        region: &crate::CellRect,
+        (row, col): (__m256i, __m256i),
+        inside: __m256i,
+    ) -> __m256i {
         // `begin <= v < end` as `v > begin - 1 && end > v`; the region's bounds are grid rows and columns.
         let within = |v: __m256i, begin: usize, end: usize| {
             _mm256_and_si256(
@@ -675,11 +964,18 @@ mod avx2 {
             )
         };
         let in_region = _mm256_and_si256(
-            within(row, r.row_begin, r.row_end),
-            within(col, r.col_begin, r.col_end),
+            within(row, region.row_begin, region.row_end),
+            within(col, region.col_begin, region.col_end),
         );
+        _mm256_cmpeq_epi32(in_region, inside)
+    }
+
+    /// [`PointCells::observed`]: `cell_of`, then `region.contains(row, col) == inside` as masks.
+    #[target_feature(enable = "avx2")]
+    pub(super) fn observed_cells(p: &PointCells<'_>, i: usize) -> ([i32; LANES], u32) {
+        let (in_grid, row, col) = cells_of(&p.grid, load(p.x, i), load(p.y, i));
         let inside = _mm256_cmpgt_epi32(inside_lanes(p.inside, i), _mm256_setzero_si256());
-        let same_side = _mm256_cmpeq_epi32(in_region, inside);
+        let same_side = on_own_side(&p.region, (row, col), inside);
         let index = _mm256_add_epi32(
             _mm256_mullo_epi32(row, _mm256_set1_epi32(p.grid.cols as i32)),
             col,

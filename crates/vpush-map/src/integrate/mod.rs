@@ -577,16 +577,21 @@ impl OccupancyHeightMap {
         footprints: &Footprints<'a, L>,
         links: Option<[&'a [bool]; 2]>,
     ) -> lanes::FootprintLanes<'a> {
-        let coordinates = [&pixels.xs[..], &pixels.ys[..], footprints.depth];
+        let coordinates = [
+            &pixels.xs[..],
+            &pixels.ys[..],
+            &pixels.zs[..],
+            footprints.depth,
+        ];
         let half_steps = (footprints.half_u, footprints.half_v);
         self.lanes_of(coordinates, footprints.width, half_steps, links)
     }
 
-    /// The lanes of a frame of `width` columns from its points' x and y and its depths, its half pixel steps
+    /// The lanes of a frame of `width` columns from its points' x, y and z and its depths, its half pixel steps
     /// and its link tables, if any.
     fn lanes_of<'a>(
         &self,
-        [x, y, depth]: [&'a [f32]; 3],
+        [x, y, z, depth]: [&'a [f32]; 4],
         width: usize,
         (half_u, half_v): (Vec3, Vec3),
         links: Option<[&'a [bool]; 2]>,
@@ -594,6 +599,7 @@ impl OccupancyHeightMap {
         lanes::FootprintLanes {
             x,
             y,
+            z,
             depth,
             links,
             width,

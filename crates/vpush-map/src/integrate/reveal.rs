@@ -335,7 +335,7 @@ impl OccupancyHeightMap {
         let camera_origin: Vec3 = pose.translation.into();
         let mut touched = 0;
         let (half_u, half_v) = super::half_pixel_steps(intrinsics, pose);
-        let coordinates = [&xs[..], &ys[..], image.depth_m()];
+        let coordinates = [&xs[..], &ys[..], &zs[..], image.depth_m()];
         let frame_lanes = self.lanes_of(coordinates, w, (half_u, half_v), None);
         let lanes = lanes.then_some(&frame_lanes);
         let test = self.surface_test(pose);

@@ -297,13 +297,25 @@ fn tilted_steps_frame(w: u32, h: u32) -> (PinholeIntrinsics, DepthImage, Affine3
     (k, image, pose)
 }
 
-/// Every touch of a frame's footprints, band by band, in order: the cell and the height's bits.
-fn every_touch<L: PixelLinks>(footprints: &Footprints<'_, L>, h: u32) -> Vec<(u32, u32)> {
+/// Every touch of a frame's footprints, band by band, in order: the cell, the height's bits and the label.
+fn every_touch<L: PixelLinks>(footprints: &Footprints<'_, L>, h: u32) -> Vec<(u32, u32, u16)> {
     let mut all = Vec::new();
     for band in 0..(h as usize).div_ceil(FOOTPRINT_BAND_ROWS) {
-        footprints.cover_band(band, &|_| true, |t| all.push((t.index, t.z.to_bits())));
+        footprints.cover_band(band, &|_| true, |t| {
+            all.push((t.index, t.z.to_bits(), t.label))
+        });
     }
     all
+}
+
+/// The first place two lists of touches differ, if any (the lists are too long to print whole).
+fn first_difference<T: PartialEq + Copy>(
+    a: &[T],
+    b: &[T],
+) -> Option<(usize, Option<T>, Option<T>)> {
+    (0..a.len().max(b.len()))
+        .map(|i| (i, a.get(i).copied(), b.get(i).copied()))
+        .find(|(_, x, y)| x != y)
 }
 
 #[test]
@@ -311,8 +323,11 @@ fn footprints_covered_after_the_lanes_drop_pixels_touch_what_every_pixel_touches
     if !lanes::has_avx2() {
         return;
     }
-    for (w, h) in [(160, 120), (61, 37)] {
-        let (k, image, pose) = tilted_steps_frame(w, h);
+    // From footprints of many cells (61 x 37) to footprints of at most one (640 x 480), which the lanes cover.
+    for (w, h) in [(160, 120), (61, 37), (640, 480)] {
+        let (k, mut image, pose) = tilted_steps_frame(w, h);
+        let labels = (0..image.depth_m().len()).map(|i| (i % 5) as u16).collect();
+        image = DepthImage::new(w, h, image.depth_m().to_vec(), Some(labels)).expect("sizes");
         let map = OccupancyHeightMap::new(MapConfig::default()).expect("map");
         let mut pixels = PixelBuffers::default();
         map.world_points(&mut pixels, &image, &k, &pose);
@@ -329,7 +344,12 @@ fn footprints_covered_after_the_lanes_drop_pixels_touch_what_every_pixel_touches
             .footprint_lanes(&pixels, &footprints, Some(tables))
             .where_supported();
         assert!(footprints.lanes.is_some());
-        assert_eq!(touches(&footprints), every_pixel, "{w} x {h}");
+        let in_lanes = touches(&footprints);
+        assert_eq!(
+            first_difference(&in_lanes, &every_pixel),
+            None,
+            "{w} x {h}: (touch, with the lanes, every pixel)"
+        );
         assert!(
             every_pixel.len() > 1000,
             "{w} x {h}: {} touches",
