@@ -41,6 +41,23 @@ pub(super) struct CellTouch {
     pub(super) label: u16,
 }
 
+/// A frame's world points by coordinate (NaN where a pixel has none), read as vectors where a footprint needs
+/// them: the frame keeps one copy of its points, not a second array of vectors.
+#[derive(Clone, Copy)]
+pub(super) struct PointsByCoordinate<'a> {
+    pub(super) x: &'a [f32],
+    pub(super) y: &'a [f32],
+    pub(super) z: &'a [f32],
+}
+
+impl PointsByCoordinate<'_> {
+    /// Pixel `i`'s point.
+    #[inline(always)]
+    pub(super) fn at(&self, i: usize) -> Vec3 {
+        Vec3::new(self.x[i], self.y[i], self.z[i])
+    }
+}
+
 /// Whether two neighbouring pixels lie on one surface: the tables of a linked frame, or the test itself where
 /// only some pixels are covered ([`LinkTest`]).
 pub(super) trait PixelLinks {
@@ -71,7 +88,7 @@ impl PixelLinks for LinkTables<'_> {
 /// are covered (`RevealCounter`), whose links would mostly go unread. The same test as the tables'.
 pub(super) struct LinkTest<'a> {
     pub(super) test: SurfaceTest,
-    pub(super) points: &'a [Vec3],
+    pub(super) points: PointsByCoordinate<'a>,
     pub(super) inside: &'a [bool],
     pub(super) width: usize,
     pub(super) height: usize,
@@ -81,7 +98,7 @@ impl LinkTest<'_> {
     /// Whether pixels `i` and `j` lie on one surface: on one side of the interior's boundary, and linked.
     #[inline(always)]
     pub(super) fn linked(&self, i: usize, j: usize) -> bool {
-        self.inside[i] == self.inside[j] && self.test.linked(self.points[i], self.points[j])
+        self.inside[i] == self.inside[j] && self.test.linked(self.points.at(i), self.points.at(j))
     }
 }
 
@@ -101,7 +118,7 @@ pub(super) struct Footprints<'a, L> {
     pub(super) grid: crate::GridGeometry,
     pub(super) region: crate::CellRect,
     pub(super) inside: &'a [bool],
-    pub(super) points: &'a [Vec3],
+    pub(super) points: PointsByCoordinate<'a>,
     pub(super) depth: &'a [f32],
     pub(super) links: L,
     pub(super) labels: Option<&'a [u16]>,
@@ -202,7 +219,7 @@ impl<L: PixelLinks> Footprints<'_, L> {
     ) {
         let (w, pts) = (self.width, self.points);
         let i = v * w + u;
-        let p = pts[i];
+        let p = pts.at(i);
         if p.x.is_nan() {
             return;
         }
@@ -210,9 +227,9 @@ impl<L: PixelLinks> Footprints<'_, L> {
         let half_step = |back: bool, ahead: bool, before: usize, after: usize, fronto: Vec3| match (
             back, ahead,
         ) {
-            (true, true) => 0.25 * (pts[after] - pts[before]),
-            (false, true) => 0.5 * (pts[after] - p),
-            (true, false) => 0.5 * (p - pts[before]),
+            (true, true) => 0.25 * (pts.at(after) - pts.at(before)),
+            (false, true) => 0.5 * (pts.at(after) - p),
+            (true, false) => 0.5 * (p - pts.at(before)),
             (false, false) => fronto * self.depth[i],
         };
         let g = &self.grid;
@@ -293,7 +310,7 @@ impl<L: PixelLinks> Footprints<'_, L> {
     ) -> bool {
         let (w, pts) = (self.width, self.points);
         let i = v * w + u;
-        let p = pts[i];
+        let p = pts.at(i);
         // The largest |x| and |y| any of the half steps along one image axis could have. A neighbour with no
         // point (NaN) is never linked, and `f32::max` ignores its NaN (glam's `max` would not).
         let bound = |before: Option<usize>, after: Option<usize>, fronto: Vec3| {
@@ -301,13 +318,13 @@ impl<L: PixelLinks> Footprints<'_, L> {
             let f = fronto * self.depth[i];
             let mut b = (f.x.abs(), f.y.abs());
             if let Some(a) = after {
-                b = widest(b, 0.5 * (pts[a] - p));
+                b = widest(b, 0.5 * (pts.at(a) - p));
                 if let Some(f) = before {
-                    b = widest(b, 0.25 * (pts[a] - pts[f]));
+                    b = widest(b, 0.25 * (pts.at(a) - pts.at(f)));
                 }
             }
             if let Some(f) = before {
-                b = widest(b, 0.5 * (p - pts[f]));
+                b = widest(b, 0.5 * (p - pts.at(f)));
             }
             b
         };

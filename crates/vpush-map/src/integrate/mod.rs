@@ -33,7 +33,10 @@ mod side;
 #[cfg(test)]
 mod tests;
 
-use footprint::{CellTouch, Footprints, LinkTables, PixelLinks, SurfaceTest, FOOTPRINT_BAND_ROWS};
+use footprint::{
+    CellTouch, Footprints, LinkTables, PixelLinks, PointsByCoordinate, SurfaceTest,
+    FOOTPRINT_BAND_ROWS,
+};
 use reveal::CountScratch;
 pub use reveal::RevealCounter;
 use side::InteriorSide;
@@ -80,9 +83,8 @@ struct PixelBuffers {
     ray_x: Vec<f32>,
     ray_y: Vec<f32>,
     rays_for: Option<PinholeIntrinsics>,
-    /// World point of each pixel; NaN where the pixel is invalid or outside the z band.
-    points: Vec<Vec3>,
-    /// The same points by coordinate, as the lanes load them (`lanes`).
+    /// World point of each pixel by coordinate, as the lanes load them (`lanes`); NaN where the pixel is
+    /// invalid or outside the z band.
     xs: Vec<f32>,
     ys: Vec<f32>,
     zs: Vec<f32>,
@@ -92,6 +94,17 @@ struct PixelBuffers {
     linked_right: Vec<bool>,
     /// Whether pixel `i` and the pixel below it lie on one surface.
     linked_down: Vec<bool>,
+}
+
+impl PixelBuffers {
+    /// The frame's points as [`PointsByCoordinate`].
+    fn points(&self) -> PointsByCoordinate<'_> {
+        PointsByCoordinate {
+            x: &self.xs,
+            y: &self.ys,
+            z: &self.zs,
+        }
+    }
 }
 
 /// A copy of a map gets no working memory, not the last frame's pixel buffers: between frames they hold
@@ -369,16 +382,16 @@ impl OccupancyHeightMap {
         self.world_points_as(pixels, image, intrinsics, world_from_camera, true)
     }
 
-    /// Step 1 by coordinate (`xs`, `ys`, `zs`); with `vectors`, also the points as vectors and their sides
-    /// for every pixel. Without, those buffers are sized but hold whatever they held: a count (`reveal`) fills
-    /// them only around the pixels it covers. Returns the number of valid pixels.
+    /// Step 1 by coordinate (`xs`, `ys`, `zs`); with `sides`, also every pixel's side. Without, the sides
+    /// are sized but hold whatever they held: a count (`reveal`) fills them only around the pixels it covers.
+    /// Returns the number of valid pixels.
     fn world_points_as(
         &self,
         pixels: &mut PixelBuffers,
         image: &DepthImage,
         intrinsics: &PinholeIntrinsics,
         world_from_camera: &Affine3A,
-        vectors: bool,
+        sides: bool,
     ) -> usize {
         let (w, h) = (image.width() as usize, image.height() as usize);
         let depth = image.depth_m();
@@ -401,12 +414,10 @@ impl OccupancyHeightMap {
         for buffer in [&mut pixels.xs, &mut pixels.ys, &mut pixels.zs] {
             buffer.resize(w * h, f32::NAN);
         }
-        pixels.points.resize(w * h, Vec3::NAN);
         pixels.inside.resize(w * h, false);
         let (ray_x, ray_y) = (&pixels.ray_x, &pixels.ray_y);
         let lanes = lanes::has_avx2();
         let PixelBuffers {
-            points,
             xs,
             ys,
             zs,
@@ -414,10 +425,10 @@ impl OccupancyHeightMap {
             ..
         } = pixels;
         let rows = (xs.par_chunks_mut(w).zip(ys.par_chunks_mut(w)))
-            .zip(zs.par_chunks_mut(w).zip(points.par_chunks_mut(w)))
+            .zip(zs.par_chunks_mut(w))
             .zip(inside.par_chunks_mut(w));
         rows.enumerate()
-            .map(|(v, (((x, y), (z, points)), inside))| {
+            .map(|(v, (((x, y), z), inside))| {
                 let frame = lanes::RowFrame {
                     depth: &depth[v * w..(v + 1) * w],
                     ray_x,
@@ -426,11 +437,8 @@ impl OccupancyHeightMap {
                     z_band: [z_lo, z_hi],
                 };
                 let valid = frame.points(&mut lanes::PointRow { x, y, z }, lanes);
-                if !vectors {
+                if !sides {
                     return valid;
-                }
-                for (((&x, &y), &z), point) in x.iter().zip(y.iter()).zip(z.iter()).zip(points) {
-                    *point = Vec3::new(x, y, z);
                 }
                 // A point is kept (not NaN) exactly where it lies in the z band.
                 lanes::row_sides(&side, camera_origin, [x, y, z], inside, lanes);
@@ -453,10 +461,10 @@ impl OccupancyHeightMap {
         let labels = image.labels();
         let (grid, region) = (self.grid, self.evaluation_region());
         let first = band * FOOTPRINT_BAND_ROWS * w;
-        let last = (first + FOOTPRINT_BAND_ROWS * w).min(pixels.points.len());
+        let last = (first + FOOTPRINT_BAND_ROWS * w).min(pixels.xs.len());
         let touch = |i: usize, index: u32| CellTouch {
             index,
-            z: pixels.points[i].z,
+            z: pixels.zs[i],
             label: labels.map_or(LABEL_NONE, |l| l[i]),
         };
         let cells = lanes::PointCells {
@@ -483,7 +491,7 @@ impl OccupancyHeightMap {
             }
         }
         for i in i..last {
-            let p = pixels.points[i];
+            let p = pixels.points().at(i);
             let Some((row, col)) = grid.cell_of(p.x, p.y) else {
                 continue;
             };
@@ -556,7 +564,7 @@ impl OccupancyHeightMap {
             grid: self.grid,
             region: self.evaluation_region(),
             inside: &pixels.inside,
-            points: &pixels.points,
+            points: pixels.points(),
             depth: image.depth_m(),
             links,
             labels: image.labels(),

@@ -13,7 +13,7 @@ use std::cell::Cell;
 
 use glam::{Affine3A, Vec3};
 
-use super::footprint::{CellTouch, Footprints, LinkTest};
+use super::footprint::{CellTouch, Footprints, LinkTest, PointsByCoordinate};
 use super::lanes::{self, FootprintLanes};
 use super::side::InteriorSide;
 use super::{check_frame, FrameScratch, PixelBuffers};
@@ -325,12 +325,15 @@ impl OccupancyHeightMap {
             xs,
             ys,
             zs,
-            points,
             inside,
             ..
         } = pixels;
-        points.resize(w * h, Vec3::NAN);
         inside.resize(w * h, false);
+        let points = PointsByCoordinate {
+            x: xs,
+            y: ys,
+            z: zs,
+        };
         let side = InteriorSide::new(&self.grid, self.evaluation_region());
         let camera_origin: Vec3 = pose.translation.into();
         let mut touched = 0;
@@ -342,11 +345,9 @@ impl OccupancyHeightMap {
         for v in 0..h {
             row_pixels.clear();
             open_pixels_of_row(v, (w, h), xs, lanes, revealable, &open, row_pixels);
-            let point = |j: usize| Vec3::new(xs[j], ys[j], zs[j]);
             for_each_neighbourhood(row_pixels, v, (w, h), |j| {
                 if !made[j] {
-                    let p = point(j);
-                    points[j] = p;
+                    let p = points.at(j);
                     inside[j] = !p.z.is_nan() && side.inside(p, camera_origin);
                     made[j] = true;
                 }
@@ -376,7 +377,7 @@ impl OccupancyHeightMap {
             let mut sink = |t: CellTouch| touched += usize::from(open.close(t.index));
             for &(u, reached) in row_pixels.iter() {
                 let i = v * w + u as usize;
-                let p = points[i];
+                let p = points.at(i);
                 if !inside[i] {
                     // Every revealable cell lies in the interior, which a pixel outside it never touches.
                     continue;
