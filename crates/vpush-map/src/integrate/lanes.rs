@@ -8,9 +8,10 @@
 //! four half steps) and the vectors of a point's three coordinates. Here each lane is a pixel: the coordinates
 //! are a vector each, the branches are masks and selects, and every lane does the scalar pass's arithmetic in
 //! its order (no fused multiply-adds, the same comparisons, the same NaN rules), so every point, every link and
-//! every footprint the lanes drop or cover is the scalar pass's, bit for bit; tests hold the two together. Without AVX2,
-//! or off x86-64, the scalar passes run. Measured inside `vpush map` (docs/performance.md): a 640 x 480 frame's
-//! integration 0.7 to 0.8 times the scalar passes' time.
+//! every footprint the lanes drop or cover is the scalar pass's, bit for bit; tests hold the two together.
+//! Without AVX2, or off x86-64, the scalar passes run. Measured inside `vpush map` (docs/performance.md): the
+//! points, links and first test took a 640 x 480 frame's integration to 0.7 to 0.8 times the scalar passes'
+//! time, and the sides, the points' cells and the cover to 0.68 to 0.74 times that again.
 //!
 //! One of the four modules of vpush with `unsafe` code (with `vpush-learn`'s SIMD dispatch, `vpush-views`' ray
 //! lanes and `vpush-sim`'s span lanes): a function compiled for AVX2 may be called only once the CPU is known to have it. The vectors
