@@ -418,11 +418,7 @@ impl OccupancyHeightMap {
         let (ray_x, ray_y) = (&pixels.ray_x, &pixels.ray_y);
         let lanes = lanes::has_avx2();
         let PixelBuffers {
-            xs,
-            ys,
-            zs,
-            inside,
-            ..
+            xs, ys, zs, inside, ..
         } = pixels;
         let rows = (xs.par_chunks_mut(w).zip(ys.par_chunks_mut(w)))
             .zip(zs.par_chunks_mut(w))

@@ -322,11 +322,7 @@ impl OccupancyHeightMap {
             cols: self.grid.cols,
         };
         let PixelBuffers {
-            xs,
-            ys,
-            zs,
-            inside,
-            ..
+            xs, ys, zs, inside, ..
         } = pixels;
         inside.resize(w * h, false);
         let points = PointsByCoordinate {
