@@ -146,6 +146,8 @@ pub(super) fn link_row(
 /// link tables. Only the pixels they keep are covered (19 % of a frame's valid pixels at 640 x 480
 /// integrated), and of those the lanes cover those whose box is small ([`Self::cover_group`]), the scalar
 /// pass the rest; a counted frame asks for its pixels' reach boxes instead ([`Self::count_boxes`]).
+// Off x86-64 only the scalar passes run, and no lane reads these.
+#[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
 pub(super) struct FootprintLanes<'a> {
     pub(super) x: &'a [f32],
     pub(super) y: &'a [f32],
@@ -308,6 +310,8 @@ impl FootprintLanes<'_> {
 /// The points of a band of pixels by coordinate, their sides, and the grid and region they fall on: what step
 /// 2 (each point touches its own cell) reads, eight pixels at a time. Only where the CPU has AVX2
 /// ([`Self::where_supported`]).
+// Off x86-64 only the scalar passes run, and no lane reads these.
+#[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
 pub(super) struct PointCells<'a> {
     pub(super) x: &'a [f32],
     pub(super) y: &'a [f32],
