@@ -204,8 +204,8 @@ pub(super) struct CoverGroup {
 }
 
 impl CoverGroup {
-    /// Cells a side of the largest box the lanes cover. At 640 x 480 nine footprints in ten that hold a cell
-    /// centre have a box of at most two; at 320 x 240 most have three or four.
+    /// Cells a side of the largest box the lanes cover. At 640 x 480, 83 to 93 % of the covered footprints
+    /// have a box of at most two a side; at 320 x 240 most have larger ones. Limits of 6 and 8 were no faster.
     pub(super) const BOX_CELLS: usize = 4;
     const OFFSETS: usize = Self::BOX_CELLS * Self::BOX_CELLS;
 
