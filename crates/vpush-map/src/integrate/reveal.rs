@@ -229,7 +229,7 @@ pub(super) struct CountScratch {
     /// The pixels of the row being counted that may touch an open cell: their column, and whether their
     /// reach was decided (see `Footprints::cover`).
     row_pixels: Vec<(u32, bool)>,
-    /// Whether a pixel's point and side are made this frame (each pixel is a neighbour of up to four).
+    /// Whether a pixel's side is decided this frame (each pixel is a neighbour of up to four).
     made: Vec<bool>,
 }
 
@@ -295,8 +295,7 @@ impl OccupancyHeightMap {
     /// open cell (the lanes' boxes, then the open cells themselves), and none at all for the cells once
     /// counted. The count does not depend on the order in which the pixels touch their cells, so the rows go
     /// in order and each row's pixels in two passes: first those that may touch an open cell are found and
-    /// their points and sides (and their neighbours', which their footprints read) are made, then they are
-    /// covered. `lanes`: whether the CPU runs them (`has_avx2`); without, every pixel with a point is covered.
+    /// their sides (and their neighbours', which their footprints read) are decided, then they are covered. `lanes`: whether the CPU runs them (`has_avx2`); without, every pixel with a point is covered.
     pub(super) fn count_touched(
         &self,
         scratch: &mut FrameScratch,
