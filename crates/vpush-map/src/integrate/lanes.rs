@@ -143,7 +143,7 @@ pub(super) fn link_row(
 
 /// What the lanes read to tell, eight pixels at a time, which footprints need covering and to cover the small
 /// ones: the points by coordinate, the depths, the grid's origin and scale, and, for an integrated frame, its
-/// link tables. Only the pixels they keep are covered (19 % of a frame's valid pixels at 640 x 480
+/// link tables. Only the pixels they keep are covered (19 to 30 % of a frame's valid pixels at 640 x 480
 /// integrated), and of those the lanes cover those whose box is small ([`Self::cover_group`]), the scalar
 /// pass the rest; a counted frame asks for its pixels' reach boxes instead ([`Self::count_boxes`]).
 // Off x86-64 only the scalar passes run, and no lane reads these.
@@ -357,10 +357,7 @@ pub(super) fn row_sides(
     inside: &mut [bool],
     lanes: bool,
 ) {
-    let scalar = |u: usize| {
-        let p = Vec3::new(x[u], y[u], z[u]);
-        !p.z.is_nan() && side.inside(p, camera_origin)
-    };
+    let scalar = |u: usize| side.of_point(Vec3::new(x[u], y[u], z[u]), camera_origin);
     #[cfg(target_arch = "x86_64")]
     // SAFETY: as in `RowFrame::points`.
     let done = if lanes {
@@ -710,17 +707,17 @@ mod avx2 {
             };
             along(along(p[c], du[c], su), dv[c], sv)
         };
-        let quad_z = corners.map(|s| corner(2, s));
+        let grid = corners.map(|s| grid_point(f, corner(0, s), corner(1, s)));
         let quad = Quad {
-            gx: corners.map(|s| grid_point(f, corner(0, s), corner(1, s)).0),
-            gy: corners.map(|s| grid_point(f, corner(0, s), corner(1, s)).1),
-            z: quad_z,
+            gx: grid.map(|g| g.0),
+            gy: grid.map(|g| g.1),
+            z: corners.map(|s| corner(2, s)),
         };
         let cells = CellsToCover {
             r0,
             c0,
-            rows,
-            cols,
+            rows: _mm256_add_epi32(rows, one),
+            cols: _mm256_add_epi32(cols, one),
             lanes,
             inside: _mm256_cmpgt_epi32(inside_lanes(inside, i), _mm256_setzero_si256()),
             region,
@@ -737,7 +734,7 @@ mod avx2 {
     struct CellsToCover {
         r0: __m256i,
         c0: __m256i,
-        /// Each box's rows and columns less one (negative for an empty box).
+        /// Each box's rows and columns (none or fewer for an empty box).
         rows: __m256i,
         cols: __m256i,
         /// The lanes the group covers, and their pixels' sides, as masks.
@@ -758,8 +755,8 @@ mod avx2 {
             let row = _mm256_add_epi32(self.r0, ints(dr));
             let col = _mm256_add_epi32(self.c0, ints(dc));
             let in_box = _mm256_and_si256(
-                _mm256_cmpgt_epi32(_mm256_add_epi32(self.rows, one()), ints(dr)),
-                _mm256_cmpgt_epi32(_mm256_add_epi32(self.cols, one()), ints(dc)),
+                _mm256_cmpgt_epi32(self.rows, ints(dr)),
+                _mm256_cmpgt_epi32(self.cols, ints(dc)),
             );
             let same_side = on_own_side(&self.region, (row, col), self.inside);
             let centre = (_mm256_cvtepi32_ps(col), _mm256_cvtepi32_ps(row));
@@ -773,17 +770,8 @@ mod avx2 {
             );
             out.covered[slot] = _mm256_movemask_ps(_mm256_castsi256_ps(covered)) as u32;
             out.z[slot] = bytemuck::cast(z);
-            out.index[slot] = cast(_mm256_add_epi32(
-                _mm256_mullo_epi32(row, ints(self.grid_cols)),
-                col,
-            ));
+            out.index[slot] = cast(cell_index((row, col), self.grid_cols));
         }
-    }
-
-    #[target_feature(enable = "avx2")]
-    #[inline]
-    fn one() -> __m256i {
-        _mm256_set1_epi32(1)
     }
 
     /// The footprint pass's `height_in_triangle` in lanes: all-ones where triangle `t` of the quadrilateral
@@ -918,11 +906,15 @@ mod avx2 {
     #[inline]
     fn point_cells(f: &FootprintLanes<'_>, px: __m256, py: __m256) -> [i32; LANES] {
         let (in_grid, row, col) = cells_of(&f.grid, px, py);
-        let index = _mm256_add_epi32(
-            _mm256_mullo_epi32(row, _mm256_set1_epi32(f.grid.cols as i32)),
-            col,
-        );
+        let index = cell_index((row, col), f.grid.cols as i32);
         cast(_mm256_blendv_epi8(_mm256_set1_epi32(-1), index, in_grid))
+    }
+
+    /// The grid index of each lane's cell: `row * cols + col`, as `GridGeometry::index` computes it.
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    fn cell_index((row, col): (__m256i, __m256i), cols: i32) -> __m256i {
+        _mm256_add_epi32(_mm256_mullo_epi32(row, _mm256_set1_epi32(cols)), col)
     }
 
     /// The cells of eight points as `cell_of` finds them: all-ones lanes where the point has one, and its row
@@ -981,10 +973,7 @@ mod avx2 {
         let (in_grid, row, col) = cells_of(&p.grid, load(p.x, i), load(p.y, i));
         let inside = _mm256_cmpgt_epi32(inside_lanes(p.inside, i), _mm256_setzero_si256());
         let same_side = on_own_side(&p.region, (row, col), inside);
-        let index = _mm256_add_epi32(
-            _mm256_mullo_epi32(row, _mm256_set1_epi32(p.grid.cols as i32)),
-            col,
-        );
+        let index = cell_index((row, col), p.grid.cols as i32);
         let observed = _mm256_and_si256(in_grid, same_side);
         (
             cast(index),

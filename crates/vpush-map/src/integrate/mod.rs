@@ -470,6 +470,7 @@ impl OccupancyHeightMap {
             grid,
             region,
         };
+        let points = pixels.points();
         let mut i = first;
         if let Some(cells) = cells.where_supported() {
             // The lanes' cells and sides are the scalar test's; the touches come in the pixels' order.
@@ -487,7 +488,7 @@ impl OccupancyHeightMap {
             }
         }
         for i in i..last {
-            let p = pixels.points().at(i);
+            let p = points.at(i);
             let Some((row, col)) = grid.cell_of(p.x, p.y) else {
                 continue;
             };

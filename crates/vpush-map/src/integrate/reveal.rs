@@ -295,7 +295,8 @@ impl OccupancyHeightMap {
     /// open cell (the lanes' boxes, then the open cells themselves), and none at all for the cells once
     /// counted. The count does not depend on the order in which the pixels touch their cells, so the rows go
     /// in order and each row's pixels in two passes: first those that may touch an open cell are found and
-    /// their sides (and their neighbours', which their footprints read) are decided, then they are covered. `lanes`: whether the CPU runs them (`has_avx2`); without, every pixel with a point is covered.
+    /// their sides (and their neighbours', which their footprints read) are decided, then they are covered.
+    /// `lanes`: whether the CPU runs them (`has_avx2`); without, every pixel with a point is covered.
     pub(super) fn count_touched(
         &self,
         scratch: &mut FrameScratch,
@@ -342,8 +343,7 @@ impl OccupancyHeightMap {
             open_pixels_of_row(v, (w, h), xs, lanes, revealable, &open, row_pixels);
             for_each_neighbourhood(row_pixels, v, (w, h), |j| {
                 if !made[j] {
-                    let p = points.at(j);
-                    inside[j] = !p.z.is_nan() && side.inside(p, camera_origin);
+                    inside[j] = side.of_point(points.at(j), camera_origin);
                     made[j] = true;
                 }
             });

@@ -27,6 +27,13 @@ impl InteriorSide {
         }
     }
 
+    /// Whether a pixel's point is on the interior's side: false where the pixel has none (NaN), else
+    /// [`Self::inside`].
+    #[inline]
+    pub(super) fn of_point(&self, p: Vec3, camera_origin: Vec3) -> bool {
+        !p.z.is_nan() && self.inside(p, camera_origin)
+    }
+
     /// Only points within the nudge of the boundary can change side, so only those pay for the ray; the
     /// side is then a comparison with the boundary's coordinates (no division). At the boundary itself it may
     /// round differently from the point's cell, and such a point then observes nothing, which is harmless.
