@@ -52,28 +52,61 @@ impl Adam {
 
     /// One update from the gradients of a backward pass; parameters without a gradient stay.
     pub fn step(&mut self, grads: &GradStore) -> Result<(), LearnError> {
-        self.steps += 1;
-        let t = self.steps as i32;
-        let correction1 = 1.0 - self.beta1.powi(t);
-        let correction2 = 1.0 - self.beta2.powi(t);
-        let step_size = (self.learning_rate / correction1) as f32;
-        let (b1, b2) = (self.beta1 as f32, self.beta2 as f32);
-        let (inv_c2, eps) = ((1.0 / correction2) as f32, self.eps as f32);
+        let step = self.begin_step();
         for (k, (_, var)) in self.params.iter().enumerate() {
             let Some(g) = grads.get(var.as_tensor()) else {
                 continue;
             };
             let g: Vec<f32> = g.flatten_all()?.to_vec1()?;
             let mut w: Vec<f32> = var.as_tensor().flatten_all()?.to_vec1()?;
-            let (m, v) = (&mut self.first[k], &mut self.second[k]);
-            for i in 0..w.len() {
-                m[i] = b1 * m[i] + (1.0 - b1) * g[i];
-                v[i] = b2 * v[i] + (1.0 - b2) * g[i] * g[i];
-                w[i] -= step_size * m[i] / ((v[i] * inv_c2).sqrt() + eps);
-            }
+            step.apply(&mut self.first[k], &mut self.second[k], &mut w, &g);
             var.set(&Tensor::from_vec(w, var.shape(), &Device::Cpu)?)?;
         }
         Ok(())
+    }
+
+    /// One update of every parameter from plain gradients: `params` yields each parameter's current values
+    /// (updated in place, then written to the parameter) and its gradient, in the set's order.
+    pub(crate) fn step_plain<'a>(
+        &mut self,
+        params: impl IntoIterator<Item = (&'a mut [f32], &'a [f32])>,
+    ) -> Result<(), LearnError> {
+        let step = self.begin_step();
+        let mut count = 0;
+        for (k, ((_, var), (w, g))) in self.params.iter().zip(params).enumerate() {
+            if w.len() != var.elem_count() || g.len() != w.len() {
+                return Err(LearnError::Data(format!(
+                    "parameter {k} has {} values and {} gradients for {}",
+                    w.len(),
+                    g.len(),
+                    var.elem_count()
+                )));
+            }
+            step.apply(&mut self.first[k], &mut self.second[k], w, g);
+            crate::dense::write_var(var, w)?;
+            count += 1;
+        }
+        if count != self.params.len() {
+            return Err(LearnError::Data(format!(
+                "{count} gradients for {} parameters",
+                self.params.len()
+            )));
+        }
+        Ok(())
+    }
+
+    fn begin_step(&mut self) -> StepCoefficients {
+        self.steps += 1;
+        let t = self.steps as i32;
+        let correction1 = 1.0 - self.beta1.powi(t);
+        let correction2 = 1.0 - self.beta2.powi(t);
+        StepCoefficients {
+            step_size: (self.learning_rate / correction1) as f32,
+            b1: self.beta1 as f32,
+            b2: self.beta2 as f32,
+            inv_c2: (1.0 / correction2) as f32,
+            eps: self.eps as f32,
+        }
     }
 
     /// The state under names with a prefix, for a checkpoint.
@@ -126,6 +159,27 @@ impl Adam {
             self.second[k] = v.flatten_all()?.to_vec1()?;
         }
         Ok(())
+    }
+}
+
+/// One step's bias-corrected coefficients.
+struct StepCoefficients {
+    step_size: f32,
+    b1: f32,
+    b2: f32,
+    inv_c2: f32,
+    eps: f32,
+}
+
+impl StepCoefficients {
+    /// Adam's update of one tensor: moments `m`, `v`, values `w`, gradient `g`.
+    fn apply(&self, m: &mut [f32], v: &mut [f32], w: &mut [f32], g: &[f32]) {
+        let (b1, b2) = (self.b1, self.b2);
+        for i in 0..w.len() {
+            m[i] = b1 * m[i] + (1.0 - b1) * g[i];
+            v[i] = b2 * v[i] + (1.0 - b2) * g[i] * g[i];
+            w[i] -= self.step_size * m[i] / ((v[i] * self.inv_c2).sqrt() + self.eps);
+        }
     }
 }
 

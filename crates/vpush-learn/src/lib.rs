@@ -13,6 +13,7 @@ mod actor;
 mod adam;
 mod agent_train;
 pub mod conv;
+mod dense;
 mod encoder;
 mod error;
 mod learned;

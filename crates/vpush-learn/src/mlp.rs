@@ -48,6 +48,11 @@ impl Mlp {
         Ok(Self { layers })
     }
 
+    /// The layers' (weight, bias) parameters, first layer first.
+    pub(crate) fn layers(&self) -> &[(Var, Var)] {
+        &self.layers
+    }
+
     /// The forward pass of a (batch, in) input. With `frozen`, the weights are detached: gradients flow to the
     /// input but not to the weights (the actor's loss through the critics).
     pub fn forward(&self, x: &Tensor, frozen: bool) -> Result<Tensor, LearnError> {

@@ -5,8 +5,8 @@
 //! vectorise across independent outputs, each output keeps its own order of additions, so every build rounds
 //! alike and results are bit-identical on every machine.
 //!
-//! One of the four modules of vpush with `unsafe` code (the workspace denies it elsewhere; the others are the
-//! planners' ray lanes, `vpush-views`'s `gain::lockstep`, integration's pixel lanes, `vpush-map`'s
+//! One of the five modules of vpush with `unsafe` code (the workspace denies it elsewhere; the others are TQC's
+//! dense products, `dense`, the planners' ray lanes, `vpush-views`'s `gain::lockstep`, integration's pixel lanes, `vpush-map`'s
 //! `integrate::lanes`, and the rasteriser's span lanes, `vpush-sim`'s `render::lanes`): calling a function compiled for a CPU feature is
 //! unsafe until the feature has been detected.
 #![allow(unsafe_code)]

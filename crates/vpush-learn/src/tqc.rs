@@ -10,10 +10,13 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
+use crate::actor::SquashedSample;
+use crate::dense::{candle_parallelism, write_var, DenseGrads, DenseNet, DensePass};
 use crate::noise::{rng_from_tensors, rng_tensors, standard_normal};
 use crate::params::{load_tensors, save_tensors};
 use crate::quantile::{quantile_huber, truncated_targets};
 use crate::{Actor, Adam, Batch, LearnError, Mlp, ParamSet};
+use gemm::Parallelism;
 
 /// TQC's hyperparameters (the paper, then the authors' code, then sb3-contrib's defaults: docs/reference.md).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -127,6 +130,99 @@ pub struct Tqc {
     target_entropy: f64,
     rng: ChaCha8Rng,
     updates: u64,
+    scratch: UpdateScratch,
+}
+
+/// The update's plain copies of the networks (kept equal to the parameters: each step writes both) and its
+/// buffers, kept from update to update.
+#[derive(Default)]
+struct UpdateScratch {
+    /// Whether the copies hold the parameters' values (not after a load).
+    synced: bool,
+    actor: DenseNet,
+    critics: Vec<DenseNet>,
+    targets: Vec<DenseNet>,
+    actor_pass: DensePass,
+    next_pass: DensePass,
+    passes: Vec<DensePass>,
+    sample: SquashedSample,
+    next_sample: SquashedSample,
+    input: Vec<f32>,
+    pooled: Vec<f32>,
+    grads: Vec<DenseGrads>,
+    actor_grads: DenseGrads,
+    grad_out: Vec<f32>,
+    input_grad: Vec<f32>,
+    input_grad_sum: Vec<f32>,
+}
+
+/// `[left | right]` row by row (candle's `cat` along the columns).
+fn join_columns(
+    left: &[f32],
+    left_cols: usize,
+    right: &[f32],
+    right_cols: usize,
+    out: &mut Vec<f32>,
+) {
+    out.clear();
+    for (l, r) in left
+        .chunks_exact(left_cols)
+        .zip(right.chunks_exact(right_cols))
+    {
+        out.extend_from_slice(l);
+        out.extend_from_slice(r);
+    }
+}
+
+/// The pooled quantiles (batch, nets x quantiles) of `nets` at `input`, each net's pass kept in `passes`.
+fn pool(
+    nets: &[DenseNet],
+    input: &[f32],
+    rows: usize,
+    passes: &mut Vec<DensePass>,
+    pooled: &mut Vec<f32>,
+    par: Parallelism,
+) -> Result<(), LearnError> {
+    passes.resize_with(nets.len(), DensePass::default);
+    for (net, pass) in nets.iter().zip(passes.iter_mut()) {
+        net.forward(input, rows, pass, par)?;
+    }
+    pooled.clear();
+    for i in 0..rows {
+        for pass in passes.iter() {
+            let out = pass.output();
+            let width = out.len() / rows;
+            pooled.extend_from_slice(&out[i * width..(i + 1) * width]);
+        }
+    }
+    Ok(())
+}
+
+/// Polyak averaging of the targets toward the critics, `(1 - tau) target + tau critic` with candle's
+/// operations ([`ParamSet::blend_from`]), in the plain copies and the parameters.
+fn polyak(
+    targets: &mut [DenseNet],
+    critics: &[DenseNet],
+    target_nets: &[Mlp],
+    tau: f64,
+) -> Result<(), LearnError> {
+    let (keep, take) = ((1.0 - tau) as f32, tau as f32);
+    for ((target, critic), net) in targets.iter_mut().zip(critics).zip(target_nets) {
+        for ((t, c), (w, b)) in target
+            .layers
+            .iter_mut()
+            .zip(&critic.layers)
+            .zip(net.layers())
+        {
+            for (values, from, var) in [(&mut t.weight, &c.weight, w), (&mut t.bias, &c.bias, b)] {
+                for (v, c) in values.iter_mut().zip(from) {
+                    *v = (*v * keep + 0.0) + (c * take + 0.0);
+                }
+                write_var(var, values)?;
+            }
+        }
+    }
+    Ok(())
 }
 
 impl Tqc {
@@ -181,6 +277,7 @@ impl Tqc {
             critic_opt,
             rng,
             updates: 0,
+            scratch: UpdateScratch::default(),
         })
     }
 
@@ -204,79 +301,211 @@ impl Tqc {
         self.log_alpha.exp()
     }
 
-    /// The pooled quantiles (batch, critics x quantiles) of `nets` at (obs, action).
-    fn quantiles(nets: &[Mlp], input: &Tensor, frozen: bool) -> Result<Tensor, LearnError> {
-        let per_net = nets
-            .iter()
-            .map(|net| net.forward(input, frozen))
-            .collect::<Result<Vec<_>, _>>()?;
-        Ok(Tensor::cat(&per_net, 1)?)
-    }
-
     /// One gradient step of entropy coefficient, critics and actor on a minibatch, then the target update.
+    ///
+    /// The passes run on plain arrays (the crate's `dense` module) and give what candle's autodiff of the same losses gives,
+    /// bit for bit (a test holds the two together).
     pub fn update(&mut self, batch: &Batch) -> Result<UpdateStats, LearnError> {
-        let dev = &Device::Cpu;
         let (b, o, a) = (batch.len, self.actor.obs_dim(), self.actor.act_dim());
-        let (n, m) = (self.config.critics, self.config.quantiles);
-        if b == 0 || batch.obs.len() != b * o || batch.actions.len() != b * a {
+        if b == 0
+            || batch.obs.len() != b * o
+            || batch.actions.len() != b * a
+            || batch.next_obs.len() != b * o
+            || batch.rewards.len() != b
+            || batch.terminated.len() != b
+        {
             return Err(LearnError::Data("minibatch of the wrong shape".into()));
         }
-        let obs = Tensor::from_slice(&batch.obs, (b, o), dev)?;
-        let actions = Tensor::from_slice(&batch.actions, (b, a), dev)?;
-        let next_obs = Tensor::from_slice(&batch.next_obs, (b, o), dev)?;
+        let mut scratch = std::mem::take(&mut self.scratch);
+        let stats = self.update_in(batch, &mut scratch);
+        self.scratch = scratch;
+        stats
+    }
 
+    fn update_in(
+        &mut self,
+        batch: &Batch,
+        s: &mut UpdateScratch,
+    ) -> Result<UpdateStats, LearnError> {
+        let (b, a) = (batch.len, self.actor.act_dim());
+        let par = candle_parallelism();
+        if !s.synced {
+            s.actor.read(self.actor.net())?;
+            s.critics.resize_with(self.critics.len(), DenseNet::default);
+            s.targets.resize_with(self.targets.len(), DenseNet::default);
+            for (plain, net) in s.critics.iter_mut().zip(&self.critics) {
+                plain.read(net)?;
+            }
+            for (plain, net) in s.targets.iter_mut().zip(&self.targets) {
+                plain.read(net)?;
+            }
+            s.synced = true;
+        }
         // The actor's actions for the current states, kept for the actor loss below.
-        let noise = Tensor::from_vec(standard_normal(&mut self.rng, b * a), (b, a), dev)?;
-        let (pi_actions, pi_log_prob) = self.actor.sample(&obs, &noise, false)?;
-        let log_prob: Vec<f32> = pi_log_prob.to_vec1()?;
-        let mean_log_prob = log_prob.iter().map(|v| f64::from(*v)).sum::<f64>() / b as f64;
+        let noise = standard_normal(&mut self.rng, b * a);
+        s.actor.forward(&batch.obs, b, &mut s.actor_pass, par)?;
+        s.sample.draw(s.actor_pass.output(), &noise, b, a);
+        let mean_log_prob = s.sample.log_prob.iter().map(|v| f64::from(*v)).sum::<f64>() / b as f64;
 
         // Entropy coefficient: loss -log_alpha (log_pi + target), so the gradient is -(mean log_pi + target).
         let alpha = self.log_alpha.exp();
         self.step_log_alpha(-(mean_log_prob + self.target_entropy));
 
-        // The truncated distributional target, outside autodiff.
-        let next_noise = Tensor::from_vec(standard_normal(&mut self.rng, b * a), (b, a), dev)?;
-        let (next_actions, next_log_prob) = self.actor.sample(&next_obs, &next_noise, true)?;
-        let next_log_prob: Vec<f32> = next_log_prob.to_vec1()?;
-        let next_input = Tensor::cat(&[&next_obs, &next_actions], 1)?;
-        let pooled: Vec<f32> = Self::quantiles(&self.targets, &next_input, true)?
-            .flatten_all()?
-            .to_vec1()?;
-        let mut targets = truncated_targets(&pooled, b, self.config.dropped_per_critic * n);
-        let atoms = targets.len() / b;
-        for (s, row) in targets.chunks_mut(atoms).enumerate() {
-            let keep = self.config.gamma * (1.0 - batch.terminated[s]);
-            let entropy = alpha as f32 * next_log_prob[s];
-            for t in row {
-                *t = batch.rewards[s] + keep * (*t - entropy);
-            }
-        }
-
-        // Critics: backpropagate sum(current * dL/dcurrent) with the hand-written gradient.
-        let input = Tensor::cat(&[&obs, &actions], 1)?;
-        let current = Self::quantiles(&self.critics, &input, false)?;
-        let current_values: Vec<f32> = current.flatten_all()?.to_vec1()?;
-        let (critic_loss, grad) = quantile_huber(&current_values, &targets, b, m);
-        let surrogate = (current * Tensor::from_vec(grad, (b, n * m), dev)?)?.sum_all()?;
-        self.critic_opt.step(&surrogate.backward()?)?;
-
-        // Actor: E[alpha log pi - mean Q], the critics frozen (their new weights, as in sb3-contrib).
-        let pi_input = Tensor::cat(&[&obs, &pi_actions], 1)?;
-        let q = Self::quantiles(&self.critics, &pi_input, true)?.mean(1)?;
-        let actor_loss = ((pi_log_prob * alpha)? - q)?.mean_all()?;
-        let actor_loss_value: f32 = actor_loss.to_scalar()?;
-        self.actor_opt.step(&actor_loss.backward()?)?;
-
-        self.target_params
-            .blend_from(&self.critic_params, self.config.tau)?;
+        let targets = self.distributional_targets(batch, alpha, s, par)?;
+        let critic_loss = self.critic_step(batch, &targets, s, par)?;
+        let actor_loss = self.actor_step(batch, alpha, &noise, s, par)?;
+        polyak(&mut s.targets, &s.critics, &self.targets, self.config.tau)?;
         self.updates += 1;
         Ok(UpdateStats {
             critic_loss,
-            actor_loss: actor_loss_value,
+            actor_loss,
             entropy_coef: alpha as f32,
             log_prob: mean_log_prob as f32,
         })
+    }
+
+    /// The truncated distributional target of each sample, outside autodiff.
+    fn distributional_targets(
+        &mut self,
+        batch: &Batch,
+        alpha: f64,
+        s: &mut UpdateScratch,
+        par: Parallelism,
+    ) -> Result<Vec<f32>, LearnError> {
+        let (b, o, a) = (batch.len, self.actor.obs_dim(), self.actor.act_dim());
+        let next_noise = standard_normal(&mut self.rng, b * a);
+        s.actor.forward(&batch.next_obs, b, &mut s.next_pass, par)?;
+        s.next_sample.draw(s.next_pass.output(), &next_noise, b, a);
+        join_columns(&batch.next_obs, o, &s.next_sample.actions, a, &mut s.input);
+        pool(&s.targets, &s.input, b, &mut s.passes, &mut s.pooled, par)?;
+        let n = self.config.critics;
+        let mut targets = truncated_targets(&s.pooled, b, self.config.dropped_per_critic * n);
+        let atoms = targets.len() / b;
+        for (i, row) in targets.chunks_mut(atoms).enumerate() {
+            let keep = self.config.gamma * (1.0 - batch.terminated[i]);
+            let entropy = alpha as f32 * s.next_sample.log_prob[i];
+            for t in row {
+                *t = batch.rewards[i] + keep * (*t - entropy);
+            }
+        }
+        Ok(targets)
+    }
+
+    /// The critics' step on the quantile Huber loss (its gradient written by hand); returns the loss.
+    fn critic_step(
+        &mut self,
+        batch: &Batch,
+        targets: &[f32],
+        s: &mut UpdateScratch,
+        par: Parallelism,
+    ) -> Result<f32, LearnError> {
+        let (b, o, a) = (batch.len, self.actor.obs_dim(), self.actor.act_dim());
+        let (n, m) = (self.config.critics, self.config.quantiles);
+        join_columns(&batch.obs, o, &batch.actions, a, &mut s.input);
+        pool(&s.critics, &s.input, b, &mut s.passes, &mut s.pooled, par)?;
+        let (critic_loss, grad) = quantile_huber(&s.pooled, targets, b, m);
+        s.grads.resize_with(n, DenseGrads::default);
+        for c in 0..n {
+            // The gradient of sum(current * grad) at critic c's output, through candle's product and slice.
+            s.grad_out.clear();
+            s.grad_out.extend(
+                grad.chunks_exact(n * m)
+                    .flat_map(|row| &row[c * m..(c + 1) * m])
+                    .map(|g| 0.0 + (0.0 + 1.0 * g)),
+            );
+            let net = &s.critics[c];
+            let grads = Some(&mut s.grads[c]);
+            net.backward(&s.input, &mut s.passes[c], &s.grad_out, grads, None, par)?;
+        }
+        let params = s.critics.iter_mut().zip(&s.grads).flat_map(|(net, g)| {
+            net.layers.iter_mut().zip(&g.layers).flat_map(|(l, g)| {
+                [
+                    (&mut l.weight[..], &g.weight[..]),
+                    (&mut l.bias[..], &g.bias[..]),
+                ]
+            })
+        });
+        self.critic_opt.step_plain(params)?;
+        Ok(critic_loss)
+    }
+
+    /// The actor's step on E[alpha log pi - mean Q], the critics frozen (their new weights, as in sb3-contrib);
+    /// returns the loss.
+    fn actor_step(
+        &mut self,
+        batch: &Batch,
+        alpha: f64,
+        noise: &[f32],
+        s: &mut UpdateScratch,
+        par: Parallelism,
+    ) -> Result<f32, LearnError> {
+        let (b, o, a) = (batch.len, self.actor.obs_dim(), self.actor.act_dim());
+        let (n, m) = (self.config.critics, self.config.quantiles);
+        let dev = &Device::Cpu;
+        join_columns(&batch.obs, o, &s.sample.actions, a, &mut s.input);
+        pool(&s.critics, &s.input, b, &mut s.passes, &mut s.pooled, par)?;
+        // The means over the pooled quantiles and over the batch, summed by candle (its order of additions).
+        let q_sums: Vec<f32> = Tensor::from_slice(&s.pooled, (b, n * m), dev)?
+            .sum(1)?
+            .to_vec1()?;
+        let (alpha32, q_scale) = (alpha as f32, (1.0 / (n * m) as f64) as f32);
+        let terms: Vec<f32> = (s.sample.log_prob.iter().zip(&q_sums))
+            .map(|(lp, q)| (lp * alpha32 + 0.0) - (q * q_scale + 0.0))
+            .collect();
+        let batch_scale = (1.0 / b as f64) as f32;
+        let loss = Tensor::from_vec(terms, b, dev)?
+            .sum_all()?
+            .to_scalar::<f32>()?
+            * batch_scale
+            + 0.0;
+
+        // Its gradient, as candle's backward pass accumulates it: the same value for every sample.
+        let g_term = 0.0 + (1.0 * batch_scale + 0.0);
+        let g_log_prob = vec![0.0 + (g_term * alpha32 + 0.0); b];
+        s.grad_out.clear();
+        s.grad_out
+            .resize(b * m, 0.0 + (0.0 + ((0.0 - g_term) * q_scale + 0.0)));
+        // The critics' input gradients add up in candle's order: the last critic first.
+        for c in (0..n).rev() {
+            let (net, pass) = (&s.critics[c], &mut s.passes[c]);
+            let input_grad = Some(&mut s.input_grad);
+            net.backward(&s.input, pass, &s.grad_out, None, input_grad, par)?;
+            if c + 1 == n {
+                s.input_grad_sum.clear();
+                s.input_grad_sum
+                    .extend(s.input_grad.iter().map(|g| 0.0 + g));
+            } else {
+                s.input_grad_sum
+                    .iter_mut()
+                    .zip(&s.input_grad)
+                    .for_each(|(t, g)| *t += g);
+            }
+        }
+        let grad_actions: Vec<f32> = s
+            .input_grad_sum
+            .chunks_exact(o + a)
+            .flat_map(|row| row[o..].iter().map(|g| 0.0 + g))
+            .collect();
+        let mut grad_out = std::mem::take(&mut s.grad_out);
+        s.sample
+            .backward(noise, &g_log_prob, &grad_actions, &mut grad_out);
+        let grads = Some(&mut s.actor_grads);
+        s.actor
+            .backward(&batch.obs, &mut s.actor_pass, &grad_out, grads, None, par)?;
+        s.grad_out = grad_out;
+        let params = s
+            .actor
+            .layers
+            .iter_mut()
+            .zip(&s.actor_grads.layers)
+            .flat_map(|(l, g)| {
+                [
+                    (&mut l.weight[..], &g.weight[..]),
+                    (&mut l.bias[..], &g.bias[..]),
+                ]
+            });
+        self.actor_opt.step_plain(params)?;
+        Ok(loss)
     }
 
     fn step_log_alpha(&mut self, grad: f64) {
@@ -335,6 +564,205 @@ impl Tqc {
         };
         self.rng = rng_from_tensors(&t, "rng.", path)?;
         self.updates = *updates as u64;
+        self.scratch.synced = false;
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The update as it was written on candle's autodiff: the reference the plain passes must equal.
+    fn update_with_candle(agent: &mut Tqc, batch: &Batch) -> Result<UpdateStats, LearnError> {
+        let quantiles =
+            |nets: &[Mlp], input: &Tensor, frozen: bool| -> Result<Tensor, LearnError> {
+                let per_net = nets
+                    .iter()
+                    .map(|net| net.forward(input, frozen))
+                    .collect::<Result<Vec<_>, _>>()?;
+                Ok(Tensor::cat(&per_net, 1)?)
+            };
+        let dev = &Device::Cpu;
+        let (b, o, a) = (batch.len, agent.actor.obs_dim(), agent.actor.act_dim());
+        let (n, m) = (agent.config.critics, agent.config.quantiles);
+        let obs = Tensor::from_slice(&batch.obs, (b, o), dev)?;
+        let actions = Tensor::from_slice(&batch.actions, (b, a), dev)?;
+        let next_obs = Tensor::from_slice(&batch.next_obs, (b, o), dev)?;
+        let noise = Tensor::from_vec(standard_normal(&mut agent.rng, b * a), (b, a), dev)?;
+        let (pi_actions, pi_log_prob) = agent.actor.sample(&obs, &noise, false)?;
+        let log_prob: Vec<f32> = pi_log_prob.to_vec1()?;
+        let mean_log_prob = log_prob.iter().map(|v| f64::from(*v)).sum::<f64>() / b as f64;
+        let alpha = agent.log_alpha.exp();
+        agent.step_log_alpha(-(mean_log_prob + agent.target_entropy));
+        let next_noise = Tensor::from_vec(standard_normal(&mut agent.rng, b * a), (b, a), dev)?;
+        let (next_actions, next_log_prob) = agent.actor.sample(&next_obs, &next_noise, true)?;
+        let next_log_prob: Vec<f32> = next_log_prob.to_vec1()?;
+        let next_input = Tensor::cat(&[&next_obs, &next_actions], 1)?;
+        let pooled: Vec<f32> = quantiles(&agent.targets, &next_input, true)?
+            .flatten_all()?
+            .to_vec1()?;
+        let mut targets = truncated_targets(&pooled, b, agent.config.dropped_per_critic * n);
+        let atoms = targets.len() / b;
+        for (i, row) in targets.chunks_mut(atoms).enumerate() {
+            let keep = agent.config.gamma * (1.0 - batch.terminated[i]);
+            let entropy = alpha as f32 * next_log_prob[i];
+            for t in row {
+                *t = batch.rewards[i] + keep * (*t - entropy);
+            }
+        }
+        let input = Tensor::cat(&[&obs, &actions], 1)?;
+        let current = quantiles(&agent.critics, &input, false)?;
+        let current_values: Vec<f32> = current.flatten_all()?.to_vec1()?;
+        let (critic_loss, grad) = quantile_huber(&current_values, &targets, b, m);
+        let surrogate = (current * Tensor::from_vec(grad, (b, n * m), dev)?)?.sum_all()?;
+        agent.critic_opt.step(&surrogate.backward()?)?;
+        let pi_input = Tensor::cat(&[&obs, &pi_actions], 1)?;
+        let q = quantiles(&agent.critics, &pi_input, true)?.mean(1)?;
+        let actor_loss = ((pi_log_prob * alpha)? - q)?.mean_all()?;
+        let actor_loss_value: f32 = actor_loss.to_scalar()?;
+        agent.actor_opt.step(&actor_loss.backward()?)?;
+        agent
+            .target_params
+            .blend_from(&agent.critic_params, agent.config.tau)?;
+        agent.updates += 1;
+        Ok(UpdateStats {
+            critic_loss,
+            actor_loss: actor_loss_value,
+            entropy_coef: alpha as f32,
+            log_prob: mean_log_prob as f32,
+        })
+    }
+
+    fn random_batch(rng: &mut ChaCha8Rng, len: usize, obs: usize, act: usize) -> Batch {
+        use rand::Rng;
+        let mut values = |n: usize, scale: f32| -> Vec<f32> {
+            (0..n).map(|_| rng.random_range(-scale..scale)).collect()
+        };
+        let terminated = (0..len).map(|i| f32::from(u8::from(i % 7 == 3))).collect();
+        Batch {
+            len,
+            obs: values(len * obs, 2.0),
+            actions: values(len * act, 1.0),
+            rewards: values(len, 3.0),
+            next_obs: values(len * obs, 2.0),
+            terminated,
+        }
+    }
+
+    /// Every parameter, optimiser moment and the generator's state, as bits.
+    fn state_bits(agent: &Tqc) -> Vec<(String, Vec<u32>)> {
+        let mut tensors = agent.actor.params().named_tensors("actor.");
+        tensors.extend(agent.critic_params.named_tensors("critic."));
+        tensors.extend(agent.target_params.named_tensors("target."));
+        tensors.extend(agent.actor_opt.named_state("adam_actor.").expect("state"));
+        tensors.extend(agent.critic_opt.named_state("adam_critic.").expect("state"));
+        let mut bits: Vec<(String, Vec<u32>)> = tensors
+            .into_iter()
+            .filter(|(_, t)| t.dtype() == candle_core::DType::F32)
+            .map(|(name, t)| {
+                let values: Vec<f32> = t.flatten_all().expect("flat").to_vec1().expect("values");
+                (name, values.iter().map(|v| v.to_bits()).collect())
+            })
+            .collect();
+        bits.push((
+            "alpha".into(),
+            vec![
+                agent.log_alpha.to_bits() as u32,
+                (agent.log_alpha.to_bits() >> 32) as u32,
+            ],
+        ));
+        bits.push(("rng".into(), vec![agent.rng.get_word_pos() as u32]));
+        bits
+    }
+
+    fn assert_plain_updates_equal_candle(
+        config: TqcConfig,
+        obs: usize,
+        act: usize,
+        updates: usize,
+    ) {
+        let mut plain = Tqc::new(config.clone(), obs, act, 11).expect("agent");
+        let mut reference = Tqc::new(config.clone(), obs, act, 11).expect("agent");
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        for k in 0..updates {
+            let batch = random_batch(&mut rng, config.batch, obs, act);
+            let got = plain.update(&batch).expect("plain update");
+            let want = update_with_candle(&mut reference, &batch).expect("candle update");
+            let bits = |s: &UpdateStats| {
+                [s.critic_loss, s.actor_loss, s.entropy_coef, s.log_prob].map(f32::to_bits)
+            };
+            assert_eq!(
+                bits(&got),
+                bits(&want),
+                "update {k}: {got:?} against {want:?}"
+            );
+            for ((name, a), (_, b)) in state_bits(&plain).iter().zip(&state_bits(&reference)) {
+                let first = a.iter().zip(b).position(|(x, y)| x != y);
+                assert!(
+                    first.is_none() && a.len() == b.len(),
+                    "update {k}: {name} differs first at {first:?}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn plain_updates_are_candles_autodiff_bit_for_bit() {
+        // The shipped shape: 43 observation values, 5 actions, {256, 256, 256}, 2 critics of 25 quantiles. A
+        // small entropy coefficient keeps the critics' part of the actor's gradient from drowning in the
+        // log-probability's, so a change in its last bits shows.
+        let config = TqcConfig {
+            batch: 64,
+            initial_entropy_coef: 1e-3,
+            ..TqcConfig::default()
+        };
+        assert_plain_updates_equal_candle(config, 43, 5, 4);
+    }
+
+    #[test]
+    fn plain_updates_of_three_critics_sum_their_input_gradients_in_candles_order() {
+        let config = TqcConfig {
+            hidden: vec![32, 24],
+            critics: 3,
+            quantiles: 13,
+            batch: 40,
+            initial_entropy_coef: 1e-3,
+            ..TqcConfig::default()
+        };
+        assert_plain_updates_equal_candle(config, 7, 2, 6);
+    }
+
+    #[test]
+    fn a_loaded_agent_updates_from_the_loaded_weights() {
+        let config = TqcConfig {
+            hidden: vec![16],
+            batch: 8,
+            ..TqcConfig::default()
+        };
+        let dir = std::env::temp_dir().join(format!("vpush-tqc-sync-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).expect("dir");
+        let path = dir.join("agent.safetensors");
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        let mut trained = Tqc::new(config.clone(), 3, 2, 1).expect("agent");
+        let mut fresh = Tqc::new(config.clone(), 3, 2, 1).expect("agent");
+        let first = random_batch(&mut rng, 8, 3, 2);
+        trained.update(&first).expect("update");
+        fresh.update(&first).expect("update");
+        for _ in 0..3 {
+            trained
+                .update(&random_batch(&mut rng, 8, 3, 2))
+                .expect("update");
+        }
+        trained.save(&path).expect("save");
+        fresh.load(&path).expect("load");
+        let next = random_batch(&mut rng, 8, 3, 2);
+        let (a, b) = (
+            trained.update(&next).expect("update"),
+            fresh.update(&next).expect("update"),
+        );
+        assert_eq!(a, b);
+        assert_eq!(state_bits(&trained), state_bits(&fresh));
+        std::fs::remove_dir_all(&dir).ok();
     }
 }

@@ -13,7 +13,7 @@
 //! points, links and first test took a 640 x 480 frame's integration to 0.7 to 0.8 times the scalar passes'
 //! time, and the sides, the points' cells and the cover to 0.68 to 0.74 times that again.
 //!
-//! One of the four modules of vpush with `unsafe` code (with `vpush-learn`'s SIMD dispatch, `vpush-views`' ray
+//! One of the five modules of vpush with `unsafe` code (with `vpush-learn`'s SIMD dispatch and dense products, `vpush-views`' ray
 //! lanes and `vpush-sim`'s span lanes): a function compiled for AVX2 may be called only once the CPU is known to have it. The vectors
 //! are loaded from and stored to slices through `bytemuck`, so no pointer is read.
 #![allow(unsafe_code)]

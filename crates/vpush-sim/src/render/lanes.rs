@@ -6,7 +6,7 @@
 //! as a mask, so every depth and label written is the scalar loop's, bit for bit; a test holds the two
 //! together. Without AVX2, or off x86-64, the scalar loop runs.
 //!
-//! One of the four modules of vpush with `unsafe` code (with `vpush-learn`'s SIMD dispatch, `vpush-views`' ray
+//! One of the five modules of vpush with `unsafe` code (with `vpush-learn`'s SIMD dispatch and dense products, `vpush-views`' ray
 //! lanes and `vpush-map`'s pixel lanes): a function compiled for AVX2 may be called only once the CPU is known
 //! to have it. The vectors are loaded from and stored to slices through `bytemuck`, so no pointer is read.
 #![allow(unsafe_code)]

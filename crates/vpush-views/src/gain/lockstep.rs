@@ -18,8 +18,8 @@
 //! SSE2 lanes (the baseline x86-64, through a portable vector crate) were tried first: without a blend
 //! instruction every select took three, and the walk was no faster than one ray at a time.
 //!
-//! With `vpush-learn`'s SIMD dispatch, `vpush-map`'s pixel lanes and `vpush-sim`'s span lanes, one of the four
-//! modules of vpush with `unsafe` code: a function compiled for
+//! With `vpush-learn`'s SIMD dispatch and dense products, `vpush-map`'s pixel lanes and `vpush-sim`'s span lanes,
+//! one of the five modules of vpush with `unsafe` code: a function compiled for
 //! AVX2 may be called only once the CPU is known to have it, and a gather reads through a pointer (its
 //! indices are clamped into the table). Without AVX2, or off x86-64, the rays walk one at a time.
 #![allow(unsafe_code)]
