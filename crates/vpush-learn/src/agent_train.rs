@@ -199,18 +199,26 @@ pub struct AgentTrainer {
     explore_rng: ChaCha8Rng,
     sample_rng: ChaCha8Rng,
     env_steps: u64,
-    /// Runs the gradient updates beside the environment workers on one thread: candle's matmuls split into
-    /// rayon tasks, and in a pool of one they run in order on it, which for 256-wide layers is faster than
-    /// competing with the workers for the cores (measured).
+    /// Runs the gradient updates beside the environment workers on one thread: the products split into rayon
+    /// tasks, and in a pool of one they run in order on it, which for 256-wide layers is faster than competing
+    /// with the workers for the cores (measured).
     update_pool: rayon::ThreadPool,
+    /// Runs the environment workers on the other threads (one on two cores), so that the two sides do not
+    /// compete for a core while either has work.
+    env_pool: rayon::ThreadPool,
 }
 
-fn update_pool() -> Result<rayon::ThreadPool, LearnError> {
+/// The environment workers' threads: all but the update's.
+fn env_threads() -> usize {
+    rayon::current_num_threads().saturating_sub(1).max(1)
+}
+
+fn thread_pool(threads: usize, name: &'static str) -> Result<rayon::ThreadPool, LearnError> {
     rayon::ThreadPoolBuilder::new()
-        .num_threads(1)
-        .thread_name(|_| "vpush-updates".into())
+        .num_threads(threads)
+        .thread_name(move |k| format!("vpush-{name}-{k}"))
         .build()
-        .map_err(|e| LearnError::Data(format!("cannot start the update thread: {e}")))
+        .map_err(|e| LearnError::Data(format!("cannot start the {name} threads: {e}")))
 }
 
 fn scene_seed(config: &AgentTrainConfig, worker: usize, episode: u64) -> u64 {
@@ -261,7 +269,8 @@ impl AgentTrainer {
             buffer,
             workers,
             env_steps: 0,
-            update_pool: update_pool()?,
+            update_pool: thread_pool(1, "updates")?,
+            env_pool: thread_pool(env_threads(), "workers")?,
         })
     }
 
@@ -323,16 +332,19 @@ impl AgentTrainer {
             workers,
             sample_rng,
             update_pool,
+            env_pool,
             ..
         } = self;
         let (stepped, updates) = rayon::join(
             || {
-                workers
-                    .par_iter_mut()
-                    .zip(&actions)
-                    .enumerate()
-                    .map(|(k, (worker, action))| worker.step(config, k, action))
-                    .collect::<Result<Vec<_>, LearnError>>()
+                env_pool.install(|| {
+                    workers
+                        .par_iter_mut()
+                        .zip(&actions)
+                        .enumerate()
+                        .map(|(k, (worker, action))| worker.step(config, k, action))
+                        .collect::<Result<Vec<_>, LearnError>>()
+                })
             },
             || {
                 update_pool.install(|| {
@@ -455,7 +467,8 @@ impl AgentTrainer {
             buffer,
             workers,
             env_steps: state.env_steps,
-            update_pool: update_pool()?,
+            update_pool: thread_pool(1, "updates")?,
+            env_pool: thread_pool(env_threads(), "workers")?,
         })
     }
 }

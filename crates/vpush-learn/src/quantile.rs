@@ -27,6 +27,10 @@ pub fn truncated_targets(pooled: &[f32], batch: usize, dropped: usize) -> Vec<f3
 /// The quantile Huber loss (kappa = 1) of current quantiles (batch, nets, quantiles) against target atoms
 /// (batch, atoms), averaged over every (sample, net, quantile, atom) as in sb3-contrib, and its gradient with
 /// respect to the current quantiles. Quantile q sits at tau = (q + 0.5) / quantiles.
+///
+/// Each current quantile sums its terms over the atoms in their order; the loop runs the atoms outside and the
+/// quantiles inside, so that the compiler can take several quantiles at once (the terms as selects) while each
+/// keeps that order.
 pub fn quantile_huber(
     current: &[f32],
     targets: &[f32],
@@ -40,23 +44,27 @@ pub fn quantile_huber(
     let per_sample = current.len() / batch;
     let atoms = targets.len() / batch;
     let norm = 1.0 / (current.len() * atoms) as f64;
+    let taus: Vec<f32> = (0..per_sample)
+        .map(|j| ((j % quantiles) as f32 + 0.5) / quantiles as f32)
+        .collect();
+    let (mut l, mut g) = (vec![0.0f32; per_sample], vec![0.0f32; per_sample]);
     let mut loss = 0.0f64;
     for b in 0..batch {
-        let target = &targets[b * atoms..(b + 1) * atoms];
-        for j in 0..per_sample {
-            let i = b * per_sample + j;
-            let tau = ((j % quantiles) as f32 + 0.5) / quantiles as f32;
-            let c = current[i];
-            let (mut l, mut g) = (0.0f32, 0.0f32);
-            for &t in target {
+        let row = &current[b * per_sample..(b + 1) * per_sample];
+        l.fill(0.0);
+        g.fill(0.0);
+        for &t in &targets[b * atoms..(b + 1) * atoms] {
+            for (((l, g), &c), &tau) in l.iter_mut().zip(g.iter_mut()).zip(row).zip(&taus) {
                 let d = t - c;
                 let weight = if d < 0.0 { 1.0 - tau } else { tau };
                 let a = d.abs();
-                l += weight * if a <= 1.0 { 0.5 * d * d } else { a - 0.5 };
-                g -= weight * d.clamp(-1.0, 1.0);
+                *l += weight * if a <= 1.0 { 0.5 * d * d } else { a - 0.5 };
+                *g -= weight * d.clamp(-1.0, 1.0);
             }
-            loss += f64::from(l);
-            grad[i] = (f64::from(g) * norm) as f32;
+        }
+        for (j, (l, g)) in l.iter().zip(&g).enumerate() {
+            loss += f64::from(*l);
+            grad[b * per_sample + j] = (f64::from(*g) * norm) as f32;
         }
     }
     ((loss * norm) as f32, grad)
@@ -84,6 +92,60 @@ mod tests {
         // dL/dc0 = -(0.25 * 0.5 + 0.25 * 1) / 4 = -0.09375; dL/dc1 = -(0.25 * -1 + 0.75 * 1) / 4 = -0.125
         assert!((grad[0] + 0.093_75).abs() < 1e-6, "{grad:?}");
         assert!((grad[1] + 0.125).abs() < 1e-6, "{grad:?}");
+    }
+
+    /// The loss as first written, one current quantile at a time over the atoms.
+    fn quantile_huber_one_at_a_time(
+        current: &[f32],
+        targets: &[f32],
+        batch: usize,
+        quantiles: usize,
+    ) -> (f32, Vec<f32>) {
+        let mut grad = vec![0.0f32; current.len()];
+        let per_sample = current.len() / batch;
+        let atoms = targets.len() / batch;
+        let norm = 1.0 / (current.len() * atoms) as f64;
+        let mut loss = 0.0f64;
+        for b in 0..batch {
+            let target = &targets[b * atoms..(b + 1) * atoms];
+            for j in 0..per_sample {
+                let i = b * per_sample + j;
+                let tau = ((j % quantiles) as f32 + 0.5) / quantiles as f32;
+                let c = current[i];
+                let (mut l, mut g) = (0.0f32, 0.0f32);
+                for &t in target {
+                    let d = t - c;
+                    let weight = if d < 0.0 { 1.0 - tau } else { tau };
+                    let a = d.abs();
+                    l += weight * if a <= 1.0 { 0.5 * d * d } else { a - 0.5 };
+                    g -= weight * d.clamp(-1.0, 1.0);
+                }
+                loss += f64::from(l);
+                grad[i] = (f64::from(g) * norm) as f32;
+            }
+        }
+        ((loss * norm) as f32, grad)
+    }
+
+    #[test]
+    fn the_loss_over_atoms_outside_is_the_loss_one_quantile_at_a_time_bit_for_bit() {
+        // TQC's shapes (2 nets of 25 quantiles, 46 atoms) and an odd one; differences on both sides of the
+        // Huber threshold and of zero.
+        for (batch, nets, quantiles, atoms) in [(16, 2, 25, 46), (3, 3, 7, 5)] {
+            let width = nets * quantiles;
+            let current: Vec<f32> = (0..batch * width)
+                .map(|k| ((k * 37 % 101) as f32 - 50.0) * 0.061)
+                .collect();
+            let targets: Vec<f32> = (0..batch * atoms)
+                .map(|k| ((k * 53 % 97) as f32 - 48.0) * 0.047)
+                .collect();
+            let (loss, grad) = quantile_huber(&current, &targets, batch, quantiles);
+            let (want_loss, want_grad) =
+                quantile_huber_one_at_a_time(&current, &targets, batch, quantiles);
+            assert_eq!(loss.to_bits(), want_loss.to_bits());
+            let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&grad), bits(&want_grad));
+        }
     }
 
     #[test]

@@ -133,12 +133,10 @@ pub struct Tqc {
     scratch: UpdateScratch,
 }
 
-/// The update's plain copies of the networks (kept equal to the parameters: each step writes both) and its
+/// The update's plain copies of the networks (read from the parameters, and each step writes both) and its
 /// buffers, kept from update to update.
 #[derive(Default)]
 struct UpdateScratch {
-    /// Whether the copies hold the parameters' values (not after a load).
-    synced: bool,
     actor: DenseNet,
     critics: Vec<DenseNet>,
     targets: Vec<DenseNet>,
@@ -329,17 +327,16 @@ impl Tqc {
     ) -> Result<UpdateStats, LearnError> {
         let (b, a) = (batch.len, self.actor.act_dim());
         let par = candle_parallelism();
-        if !s.synced {
-            s.actor.read(self.actor.net())?;
-            s.critics.resize_with(self.critics.len(), DenseNet::default);
-            s.targets.resize_with(self.targets.len(), DenseNet::default);
-            for (plain, net) in s.critics.iter_mut().zip(&self.critics) {
-                plain.read(net)?;
-            }
-            for (plain, net) in s.targets.iter_mut().zip(&self.targets) {
-                plain.read(net)?;
-            }
-            s.synced = true;
+        // The copies are read at every update (3 MB, a fraction of a millisecond): the parameters are public
+        // through `actor()`, and a load or a caller may have changed them.
+        s.actor.read(self.actor.net())?;
+        s.critics.resize_with(self.critics.len(), DenseNet::default);
+        s.targets.resize_with(self.targets.len(), DenseNet::default);
+        for (plain, net) in s.critics.iter_mut().zip(&self.critics) {
+            plain.read(net)?;
+        }
+        for (plain, net) in s.targets.iter_mut().zip(&self.targets) {
+            plain.read(net)?;
         }
         // The actor's actions for the current states, kept for the actor loss below.
         let noise = standard_normal(&mut self.rng, b * a);
@@ -564,7 +561,6 @@ impl Tqc {
         };
         self.rng = rng_from_tensors(&t, "rng.", path)?;
         self.updates = *updates as u64;
-        self.scratch.synced = false;
         Ok(())
     }
 }
@@ -763,6 +759,37 @@ mod tests {
         );
         assert_eq!(a, b);
         assert_eq!(state_bits(&trained), state_bits(&fresh));
+        std::fs::remove_dir_all(&dir).ok();
+    }
+
+    #[test]
+    fn weights_set_through_the_actor_are_the_ones_updated() {
+        let config = TqcConfig {
+            hidden: vec![16],
+            batch: 8,
+            ..TqcConfig::default()
+        };
+        let dir = std::env::temp_dir().join(format!("vpush-tqc-actor-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).expect("dir");
+        let path = dir.join("actor.safetensors");
+        Tqc::new(config.clone(), 3, 2, 77)
+            .expect("agent")
+            .actor()
+            .save(&path)
+            .expect("save");
+        let mut rng = ChaCha8Rng::seed_from_u64(2);
+        let mut plain = Tqc::new(config.clone(), 3, 2, 1).expect("agent");
+        let mut reference = Tqc::new(config, 3, 2, 1).expect("agent");
+        let first = random_batch(&mut rng, 8, 3, 2);
+        plain.update(&first).expect("update");
+        update_with_candle(&mut reference, &first).expect("update");
+        plain.actor().load_weights(&path).expect("load");
+        reference.actor().load_weights(&path).expect("load");
+        let next = random_batch(&mut rng, 8, 3, 2);
+        let got = plain.update(&next).expect("update");
+        let want = update_with_candle(&mut reference, &next).expect("update");
+        assert_eq!(got, want);
+        assert_eq!(state_bits(&plain), state_bits(&reference));
         std::fs::remove_dir_all(&dir).ok();
     }
 }
