@@ -55,11 +55,9 @@ pub fn quantile_huber(
         g.fill(0.0);
         for &t in &targets[b * atoms..(b + 1) * atoms] {
             for (((l, g), &c), &tau) in l.iter_mut().zip(g.iter_mut()).zip(row).zip(&taus) {
-                let d = t - c;
-                let weight = if d < 0.0 { 1.0 - tau } else { tau };
-                let a = d.abs();
-                *l += weight * if a <= 1.0 { 0.5 * d * d } else { a - 0.5 };
-                *g -= weight * d.clamp(-1.0, 1.0);
+                let (loss_term, grad_term) = huber_term(t - c, tau);
+                *l += loss_term;
+                *g -= grad_term;
             }
         }
         for (j, (l, g)) in l.iter().zip(&g).enumerate() {
@@ -68,6 +66,16 @@ pub fn quantile_huber(
         }
     }
     ((loss * norm) as f32, grad)
+}
+
+/// One (quantile, atom) term at difference `d` = atom - quantile: the weighted Huber loss and the weighted
+/// derivative of the loss with respect to `d`.
+#[inline(always)]
+fn huber_term(d: f32, tau: f32) -> (f32, f32) {
+    let weight = if d < 0.0 { 1.0 - tau } else { tau };
+    let a = d.abs();
+    let huber = if a <= 1.0 { 0.5 * d * d } else { a - 0.5 };
+    (weight * huber, weight * d.clamp(-1.0, 1.0))
 }
 
 #[cfg(test)]
@@ -114,11 +122,9 @@ mod tests {
                 let c = current[i];
                 let (mut l, mut g) = (0.0f32, 0.0f32);
                 for &t in target {
-                    let d = t - c;
-                    let weight = if d < 0.0 { 1.0 - tau } else { tau };
-                    let a = d.abs();
-                    l += weight * if a <= 1.0 { 0.5 * d * d } else { a - 0.5 };
-                    g -= weight * d.clamp(-1.0, 1.0);
+                    let (loss_term, grad_term) = huber_term(t - c, tau);
+                    l += loss_term;
+                    g -= grad_term;
                 }
                 loss += f64::from(l);
                 grad[i] = (f64::from(g) * norm) as f32;
