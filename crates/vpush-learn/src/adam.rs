@@ -8,7 +8,8 @@ use std::collections::HashMap;
 use std::path::Path;
 
 use candle_core::backprop::GradStore;
-use candle_core::{Device, Tensor};
+use candle_core::{Device, Tensor, Var};
+use rayon::prelude::*;
 
 use crate::{LearnError, ParamSet};
 
@@ -71,9 +72,15 @@ impl Adam {
         &mut self,
         params: impl IntoIterator<Item = (&'a mut [f32], &'a [f32])>,
     ) -> Result<(), LearnError> {
-        let step = self.begin_step();
-        let mut count = 0;
-        for (k, ((_, var), (w, g))) in self.params.iter().zip(params).enumerate() {
+        let params: Vec<_> = params.into_iter().collect();
+        if params.len() != self.params.len() {
+            return Err(LearnError::Data(format!(
+                "{} gradients for {} parameters",
+                params.len(),
+                self.params.len()
+            )));
+        }
+        for (k, ((_, var), (w, g))) in self.params.iter().zip(&params).enumerate() {
             if w.len() != var.elem_count() || g.len() != w.len() {
                 return Err(LearnError::Data(format!(
                     "parameter {k} has {} values and {} gradients for {}",
@@ -82,17 +89,16 @@ impl Adam {
                     var.elem_count()
                 )));
             }
-            step.apply(&mut self.first[k], &mut self.second[k], w, g);
-            crate::dense::write_var(var, w)?;
-            count += 1;
         }
-        if count != self.params.len() {
-            return Err(LearnError::Data(format!(
-                "{count} gradients for {} parameters",
-                self.params.len()
-            )));
-        }
-        Ok(())
+        let step = self.begin_step();
+        // Each tensor on its own (several at once where there are several threads).
+        let vars: Vec<&Var> = self.params.iter().map(|(_, v)| v).collect();
+        (self.first.par_iter_mut().zip(self.second.par_iter_mut()))
+            .zip(params.into_par_iter().zip(vars))
+            .try_for_each(|((m, v), ((w, g), var))| {
+                step.apply(m, v, w, g);
+                crate::dense::write_var(var, w)
+            })
     }
 
     fn begin_step(&mut self) -> StepCoefficients {

@@ -4,6 +4,8 @@
 //! tensor operations (measured with candle: 363-405 ms against 99 ms for 5 critics). Its gradient with respect to the
 //! current quantiles is a single loop, so the update backpropagates `sum(current * gradient)` instead.
 
+use rayon::prelude::*;
+
 /// The pooled target atoms of each sample: the `nets x quantiles` target quantiles sorted ascending with the
 /// `dropped` largest removed (truncation, Kuznetsov et al. 2020). `pooled` is (batch, nets x quantiles)
 /// row-major; the result is (batch, nets x quantiles - dropped).
@@ -13,14 +15,19 @@ pub fn truncated_targets(pooled: &[f32], batch: usize, dropped: usize) -> Vec<f3
     }
     let width = pooled.len() / batch;
     let kept = width.saturating_sub(dropped);
-    let mut out = Vec::with_capacity(batch * kept);
-    let mut row = Vec::with_capacity(width);
-    for b in 0..batch {
-        row.clear();
-        row.extend_from_slice(&pooled[b * width..(b + 1) * width]);
-        row.sort_by(f32::total_cmp);
-        out.extend_from_slice(&row[..kept]);
-    }
+    let mut out = vec![0.0f32; batch * kept];
+    // Each sample on its own (several at once where there are several threads).
+    out.par_chunks_mut(kept.max(1))
+        .zip(pooled.par_chunks(width.max(1)))
+        .for_each_init(
+            || Vec::with_capacity(width),
+            |row, (out, pooled)| {
+                row.clear();
+                row.extend_from_slice(pooled);
+                row.sort_by(f32::total_cmp);
+                out.copy_from_slice(&row[..kept]);
+            },
+        );
     out
 }
 
@@ -47,12 +54,15 @@ pub fn quantile_huber(
     let taus: Vec<f32> = (0..per_sample)
         .map(|j| ((j % quantiles) as f32 + 0.5) / quantiles as f32)
         .collect();
-    let (mut l, mut g) = (vec![0.0f32; per_sample], vec![0.0f32; per_sample]);
-    let mut loss = 0.0f64;
-    for b in 0..batch {
+    // Each sample's terms on its own (the samples at once where there are several threads), its loss sums kept
+    // so that the total adds them in order.
+    let mut sample_losses = vec![0.0f32; current.len()];
+    (grad
+        .par_chunks_mut(per_sample)
+        .zip(sample_losses.par_chunks_mut(per_sample)))
+    .enumerate()
+    .for_each(|(b, (g, l))| {
         let row = &current[b * per_sample..(b + 1) * per_sample];
-        l.fill(0.0);
-        g.fill(0.0);
         for &t in &targets[b * atoms..(b + 1) * atoms] {
             for (((l, g), &c), &tau) in l.iter_mut().zip(g.iter_mut()).zip(row).zip(&taus) {
                 let (loss_term, grad_term) = huber_term(t - c, tau);
@@ -60,11 +70,12 @@ pub fn quantile_huber(
                 *g -= grad_term;
             }
         }
-        for (j, (l, g)) in l.iter().zip(&g).enumerate() {
-            loss += f64::from(*l);
-            grad[b * per_sample + j] = (f64::from(*g) * norm) as f32;
-        }
-    }
+        g.iter_mut()
+            .for_each(|g| *g = (f64::from(*g) * norm) as f32);
+    });
+    let loss = sample_losses
+        .iter()
+        .fold(0.0f64, |sum, l| sum + f64::from(*l));
     ((loss * norm) as f32, grad)
 }
 

@@ -17,6 +17,7 @@ use crate::params::{load_tensors, save_tensors};
 use crate::quantile::{quantile_huber, truncated_targets};
 use crate::{Actor, Adam, Batch, LearnError, Mlp, ParamSet};
 use gemm::Parallelism;
+use rayon::prelude::*;
 
 /// TQC's hyperparameters (the paper, then the authors' code, then sb3-contrib's defaults: docs/reference.md).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -150,7 +151,8 @@ struct UpdateScratch {
     grads: Vec<DenseGrads>,
     actor_grads: DenseGrads,
     grad_out: Vec<f32>,
-    input_grad: Vec<f32>,
+    grad_outs: Vec<Vec<f32>>,
+    input_grads: Vec<Vec<f32>>,
     input_grad_sum: Vec<f32>,
 }
 
@@ -172,6 +174,16 @@ fn join_columns(
     }
 }
 
+/// How each of `nets` networks run at once splits its products: the nets take a thread each, and their products
+/// split only over the threads left (the results are the same either way: gemm sums each element alike).
+fn per_net_parallelism(nets: usize, par: Parallelism) -> Parallelism {
+    if rayon::current_num_threads() > nets {
+        par
+    } else {
+        Parallelism::None
+    }
+}
+
 /// The pooled quantiles (batch, nets x quantiles) of `nets` at `input`, each net's pass kept in `passes`.
 fn pool(
     nets: &[DenseNet],
@@ -182,9 +194,10 @@ fn pool(
     par: Parallelism,
 ) -> Result<(), LearnError> {
     passes.resize_with(nets.len(), DensePass::default);
-    for (net, pass) in nets.iter().zip(passes.iter_mut()) {
-        net.forward(input, rows, pass, par)?;
-    }
+    let inner = per_net_parallelism(nets.len(), par);
+    nets.par_iter()
+        .zip(passes.par_iter_mut())
+        .try_for_each(|(net, pass)| net.forward(input, rows, pass, inner))?;
     pooled.clear();
     for i in 0..rows {
         for pass in passes.iter() {
@@ -205,6 +218,7 @@ fn polyak(
     tau: f64,
 ) -> Result<(), LearnError> {
     let (keep, take) = ((1.0 - tau) as f32, tau as f32);
+    let mut tensors = Vec::new();
     for ((target, critic), net) in targets.iter_mut().zip(critics).zip(target_nets) {
         for ((t, c), (w, b)) in target
             .layers
@@ -212,15 +226,17 @@ fn polyak(
             .zip(&critic.layers)
             .zip(net.layers())
         {
-            for (values, from, var) in [(&mut t.weight, &c.weight, w), (&mut t.bias, &c.bias, b)] {
-                for (v, c) in values.iter_mut().zip(from) {
-                    *v = (*v * keep + 0.0) + (c * take + 0.0);
-                }
-                write_var(var, values)?;
-            }
+            tensors.push((&mut t.weight, &c.weight, w));
+            tensors.push((&mut t.bias, &c.bias, b));
         }
     }
-    Ok(())
+    // Each tensor on its own (several at once where there are several threads).
+    tensors.into_par_iter().try_for_each(|(values, from, var)| {
+        for (v, c) in values.iter_mut().zip(from) {
+            *v = (*v * keep + 0.0) + (c * take + 0.0);
+        }
+        write_var(var, values)
+    })
 }
 
 impl Tqc {
@@ -329,19 +345,31 @@ impl Tqc {
         let par = candle_parallelism();
         // The copies are read at every update (3 MB, a fraction of a millisecond): the parameters are public
         // through `actor()`, and a load or a caller may have changed them.
-        s.actor.read(self.actor.net())?;
         s.critics.resize_with(self.critics.len(), DenseNet::default);
         s.targets.resize_with(self.targets.len(), DenseNet::default);
-        for (plain, net) in s.critics.iter_mut().zip(&self.critics) {
-            plain.read(net)?;
-        }
-        for (plain, net) in s.targets.iter_mut().zip(&self.targets) {
-            plain.read(net)?;
-        }
-        // The actor's actions for the current states, kept for the actor loss below.
+        let copies = std::iter::once(&mut s.actor)
+            .chain(s.critics.iter_mut())
+            .chain(s.targets.iter_mut());
+        let nets = std::iter::once(self.actor.net())
+            .chain(&self.critics)
+            .chain(&self.targets);
+        let pairs: Vec<(&mut DenseNet, &Mlp)> = copies.zip(nets).collect();
+        pairs
+            .into_par_iter()
+            .try_for_each(|(plain, net)| plain.read(net))?;
+        // The actor's actions for the current states (kept for the actor loss below) and the next states (for
+        // the target), the two passes at once.
         let noise = standard_normal(&mut self.rng, b * a);
-        s.actor.forward(&batch.obs, b, &mut s.actor_pass, par)?;
+        let next_noise = standard_normal(&mut self.rng, b * a);
+        let (actor, actor_pass, next_pass) = (&s.actor, &mut s.actor_pass, &mut s.next_pass);
+        let (now, next) = rayon::join(
+            || actor.forward(&batch.obs, b, actor_pass, par),
+            || actor.forward(&batch.next_obs, b, next_pass, par),
+        );
+        now?;
+        next?;
         s.sample.draw(s.actor_pass.output(), &noise, b, a);
+        s.next_sample.draw(s.next_pass.output(), &next_noise, b, a);
         let mean_log_prob = s.sample.log_prob.iter().map(|v| f64::from(*v)).sum::<f64>() / b as f64;
 
         // Entropy coefficient: loss -log_alpha (log_pi + target), so the gradient is -(mean log_pi + target).
@@ -361,18 +389,15 @@ impl Tqc {
         })
     }
 
-    /// The truncated distributional target of each sample, outside autodiff.
+    /// The truncated distributional target of each sample, outside autodiff, from the next states' sample.
     fn distributional_targets(
-        &mut self,
+        &self,
         batch: &Batch,
         alpha: f64,
         s: &mut UpdateScratch,
         par: Parallelism,
     ) -> Result<Vec<f32>, LearnError> {
         let (b, o, a) = (batch.len, self.actor.obs_dim(), self.actor.act_dim());
-        let next_noise = standard_normal(&mut self.rng, b * a);
-        s.actor.forward(&batch.next_obs, b, &mut s.next_pass, par)?;
-        s.next_sample.draw(s.next_pass.output(), &next_noise, b, a);
         join_columns(&batch.next_obs, o, &s.next_sample.actions, a, &mut s.input);
         pool(&s.targets, &s.input, b, &mut s.passes, &mut s.pooled, par)?;
         let n = self.config.critics;
@@ -402,18 +427,21 @@ impl Tqc {
         pool(&s.critics, &s.input, b, &mut s.passes, &mut s.pooled, par)?;
         let (critic_loss, grad) = quantile_huber(&s.pooled, targets, b, m);
         s.grads.resize_with(n, DenseGrads::default);
-        for c in 0..n {
-            // The gradient of sum(current * grad) at critic c's output, through candle's product and slice.
-            s.grad_out.clear();
-            s.grad_out.extend(
-                grad.chunks_exact(n * m)
-                    .flat_map(|row| &row[c * m..(c + 1) * m])
-                    .map(|g| 0.0 + (0.0 + 1.0 * g)),
-            );
-            let net = &s.critics[c];
-            let grads = Some(&mut s.grads[c]);
-            net.backward(&s.input, &mut s.passes[c], &s.grad_out, grads, None, par)?;
-        }
+        s.grad_outs.resize_with(n, Vec::new);
+        let (input, inner) = (&s.input, per_net_parallelism(n, par));
+        (s.critics.par_iter().zip(s.passes.par_iter_mut()))
+            .zip(s.grads.par_iter_mut().zip(s.grad_outs.par_iter_mut()))
+            .enumerate()
+            .try_for_each(|(c, ((net, pass), (grads, grad_out)))| {
+                // The gradient of sum(current * grad) at critic c's output, through candle's product and slice.
+                grad_out.clear();
+                grad_out.extend(
+                    grad.chunks_exact(n * m)
+                        .flat_map(|row| &row[c * m..(c + 1) * m])
+                        .map(|g| 0.0 + (0.0 + 1.0 * g)),
+                );
+                net.backward(input, pass, grad_out, Some(grads), None, inner)
+            })?;
         let params = s.critics.iter_mut().zip(&s.grads).flat_map(|(net, g)| {
             net.layers.iter_mut().zip(&g.layers).flat_map(|(l, g)| {
                 [
@@ -462,19 +490,23 @@ impl Tqc {
         s.grad_out.clear();
         s.grad_out
             .resize(b * m, 0.0 + (0.0 + ((0.0 - g_term) * q_scale + 0.0)));
+        s.input_grads.resize_with(n, Vec::new);
+        let (input, grad_out) = (&s.input, &s.grad_out);
+        let inner = per_net_parallelism(n, par);
+        (s.critics.par_iter().zip(s.passes.par_iter_mut()))
+            .zip(s.input_grads.par_iter_mut())
+            .try_for_each(|((net, pass), input_grad)| {
+                net.backward(input, pass, grad_out, None, Some(input_grad), inner)
+            })?;
         // The critics' input gradients add up in candle's order: the last critic first.
-        for c in (0..n).rev() {
-            let (net, pass) = (&s.critics[c], &mut s.passes[c]);
-            let input_grad = Some(&mut s.input_grad);
-            net.backward(&s.input, pass, &s.grad_out, None, input_grad, par)?;
+        s.input_grad_sum.clear();
+        for (c, g) in s.input_grads.iter().enumerate().rev() {
             if c + 1 == n {
-                s.input_grad_sum.clear();
-                s.input_grad_sum
-                    .extend(s.input_grad.iter().map(|g| 0.0 + g));
+                s.input_grad_sum.extend(g.iter().map(|g| 0.0 + g));
             } else {
                 s.input_grad_sum
                     .iter_mut()
-                    .zip(&s.input_grad)
+                    .zip(g)
                     .for_each(|(t, g)| *t += g);
             }
         }
