@@ -336,3 +336,97 @@ fn layer_grads(
     }
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `lhs x rhs` by the definition, each element a chain of fused multiply-adds over k in order.
+    fn by_definition(lhs: &Operand<'_>, rhs: &Operand<'_>) -> Vec<f32> {
+        let at =
+            |o: &Operand<'_>, r: usize, c: usize| o.values[r * o.row_stride + c * o.col_stride];
+        let mut out = Vec::with_capacity(lhs.rows * rhs.cols);
+        for r in 0..lhs.rows {
+            for c in 0..rhs.cols {
+                out.push(
+                    (0..lhs.cols).fold(0.0f32, |acc, k| at(lhs, r, k).mul_add(at(rhs, k, c), acc)),
+                );
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn products_of_rows_and_transposes_are_the_products_by_definition() {
+        let values = |n: usize, seed: usize| -> Vec<f32> {
+            (0..n)
+                .map(|k| (((k * 7919 + seed * 104_729) % 1_999) as f32 - 999.0) / 331.0)
+                .collect()
+        };
+        // x W, g W^T and x^T g, as the layers use them, at a few shapes (edges of gemm's tiles included).
+        for (m, k, n) in [(1, 1, 1), (5, 3, 7), (17, 48, 33), (64, 37, 10)] {
+            let (a, b) = (values(m * k, 1), values(k * n, 2));
+            let cases = [
+                (Operand::rows(&a, m, k), Operand::rows(&b, k, n)),
+                (Operand::rows(&a, m, k), Operand::transposed(&b, n, k)),
+                (Operand::transposed(&a, k, m), Operand::rows(&b, k, n)),
+            ];
+            for (lhs, rhs) in cases {
+                let mut dst = vec![f32::NAN; lhs.rows * rhs.cols];
+                product(lhs, rhs, &mut dst, Parallelism::None).expect("product");
+                let want = by_definition(&lhs, &rhs);
+                for (got, want) in dst.iter().zip(&want) {
+                    assert!(
+                        (got - want).abs() <= 1e-5 * (1.0 + want.abs()),
+                        "{got} vs {want}"
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn a_product_whose_operands_do_not_fit_is_an_error() {
+        let (a, b) = (vec![1.0f32; 6], vec![1.0f32; 6]);
+        let mut dst = vec![0.0f32; 4];
+        // 2 x 3 by 3 x 2: fits.
+        assert!(product(
+            Operand::rows(&a, 2, 3),
+            Operand::rows(&b, 3, 2),
+            &mut dst,
+            Parallelism::None
+        )
+        .is_ok());
+        assert_eq!(dst, vec![3.0; 4]);
+        // The inner sizes differ, a slice is too short, the destination is too short.
+        assert!(product(
+            Operand::rows(&a, 2, 3),
+            Operand::rows(&b, 2, 3),
+            &mut dst,
+            Parallelism::None
+        )
+        .is_err());
+        assert!(product(
+            Operand::rows(&a, 3, 3),
+            Operand::rows(&b, 3, 2),
+            &mut dst,
+            Parallelism::None
+        )
+        .is_err());
+        assert!(product(
+            Operand::rows(&a, 2, 3),
+            Operand::transposed(&b, 3, 3),
+            &mut dst,
+            Parallelism::None
+        )
+        .is_err());
+        let mut short = vec![0.0f32; 3];
+        assert!(product(
+            Operand::rows(&a, 2, 3),
+            Operand::rows(&b, 3, 2),
+            &mut short,
+            Parallelism::None
+        )
+        .is_err());
+    }
+}
