@@ -1,7 +1,8 @@
 //! Training the TQC agent against the viewpoint environment with several environment workers.
 //!
-//! Each iteration steps every worker once (in parallel) while the learner does its gradient updates on the
-//! transitions gathered so far (`rayon::join`), so both cores work. The schedule is fixed (the actions of an
+//! Each iteration steps every worker once while the learner does its gradient updates on the transitions
+//! gathered so far (`rayon::join`): the updates on a thread of their own, the workers on a pool of all the other
+//! threads (one on two cores), so that neither side takes a core from the other. The schedule is fixed (the actions of an
 //! iteration come from the actor as it was before that iteration's updates), which makes a run a pure function
 //! of its seed. A checkpoint stores the agent, the replay buffer, the generators and, per worker, the scene seed
 //! and the actions of its unfinished episode; resuming replays those actions on the same scene, which restores
