@@ -341,16 +341,17 @@ fn layer_grads(
 mod tests {
     use super::*;
 
-    /// `lhs x rhs` by the definition, each element a chain of fused multiply-adds over k in order.
-    fn by_definition(lhs: &Operand<'_>, rhs: &Operand<'_>) -> Vec<f32> {
-        let at =
-            |o: &Operand<'_>, r: usize, c: usize| o.values[r * o.row_stride + c * o.col_stride];
-        let mut out = Vec::with_capacity(lhs.rows * rhs.cols);
-        for r in 0..lhs.rows {
-            for c in 0..rhs.cols {
-                out.push(
-                    (0..lhs.cols).fold(0.0f32, |acc, k| at(lhs, r, k).mul_add(at(rhs, k, c), acc)),
-                );
+    /// The `m x n` product by the definition, each element a chain of fused multiply-adds over k in order, of
+    /// the matrices whose elements `lhs(row, k)` and `rhs(k, col)` give.
+    fn by_definition(
+        (m, k, n): (usize, usize, usize),
+        lhs: impl Fn(usize, usize) -> f32,
+        rhs: impl Fn(usize, usize) -> f32,
+    ) -> Vec<f32> {
+        let mut out = Vec::with_capacity(m * n);
+        for r in 0..m {
+            for c in 0..n {
+                out.push((0..k).fold(0.0f32, |acc, i| lhs(r, i).mul_add(rhs(i, c), acc)));
             }
         }
         out
@@ -363,25 +364,39 @@ mod tests {
                 .map(|k| (((k * 7919 + seed * 104_729) % 1_999) as f32 - 999.0) / 331.0)
                 .collect()
         };
-        // x W, g W^T and x^T g, as the layers use them, at a few shapes (edges of gemm's tiles included).
+        let close = |got: &[f32], want: &[f32]| {
+            for (got, want) in got.iter().zip(want) {
+                assert!(
+                    (got - want).abs() <= 1e-5 * (1.0 + want.abs()),
+                    "{got} vs {want}"
+                );
+            }
+        };
+        // x W, g W^T and x^T g, as the layers use them, at a few shapes (edges of gemm's tiles included); the
+        // definitions index the stored row-major arrays themselves.
         for (m, k, n) in [(1, 1, 1), (5, 3, 7), (17, 48, 33), (64, 37, 10)] {
             let (a, b) = (values(m * k, 1), values(k * n, 2));
-            let cases = [
-                (Operand::rows(&a, m, k), Operand::rows(&b, k, n)),
-                (Operand::rows(&a, m, k), Operand::transposed(&b, n, k)),
-                (Operand::transposed(&a, k, m), Operand::rows(&b, k, n)),
-            ];
-            for (lhs, rhs) in cases {
-                let mut dst = vec![f32::NAN; lhs.rows * rhs.cols];
-                product(lhs, rhs, &mut dst, Parallelism::None).expect("product");
-                let want = by_definition(&lhs, &rhs);
-                for (got, want) in dst.iter().zip(&want) {
-                    assert!(
-                        (got - want).abs() <= 1e-5 * (1.0 + want.abs()),
-                        "{got} vs {want}"
-                    );
-                }
-            }
+            let mut dst = vec![f32::NAN; m * n];
+            let (x, w) = (Operand::rows(&a, m, k), Operand::rows(&b, k, n));
+            product(x, w, &mut dst, Parallelism::None).expect("x W");
+            close(
+                &dst,
+                &by_definition((m, k, n), |r, i| a[r * k + i], |i, c| b[i * n + c]),
+            );
+            // b stored as n x k, used as its transpose.
+            let (g, wt) = (Operand::rows(&a, m, k), Operand::transposed(&b, n, k));
+            product(g, wt, &mut dst, Parallelism::None).expect("g W^T");
+            close(
+                &dst,
+                &by_definition((m, k, n), |r, i| a[r * k + i], |i, c| b[c * k + i]),
+            );
+            // a stored as k x m, used as its transpose.
+            let (xt, g) = (Operand::transposed(&a, k, m), Operand::rows(&b, k, n));
+            product(xt, g, &mut dst, Parallelism::None).expect("x^T g");
+            close(
+                &dst,
+                &by_definition((m, k, n), |r, i| a[i * m + r], |i, c| b[i * n + c]),
+            );
         }
     }
 
