@@ -343,7 +343,7 @@ impl Tqc {
     ) -> Result<UpdateStats, LearnError> {
         let (b, a) = (batch.len, self.actor.act_dim());
         let par = candle_parallelism();
-        // The copies are read at every update (3 MB, a fraction of a millisecond): the parameters are public
+        // The copies are read at every update (3 MB; not timed apart, within the update figures): the parameters are public
         // through `actor()`, and a load or a caller may have changed them.
         s.critics.resize_with(self.critics.len(), DenseNet::default);
         s.targets.resize_with(self.targets.len(), DenseNet::default);
