@@ -458,14 +458,56 @@ mod avx2 {
         _mm256_cvtepu8_epi32(_mm_cvtsi64_si128(bytes as i64))
     }
 
+    /// Eight points of a row and their sides, loaded once for both of their links.
+    struct GroupPoints {
+        x: __m256,
+        y: __m256,
+        z: __m256,
+        inside: __m256i,
+    }
+
+    /// What every link of a frame compares against, as vectors: made once per row, not per group.
+    struct LinkConstants {
+        origin: [__m256; 3],
+        half: __m256,
+        cos_sq: __m256,
+        max_gap_sq: __m256,
+    }
+
+    impl LinkConstants {
+        #[target_feature(enable = "avx2")]
+        fn of(test: &SurfaceTest) -> Self {
+            let set = _mm256_set1_ps;
+            let o = test.camera_origin;
+            Self {
+                origin: [set(o.x), set(o.y), set(o.z)],
+                half: set(0.5),
+                cos_sq: set(test.max_cos_to_ray * test.max_cos_to_ray),
+                max_gap_sq: set(test.max_gap_sq),
+            }
+        }
+    }
+
+    impl GroupPoints {
+        #[target_feature(enable = "avx2")]
+        #[inline]
+        fn load(row: &LinkRow<'_>, at: usize) -> Self {
+            Self {
+                x: load(row.x, at),
+                y: load(row.y, at),
+                z: load(row.z, at),
+                inside: inside_lanes(row.inside, at),
+            }
+        }
+    }
+
     /// [`SurfaceTest::linked`] of eight pairs of points, and their sides equal, as a bit per lane: every term
     /// computed as the scalar rule computes it, the early returns as masks.
     #[target_feature(enable = "avx2")]
     #[inline]
-    fn linked(test: &SurfaceTest, a: LinkRow<'_>, ia: usize, b: LinkRow<'_>, ib: usize) -> u32 {
-        let set = _mm256_set1_ps;
-        let (ax, ay, az) = (load(a.x, ia), load(a.y, ia), load(a.z, ia));
-        let (bx, by, bz) = (load(b.x, ib), load(b.y, ib), load(b.z, ib));
+    fn linked(c: &LinkConstants, a: &GroupPoints, b: &GroupPoints) -> u32 {
+        let (ax, ay, az) = (a.x, a.y, a.z);
+        let (bx, by, bz) = (b.x, b.y, b.z);
         let (gx, gy, gz) = (
             _mm256_sub_ps(bx, ax),
             _mm256_sub_ps(by, ay),
@@ -477,33 +519,28 @@ mod avx2 {
             _mm256_add_ps(xy, _mm256_mul_ps(z, z2))
         };
         let gap_sq = dot(gx, gy, gz, gx, gy, gz);
-        let o = test.camera_origin;
-        let half = set(0.5);
-        let mid = |p: __m256, q: __m256, o: f32| {
-            _mm256_sub_ps(_mm256_mul_ps(half, _mm256_add_ps(p, q)), set(o))
+        let [ox, oy, oz] = c.origin;
+        let mid = |p: __m256, q: __m256, o: __m256| {
+            _mm256_sub_ps(_mm256_mul_ps(c.half, _mm256_add_ps(p, q)), o)
         };
-        let (rx, ry, rz) = (mid(ax, bx, o.x), mid(ay, by, o.y), mid(az, bz, o.z));
+        let (rx, ry, rz) = (mid(ax, bx, ox), mid(ay, by, oy), mid(az, bz, oz));
         let along = dot(gx, gy, gz, rx, ry, rz);
         let ray_sq = dot(rx, ry, rz, rx, ry, rz);
-        let cos_sq = set(test.max_cos_to_ray * test.max_cos_to_ray);
-        let bound = _mm256_mul_ps(_mm256_mul_ps(cos_sq, gap_sq), ray_sq);
+        let bound = _mm256_mul_ps(_mm256_mul_ps(c.cos_sq, gap_sq), ray_sq);
         let across = _mm256_cmp_ps(_mm256_mul_ps(along, along), bound, _CMP_LE_OQ);
         // Not NaN at either end, and not `gap_sq > max_gap_sq` (true where the gap is NaN, as `!(x > y)` is).
         let ends = _mm256_and_ps(
             _mm256_cmp_ps(ax, ax, _CMP_ORD_Q),
             _mm256_cmp_ps(bx, bx, _CMP_ORD_Q),
         );
-        let near = _mm256_cmp_ps(gap_sq, set(test.max_gap_sq), _CMP_NGT_UQ);
-        let same_side = _mm256_castsi256_ps(_mm256_cmpeq_epi32(
-            inside_lanes(a.inside, ia),
-            inside_lanes(b.inside, ib),
-        ));
+        let near = _mm256_cmp_ps(gap_sq, c.max_gap_sq, _CMP_NGT_UQ);
+        let same_side = _mm256_castsi256_ps(_mm256_cmpeq_epi32(a.inside, b.inside));
         let all = _mm256_and_ps(_mm256_and_ps(ends, near), _mm256_and_ps(across, same_side));
         _mm256_movemask_ps(all) as u32
     }
 
     /// The row's links eight columns at a time, as far as whole groups of eight go with a right neighbour for
-    /// each; returns the first column not done.
+    /// each; returns the first column not done. Each group's points are loaded once for both links.
     #[target_feature(enable = "avx2")]
     pub(super) fn link_row(
         test: &SurfaceTest,
@@ -512,18 +549,26 @@ mod avx2 {
         right: &mut [bool],
         down: &mut [bool],
     ) -> usize {
+        let c = LinkConstants::of(test);
         let w = right.len();
         let mut u = 0;
         while u + LANES < w {
-            let to_right = linked(test, row, u, row, u + 1);
-            let to_below = next.map_or(0, |next| linked(test, row, u, next, u));
-            for k in 0..LANES {
-                right[u + k] = (to_right >> k) & 1 == 1;
-                down[u + k] = (to_below >> k) & 1 == 1;
-            }
+            let here = GroupPoints::load(&row, u);
+            let to_right = linked(&c, &here, &GroupPoints::load(&row, u + 1));
+            let to_below = next.map_or(0, |next| linked(&c, &here, &GroupPoints::load(&next, u)));
+            put_flags(&mut right[u..u + LANES], to_right);
+            put_flags(&mut down[u..u + LANES], to_below);
             u += LANES;
         }
         u
+    }
+
+    /// Eight flags from a bit per lane.
+    #[inline(always)]
+    fn put_flags(flags: &mut [bool], bits: u32) {
+        for (k, flag) in flags.iter_mut().enumerate() {
+            *flag = (bits >> k) & 1 == 1;
+        }
     }
 
     /// Eight link flags as a mask of all-ones lanes.
