@@ -41,6 +41,8 @@ pub fn run_three_p(
     seed: u64,
 ) -> Result<ThreePRun, EnvError> {
     let mut map = setup.new_map()?;
+    // The map's working memory for this camera's frames is made here, not inside the first view.
+    map.prepare_frames(renderer.intrinsics());
     let poses = setup.views_3p();
     let (mut views, mut images) = (Vec::with_capacity(poses.len()), Vec::new());
     for (i, (outcome, joints)) in arm.move_through(poses, seed)?.into_iter().enumerate() {

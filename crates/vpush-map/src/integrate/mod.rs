@@ -97,6 +97,25 @@ struct PixelBuffers {
 }
 
 impl PixelBuffers {
+    /// Sized for frames of `intrinsics`, with their rays: allocates only when the camera changes.
+    fn fit(&mut self, intrinsics: &PinholeIntrinsics) {
+        let (w, h) = (intrinsics.width as usize, intrinsics.height as usize);
+        if self.rays_for != Some(*intrinsics) || self.ray_x.len() != w || self.ray_y.len() != h {
+            // `ray_through_pixel`'s x depends on the column alone and its y on the row alone.
+            self.ray_x = (0..w as u32)
+                .map(|u| intrinsics.ray_through_pixel(u, 0).x)
+                .collect();
+            self.ray_y = (0..h as u32)
+                .map(|v| intrinsics.ray_through_pixel(0, v).y)
+                .collect();
+            self.rays_for = Some(*intrinsics);
+        }
+        for buffer in [&mut self.xs, &mut self.ys, &mut self.zs] {
+            buffer.resize(w * h, f32::NAN);
+        }
+        self.inside.resize(w * h, false);
+    }
+
     /// The frame's points as [`PointsByCoordinate`].
     fn points(&self) -> PointsByCoordinate<'_> {
         PointsByCoordinate {
@@ -260,6 +279,20 @@ impl OccupancyHeightMap {
         Ok(stats)
     }
 
+    /// Makes the working memory for frames of `intrinsics` now, so that the first frame integrated allocates
+    /// nothing, as every later one does not (a loop of views, such as 3P, calls it once before its first view).
+    /// Integration works the same without it.
+    pub fn prepare_frames(&mut self, intrinsics: &PinholeIntrinsics) {
+        let mut scratch = std::mem::take(&mut self.scratch);
+        scratch.fit(self);
+        let pixels = &mut scratch.pixels;
+        pixels.fit(intrinsics);
+        let n = pixels.xs.len();
+        pixels.linked_right.resize(n, false);
+        pixels.linked_down.resize(n, false);
+        self.scratch = scratch;
+    }
+
     /// Steps 1 to 3 and the merge: every cell the frame touches and `wanted` accepts, with the highest z it
     /// measured there, in `scratch`; the frame's statistics but for the observed cells. `wanted` is asked before
     /// any per-cell work, so a caller that needs only some cells pays only for those.
@@ -393,28 +426,12 @@ impl OccupancyHeightMap {
         world_from_camera: &Affine3A,
         sides: bool,
     ) -> usize {
-        let (w, h) = (image.width() as usize, image.height() as usize);
+        let w = image.width() as usize;
         let depth = image.depth_m();
         let [z_lo, z_hi] = self.config.z_range_m;
         let camera_origin: Vec3 = world_from_camera.translation.into();
         let side = InteriorSide::new(&self.grid, self.evaluation_region());
-        if pixels.rays_for != Some(*intrinsics)
-            || pixels.ray_x.len() != w
-            || pixels.ray_y.len() != h
-        {
-            // `ray_through_pixel`'s x depends on the column alone and its y on the row alone.
-            pixels.ray_x = (0..w as u32)
-                .map(|u| intrinsics.ray_through_pixel(u, 0).x)
-                .collect();
-            pixels.ray_y = (0..h as u32)
-                .map(|v| intrinsics.ray_through_pixel(0, v).y)
-                .collect();
-            pixels.rays_for = Some(*intrinsics);
-        }
-        for buffer in [&mut pixels.xs, &mut pixels.ys, &mut pixels.zs] {
-            buffer.resize(w * h, f32::NAN);
-        }
-        pixels.inside.resize(w * h, false);
+        pixels.fit(intrinsics);
         let (ray_x, ray_y) = (&pixels.ray_x, &pixels.ray_y);
         let lanes = lanes::has_avx2();
         let PixelBuffers {

@@ -144,6 +144,41 @@ fn a_copy_of_a_map_integrates_the_next_frame_as_the_original_does() {
 }
 
 #[test]
+fn a_map_prepared_for_a_camera_allocates_nothing_on_its_first_frame_and_maps_it_alike() {
+    let (k, image, pose) = tilted_steps_frame(96, 72);
+    let mut prepared = OccupancyHeightMap::new(MapConfig::default()).expect("map");
+    prepared.prepare_frames(&k);
+    let buffers = |map: &OccupancyHeightMap| {
+        let (p, c) = (&map.scratch.pixels, &map.scratch.cells);
+        let floats = [&p.xs, &p.ys, &p.zs, &p.ray_x, &p.ray_y, &c.top_z];
+        let flags = [&p.inside, &p.linked_right, &p.linked_down];
+        (
+            floats.map(|b| (b.as_ptr(), b.len())),
+            flags.map(|b| (b.as_ptr(), b.len())),
+            c.top_label.as_ptr(),
+        )
+    };
+    let before = buffers(&prepared);
+    prepared.integrate(&image, &k, &pose).expect("prepared");
+    assert!(buffers(&prepared) == before, "the first frame reallocated");
+    let mut plain = OccupancyHeightMap::new(MapConfig::default()).expect("map");
+    plain.integrate(&image, &k, &pose).expect("plain");
+    let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<u32>>();
+    assert!(bits(prepared.log_odds()) == bits(plain.log_odds()));
+    assert!(bits(prepared.height_m()) == bits(plain.height_m()));
+    assert!(prepared.labels() == plain.labels());
+    // Another camera's frame is still integrated: the memory is made again for it.
+    let (k2, image2, pose2) = tilted_steps_frame(64, 48);
+    prepared
+        .integrate(&image2, &k2, &pose2)
+        .expect("another camera");
+    plain
+        .integrate(&image2, &k2, &pose2)
+        .expect("another camera");
+    assert!(bits(prepared.height_m()) == bits(plain.height_m()));
+}
+
+#[test]
 fn what_a_frame_would_reveal_is_what_integrating_it_into_a_copy_reveals() {
     let k = PinholeIntrinsics::from_vertical_fov(96, 72, 58f32.to_radians()).expect("valid");
     // A board with a raised block in the middle of the image: hits, misses and occlusion edges.

@@ -191,11 +191,16 @@ impl Renderer {
                     }
                     &moving
                 };
+                // The rasteriser reads each band of rows out as it finishes it, while the band is in cache.
+                let readout = Readout {
+                    far_m: far,
+                    min_range_m: self.camera.near_m,
+                };
                 raster::rasterise(
                     [world, moving_triangles],
                     k,
                     near,
-                    far,
+                    readout,
                     world_from_camera,
                     depth,
                     labels,
@@ -217,18 +222,11 @@ impl Renderer {
                     world_from_camera,
                     depth,
                     labels,
-                )
-            }
-        }
-        // The robot cannot measure the scene through its own gripper and arm; surfaces closer than the sensor's
-        // minimum range read as no measurement.
-        let min_range = self.camera.near_m;
-        for (d, l) in depth.iter_mut().zip(labels.iter_mut()) {
-            if *l == LABEL_ROBOT {
-                *d = 0.0;
-            } else if *d > 0.0 && *d < min_range {
-                *d = 0.0;
-                *l = LABEL_NONE;
+                );
+                let min_range_m = self.camera.near_m;
+                for (d, l) in depth.iter_mut().zip(labels.iter_mut()) {
+                    read_out(d, l, min_range_m);
+                }
             }
         }
         Ok(())
@@ -270,6 +268,26 @@ impl Renderer {
             apply_noise(image, &self.camera.noise, frame_seed);
         }
         Ok(())
+    }
+}
+
+/// The sensor's range: a drawn depth beyond `far_m` is no measurement, and one closer than `min_range_m` too.
+#[derive(Clone, Copy, Debug)]
+struct Readout {
+    far_m: f32,
+    min_range_m: f32,
+}
+
+/// What the sensor reads at a pixel drawn at depth `d` (within the far plane) with label `l`: the robot cannot
+/// measure the scene through its own gripper and arm, and surfaces closer than the sensor's minimum range read
+/// as no measurement.
+#[inline]
+fn read_out(d: &mut f32, l: &mut u16, min_range_m: f32) {
+    if *l == LABEL_ROBOT {
+        *d = 0.0;
+    } else if *d > 0.0 && *d < min_range_m {
+        *d = 0.0;
+        *l = LABEL_NONE;
     }
 }
 

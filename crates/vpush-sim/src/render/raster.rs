@@ -10,6 +10,7 @@ use rayon::prelude::*;
 use vpush_map::{PinholeIntrinsics, LABEL_NONE};
 
 use super::lanes::{lanes_supported, RowSpans, Span};
+use super::{read_out, Readout};
 
 /// A triangle in image space, ready to fill.
 struct ScreenTriangle {
@@ -307,7 +308,7 @@ pub(crate) fn rasterise(
     triangles: [&[([Vec3; 3], u16)]; 2],
     k: &PinholeIntrinsics,
     near_m: f32,
-    far_m: f32,
+    readout: Readout,
     world_from_camera: &Affine3A,
     depth: &mut [f32],
     labels: &mut [u16],
@@ -323,13 +324,15 @@ pub(crate) fn rasterise(
     let w = k.width as usize;
     let lanes = lanes_supported();
     let bins = BandBins::of(&tris, (k.height as usize).div_ceil(BAND_ROWS));
-    depth.fill(f32::INFINITY);
-    labels.fill(LABEL_NONE);
+    // Each band is cleared, drawn and read out in turn, so its rows stay in cache; a frame's buffers (1.8 MB at
+    // 640 x 480) do not.
     depth
         .par_chunks_mut(BAND_ROWS * w)
         .zip(labels.par_chunks_mut(BAND_ROWS * w))
         .enumerate()
         .for_each(|(band, (depth_band, label_band))| {
+            depth_band.fill(f32::INFINITY);
+            label_band.fill(LABEL_NONE);
             let row0 = band * BAND_ROWS;
             let rows = depth_band.len() / w;
             for t in bins.of_band(band).iter().map(|&i| &tris[i as usize]) {
@@ -340,10 +343,11 @@ pub(crate) fn rasterise(
                 }
             }
             for (d, l) in depth_band.iter_mut().zip(label_band.iter_mut()) {
-                if *d > far_m {
+                if *d > readout.far_m {
                     *d = 0.0;
                     *l = LABEL_NONE;
                 }
+                read_out(d, l, readout.min_range_m);
             }
         });
 }
