@@ -13,7 +13,10 @@
 //!   high a column stands in it), gathered;
 //! - a lane's next cell computed without waiting for what its current cell holds, so that the loads of the
 //!   next steps start while this one's are on their way;
-//! - a new ray put into its lane by broadcasts and blends, not through memory.
+//! - a new ray put into its lane by broadcasts and blends, not through memory;
+//! - the rays' starts (`OccupancyHeightMap::table_walk`: a normalisation, the clip to the region and the band,
+//!   the first cell and its boundaries, some ten divisions) eight at a time too, by the same operations in
+//!   their order; one at a time they were a tenth of the ranker's step.
 //!
 //! SSE2 lanes (the baseline x86-64, through a portable vector crate) were tried first: without a blend
 //! instruction every select took three, and the walk was no faster than one ray at a time.
@@ -80,6 +83,24 @@ pub(super) fn walk_rays<const N: usize>(
     {
         let _ = table;
         walk.outcomes_one_ray_at_a_time()
+    }
+}
+
+/// Each ray's start in lanes ([`avx2::starts`]), or None where the CPU lacks AVX2: what the tests hold to
+/// `OccupancyHeightMap::table_walk`.
+#[cfg(test)]
+pub(super) fn starts_in_lanes<const N: usize>(
+    walk: &RayWalk<'_, N>,
+) -> Option<Vec<(usize, vpush_map::TableWalk, f32)>> {
+    #[cfg(target_arch = "x86_64")]
+    {
+        // SAFETY: called only where the CPU has AVX2, the only feature the starts are compiled for.
+        has_avx2().then(|| unsafe { avx2::starts(walk) })
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        let _ = walk;
+        None
     }
 }
 
@@ -189,22 +210,8 @@ mod avx2 {
         if cells.is_empty() {
             return walk.outcomes_one_ray_at_a_time();
         }
-        // Each ray's start first, apart from the lanes.
-        let starts: Vec<(usize, TableWalk, f32)> = rays
-            .directions
-            .iter()
-            .enumerate()
-            .filter_map(|(ray, &d)| {
-                let start = walk.map.table_walk(
-                    walk.columns,
-                    walk.ceiling_m,
-                    rays.origin,
-                    d,
-                    rays.max_range_m,
-                )?;
-                Some((ray, start, horizontal_share(d)))
-            })
-            .collect();
+        // Each ray's start first, apart from the walk's lanes.
+        let starts = starts(walk);
         let mut starts = starts.iter();
         let board_m = walk.map.config().board_top_z_m;
         let table = LaneCells {
@@ -236,6 +243,342 @@ mod avx2 {
             }
         }
         outcomes
+    }
+
+    /// Every ray's start as `OccupancyHeightMap::table_walk` finds it, with the horizontal share of its
+    /// direction, for the rays that have one (not degenerate, and meeting the region and the band), in the
+    /// rays' order. Eight rays at a time: each lane does `table_walk`'s operations in their order, its
+    /// branches as selects ([`f32_max`]). The rays' divisions one at a time were a tenth of the ranker's step.
+    #[target_feature(enable = "avx2")]
+    pub(super) fn starts<const N: usize>(walk: &RayWalk<'_, N>) -> Vec<(usize, TableWalk, f32)> {
+        let rays = walk.rays;
+        let g = *walk.map.grid();
+        let rect = walk.columns.region();
+        let (origin, max_range_m) = (rays.origin, rays.max_range_m);
+        let directions = &rays.directions;
+        let mut out = Vec::with_capacity(directions.len());
+        let one_at_a_time = |out: &mut Vec<_>, first: usize| {
+            for (ray, &d) in directions.iter().enumerate().skip(first) {
+                let start =
+                    walk.map
+                        .table_walk(walk.columns, walk.ceiling_m, origin, d, max_range_m);
+                if let Some(start) = start {
+                    out.push((ray, start, horizontal_share(d)));
+                }
+            }
+        };
+        let (rows, cols) = (rect.row_end.min(g.rows), rect.col_end.min(g.cols));
+        let degenerate_view = !(origin.is_finite() && max_range_m > 0.0)
+            || rect.row_begin >= rows
+            || rect.col_begin >= cols;
+        // The lanes hold indices in 32 bits.
+        if degenerate_view || g.rows * g.cols > i32::MAX as usize {
+            one_at_a_time(&mut out, 0);
+            return out;
+        }
+        let view = ViewStart::new(walk, (rows, cols));
+        let mut ray = 0;
+        while ray + LANES <= directions.len() {
+            let group = &directions[ray..ray + LANES];
+            let lanes = view.group(group);
+            let mut valid = lanes.valid;
+            while valid != 0 {
+                let k = valid.trailing_zeros() as usize;
+                valid &= valid - 1;
+                out.push((ray + k, lanes.walk(k, &view), horizontal_share(group[k])));
+            }
+            ray += LANES;
+        }
+        one_at_a_time(&mut out, ray);
+        out
+    }
+
+    /// What every ray of a view shares in `table_walk`: the origin, the rectangle's edges in cells and metres,
+    /// the band, the grid.
+    struct ViewStart {
+        origin: glam::Vec3,
+        max_range_m: f32,
+        board_m: f32,
+        ceiling_m: f32,
+        /// `origin.z > board + ceiling`: a ray that does not descend then misses the band.
+        above_band: bool,
+        /// Rows `row_lo..row_hi`, columns `col_lo..col_hi`.
+        row_lo: i32,
+        row_hi: i32,
+        col_lo: i32,
+        col_hi: i32,
+        x_m: [f32; 2],
+        y_m: [f32; 2],
+        /// Whether the origin lies inside the rectangle's x and y slabs (what a ray parallel to one needs).
+        in_x: bool,
+        in_y: bool,
+        grid: vpush_map::GridGeometry,
+    }
+
+    /// `f32::max(p, q)` lane by lane, for a `p` that is never NaN: `max_ps(q, p)` keeps `p` on a tie (`0.0`
+    /// and `-0.0`) and where `q` is NaN, as `f32::max` does here (a test holds the starts to it, bit for bit).
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    fn f32_max(p: __m256, q: __m256) -> __m256 {
+        _mm256_max_ps(q, p)
+    }
+
+    /// `f32::min(p, q)` lane by lane, for a `p` that is never NaN (as [`f32_max`]).
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    fn f32_min(p: __m256, q: __m256) -> __m256 {
+        _mm256_min_ps(q, p)
+    }
+
+    /// `|v|` lane by lane.
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    fn abs(v: __m256) -> __m256 {
+        _mm256_andnot_ps(_mm256_set1_ps(-0.0), v)
+    }
+
+    /// Eight rays' unit directions, where they are parallel to the x and the y axis, and their parts inside the
+    /// rectangle and the band (`t0..t1`), with the lanes that have one (`ok`).
+    struct Clipped {
+        ok: __m256,
+        unit: [__m256; 3],
+        tiny: [__m256; 2],
+        t0: __m256,
+        t1: __m256,
+    }
+
+    /// Eight rays' starts, a vector per field, and a bit per ray that has one.
+    struct StartLanes {
+        valid: u32,
+        t0: [f32; LANES],
+        t1: [f32; LANES],
+        row: [i32; LANES],
+        col: [i32; LANES],
+        step_col: [i32; LANES],
+        step_row: [i32; LANES],
+        t_next_col: [f32; LANES],
+        t_next_row: [f32; LANES],
+        dt_col: [f32; LANES],
+        dt_row: [f32; LANES],
+        dz: [f32; LANES],
+        z_level: [f32; LANES],
+    }
+
+    impl ViewStart {
+        fn new<const N: usize>(walk: &RayWalk<'_, N>, (rows, cols): (usize, usize)) -> Self {
+            let g = *walk.map.grid();
+            let rect = walk.columns.region();
+            let (row_lo, row_hi) = (rect.row_begin as i64, rows as i64);
+            let (col_lo, col_hi) = (rect.col_begin as i64, cols as i64);
+            // As `clip_ray` computes them.
+            let x_m = [
+                g.x_min_m + col_lo as f32 * g.cell_size_m,
+                g.x_min_m + col_hi as f32 * g.cell_size_m,
+            ];
+            let y_m = [
+                g.y_min_m + row_lo as f32 * g.cell_size_m,
+                g.y_min_m + row_hi as f32 * g.cell_size_m,
+            ];
+            let origin = walk.rays.origin;
+            let board_m = walk.map.config().board_top_z_m;
+            Self {
+                origin,
+                max_range_m: walk.rays.max_range_m,
+                board_m,
+                ceiling_m: walk.ceiling_m,
+                above_band: origin.z > board_m + walk.ceiling_m,
+                row_lo: row_lo as i32,
+                row_hi: row_hi as i32,
+                col_lo: col_lo as i32,
+                col_hi: col_hi as i32,
+                x_m,
+                y_m,
+                in_x: !(origin.x < x_m[0] || origin.x >= x_m[1]),
+                in_y: !(origin.y < y_m[0] || origin.y >= y_m[1]),
+                grid: g,
+            }
+        }
+
+        /// `begin_walk`'s unit directions and `clip_ray`'s part of each ray, eight rays at a time.
+        #[target_feature(enable = "avx2")]
+        fn clip(&self, directions: &[glam::Vec3]) -> Clipped {
+            let set = _mm256_set1_ps;
+            let lanes = |f: fn(&glam::Vec3) -> f32| {
+                let values: [f32; LANES] = std::array::from_fn(|k| f(&directions[k]));
+                cast::<[f32; LANES], __m256>(values)
+            };
+            let (dx, dy, dz) = (lanes(|d| d.x), lanes(|d| d.y), lanes(|d| d.z));
+            let mul = _mm256_mul_ps;
+            // `Vec3::length`: the square root of (x x + y y) + z z; valid where positive and finite.
+            let length = _mm256_sqrt_ps(_mm256_add_ps(
+                _mm256_add_ps(mul(dx, dx), mul(dy, dy)),
+                mul(dz, dz),
+            ));
+            let mut ok = _mm256_and_ps(
+                _mm256_cmp_ps::<_CMP_GT_OQ>(length, _mm256_setzero_ps()),
+                _mm256_cmp_ps::<_CMP_LT_OQ>(length, set(f32::INFINITY)),
+            );
+            let (ux, uy, uz) = (
+                _mm256_div_ps(dx, length),
+                _mm256_div_ps(dy, length),
+                _mm256_div_ps(dz, length),
+            );
+            let o = self.origin;
+            let (max, min) = (f32_max, f32_min);
+            let (mut t0, mut t1) = (_mm256_setzero_ps(), set(self.max_range_m));
+            // The slab test, axis by axis: a ray parallel to an axis (|d| < 1e-12) misses unless the origin is
+            // inside that slab.
+            let tiny_x = _mm256_cmp_ps::<_CMP_LT_OQ>(abs(ux), set(1e-12));
+            let tiny_y = _mm256_cmp_ps::<_CMP_LT_OQ>(abs(uy), set(1e-12));
+            for (u, tiny, inside, [lo, hi], o) in [
+                (ux, tiny_x, self.in_x, self.x_m, o.x),
+                (uy, tiny_y, self.in_y, self.y_m, o.y),
+            ] {
+                if !inside {
+                    ok = _mm256_andnot_ps(tiny, ok);
+                }
+                let a = _mm256_div_ps(set(lo - o), u);
+                let b = _mm256_div_ps(set(hi - o), u);
+                t0 = _mm256_blendv_ps(max(t0, _mm256_min_ps(a, b)), t0, tiny);
+                t1 = _mm256_blendv_ps(min(t1, _mm256_max_ps(a, b)), t1, tiny);
+            }
+            // The band between the board and the ceiling.
+            let descends = _mm256_cmp_ps::<_CMP_LT_OQ>(uz, _mm256_setzero_ps());
+            let to_board = _mm256_add_ps(_mm256_div_ps(set(self.board_m - o.z), uz), set(1e-6));
+            t1 = _mm256_blendv_ps(t1, min(t1, to_board), descends);
+            if self.ceiling_m.is_finite() {
+                let to_ceiling = _mm256_div_ps(set(self.board_m + self.ceiling_m - o.z), uz);
+                t0 = _mm256_blendv_ps(t0, max(t0, to_ceiling), descends);
+            }
+            if self.above_band {
+                ok = _mm256_and_ps(ok, descends);
+            }
+            Clipped {
+                ok: _mm256_and_ps(ok, _mm256_cmp_ps::<_CMP_LT_OQ>(t0, t1)),
+                unit: [ux, uy, uz],
+                tiny: [tiny_x, tiny_y],
+                t0,
+                t1,
+            }
+        }
+
+        /// The starts of eight rays.
+        #[target_feature(enable = "avx2")]
+        fn group(&self, directions: &[glam::Vec3]) -> StartLanes {
+            let set = _mm256_set1_ps;
+            let mul = _mm256_mul_ps;
+            let Clipped {
+                ok,
+                unit: [ux, uy, uz],
+                tiny: [tiny_x, tiny_y],
+                t0,
+                t1,
+            } = self.clip(directions);
+            let o = self.origin;
+            // `Walk::start`.
+            let g = &self.grid;
+            let s = _mm256_add_ps(t0, set(1e-6));
+            let (start_x, start_y) = (
+                _mm256_add_ps(set(o.x), mul(ux, s)),
+                _mm256_add_ps(set(o.y), mul(uy, s)),
+            );
+            let inv = set(1.0 / g.cell_size_m);
+            let cell = |p: __m256, min_m: f32, lo: i32, hi: i32| {
+                // `as i64` truncates; the rays kept start inside the rectangle, far inside the 32-bit range
+                // (the bound only keeps other lanes' values defined).
+                let v = mul(_mm256_sub_ps(p, set(min_m)), inv);
+                let v = _mm256_min_ps(_mm256_max_ps(v, set(-1e9)), set(1e9));
+                let i = _mm256_cvttps_epi32(v);
+                _mm256_min_epi32(
+                    _mm256_max_epi32(i, _mm256_set1_epi32(lo)),
+                    _mm256_set1_epi32(hi - 1),
+                )
+            };
+            let col = cell(start_x, g.x_min_m, self.col_lo, self.col_hi);
+            let row = cell(start_y, g.y_min_m, self.row_lo, self.row_hi);
+            let ahead_x = _mm256_cmp_ps::<_CMP_GE_OQ>(ux, _mm256_setzero_ps());
+            let ahead_y = _mm256_cmp_ps::<_CMP_GE_OQ>(uy, _mm256_setzero_ps());
+            let step = |ahead: __m256| {
+                _mm256_blendv_epi8(
+                    _mm256_set1_epi32(-1),
+                    _mm256_set1_epi32(1),
+                    _mm256_castps_si256(ahead),
+                )
+            };
+            let (step_col, step_row) = (step(ahead_x), step(ahead_y));
+            let boundary = |cell: __m256i, ahead: __m256, origin_m: f32| {
+                let next = _mm256_sub_epi32(cell, _mm256_castps_si256(ahead));
+                _mm256_add_ps(
+                    set(origin_m),
+                    mul(_mm256_cvtepi32_ps(next), set(g.cell_size_m)),
+                )
+            };
+            let inf = set(f32::INFINITY);
+            let cross = |o: f32, u: __m256, tiny: __m256, edge: __m256| {
+                _mm256_blendv_ps(_mm256_div_ps(_mm256_sub_ps(edge, set(o)), u), inf, tiny)
+            };
+            let t_next_col = cross(o.x, ux, tiny_x, boundary(col, ahead_x, g.x_min_m));
+            let t_next_row = cross(o.y, uy, tiny_y, boundary(row, ahead_y, g.y_min_m));
+            let spacing = |u: __m256, tiny: __m256| {
+                _mm256_blendv_ps(_mm256_div_ps(set(g.cell_size_m), abs(u)), inf, tiny)
+            };
+            let z_level = _mm256_add_ps(set(o.z), mul(uz, f32_max(t0, _mm256_setzero_ps())));
+            let f = cast::<__m256, [f32; LANES]>;
+            let i = cast::<__m256i, [i32; LANES]>;
+            StartLanes {
+                valid: _mm256_movemask_ps(ok) as u32,
+                t0: f(t0),
+                t1: f(t1),
+                row: i(row),
+                col: i(col),
+                step_col: i(step_col),
+                step_row: i(step_row),
+                t_next_col: f(t_next_col),
+                t_next_row: f(t_next_row),
+                dt_col: f(spacing(ux, tiny_x)),
+                dt_row: f(spacing(uy, tiny_y)),
+                dz: f(uz),
+                z_level: f(z_level),
+            }
+        }
+    }
+
+    impl StartLanes {
+        /// Lane `k`'s start as `table_walk` returns it.
+        fn walk(&self, k: usize, view: &ViewStart) -> TableWalk {
+            let (row, col) = (i64::from(self.row[k]), i64::from(self.col[k]));
+            let (step_col, step_row) = (i64::from(self.step_col[k]), i64::from(self.step_row[k]));
+            let (row_lo, row_hi) = (i64::from(view.row_lo), i64::from(view.row_hi));
+            let (col_lo, col_hi) = (i64::from(view.col_lo), i64::from(view.col_hi));
+            let width = col_hi - col_lo;
+            let grid_cols = view.grid.cols as i64;
+            TableWalk {
+                t0: self.t0[k],
+                t1: self.t1[k],
+                index: row * grid_cols + col,
+                local: (row - row_lo) * width + col - col_lo,
+                step_col,
+                index_row_step: step_row * grid_cols,
+                local_row_step: step_row * width,
+                cols_left: if step_col > 0 {
+                    col_hi - 1 - col
+                } else {
+                    col - col_lo
+                },
+                rows_left: if step_row > 0 {
+                    row_hi - 1 - row
+                } else {
+                    row - row_lo
+                },
+                t_next_col: self.t_next_col[k],
+                t_next_row: self.t_next_row[k],
+                dt_col: self.dt_col[k],
+                dt_row: self.dt_row[k],
+                origin_z: view.origin.z,
+                dz: self.dz[k],
+                z_level: self.z_level[k],
+            }
+        }
     }
 
     /// The lane table with what every step compares against: its last index and the board's height.

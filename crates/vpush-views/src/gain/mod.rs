@@ -738,6 +738,141 @@ mod tests {
         assert!(columns_hit > 200, "{columns_hit}");
     }
 
+    /// Directions of every kind for the starts' test: at random (not of unit length: the walk normalises
+    /// them), with components zero of either sign and just under and over the walk's 1e-12, along the axes,
+    /// zero, not a number, infinite and huge.
+    fn odd_directions(rng: &mut impl rand::Rng) -> Vec<Vec3> {
+        let mut directions: Vec<Vec3> = (0..400)
+            .map(|_| {
+                let v = Vec3::new(
+                    rng.random_range(-1.0..1.0),
+                    rng.random_range(-1.0..1.0),
+                    rng.random_range(-1.0..0.5),
+                );
+                // Some not of unit length: the walk normalises them.
+                v * rng.random_range(0.5..2.0)
+            })
+            .collect();
+        for tiny in [0.0, -0.0, 1e-13, -1e-13, 1e-11] {
+            directions.extend([
+                Vec3::new(tiny, 0.6, -0.8),
+                Vec3::new(0.6, tiny, -0.8),
+                Vec3::new(tiny, tiny, -1.0),
+                Vec3::new(0.7, 0.7, tiny),
+            ]);
+        }
+        directions.extend([
+            Vec3::X,
+            -Vec3::Y,
+            Vec3::Z,
+            Vec3::ZERO,
+            Vec3::new(f32::NAN, 0.0, -1.0),
+            Vec3::new(f32::INFINITY, 1.0, -1.0),
+            Vec3::new(1e30, 1e30, -1e30),
+        ]);
+        directions
+    }
+
+    /// A start's every field as bits, with its ray and horizontal share.
+    fn start_bits(
+        (ray, w, h): &(usize, vpush_map::TableWalk, f32),
+    ) -> (usize, [u32; 10], [i64; 7]) {
+        let floats = [
+            w.t0,
+            w.t1,
+            w.t_next_col,
+            w.t_next_row,
+            w.dt_col,
+            w.dt_row,
+            w.origin_z,
+            w.dz,
+            w.z_level,
+            *h,
+        ];
+        let ints = [
+            w.index,
+            w.local,
+            w.step_col,
+            w.index_row_step,
+            w.local_row_step,
+            w.cols_left,
+            w.rows_left,
+        ];
+        (*ray, floats.map(f32::to_bits), ints)
+    }
+
+    #[test]
+    fn ray_starts_in_lanes_are_table_walks_bit_for_bit() {
+        use rand::SeedableRng;
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        let map = map_with_a_wall();
+        let tables = WalkTables::new(&map);
+        let (g, region) = (*map.grid(), map.evaluation_region());
+        let board = map.config().board_top_z_m;
+        // The region's edges in metres, as the walk computes them: origins exactly on them.
+        let x_lo = g.x_min_m + region.col_begin as f32 * g.cell_size_m;
+        let y_lo = g.y_min_m + region.row_begin as f32 * g.cell_size_m;
+        let x_hi = g.x_min_m + region.col_end as f32 * g.cell_size_m;
+        let directions = odd_directions(&mut rng);
+        let (mut compared, mut started) = (0, 0);
+        for origin in [
+            Vec3::new(0.0, 0.4, board + 0.4),
+            Vec3::new(x_lo, y_lo, board + 0.1),
+            Vec3::new(x_hi, y_lo - 0.2, board + 0.2),
+            Vec3::new(-0.2, 0.9, board + 0.05),
+            Vec3::new(0.1, 0.8, board + 0.6),
+            Vec3::new(0.1, 0.8, board - 0.05),
+            Vec3::new(3.0, -2.0, board + 1.0),
+        ] {
+            for (ceiling_m, max_range_m) in [(0.25, 1.5), (f32::INFINITY, 0.4), (0.05, 3.0)] {
+                let rays = ViewRays {
+                    origin,
+                    directions: directions.clone(),
+                    max_range_m,
+                    solid_angle_sr: 1e-4,
+                };
+                let walk = RayWalk {
+                    map: &map,
+                    columns: &tables.columns,
+                    lanes: None,
+                    rays: &rays,
+                    ceiling_m,
+                    constants: RayConstants::new(&GainConfig::default(), &map),
+                    rates_per_m: [],
+                };
+                let Some(lanes) = lockstep::starts_in_lanes(&walk) else {
+                    assert!(!vpush_core::cpu::has_avx2());
+                    return;
+                };
+                let alone: Vec<_> = rays
+                    .directions
+                    .iter()
+                    .enumerate()
+                    .filter_map(|(ray, &d)| {
+                        let start =
+                            map.table_walk(&tables.columns, ceiling_m, origin, d, max_range_m)?;
+                        Some((ray, start, horizontal_share(d)))
+                    })
+                    .collect();
+                assert_eq!(
+                    lanes.len(),
+                    alone.len(),
+                    "origin {origin}, ceiling {ceiling_m}"
+                );
+                for (a, b) in lanes.iter().zip(&alone) {
+                    assert_eq!(start_bits(a), start_bits(b), "origin {origin}, ray {}", b.0);
+                }
+                compared += directions.len();
+                started += alone.len();
+            }
+        }
+        // Most rays start, and many do not.
+        assert!(
+            started > compared / 5 && started < compared * 9 / 10,
+            "{started} of {compared}"
+        );
+    }
+
     #[test]
     fn one_walk_at_several_rates_equals_a_walk_per_rate_bit_for_bit() {
         let map = map_with_a_wall();
