@@ -1079,9 +1079,7 @@ mod avx2 {
             let has_point = _mm256_cmp_ps(pz, pz, _CMP_ORD_Q);
             let inner = _mm256_and_ps(within(qx, x0, x1), within(qy, y0, y1));
             let sides = _mm256_movemask_ps(_mm256_and_ps(has_point, inner)) as u32;
-            for k in 0..LANES {
-                inside[u + k] = (sides >> k) & 1 == 1;
-            }
+            put_flags(&mut inside[u..u + LANES], sides);
             u += LANES;
         }
         u
