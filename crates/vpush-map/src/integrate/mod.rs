@@ -27,6 +27,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 mod footprint;
+mod in_bands;
 mod lanes;
 mod reveal;
 mod side;
@@ -72,6 +73,11 @@ struct CellTops {
     top_label: Vec<u16>,
     /// Cells touched during this frame, in first-touch order.
     touched: Vec<u32>,
+    /// Whether a cell's highest z came from a footprint: in the frame's fixed order every point's touch comes
+    /// before every footprint's, and a frame covered band by band on one thread ([`in_bands`]) applies a
+    /// band's footprints before the next band's points, so a point's touch that ties a footprint's must still
+    /// win. False where untouched.
+    by_footprint: Vec<bool>,
 }
 
 /// Per pixel of a frame.
@@ -126,6 +132,87 @@ impl PixelBuffers {
     }
 }
 
+/// What step 1 makes a frame's rows from: each row's world points by coordinate and, with `side`, each pixel's
+/// side of the interior's boundary.
+struct PointRows<'a> {
+    depth: &'a [f32],
+    width: usize,
+    ray_x: &'a [f32],
+    ray_y: &'a [f32],
+    world_from_camera: &'a Affine3A,
+    z_band: [f32; 2],
+    /// None for a count (`reveal`), which decides the sides only around the pixels it covers.
+    side: Option<InteriorSide>,
+    camera_origin: Vec3,
+    lanes: bool,
+}
+
+impl PointRows<'_> {
+    /// Row `v`'s points and sides into its slices of the frame's buffers; returns its valid pixels.
+    fn row(&self, v: usize, [x, y, z]: [&mut [f32]; 3], inside: &mut [bool]) -> usize {
+        let w = self.width;
+        let frame = lanes::RowFrame {
+            depth: &self.depth[v * w..(v + 1) * w],
+            ray_x: self.ray_x,
+            ray_y: self.ray_y[v],
+            world_from_camera: self.world_from_camera,
+            z_band: self.z_band,
+        };
+        let valid = frame.points(&mut lanes::PointRow { x, y, z }, self.lanes);
+        if let Some(side) = &self.side {
+            // A point is kept (not NaN) exactly where it lies in the z band.
+            lanes::row_sides(side, self.camera_origin, [x, y, z], inside, self.lanes);
+        }
+        valid
+    }
+}
+
+/// What step 3a reads to link a frame's rows: the points by coordinate and their sides, of a frame of `size`
+/// (width, height).
+struct LinkRows<'a> {
+    points: [&'a [f32]; 3],
+    inside: &'a [bool],
+    size: (usize, usize),
+    test: SurfaceTest,
+    lanes: bool,
+}
+
+impl PixelBuffers {
+    /// What step 3a reads to link the rows of a frame of `size` (width, height) by `test` ([`LinkRows`]), and
+    /// the link tables it writes, right and down.
+    fn link_rows(
+        &mut self,
+        size: (usize, usize),
+        test: SurfaceTest,
+    ) -> (LinkRows<'_>, [&mut [bool]; 2]) {
+        let step = LinkRows {
+            points: [&self.xs, &self.ys, &self.zs],
+            inside: &self.inside,
+            size,
+            test,
+            lanes: lanes::has_avx2(),
+        };
+        (step, [&mut self.linked_right, &mut self.linked_down])
+    }
+}
+
+impl LinkRows<'_> {
+    /// Row `v`'s links, right and down, into its slices of the link tables; the row below must have its
+    /// points and sides.
+    fn row(&self, v: usize, links: (&mut [bool], &mut [bool])) {
+        let (w, h) = self.size;
+        let [x, y, z] = self.points;
+        let row = |v: usize| lanes::LinkRow {
+            x: &x[v * w..(v + 1) * w],
+            y: &y[v * w..(v + 1) * w],
+            z: &z[v * w..(v + 1) * w],
+            inside: &self.inside[v * w..(v + 1) * w],
+        };
+        let next = (v + 1 < h).then(|| row(v + 1));
+        lanes::link_row(&self.test, row(v), next, links, self.lanes);
+    }
+}
+
 /// A copy of a map gets no working memory, not the last frame's pixel buffers: between frames they hold
 /// nothing a later frame reads (it overwrites them), and copying them cost megabytes per copy where maps are
 /// copied per candidate view or per measured push. A copy's first frame makes its own; copies that are never
@@ -156,6 +243,7 @@ impl FrameScratch {
                 top_z: vec![f32::NEG_INFINITY; cells],
                 top_label: vec![LABEL_NONE; cells],
                 touched: Vec::new(),
+                by_footprint: vec![false; cells],
             },
             pixels: PixelBuffers::default(),
             band_touches: Vec::new(),
@@ -165,18 +253,45 @@ impl FrameScratch {
 }
 
 impl CellTops {
-    /// One touch: the highest z of a cell wins, the first on a tie.
+    /// A point's touch: the highest z of a cell wins, the first in the frame's order on a tie, so it also wins
+    /// a tie with a footprint's applied before it (see [`Self::by_footprint`]).
     #[inline]
-    fn apply(&mut self, touch: CellTouch) {
+    fn apply_point(&mut self, touch: CellTouch) {
+        self.apply(touch, false);
+    }
+
+    /// A footprint's touch, after every point's touch of its cell that comes before it in the frame's order:
+    /// the highest z wins, the first on a tie.
+    #[inline]
+    fn apply_footprint(&mut self, touch: CellTouch) {
+        self.apply(touch, true);
+    }
+
+    #[inline(always)]
+    fn apply(&mut self, touch: CellTouch, by_footprint: bool) {
         let index = touch.index as usize;
         let top = &mut self.top_z[index];
         if *top == f32::NEG_INFINITY {
             self.touched.push(touch.index);
         }
-        if touch.z > *top {
+        let point_ties_footprint = !by_footprint && touch.z == *top && self.by_footprint[index];
+        if touch.z > *top || point_ties_footprint {
             *top = touch.z;
             self.top_label[index] = touch.label;
+            self.by_footprint[index] = by_footprint;
         }
+    }
+
+    /// Each touched cell with its highest z and that point's label, in first-touch order; leaves every cell
+    /// untouched for the next frame.
+    fn drain(&mut self, mut f: impl FnMut(usize, f32, u16)) {
+        for &index in &self.touched {
+            let index = index as usize;
+            f(index, self.top_z[index], self.top_label[index]);
+            self.top_z[index] = f32::NEG_INFINITY;
+            self.by_footprint[index] = false;
+        }
+        self.touched.clear();
     }
 
     /// Applies lists of touches in order: the two halves of the grid in parallel, each scanning every list.
@@ -297,17 +412,32 @@ impl OccupancyHeightMap {
     /// measured there, in `scratch`; the frame's statistics but for the observed cells. `wanted` is asked before
     /// any per-cell work, so a caller that needs only some cells pays only for those.
     ///
-    /// Every touch is applied in one fixed order (points, then footprints, band by band of image rows), so the
-    /// highest z of a cell wins and the first on a tie, however it runs: called from the main thread, the bands
-    /// are collected in parallel and merged by two threads; called from inside a parallel loop (the scenes of
-    /// an evaluation, the candidates of the oracle), the touches go straight into the cells, one band after the
-    /// other, with no lists and no second thread to wait for.
+    /// The highest z of a cell wins, and on a tie the first in one fixed order (points, then footprints, band
+    /// by band of image rows), however it runs. Called from the main thread of a pool of several, each step
+    /// runs over the whole frame in parallel, and the bands' touches are collected in parallel and merged by
+    /// two threads. With one thread to run on (inside a parallel loop: the scenes of an evaluation, the
+    /// candidates of the oracle; or a pool of one), the frame goes band by band, every step of a band while its
+    /// pixels are in cache, and the touches go straight into the cells ([`in_bands`]).
     fn touch_frame(
         &self,
         scratch: &mut FrameScratch,
         image: &DepthImage,
         intrinsics: &PinholeIntrinsics,
         world_from_camera: &Affine3A,
+        wanted: impl Fn(u32) -> bool + Sync,
+    ) -> FrameIntegration {
+        let frame = (image, intrinsics, world_from_camera);
+        if rayon::current_thread_index().is_some() || rayon::current_num_threads() == 1 {
+            return self.touch_frame_in_bands(scratch, frame, &wanted);
+        }
+        self.touch_frame_in_parallel(scratch, frame, wanted)
+    }
+
+    /// [`Self::touch_frame`] on the threads of the pool, step by step over the whole frame.
+    fn touch_frame_in_parallel(
+        &self,
+        scratch: &mut FrameScratch,
+        (image, intrinsics, world_from_camera): (&DepthImage, &PinholeIntrinsics, &Affine3A),
         wanted: impl Fn(u32) -> bool + Sync,
     ) -> FrameIntegration {
         let mut stats = FrameIntegration::default();
@@ -345,7 +475,8 @@ impl OccupancyHeightMap {
         stats
     }
 
-    /// Step 2 and the footprints' cover, band by band, into the frame's cells (see [`Self::touch_frame`]).
+    /// Step 2 and the footprints' cover, band by band in parallel, into the frame's cells (see
+    /// [`Self::touch_frame`]).
     fn touch_bands<L: PixelLinks + Sync>(
         &self,
         sinks: &mut TouchSinks<'_>,
@@ -360,22 +491,6 @@ impl OccupancyHeightMap {
             stats,
         } = sinks;
         let bands = (image.height() as usize).div_ceil(FOOTPRINT_BAND_ROWS);
-        // With one thread to run on (inside a parallel loop, or a pool of one), lists and a merge are pure
-        // overhead.
-        if rayon::current_thread_index().is_some() || rayon::current_num_threads() == 1 {
-            for band in 0..bands {
-                self.band_points(pixels, image, band, wanted, |t| {
-                    stats.points_in_map += 1;
-                    cells.apply(t);
-                });
-            }
-            if let Some(footprints) = footprints {
-                for band in 0..bands {
-                    footprints.cover_band(band, wanted, |t| cells.apply(t));
-                }
-            }
-            return;
-        }
         let lists = if footprints.is_some() {
             2 * bands
         } else {
@@ -427,37 +542,46 @@ impl OccupancyHeightMap {
         sides: bool,
     ) -> usize {
         let w = image.width() as usize;
-        let depth = image.depth_m();
-        let [z_lo, z_hi] = self.config.z_range_m;
-        let camera_origin: Vec3 = world_from_camera.translation.into();
-        let side = InteriorSide::new(&self.grid, self.evaluation_region());
         pixels.fit(intrinsics);
-        let (ray_x, ray_y) = (&pixels.ray_x, &pixels.ray_y);
-        let lanes = lanes::has_avx2();
-        let PixelBuffers {
-            xs, ys, zs, inside, ..
-        } = pixels;
+        let (step, [xs, ys, zs], inside) = self.point_rows(pixels, image, world_from_camera, sides);
         let rows = (xs.par_chunks_mut(w).zip(ys.par_chunks_mut(w)))
             .zip(zs.par_chunks_mut(w))
             .zip(inside.par_chunks_mut(w));
         rows.enumerate()
-            .map(|(v, (((x, y), z), inside))| {
-                let frame = lanes::RowFrame {
-                    depth: &depth[v * w..(v + 1) * w],
-                    ray_x,
-                    ray_y: ray_y[v],
-                    world_from_camera,
-                    z_band: [z_lo, z_hi],
-                };
-                let valid = frame.points(&mut lanes::PointRow { x, y, z }, lanes);
-                if !sides {
-                    return valid;
-                }
-                // A point is kept (not NaN) exactly where it lies in the z band.
-                lanes::row_sides(&side, camera_origin, [x, y, z], inside, lanes);
-                valid
-            })
+            .map(|(v, (((x, y), z), inside))| step.row(v, [x, y, z], inside))
             .sum()
+    }
+
+    /// What step 1 makes each row of a frame from ([`PointRows`]), with the rays of `pixels`, and the buffers
+    /// it makes them into: the points by coordinate and the sides.
+    fn point_rows<'a>(
+        &self,
+        pixels: &'a mut PixelBuffers,
+        image: &'a DepthImage,
+        world_from_camera: &'a Affine3A,
+        sides: bool,
+    ) -> (PointRows<'a>, [&'a mut [f32]; 3], &'a mut [bool]) {
+        let PixelBuffers {
+            ray_x,
+            ray_y,
+            xs,
+            ys,
+            zs,
+            inside,
+            ..
+        } = pixels;
+        let step = PointRows {
+            depth: image.depth_m(),
+            width: image.width() as usize,
+            ray_x,
+            ray_y,
+            world_from_camera,
+            z_band: self.config.z_range_m,
+            side: sides.then(|| InteriorSide::new(&self.grid, self.evaluation_region())),
+            camera_origin: world_from_camera.translation.into(),
+            lanes: lanes::has_avx2(),
+        };
+        (step, [xs, ys, zs], inside)
     }
 
     /// Step 2: each point of band `band` (of [`FOOTPRINT_BAND_ROWS`] image rows) touches the cell it falls in
@@ -535,32 +659,14 @@ impl OccupancyHeightMap {
     /// Step 3a: which neighbouring pixels lie on one surface, row by row in parallel.
     fn link_pixels(&self, pixels: &mut PixelBuffers, image: &DepthImage, test: SurfaceTest) {
         let (w, h) = (image.width() as usize, image.height() as usize);
-        let PixelBuffers {
-            xs,
-            ys,
-            zs,
-            inside,
-            linked_right,
-            linked_down,
-            ..
-        } = pixels;
-        linked_right.resize(w * h, false);
-        linked_down.resize(w * h, false);
-        let lanes = lanes::has_avx2();
-        let row = |v: usize| lanes::LinkRow {
-            x: &xs[v * w..(v + 1) * w],
-            y: &ys[v * w..(v + 1) * w],
-            z: &zs[v * w..(v + 1) * w],
-            inside: &inside[v * w..(v + 1) * w],
-        };
+        pixels.linked_right.resize(w * h, false);
+        pixels.linked_down.resize(w * h, false);
+        let (step, [linked_right, linked_down]) = pixels.link_rows((w, h), test);
         linked_right
             .par_chunks_mut(w)
             .zip(linked_down.par_chunks_mut(w))
             .enumerate()
-            .for_each(|(v, links)| {
-                let next = (v + 1 < h).then(|| row(v + 1));
-                lanes::link_row(&test, row(v), next, links, lanes);
-            });
+            .for_each(|(v, links)| step.row(v, links));
     }
 
     /// Step 3b: the pixel footprints of a frame, with its links, covering every cell (a count makes its own,
@@ -635,18 +741,14 @@ impl OccupancyHeightMap {
 
     /// Step 4: one update per observed cell, at the highest height the frame measured there.
     fn observe_touched(&mut self, scratch: &mut FrameScratch, stats: &mut FrameIntegration) {
-        let board = self.config.board_top_z_m;
-        let cells = &mut scratch.cells;
-        for &index in &cells.touched {
-            let index = index as usize;
-            let top_height = cells.top_z[index] - board;
-            if top_height > self.config.occupied_height_m {
+        let (board, occupied) = (self.config.board_top_z_m, self.config.occupied_height_m);
+        stats.observed_cells = scratch.cells.touched.len();
+        scratch.cells.drain(|index, top_z, label| {
+            let top_height = top_z - board;
+            if top_height > occupied {
                 stats.hit_cells += 1;
             }
-            self.observe_cell(index, top_height, cells.top_label[index]);
-            cells.top_z[index] = f32::NEG_INFINITY;
-        }
-        stats.observed_cells = cells.touched.len();
-        cells.touched.clear();
+            self.observe_cell(index, top_height, label);
+        });
     }
 }

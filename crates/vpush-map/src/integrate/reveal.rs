@@ -190,32 +190,23 @@ impl RevealCounter<'_> {
             }
             let wanted = |index: u32| revealable.contains(index);
             map.touch_frame(scratch, image, intrinsics, world_from_camera, wanted);
-            let cells = &mut scratch.cells;
-            for &index in &cells.touched {
-                cells.top_z[index as usize] = f32::NEG_INFINITY;
-            }
-            let revealed = cells.touched.len() as i64;
-            cells.touched.clear();
+            let revealed = scratch.cells.touched.len() as i64;
+            scratch.cells.drain(|_, _, _| ());
             return Ok(revealed);
         }
         map.touch_frame(scratch, image, intrinsics, world_from_camera, |_| true);
         let board = map.config.board_top_z_m;
         let mut revealed = 0i64;
-        let cells = &mut scratch.cells;
-        for &index in &cells.touched {
-            let i = index as usize;
-            let top_height = cells.top_z[i] - board;
-            cells.top_z[i] = f32::NEG_INFINITY;
+        scratch.cells.drain(|i, top_z, _| {
             if !region.contains(i / cols, i % cols) {
-                continue;
+                return;
             }
             let after = map.counts_as_unknown_of(
                 map.observations[i].saturating_add(1),
-                map.observed_log_odds(i, top_height),
+                map.observed_log_odds(i, top_z - board),
             );
             revealed += i64::from(map.counts_as_unknown(i)) - i64::from(after);
-        }
-        cells.touched.clear();
+        });
         Ok(revealed)
     }
 }

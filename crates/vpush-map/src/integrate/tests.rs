@@ -441,3 +441,109 @@ fn a_count_touches_the_wanted_cells_that_integrating_every_pixel_touches() {
         }
     }
 }
+
+/// Each touched cell of a frame's scratch, in cell order, with its highest z's bits and label; then the scratch
+/// is left untouched.
+fn frame_tops(scratch: &mut FrameScratch) -> Vec<(usize, u32, u16)> {
+    let mut tops = Vec::new();
+    scratch
+        .cells
+        .drain(|index, z, label| tops.push((index, z.to_bits(), label)));
+    tops.sort_unstable();
+    tops
+}
+
+#[test]
+fn a_frame_covered_band_by_band_ends_with_the_heights_and_labels_of_the_frames_order() {
+    // A flat board from close above (pixels smaller than cells, points and footprints at one height: a band's
+    // last footprints tie the next band's first points in their cells) and tilted steps, each pixel labelled
+    // by its row, so a tie won by the wrong touch shows in the label.
+    let k = PinholeIntrinsics::from_vertical_fov(320, 240, 58f32.to_radians()).expect("valid");
+    let flat = (k, flat_board(&k, 0.2), looking_down(0.2));
+    for (k, image, pose) in [flat, tilted_steps_frame(96, 72), tilted_steps_frame(64, 48)] {
+        let w = k.width as usize;
+        let labels = (0..k.pixel_count()).map(|i| (i / w) as u16).collect();
+        let image = DepthImage::new(k.width, k.height, image.depth_m().to_vec(), Some(labels))
+            .expect("sizes match");
+        let map = OccupancyHeightMap::new(MapConfig::default()).expect("map");
+        let all = |_: u32| true;
+        let mut scratch = FrameScratch::for_map(&map);
+        let in_order = map.touch_frame_in_parallel(&mut scratch, (&image, &k, &pose), all);
+        let tops_in_order = frame_tops(&mut scratch);
+        // Fresh memory, so that no step can read what the other schedule left in the pixel buffers.
+        let mut scratch = FrameScratch::for_map(&map);
+        let in_bands = map.touch_frame_in_bands(&mut scratch, (&image, &k, &pose), &all);
+        let tops_in_bands = frame_tops(&mut scratch);
+        assert_eq!(in_order, in_bands);
+        assert!(tops_in_order.len() > 1000, "{}", tops_in_order.len());
+        assert_eq!(
+            first_difference(&tops_in_order, &tops_in_bands),
+            None,
+            "{} x {}",
+            k.width,
+            k.height
+        );
+        // The flags are cleared with the cells: a second frame into the same scratch is the first again.
+        map.touch_frame_in_bands(&mut scratch, (&image, &k, &pose), &all);
+        assert_eq!(frame_tops(&mut scratch), tops_in_bands);
+    }
+}
+
+#[test]
+fn a_point_that_ties_a_footprint_of_an_earlier_band_wins_as_in_the_frames_order() {
+    // Touches of a few cells at a few heights (ties, and 0.0 against -0.0), each with its own label, in bands:
+    // applied in the frame's order (every point, then every footprint) and band by band must end alike.
+    let heights = [1.0f32, 2.0, 0.0, -0.0, 1.0];
+    let touch = |n: usize| CellTouch {
+        index: ((n * 7) % 11) as u32,
+        z: heights[(n * 13) % heights.len()],
+        label: n as u16,
+    };
+    let bands: Vec<(Vec<CellTouch>, Vec<CellTouch>)> = (0..6)
+        .map(|b| {
+            let points = (0..5).map(|k| touch(100 * b + k)).collect();
+            let footprints = (0..5).map(|k| touch(100 * b + 50 + 3 * k)).collect();
+            (points, footprints)
+        })
+        .collect();
+    let tops = |cells: &mut CellTops| {
+        let mut tops = Vec::new();
+        cells.drain(|index, z, label| tops.push((index, z.to_bits(), label)));
+        tops.sort_unstable();
+        tops
+    };
+    let mut cells = FrameScratch::new(11).cells;
+    // The frame's order: the highest z wins, the first on a tie.
+    let mut first = std::collections::BTreeMap::<usize, (f32, u16)>::new();
+    let points = bands.iter().flat_map(|b| &b.0);
+    for t in points.chain(bands.iter().flat_map(|b| &b.1)) {
+        let top = first
+            .entry(t.index as usize)
+            .or_insert((f32::NEG_INFINITY, 0));
+        if t.z > top.0 {
+            *top = (t.z, t.label);
+        }
+    }
+    let in_order: Vec<_> = first
+        .into_iter()
+        .map(|(i, (z, label))| (i, z.to_bits(), label))
+        .collect();
+    for (points, footprints) in &bands {
+        points.iter().for_each(|&t| cells.apply_point(t));
+        footprints.iter().for_each(|&t| cells.apply_footprint(t));
+    }
+    let in_bands = tops(&mut cells);
+    assert_eq!(in_bands, in_order);
+    // Some cell's highest z came from a point that a footprint before it tied.
+    let tied = bands.iter().enumerate().any(|(b, (_, footprints))| {
+        footprints.iter().any(|f| {
+            let later = bands[b + 1..].iter().flat_map(|l| &l.0);
+            later.into_iter().any(|p| {
+                p.index == f.index
+                    && p.z == f.z
+                    && in_bands.contains(&(p.index as usize, p.z.to_bits(), p.label))
+            })
+        })
+    });
+    assert!(tied, "no point won a tie over an earlier band's footprint");
+}
