@@ -157,10 +157,7 @@ impl<L: PixelLinks> Footprints<'_, L> {
                 u = 1;
                 while u + n < self.width {
                     let i = v * self.width + u;
-                    let mut kept = lanes.kept(i);
-                    if kept != 0 {
-                        lanes.cover_group(i, kept, (self.inside, self.region), &mut group);
-                    }
+                    let mut kept = lanes.cover_kept(i, (self.inside, self.region), &mut group);
                     while kept != 0 {
                         let k = kept.trailing_zeros() as usize;
                         kept &= kept - 1;

@@ -144,14 +144,14 @@ pub(super) fn link_row(
 /// What the lanes read to tell, eight pixels at a time, which footprints need covering and to cover the small
 /// ones: the points by coordinate, the depths, the grid's origin and scale, and, for an integrated frame, its
 /// link tables. Only the pixels they keep are covered (19 to 30 % of a frame's valid pixels at 640 x 480
-/// integrated), and of those the lanes cover those whose box is small ([`Self::cover_group`]), the scalar
+/// integrated), and of those the lanes cover those whose box is small ([`Self::cover_kept`]), the scalar
 /// pass the rest; a counted frame asks for its pixels' reach boxes instead ([`Self::count_boxes`]).
 // Off x86-64 only the scalar passes run, and no lane reads these.
 #[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
 pub(super) struct FootprintLanes<'a> {
     pub(super) x: &'a [f32],
     pub(super) y: &'a [f32],
-    /// The points' z, which only the cover reads ([`Self::cover_group`]).
+    /// The points' z, which only the cover reads ([`Self::cover_kept`]).
     pub(super) z: &'a [f32],
     pub(super) depth: &'a [f32],
     /// A linked frame's link tables, right and down: the lanes drop the pixels whose footprint holds no cell
@@ -187,7 +187,7 @@ pub(super) struct CountBoxes {
     pub(super) unsure: u32,
 }
 
-/// The cells under the footprints of eight pixels, found in lanes ([`FootprintLanes::cover_group`]): for each
+/// The cells under the footprints of eight pixels, found in lanes ([`FootprintLanes::cover_kept`]): for each
 /// offset `(dr, dc)` of the group's largest box (row-major, `rows x cols`), each lane's cell at that offset of
 /// its own box, the height there and a bit per lane whose footprint covers it on the pixel's side of the
 /// interior's boundary. A lane's offsets in order are its box's cells in the footprint pass's order.
@@ -225,40 +225,33 @@ impl FootprintLanes<'_> {
     /// Pixels a group of lanes covers at once.
     pub(super) const LANES: usize = 8;
 
-    /// A bit per pixel `i..i + 8` that the footprint pass must cover: clear only where the pass would return
-    /// before touching a cell, by the same arithmetic. Every bit is set without link tables. The pixels must
-    /// have neighbours on all four sides.
+    /// The pixels among `i..i + 8` that the footprint pass must cover, as a bit each, and the cells the small
+    /// footprints among them cover, in `out` ([`CoverGroup`]; `out` is left as it was where no bit is set).
+    ///
+    /// A bit is clear only where the pass would return before touching a cell (a pixel with no point, or a
+    /// footprint between cell centres), by the same arithmetic; it is set where the values are too large for
+    /// the lanes' integer conversion to be the pass's. The cover follows the pass's arithmetic too (its half
+    /// steps, box, quadrilateral and the heights in its two triangles), with the pixels' sides `inside` and the
+    /// interior `region`, and leaves the large boxes to the pass (`out.scalar`). One call computes the half
+    /// steps and boxes once for both. Without the link tables every pixel is kept and left to the pass. The
+    /// pixels must have neighbours on all four sides.
     #[inline]
-    pub(super) fn kept(&self, i: usize) -> u32 {
-        match self.links {
-            Some([right, down]) => self.may_hold_a_centre(right, down, i),
-            None => 0xff,
-        }
-    }
-
-    /// The cells the footprints of the `kept` pixels among `i..i + 8` cover ([`CoverGroup`]), by the footprint
-    /// pass's arithmetic (its half steps, box, quadrilateral and the heights in its two triangles), with the
-    /// pixels' sides `inside` and the interior `region`. Needs the link tables (every kept lane is left to
-    /// the pass without them). The pixels must have neighbours on all four sides.
-    #[inline]
-    pub(super) fn cover_group(
+    pub(super) fn cover_kept(
         &self,
         i: usize,
-        kept: u32,
         (inside, region): (&[bool], crate::CellRect),
         out: &mut CoverGroup,
-    ) {
+    ) -> u32 {
         match self.links {
             #[cfg(target_arch = "x86_64")]
             // SAFETY: the lanes exist only where `has_avx2` said the CPU has AVX2 (`where_supported`).
-            Some(links) => unsafe {
-                avx2::cover_group(self, links, i, kept, (inside, region), out)
-            },
+            Some(links) => unsafe { avx2::cover_kept(self, links, i, (inside, region), out) },
             _ => {
                 let _ = (i, inside, region);
                 out.rows = 0;
                 out.cols = 0;
-                out.scalar = kept;
+                out.scalar = 0xff;
+                0xff
             }
         }
     }
@@ -286,24 +279,6 @@ impl FootprintLanes<'_> {
     /// The lanes, where the CPU runs them (None: every pixel goes through the footprint pass).
     pub(super) fn where_supported(self) -> Option<Self> {
         has_avx2().then_some(self)
-    }
-
-    /// A bit per pixel `i..i + 8` whose footprint may hold a cell centre: clear only where the footprint pass
-    /// itself would return before any cell (a pixel with no point, or a footprint between cell centres), by the
-    /// same arithmetic; set where its values are too large for the lanes' integer conversion to be the pass's.
-    /// The pixels must have neighbours on all four sides.
-    #[inline]
-    fn may_hold_a_centre(&self, right: &[bool], down: &[bool], i: usize) -> u32 {
-        #[cfg(target_arch = "x86_64")]
-        {
-            // SAFETY: the lanes exist only where `has_avx2` said the CPU has AVX2 (`where_supported`).
-            unsafe { avx2::may_hold_a_centre(self, [right, down], i) }
-        }
-        #[cfg(not(target_arch = "x86_64"))]
-        {
-            let _ = (right, down, i);
-            0xff
-        }
     }
 }
 
@@ -669,10 +644,22 @@ mod avx2 {
         [gx, gy, ex, ey]
     }
 
-    /// [`FootprintLanes::may_hold_a_centre`]: the footprint pass's half steps, bounds and early return, lane by
-    /// lane (its `match` on the links as selects).
+    /// A group's footprints before their cells, as the pass computes them: the points' x and y, the depths,
+    /// the link masks along the image's rows and columns, the half steps' x and y along both, and the boxes'
+    /// grid coordinates and half extents `[gx, gy, ex, ey]`.
+    struct Extents {
+        p: [__m256; 2],
+        depth: __m256,
+        links: [(__m256, __m256); 2],
+        du: [__m256; 2],
+        dv: [__m256; 2],
+        g: [__m256; 4],
+    }
+
+    /// The [`Extents`] of pixels `i..i + 8`.
     #[target_feature(enable = "avx2")]
-    pub(super) fn may_hold_a_centre(f: &FootprintLanes<'_>, links: [&[bool]; 2], i: usize) -> u32 {
+    #[inline]
+    fn extents(f: &FootprintLanes<'_>, links: [&[bool]; 2], i: usize) -> Extents {
         let w = f.width;
         let (px, py) = (load(f.x, i), load(f.y, i));
         let depth = load(f.depth, i);
@@ -682,14 +669,47 @@ mod avx2 {
         let du_y = half_step(u_links, (i - 1, i + 1), f.half_u.y, depth, py, f.y);
         let dv_x = half_step(v_links, (i - w, i + w), f.half_v.x, depth, px, f.x);
         let dv_y = half_step(v_links, (i - w, i + w), f.half_v.y, depth, py, f.y);
-        let [gx, gy, ex, ey] = footprint_extent(f, (px, py), [du_x, du_y, dv_x, dv_y]);
+        Extents {
+            p: [px, py],
+            depth,
+            links: [u_links, v_links],
+            du: [du_x, du_y],
+            dv: [dv_x, dv_y],
+            g: footprint_extent(f, (px, py), [du_x, du_y, dv_x, dv_y]),
+        }
+    }
+
+    /// [`FootprintLanes::cover_kept`].
+    #[target_feature(enable = "avx2")]
+    pub(super) fn cover_kept(
+        f: &FootprintLanes<'_>,
+        links: [&[bool]; 2],
+        i: usize,
+        (inside, region): (&[bool], crate::CellRect),
+        out: &mut CoverGroup,
+    ) -> u32 {
+        let e = extents(f, links, i);
+        let kept = may_hold_a_centre(&e);
+        if kept != 0 {
+            cover_group(f, &e, i, kept, (inside, region), out);
+        }
+        kept
+    }
+
+    /// A bit per lane whose footprint may hold a cell centre: clear only where the pass returns before any
+    /// cell, by its arithmetic.
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    fn may_hold_a_centre(e: &Extents) -> u32 {
+        let [gx, gy, ex, ey] = e.g;
         // The pass returns where (floor(g + e) as f32) < g - e on either axis.
         let between = |g: __m256, e: __m256| {
             let last = _mm256_cvtepi32_ps(floor(_mm256_add_ps(g, e)));
             _mm256_cmp_ps(last, _mm256_sub_ps(g, e), _CMP_LT_OQ)
         };
         let returns = _mm256_or_ps(between(gx, ex), between(gy, ey));
-        let in_range = in_range([gx, gy, ex, ey]);
+        let in_range = in_range(e.g);
+        let px = e.p[0];
         let has_point = _mm256_cmp_ps(px, px, _CMP_ORD_Q);
         let dropped = _mm256_and_ps(_mm256_and_ps(in_range, returns), has_point);
         let no_point = _mm256_cmp_ps(px, px, _CMP_UNORD_Q);
@@ -704,27 +724,25 @@ mod avx2 {
         z: [__m256; 4],
     }
 
-    /// [`FootprintLanes::cover_group`].
+    /// The cells the footprints of the `kept` lanes of group `i` with extents `e` cover (see
+    /// [`FootprintLanes::cover_kept`]).
     #[target_feature(enable = "avx2")]
-    pub(super) fn cover_group(
+    fn cover_group(
         f: &FootprintLanes<'_>,
-        links: [&[bool]; 2],
+        e: &Extents,
         i: usize,
         kept: u32,
         (inside, region): (&[bool], crate::CellRect),
         out: &mut CoverGroup,
     ) {
         let w = f.width;
-        let p = [load(f.x, i), load(f.y, i), load(f.z, i)];
-        let depth = load(f.depth, i);
-        let m = LinkMasks::at(links, i, w);
-        let (u_links, v_links) = ((m.left, m.right), (m.up, m.down));
-        let coordinates = [(f.x, 0), (f.y, 1), (f.z, 2)];
-        let du = coordinates
-            .map(|(s, c)| half_step(u_links, (i - 1, i + 1), f.half_u[c], depth, p[c], s));
-        let dv = coordinates
-            .map(|(s, c)| half_step(v_links, (i - w, i + w), f.half_v[c], depth, p[c], s));
-        let [gx, gy, ex, ey] = footprint_extent(f, (p[0], p[1]), [du[0], du[1], dv[0], dv[1]]);
+        let pz = load(f.z, i);
+        let [u_links, v_links] = e.links;
+        let du_z = half_step(u_links, (i - 1, i + 1), f.half_u.z, e.depth, pz, f.z);
+        let dv_z = half_step(v_links, (i - w, i + w), f.half_v.z, e.depth, pz, f.z);
+        let p = [e.p[0], e.p[1], pz];
+        let (du, dv) = ([e.du[0], e.du[1], du_z], [e.dv[0], e.dv[1], dv_z]);
+        let [gx, gy, ex, ey] = e.g;
         let ints = _mm256_set1_epi32;
         let one = ints(1);
         let r0 = _mm256_max_epi32(_mm256_add_epi32(floor(_mm256_sub_ps(gy, ey)), one), ints(0));
