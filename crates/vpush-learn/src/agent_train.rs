@@ -1,9 +1,13 @@
 //! Training the TQC agent against the viewpoint environment with several environment workers.
 //!
 //! Each iteration steps every worker once while the learner does its gradient updates on the transitions
-//! gathered so far (`rayon::join`): the updates on a thread of their own, the workers on a pool of all the other
-//! threads (one on two cores), so that neither side takes a core from the other. The schedule is fixed (the actions of an
-//! iteration come from the actor as it was before that iteration's updates), which makes a run a pure function
+//! gathered so far (`rayon::join`), both sides on one pool: a thread whose side has no work left steals the
+//! other's (the updates' products, the workers' steps and their renders), so no core idles while the other
+//! works. On two cores the updates are the longer side (two updates of 18 to 20 ms against four steps of some
+//! 6 ms), and a run with the two sides on pools of their own (the updates on one thread, the workers on the
+//! others) trained at 107 to 112 steps/s where one pool trains at 130 to 134 (docs/performance.md). The
+//! schedule is fixed (the actions of an iteration come from the actor as it was before that iteration's
+//! updates), and neither side's arithmetic depends on which thread runs it, which makes a run a pure function
 //! of its seed. A checkpoint stores the agent, the replay buffer, the generators and, per worker, the scene seed
 //! and the actions of its unfinished episode; resuming replays those actions on the same scene, which restores
 //! the environment exactly, so a resumed run continues bit for bit.
@@ -200,26 +204,6 @@ pub struct AgentTrainer {
     explore_rng: ChaCha8Rng,
     sample_rng: ChaCha8Rng,
     env_steps: u64,
-    /// Runs the gradient updates beside the environment workers on one thread: the products split into rayon
-    /// tasks, and in a pool of one they run in order on it, which for 256-wide layers is faster than competing
-    /// with the workers for the cores (measured).
-    update_pool: rayon::ThreadPool,
-    /// Runs the environment workers on the other threads (one on two cores), so that the two sides do not
-    /// compete for a core while either has work.
-    env_pool: rayon::ThreadPool,
-}
-
-/// The environment workers' threads: all but the update's.
-fn env_threads() -> usize {
-    rayon::current_num_threads().saturating_sub(1).max(1)
-}
-
-fn thread_pool(threads: usize, name: &'static str) -> Result<rayon::ThreadPool, LearnError> {
-    rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .thread_name(move |k| format!("vpush-{name}-{k}"))
-        .build()
-        .map_err(|e| LearnError::Data(format!("cannot start the {name} threads: {e}")))
 }
 
 fn scene_seed(config: &AgentTrainConfig, worker: usize, episode: u64) -> u64 {
@@ -270,8 +254,6 @@ impl AgentTrainer {
             buffer,
             workers,
             env_steps: 0,
-            update_pool: thread_pool(1, "updates")?,
-            env_pool: thread_pool(env_threads(), "workers")?,
         })
     }
 
@@ -332,30 +314,24 @@ impl AgentTrainer {
             buffer,
             workers,
             sample_rng,
-            update_pool,
-            env_pool,
             ..
         } = self;
         let (stepped, updates) = rayon::join(
             || {
-                env_pool.install(|| {
-                    workers
-                        .par_iter_mut()
-                        .zip(&actions)
-                        .enumerate()
-                        .map(|(k, (worker, action))| worker.step(config, k, action))
-                        .collect::<Result<Vec<_>, LearnError>>()
-                })
+                workers
+                    .par_iter_mut()
+                    .zip(&actions)
+                    .enumerate()
+                    .map(|(k, (worker, action))| worker.step(config, k, action))
+                    .collect::<Result<Vec<_>, LearnError>>()
             },
             || {
-                update_pool.install(|| {
-                    (0..due)
-                        .map(|_| {
-                            let batch = buffer.sample(config.tqc.batch, sample_rng)?;
-                            agent.update(&batch)
-                        })
-                        .collect::<Result<Vec<_>, LearnError>>()
-                })
+                (0..due)
+                    .map(|_| {
+                        let batch = buffer.sample(config.tqc.batch, sample_rng)?;
+                        agent.update(&batch)
+                    })
+                    .collect::<Result<Vec<_>, LearnError>>()
             },
         );
         let (stepped, updates) = (stepped?, updates?);
@@ -468,8 +444,6 @@ impl AgentTrainer {
             buffer,
             workers,
             env_steps: state.env_steps,
-            update_pool: thread_pool(1, "updates")?,
-            env_pool: thread_pool(env_threads(), "workers")?,
         })
     }
 }
