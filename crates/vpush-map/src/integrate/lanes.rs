@@ -1089,6 +1089,17 @@ mod avx2 {
                 _mm256_or_ps(near(px, x0), near(px, x1)),
                 _mm256_or_ps(near(py, y0), near(py, y1)),
             );
+            let has_point = _mm256_cmp_ps(pz, pz, _CMP_ORD_Q);
+            if _mm256_movemask_ps(near_any) == 0 {
+                // No point near the boundary: the nudge moves none (the blend below keeps each point).
+                let inner = _mm256_and_ps(within(px, x0, x1), within(py, y0, y1));
+                put_flags(
+                    &mut inside[u..u + LANES],
+                    _mm256_movemask_ps(_mm256_and_ps(has_point, inner)) as u32,
+                );
+                u += LANES;
+                continue;
+            }
             let (dx, dy, dz) = (
                 _mm256_sub_ps(px, set(o.x)),
                 _mm256_sub_ps(py, set(o.y)),
@@ -1109,7 +1120,6 @@ mod avx2 {
                 _mm256_blendv_ps(p, _mm256_add_ps(p, _mm256_mul_ps(unit, nudge)), near_any)
             };
             let (qx, qy) = (nudged(px, dx), nudged(py, dy));
-            let has_point = _mm256_cmp_ps(pz, pz, _CMP_ORD_Q);
             let inner = _mm256_and_ps(within(qx, x0, x1), within(qy, y0, y1));
             let sides = _mm256_movemask_ps(_mm256_and_ps(has_point, inner)) as u32;
             put_flags(&mut inside[u..u + LANES], sides);
