@@ -529,6 +529,13 @@ mod avx2 {
         let mut u = 0;
         while u + LANES < w {
             let here = GroupPoints::load(&row, u);
+            if no_point(here.x) {
+                // No pixel of the group has a point, and a pixel without one is linked to none.
+                put_flags(&mut right[u..u + LANES], 0);
+                put_flags(&mut down[u..u + LANES], 0);
+                u += LANES;
+                continue;
+            }
             let to_right = linked(&c, &here, &GroupPoints::load(&row, u + 1));
             let to_below = next.map_or(0, |next| linked(&c, &here, &GroupPoints::load(&next, u)));
             put_flags(&mut right[u..u + LANES], to_right);
@@ -560,6 +567,16 @@ mod avx2 {
         }
         table
     };
+
+    /// Whether no lane of a group's x has a point (all NaN): then every pass has nothing to do for the group.
+    /// Where a frame sees beyond the map's z band, whole runs of pixels have none, and a test of eight lanes
+    /// costs less than any pass's arithmetic on them (integration at 640 x 480 took 0.87 to 0.90 times as
+    /// long with these tests in the links, the footprints and the points' cells).
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    fn no_point(x: __m256) -> bool {
+        _mm256_movemask_ps(_mm256_cmp_ps(x, x, _CMP_ORD_Q)) == 0
+    }
 
     /// Eight link flags as a mask of all-ones lanes.
     #[target_feature(enable = "avx2")]
@@ -688,6 +705,10 @@ mod avx2 {
         (inside, region): (&[bool], crate::CellRect),
         out: &mut CoverGroup,
     ) -> u32 {
+        if no_point(load(f.x, i)) {
+            // The pass returns at once for each pixel.
+            return 0;
+        }
         let e = extents(f, links, i);
         let kept = may_hold_a_centre(&e);
         if kept != 0 {
@@ -935,6 +956,10 @@ mod avx2 {
         let set = _mm256_set1_ps;
         let w = f.width;
         let (px, py) = (load(f.x, i), load(f.y, i));
+        if no_point(px) {
+            // Neither sure nor unsure: no pixel of the group has a point.
+            return CountBoxes::default();
+        }
         let depth = load(f.depth, i);
         let cap = set(f.max_linked_step_m);
         let bound = |before: usize, after: usize, fronto: f32, p: __m256, s: &[f32]| {
@@ -1048,7 +1073,11 @@ mod avx2 {
     /// [`PointCells::observed`]: `cell_of`, then `region.contains(row, col) == inside` as masks.
     #[target_feature(enable = "avx2")]
     pub(super) fn observed_cells(p: &PointCells<'_>, i: usize) -> ([i32; LANES], u32) {
-        let (in_grid, row, col) = cells_of(&p.grid, load(p.x, i), load(p.y, i));
+        let px = load(p.x, i);
+        if no_point(px) {
+            return ([0; LANES], 0);
+        }
+        let (in_grid, row, col) = cells_of(&p.grid, px, load(p.y, i));
         let inside = _mm256_cmpgt_epi32(inside_lanes(p.inside, i), _mm256_setzero_si256());
         let same_side = on_own_side(&p.region, (row, col), inside);
         let index = cell_index((row, col), p.grid.cols as i32);

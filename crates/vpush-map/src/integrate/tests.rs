@@ -321,7 +321,12 @@ fn tilted_steps_frame(w: u32, h: u32) -> (PinholeIntrinsics, DepthImage, Affine3
     let wu = w as usize;
     for (i, d) in image.depth_m_mut().iter_mut().enumerate() {
         let (u, v) = (i % wu, i / wu);
+        // And a run of columns without a point, wider than a group of the lanes (some rows seeing nothing,
+        // others beyond the map's z band).
+        let no_point = u >= wu / 3 && u < wu / 3 + 19;
         *d = match (i * 7919) % 41 {
+            _ if no_point && v % 2 == 0 => f32::NAN,
+            _ if no_point => 9.0,
             0 => f32::NAN,
             1 => 1e30,
             _ => 0.3 + 0.003 * v as f32 - 0.04 * ((u * 5 / wu + v * 3 / h as usize) % 3) as f32,
