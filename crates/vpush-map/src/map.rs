@@ -245,15 +245,20 @@ impl OccupancyHeightMap {
         self.state_counts_in(self.evaluation)
     }
 
-    /// Number of cells of the evaluation region that count as unknown.
+    /// Number of cells of the evaluation region that count as unknown: [`Self::state_counts`]' unknown cells,
+    /// and its uncertain ones where they count, by the branch-free rule row by row (the environment counts
+    /// twice a step: the match on each cell's state was 2 % of a training run).
     pub fn unknown_cell_count(&self) -> usize {
-        let counts = self.state_counts();
-        counts.unknown
-            + if self.config.unknown_counts_uncertain {
-                counts.uncertain
-            } else {
-                0
-            }
+        let r = self.evaluation;
+        (r.row_begin..r.row_end)
+            .map(|row| {
+                let cells = self.grid.index(row, r.col_begin)..self.grid.index(row, r.col_end);
+                let observations = &self.observations[cells.clone()];
+                (observations.iter().zip(&self.log_odds[cells]))
+                    .filter(|&(&n, &l)| self.counts_as_unknown_of(n, l))
+                    .count()
+            })
+            .sum()
     }
 
     /// h(M): the fraction of the evaluation region that is unknown (paper eq. 1; not Shannon entropy).
@@ -452,6 +457,48 @@ mod tests {
         map.observe_cell(5, 0.10, 7);
         map.observe_cell(5, 0.04, 9);
         assert_eq!(map.height_m()[5], 0.04);
+    }
+
+    #[test]
+    fn the_unknown_count_is_the_state_counts_unknown_and_uncertain_where_they_count() {
+        for uncertain_counts in [false, true] {
+            let config = MapConfig {
+                unknown_counts_uncertain: uncertain_counts,
+                ..MapConfig::default()
+            };
+            let mut map = OccupancyHeightMap::new(config).expect("map");
+            let r = map.evaluation_region();
+            // Cells of every state, and cells outside the region, which never count.
+            let (rows, cols) = (map.grid().rows, map.grid().cols);
+            for row in r.row_begin.saturating_sub(3)..(r.row_end + 3).min(rows) {
+                for col in (r.col_begin.saturating_sub(3)..(r.col_end + 3).min(cols)).step_by(3) {
+                    let index = map.grid().index(row, col);
+                    // Some columns all hits, the others all misses, from none to six observations.
+                    let top_m = if (col / 3) % 3 == 0 { 0.1 } else { 0.0 };
+                    for _ in 0..(row * 7 + col) % 7 {
+                        map.observe_cell(index, top_m, 1);
+                    }
+                }
+            }
+            let counts = map.state_counts();
+            assert!(
+                counts.unknown > 0
+                    && counts.uncertain > 0
+                    && counts.free > 0
+                    && counts.occupied > 0,
+                "{counts:?}"
+            );
+            let uncertain = if uncertain_counts {
+                counts.uncertain
+            } else {
+                0
+            };
+            assert_eq!(
+                map.unknown_cell_count(),
+                counts.unknown + uncertain,
+                "uncertain counts {uncertain_counts}"
+            );
+        }
     }
 
     #[test]
