@@ -13,7 +13,7 @@ use std::ops::Range;
 
 use glam::Affine3A;
 
-use super::footprint::{LinkTables, FOOTPRINT_BAND_ROWS};
+use super::footprint::{LinkTables, SurfaceTest, FOOTPRINT_BAND_ROWS};
 use super::{FrameIntegration, FrameScratch, PixelBuffers};
 use crate::{DepthImage, OccupancyHeightMap, PinholeIntrinsics};
 
@@ -24,7 +24,7 @@ impl OccupancyHeightMap {
         &self,
         scratch: &mut FrameScratch,
         (image, intrinsics, world_from_camera): (&DepthImage, &PinholeIntrinsics, &Affine3A),
-        wanted: &(impl Fn(u32) -> bool + Sync),
+        wanted: &impl Fn(u32) -> bool,
     ) -> FrameIntegration {
         let (w, h) = (image.width() as usize, image.height() as usize);
         let fill = self.config.surface_fill;
@@ -35,6 +35,7 @@ impl OccupancyHeightMap {
             pixels.linked_down.resize(w * h, false);
         }
         let mut stats = FrameIntegration::default();
+        let test = self.surface_test(world_from_camera);
         // Rows `..with_points` have their points and sides.
         let mut with_points = 0;
         for band in 0..h.div_ceil(FOOTPRINT_BAND_ROWS) {
@@ -49,7 +50,7 @@ impl OccupancyHeightMap {
             stats.valid_pixels += self.points_of_rows(pixels, image, world_from_camera, new_rows);
             with_points = ahead;
             if fill {
-                self.link_rows(pixels, (w, h), world_from_camera, rows);
+                link_rows(pixels, (w, h), test, rows);
             }
             self.band_points(pixels, image, band, wanted, |t| {
                 stats.points_in_map += 1;
@@ -91,22 +92,20 @@ impl OccupancyHeightMap {
         })
         .sum()
     }
+}
 
-    /// Step 3a for `rows` of a frame of `size` (width, height), whose rows and the row below them have their
-    /// points and sides.
-    fn link_rows(
-        &self,
-        pixels: &mut PixelBuffers,
-        size: (usize, usize),
-        world_from_camera: &Affine3A,
-        rows: Range<usize>,
-    ) {
-        let w = size.0;
-        let test = self.surface_test(world_from_camera);
-        let (step, [linked_right, linked_down]) = pixels.link_rows(size, test);
-        for v in rows {
-            let row = v * w..(v + 1) * w;
-            step.row(v, (&mut linked_right[row.clone()], &mut linked_down[row]));
-        }
+/// Step 3a for `rows` of a frame of `size` (width, height) by `test`, whose rows and the row below them have
+/// their points and sides.
+fn link_rows(
+    pixels: &mut PixelBuffers,
+    size: (usize, usize),
+    test: SurfaceTest,
+    rows: Range<usize>,
+) {
+    let w = size.0;
+    let (step, [linked_right, linked_down]) = pixels.link_rows(size, test);
+    for v in rows {
+        let row = v * w..(v + 1) * w;
+        step.row(v, (&mut linked_right[row.clone()], &mut linked_down[row]));
     }
 }

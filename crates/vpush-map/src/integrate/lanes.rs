@@ -546,8 +546,8 @@ mod avx2 {
     }
 
     /// Eight flags from a bit per lane (a movemask's eight bits): one copy of eight bytes from [`SPREAD`]. A
-    /// loop of eight shifts and byte stores was 7 % of a view at 640 x 480 (the sides' and the links' three
-    /// tables).
+    /// loop of eight shifts and byte stores was 7 % of the samples of `vpush map`'s integration and rendering
+    /// at 640 x 480 (the sides' and the links' three tables).
     #[inline(always)]
     fn put_flags(flags: &mut [bool], bits: u32) {
         flags[..LANES].copy_from_slice(&SPREAD[(bits & 0xff) as usize]);
@@ -571,7 +571,8 @@ mod avx2 {
     /// Whether no lane of a group's x has a point (all NaN): then every pass has nothing to do for the group.
     /// Where a frame sees beyond the map's z band, whole runs of pixels have none, and a test of eight lanes
     /// costs less than any pass's arithmetic on them (integration at 640 x 480 took 0.87 to 0.90 times as
-    /// long with these tests in the links, the footprints and the points' cells).
+    /// long with these tests in the links and the footprints, and 0.97 times that again with the test in the
+    /// points' cells).
     #[target_feature(enable = "avx2")]
     #[inline]
     fn no_point(x: __m256) -> bool {
