@@ -11,7 +11,7 @@ use vpush_sim::{Renderer, Scene, ToolTipPose, THREE_P_VIEWS};
 
 use crate::scan::scan_view_counted;
 use crate::{
-    frame_seed, map_accuracy, run_three_p, ActionSpace, ArmInScene, EnvError, MapAccuracy,
+    frame_seed, map_accuracy, run_three_p_with, ActionSpace, ArmInScene, EnvError, MapAccuracy,
     MapEncoder, MoveOutcome, Observation, Setup, TerminationConfig, TerminationRule, TrueMap,
     ZeroEncoder, OBSERVATION_LEN,
 };
@@ -245,14 +245,21 @@ impl ViewEnv {
     pub fn reset(&mut self, scene: &Scene, seed: u64) -> Result<[f32; OBSERVATION_LEN], EnvError> {
         let renderer = self.setup.renderer(scene)?;
         let arm = self.setup.arm(scene);
-        let run = run_three_p(&self.setup, &renderer, &arm, seed)?;
+        // A recorded episode keeps a copy of each view's image; 3P itself draws every view into one.
+        let mut taken = Vec::new();
+        let recording = self.events.is_some();
+        let run = run_three_p_with(&self.setup, &renderer, &arm, seed, |view| {
+            if recording {
+                taken.push(EpisodeEvent::View {
+                    pose: view.view.pose,
+                    image: view.image.clone(),
+                });
+            }
+            Ok::<(), EnvError>(())
+        })?;
         if let Some(events) = self.events.as_mut() {
             events.clear();
-            let taken = run.views.iter().filter(|v| v.record.is_some());
-            events.extend(taken.zip(&run.images).map(|(v, image)| EpisodeEvent::View {
-                pose: v.pose,
-                image: image.clone(),
-            }));
+            events.extend(taken);
         }
         let map = run.map;
         let entropy_3p = map.entropy();

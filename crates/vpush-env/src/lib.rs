@@ -35,5 +35,5 @@ pub use scan::{
     ViewTimings,
 };
 pub use setup::{Setup, SetupConfig, ThreePConfig};
-pub use three_p::{run_three_p, ThreePRun, ThreePView};
+pub use three_p::{run_three_p, run_three_p_with, TakenView, ThreePRun, ThreePView};
 pub use truth::TrueMap;

@@ -5,7 +5,7 @@ use vpush_arm::Joints;
 use vpush_map::{DepthImage, OccupancyHeightMap};
 use vpush_sim::{Renderer, ToolTipPose};
 
-use crate::{frame_seed, scan_view_with_robot, ArmInScene, EnvError, MoveOutcome, ViewRecord};
+use crate::{frame_seed, scan_view_into, ArmInScene, EnvError, MoveOutcome, ViewRecord};
 use crate::{Setup, ViewTimings};
 
 /// One initial view: how the arm got there, and what it saw.
@@ -28,8 +28,19 @@ pub struct ThreePRun {
     pub map: OccupancyHeightMap,
     /// One entry per requested view.
     pub views: Vec<ThreePView>,
-    /// The depth image of each view taken.
-    pub images: Vec<DepthImage>,
+}
+
+/// A view 3P has just taken, as [`run_three_p_with`] hands it over: the image is the loop's one buffer, which
+/// the next view overwrites.
+pub struct TakenView<'a> {
+    /// Its place among the views taken (views the arm cannot reach are skipped).
+    pub index: usize,
+    /// The view.
+    pub view: &'a ThreePView,
+    /// Its depth image.
+    pub image: &'a DepthImage,
+    /// The map after it.
+    pub map: &'a OccupancyHeightMap,
 }
 
 /// Maps a scene from the setup's initial views, moving the arm there from home; views it cannot reach are
@@ -40,22 +51,39 @@ pub fn run_three_p(
     arm: &ArmInScene,
     seed: u64,
 ) -> Result<ThreePRun, EnvError> {
+    run_three_p_with(setup, renderer, arm, seed, |_| Ok::<(), EnvError>(()))
+}
+
+/// [`run_three_p`], handing each view to `on_view` as soon as it is taken, with its image and the map after it
+/// (what a caller writes out or records). Every view is drawn into one image: a fresh one per view cost each
+/// view the first touch of its pages (0.36 ms of a 1.7 ms render at 640 x 480, docs/performance.md).
+pub fn run_three_p_with<E: From<EnvError>>(
+    setup: &Setup,
+    renderer: &Renderer,
+    arm: &ArmInScene,
+    seed: u64,
+    mut on_view: impl FnMut(TakenView<'_>) -> Result<(), E>,
+) -> Result<ThreePRun, E> {
     let mut map = setup.new_map()?;
     // The map's working memory for this camera's frames is made here, not inside the first view.
     map.prepare_frames(renderer.intrinsics());
+    let k = renderer.intrinsics();
+    let mut image = DepthImage::blank(k.width, k.height, true).map_err(EnvError::from)?;
     let poses = setup.views_3p();
-    let (mut views, mut images) = (Vec::with_capacity(poses.len()), Vec::new());
+    let mut views: Vec<ThreePView> = Vec::with_capacity(poses.len());
+    let mut taken = 0;
     for (i, (outcome, joints)) in arm.move_through(poses, seed)?.into_iter().enumerate() {
         let pose = poses[i];
         let (record, timings) = if let MoveOutcome::Reached { .. } = outcome {
             let robot = arm.robot_capsules(&joints);
-            let scan =
-                scan_view_with_robot(renderer, &mut map, &pose, &robot, frame_seed(seed, i))?;
-            images.push(scan.image);
-            (Some(scan.record), Some(scan.timings))
+            let noise_seed = frame_seed(seed, i);
+            let (record, timings) =
+                scan_view_into(renderer, &mut map, &pose, &robot, noise_seed, &mut image)?;
+            (Some(record), Some(timings))
         } else {
             (None, None)
         };
+        let scanned = record.is_some();
         views.push(ThreePView {
             pose,
             outcome,
@@ -63,6 +91,15 @@ pub fn run_three_p(
             record,
             timings,
         });
+        if let (true, Some(view)) = (scanned, views.last()) {
+            on_view(TakenView {
+                index: taken,
+                view,
+                image: &image,
+                map: &map,
+            })?;
+            taken += 1;
+        }
     }
-    Ok(ThreePRun { map, views, images })
+    Ok(ThreePRun { map, views })
 }

@@ -1,6 +1,9 @@
 //! The environment as a planner author meets it.
 
-use vpush_env::{Setup, SetupConfig, ViewEnv, OBSERVATION_LEN};
+use vpush_env::{
+    frame_seed, run_three_p_with, scan_view_with_robot, EnvError, Setup, SetupConfig, ViewEnv,
+    OBSERVATION_LEN,
+};
 use vpush_sim::{CameraConfig, Scene, THREE_P_VIEWS};
 
 fn small_camera() -> CameraConfig {
@@ -188,4 +191,89 @@ fn a_setting_out_of_range_is_an_error_that_names_it() {
         }
         other => panic!("{other:?}"),
     }
+}
+
+/// Each view 3P hands over, drawn into its one image, with the map after it.
+struct Handed {
+    depth_bits: Vec<u32>,
+    labels: Vec<u16>,
+    heights_bits: Vec<u32>,
+}
+
+#[test]
+fn each_view_3p_draws_into_its_one_image_is_the_view_drawn_into_a_fresh_one() {
+    let setup = setup();
+    for seed in [3, 1_000_001] {
+        let scene = setup.sample_scene(seed).expect("scene");
+        let (renderer, arm) = (setup.renderer(&scene).expect("renderer"), setup.arm(&scene));
+        let mut handed = Vec::new();
+        let run = run_three_p_with(&setup, &renderer, &arm, seed, |taken| {
+            assert_eq!(taken.index, handed.len(), "views are handed over in order");
+            handed.push(Handed {
+                depth_bits: taken.image.depth_m().iter().map(|d| d.to_bits()).collect(),
+                labels: taken.image.labels().expect("labels").to_vec(),
+                heights_bits: taken.map.height_m().iter().map(|h| h.to_bits()).collect(),
+            });
+            Ok::<(), EnvError>(())
+        })
+        .expect("3P");
+        // The same views, each scanned into an image of its own, into a map of their own.
+        let mut map = setup.new_map().expect("map");
+        let taken = run
+            .views
+            .iter()
+            .enumerate()
+            .filter(|(_, v)| v.record.is_some());
+        let mut fresh_views = 0;
+        for ((i, view), handed) in taken.zip(&handed) {
+            let robot = arm.robot_capsules(&view.joints);
+            let scan =
+                scan_view_with_robot(&renderer, &mut map, &view.pose, &robot, frame_seed(seed, i))
+                    .expect("scan");
+            let depth_bits: Vec<u32> = scan.image.depth_m().iter().map(|d| d.to_bits()).collect();
+            assert!(
+                depth_bits == handed.depth_bits,
+                "seed {seed}, view {i}: depth"
+            );
+            assert!(
+                scan.image.labels() == Some(&handed.labels[..]),
+                "seed {seed}, view {i}: labels"
+            );
+            let heights_bits: Vec<u32> = map.height_m().iter().map(|h| h.to_bits()).collect();
+            assert!(
+                heights_bits == handed.heights_bits,
+                "seed {seed}, view {i}: the map after it"
+            );
+            fresh_views += 1;
+        }
+        assert!(fresh_views >= 2, "seed {seed}: 3P took {fresh_views} views");
+        assert_eq!(fresh_views, handed.len());
+    }
+}
+
+/// The error of a caller of 3P: its own, or 3P's.
+#[derive(Debug, PartialEq)]
+enum CallerError {
+    DiskFull,
+    ThreeP(String),
+}
+
+impl From<EnvError> for CallerError {
+    fn from(e: EnvError) -> Self {
+        Self::ThreeP(e.to_string())
+    }
+}
+
+#[test]
+fn an_error_of_the_caller_stops_3p_at_that_view() {
+    let setup = setup();
+    let scene = setup.sample_scene(3).expect("scene");
+    let (renderer, arm) = (setup.renderer(&scene).expect("renderer"), setup.arm(&scene));
+    let mut calls = 0;
+    let result = run_three_p_with(&setup, &renderer, &arm, 3, |_| {
+        calls += 1;
+        Err(CallerError::DiskFull)
+    });
+    assert_eq!(result.err(), Some(CallerError::DiskFull));
+    assert_eq!(calls, 1);
 }

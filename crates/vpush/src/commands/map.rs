@@ -3,13 +3,13 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
-use anyhow::Result;
+use anyhow::{Context, Result};
 use clap::Args;
 use serde::Serialize;
 use vpush_arm::Joints;
 use vpush_env::{
-    run_three_p, score_map, MoveOutcome, ScoredMap, ThreePRun, TrueMap, ViewRecord, ViewTimings,
-    CALIBRATION_BINS,
+    run_three_p_with, score_map, MoveOutcome, ScoredMap, TakenView, ThreePRun, TrueMap, ViewRecord,
+    ViewTimings, CALIBRATION_BINS,
 };
 use vpush_map::{export, StateCounts, UnknownRegion};
 use vpush_plot::map_pictures;
@@ -131,8 +131,16 @@ pub fn run(args: &MapArgs) -> Result<()> {
     let _claim = claim_output(&args.out)?;
     let renderer = setup.renderer(&prepared.scene)?;
     let arm = setup.arm(&prepared.scene);
-    let run = run_three_p(&setup, &renderer, &arm, args.seed)?;
-    let total_ms = t0.elapsed().as_secs_f64() * 1e3;
+    // Each view's files are written as it is taken, from 3P's one image; the job's time leaves them out.
+    let mut view_files = ViewFiles::start(&args.out, &config, args.record.as_deref())?;
+    let mut writing_ms = 0.0;
+    let run = run_three_p_with(&setup, &renderer, &arm, args.seed, |view| {
+        let t = Instant::now();
+        let written = view_files.write(&view);
+        writing_ms += t.elapsed().as_secs_f64() * 1e3;
+        written
+    })?;
+    let total_ms = t0.elapsed().as_secs_f64() * 1e3 - writing_ms;
     let map = &run.map;
     let accuracy = score_map(map, &TrueMap::of_scene(&prepared.scene, setup.map())?);
     let report = MapReport {
@@ -153,14 +161,11 @@ pub fn run(args: &MapArgs) -> Result<()> {
 
     let out = |name: &str| args.out.join(name);
     write_objects(&args.out, map, &prepared.scene.label_names())?;
-    write_view_files(&args.out, &config, &run)?;
+    let recorded = view_files.finish()?;
     write_reliability(&out("reliability.png"), &report.accuracy, args.seed)?;
     write_atomically(&out("scene.json"), &prepared.scene.to_json())?;
     write_config_and_report(&args.out, &config, &report)?;
     write_map_formats(&args.out, map, &config.ros)?;
-    if let Some(path) = &args.record {
-        record_views(path, &config, &setup, &run)?;
-    }
 
     let scene_name = match &args.scene {
         Some(path) => format!("scene {}", path.display()),
@@ -207,11 +212,7 @@ pub fn run(args: &MapArgs) -> Result<()> {
     );
     println!("wrote {}: labels.png, reliability.png, depth_*.png, objects.json, {MAP_FORMAT_FILES}, scene.json, config.toml, report.json", args.out.display());
     if let Some(path) = &args.record {
-        println!(
-            "recorded {} views into {}",
-            run.images.len(),
-            path.display()
-        );
+        println!("recorded {recorded} views into {}", path.display());
     }
     Ok(())
 }
@@ -253,26 +254,6 @@ fn write_objects(
     Ok(())
 }
 
-/// Records the 3P views with the map after each: the images integrated again, in order, into a fresh map,
-/// which is what the run did.
-fn record_views(
-    path: &std::path::Path,
-    config: &VpushConfig,
-    setup: &vpush_env::Setup,
-    run: &ThreePRun,
-) -> Result<()> {
-    let intrinsics = config.camera.intrinsics()?;
-    let mut recording = ViewRecording::create(path, &config.ros, intrinsics)?;
-    let mut map = setup.new_map()?;
-    let taken = run.views.iter().filter(|v| v.record.is_some());
-    for (i, (view, image)) in taken.zip(&run.images).enumerate() {
-        let world_from_camera = config.camera.world_from_camera(&view.pose)?;
-        map.integrate(image, &intrinsics, &world_from_camera)?;
-        recording.view(i, &world_from_camera, image, &map)?;
-    }
-    recording.finish()
-}
-
 /// The reliability diagram of the map's occupancy probabilities against the truth.
 fn write_reliability(path: &std::path::Path, scored: &ScoredMap, seed: u64) -> Result<()> {
     let width = 1.0 / CALIBRATION_BINS as f64;
@@ -295,13 +276,45 @@ fn write_reliability(path: &std::path::Path, scored: &ScoredMap, seed: u64) -> R
     Ok(())
 }
 
-/// Per view taken: its depth picture (titled with the view), its 16-bit millimetre PNG, and the intrinsics and
-/// poses that let `vpush map-depth` map the PNGs again.
-fn write_view_files(out: &std::path::Path, config: &VpushConfig, run: &ThreePRun) -> Result<()> {
-    let taken: Vec<_> = run.views.iter().filter(|v| v.record.is_some()).collect();
-    let mut world_from_camera = Vec::with_capacity(taken.len());
-    for (i, (view, image)) in taken.iter().zip(&run.images).enumerate() {
-        let pose = &view.pose;
+/// What `vpush map` writes of each view taken, as 3P takes it: its depth picture (titled with the view), its
+/// 16-bit millimetre PNG, with `--record` the view and the map after it; and at the end the intrinsics and poses
+/// that let `vpush map-depth` map the PNGs again.
+struct ViewFiles<'a> {
+    out: &'a std::path::Path,
+    config: &'a VpushConfig,
+    world_from_camera: Vec<glam::Affine3A>,
+    /// The recording, written beside its path until it is finished (so that a failed run leaves no file at
+    /// the path that looks whole), and the path.
+    recording: Option<(ViewRecording, PathBuf)>,
+}
+
+impl<'a> ViewFiles<'a> {
+    /// Starts the recording, where one is asked for.
+    fn start(
+        out: &'a std::path::Path,
+        config: &'a VpushConfig,
+        record: Option<&std::path::Path>,
+    ) -> Result<Self> {
+        let recording = match record {
+            Some(path) => {
+                let staging = path.with_extension("mcap.partial");
+                let intrinsics = config.camera.intrinsics()?;
+                let recording = ViewRecording::create(&staging, &config.ros, intrinsics)?;
+                Some((recording, path.to_path_buf()))
+            }
+            None => None,
+        };
+        Ok(Self {
+            out,
+            config,
+            world_from_camera: Vec::new(),
+            recording,
+        })
+    }
+
+    /// Writes the files of a view just taken.
+    fn write(&mut self, taken: &TakenView<'_>) -> Result<()> {
+        let (i, pose) = (taken.index, &taken.view.pose);
         let side = match pose.x_m {
             x if x < -0.05 => "left",
             x if x > 0.05 => "right",
@@ -311,20 +324,36 @@ fn write_view_files(out: &std::path::Path, config: &VpushConfig, run: &ThreePRun
             "3P view {i} ({side}): tool tip at x {:.2}, y {:.2}, z {:.2} m, yaw {:.0}, pitch {:.0} deg",
             pose.x_m, pose.y_m, pose.z_m, pose.yaw_deg, pose.pitch_deg
         );
+        let camera = &self.config.camera;
         map_pictures::depth_picture(
-            image,
-            config.camera.near_m,
-            config.camera.far_m,
+            taken.image,
+            camera.near_m,
+            camera.far_m,
             &title,
             vpush_sim::LABEL_ROBOT,
         )
-        .save_png(&out.join(format!("depth_{i}.png")))?;
-        export::save_depth_png_mm(image, &out.join(format!("depth_{i}_mm.png")))?;
-        world_from_camera.push(config.camera.world_from_camera(pose)?);
+        .save_png(&self.out.join(format!("depth_{i}.png")))?;
+        export::save_depth_png_mm(taken.image, &self.out.join(format!("depth_{i}_mm.png")))?;
+        let world_from_camera = camera.world_from_camera(pose)?;
+        if let Some((recording, _)) = self.recording.as_mut() {
+            recording.view(i, &world_from_camera, taken.image, taken.map)?;
+        }
+        self.world_from_camera.push(world_from_camera);
+        Ok(())
     }
-    crate::commands::map_depth::write_camera_files(
-        out,
-        config.camera.intrinsics()?,
-        &world_from_camera,
-    )
+
+    /// Writes the cameras' file and closes the recording; returns how many views were written.
+    fn finish(self) -> Result<usize> {
+        crate::commands::map_depth::write_camera_files(
+            self.out,
+            self.config.camera.intrinsics()?,
+            &self.world_from_camera,
+        )?;
+        if let Some((recording, path)) = self.recording {
+            recording.finish()?;
+            std::fs::rename(path.with_extension("mcap.partial"), &path)
+                .with_context(|| format!("cannot write {}", path.display()))?;
+        }
+        Ok(self.world_from_camera.len())
+    }
 }
