@@ -66,7 +66,10 @@ struct MapReport<'a> {
     /// The map against the scene's true map, with the reliability diagram (`vpush_env::ScoredMap`).
     accuracy: ScoredMap,
     views: Vec<ViewReport<'a>>,
+    /// Making the scene: sampling and settling it, or reading it (`PreparedScene::prepare_ms`).
     scene_ms: f64,
+    /// From making the setup to the map after 3P: the scene, the arm's moves and the views, without the
+    /// writing of the views' files, which 3P hands over as it takes each view.
     total_ms: f64,
 }
 
