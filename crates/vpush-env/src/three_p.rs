@@ -56,7 +56,7 @@ pub fn run_three_p(
 
 /// [`run_three_p`], handing each view to `on_view` as soon as it is taken, with its image and the map after it
 /// (what a caller writes out or records). Every view is drawn into one image: a fresh one per view cost each
-/// view the first touch of its pages (0.36 ms of a 1.7 ms render at 640 x 480, docs/performance.md).
+/// view the first touch of its pages (0.36 ms of a 1.6 ms render at 640 x 480, docs/performance.md).
 pub fn run_three_p_with<E: From<EnvError>>(
     setup: &Setup,
     renderer: &Renderer,
@@ -64,10 +64,10 @@ pub fn run_three_p_with<E: From<EnvError>>(
     seed: u64,
     mut on_view: impl FnMut(TakenView<'_>) -> Result<(), E>,
 ) -> Result<ThreePRun, E> {
+    let k = renderer.intrinsics();
     let mut map = setup.new_map()?;
     // The map's working memory for this camera's frames is made here, not inside the first view.
-    map.prepare_frames(renderer.intrinsics());
-    let k = renderer.intrinsics();
+    map.prepare_frames(k);
     let mut image = DepthImage::blank(k.width, k.height, true).map_err(EnvError::from)?;
     let poses = setup.views_3p();
     let mut views: Vec<ThreePView> = Vec::with_capacity(poses.len());
@@ -83,7 +83,6 @@ pub fn run_three_p_with<E: From<EnvError>>(
         } else {
             (None, None)
         };
-        let scanned = record.is_some();
         views.push(ThreePView {
             pose,
             outcome,
@@ -91,7 +90,7 @@ pub fn run_three_p_with<E: From<EnvError>>(
             record,
             timings,
         });
-        if let (true, Some(view)) = (scanned, views.last()) {
+        if let Some(view) = views.last().filter(|v| v.record.is_some()) {
             on_view(TakenView {
                 index: taken,
                 view,

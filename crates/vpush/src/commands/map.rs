@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use clap::Args;
 use serde::Serialize;
 use vpush_arm::Joints;
@@ -286,9 +286,7 @@ struct ViewFiles<'a> {
     out: &'a std::path::Path,
     config: &'a VpushConfig,
     world_from_camera: Vec<glam::Affine3A>,
-    /// The recording, written to a staging file beside its path until it is finished (so that a failed run
-    /// leaves no file at the path that looks whole): the recording, the staging file, the path.
-    recording: Option<(ViewRecording, PathBuf, PathBuf)>,
+    recording: Option<ViewRecording>,
 }
 
 impl<'a> ViewFiles<'a> {
@@ -299,12 +297,11 @@ impl<'a> ViewFiles<'a> {
         record: Option<&std::path::Path>,
     ) -> Result<Self> {
         let recording = match record {
-            Some(path) => {
-                let staging = path.with_extension("mcap.partial");
-                let intrinsics = config.camera.intrinsics()?;
-                let recording = ViewRecording::create(&staging, &config.ros, intrinsics)?;
-                Some((recording, staging, path.to_path_buf()))
-            }
+            Some(path) => Some(ViewRecording::create(
+                path,
+                &config.ros,
+                config.camera.intrinsics()?,
+            )?),
             None => None,
         };
         Ok(Self {
@@ -338,7 +335,7 @@ impl<'a> ViewFiles<'a> {
         .save_png(&self.out.join(format!("depth_{i}.png")))?;
         export::save_depth_png_mm(taken.image, &self.out.join(format!("depth_{i}_mm.png")))?;
         let world_from_camera = camera.world_from_camera(pose)?;
-        if let Some((recording, ..)) = self.recording.as_mut() {
+        if let Some(recording) = self.recording.as_mut() {
             recording.view(i, &world_from_camera, taken.image, taken.map)?;
         }
         self.world_from_camera.push(world_from_camera);
@@ -352,10 +349,8 @@ impl<'a> ViewFiles<'a> {
             self.config.camera.intrinsics()?,
             &self.world_from_camera,
         )?;
-        if let Some((recording, staging, path)) = self.recording {
+        if let Some(recording) = self.recording {
             recording.finish()?;
-            std::fs::rename(staging, &path)
-                .with_context(|| format!("cannot write {}", path.display()))?;
         }
         Ok(self.world_from_camera.len())
     }

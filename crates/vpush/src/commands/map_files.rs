@@ -3,7 +3,7 @@
 //! `nav_msgs/OccupancyGrid`, for Foxglove, RViz and rosbag2); and the recording of the views that made a map
 //! (`vpush map --record`).
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use glam::Affine3A;
@@ -55,16 +55,23 @@ pub struct ViewRecording {
     recorder: Recorder,
     topics: RosConfig,
     intrinsics: PinholeIntrinsics,
+    /// The file being written, beside `path` (`PATH.mcap.partial`), so that a run that fails leaves no file at
+    /// `path` that looks whole; [`Self::finish`] moves it there.
+    staging: PathBuf,
+    path: PathBuf,
 }
 
 impl ViewRecording {
-    /// Starts a recording at `path`.
+    /// Starts a recording for `path`.
     pub fn create(path: &Path, topics: &RosConfig, intrinsics: PinholeIntrinsics) -> Result<Self> {
+        let staging = path.with_extension("mcap.partial");
         Ok(Self {
-            recorder: Recorder::create(path)
+            recorder: Recorder::create(&staging)
                 .with_context(|| format!("--record {}", path.display()))?,
             topics: topics.clone(),
             intrinsics,
+            staging,
+            path: path.to_path_buf(),
         })
     }
 
@@ -159,9 +166,11 @@ impl ViewRecording {
         Ok(())
     }
 
-    /// Finishes the file.
+    /// Finishes the file and moves it to its path.
     pub fn finish(self) -> Result<()> {
-        Ok(self.recorder.finish()?)
+        self.recorder.finish()?;
+        std::fs::rename(&self.staging, &self.path)
+            .with_context(|| format!("cannot write {}", self.path.display()))
     }
 }
 
@@ -176,8 +185,7 @@ pub fn write_episode(
     episode: &vpush_eval::RecordedEpisode<'_>,
 ) -> Result<()> {
     let intrinsics = config.camera.intrinsics()?;
-    let staging = path.with_extension("mcap.partial");
-    let mut recording = ViewRecording::create(&staging, &config.ros, intrinsics)?;
+    let mut recording = ViewRecording::create(path, &config.ros, intrinsics)?;
     let mut map = setup.new_map()?;
     let push_height_m = map.config().board_top_z_m + config.push.pipeline.proposals.ray_height_m;
     let mut pushes = episode.pushes.iter().enumerate();
@@ -199,7 +207,6 @@ pub fn write_episode(
             }
         }
     }
-    recording.finish()?;
     if map.entropy() != episode.entropy_final {
         anyhow::bail!(
             "the map replayed from the recorded views has h(M) {}, the episode's {}",
@@ -207,5 +214,5 @@ pub fn write_episode(
             episode.entropy_final
         );
     }
-    std::fs::rename(&staging, path).with_context(|| format!("cannot write {}", path.display()))
+    recording.finish()
 }
