@@ -14,6 +14,7 @@
 use vpush_core::cpu::has_avx2;
 
 use super::raster::Edge;
+use super::Readout;
 
 /// One triangle's row span: 1/z is `a_iz (u + 0.5) + b_iz` at pixel `u`.
 #[derive(Clone, Copy, Debug)]
@@ -104,6 +105,18 @@ impl RowSpans {
     }
 }
 
+/// The read-out of a drawn band ([`Readout::read_band`]) in groups of eight pixels; returns the pixels done (none
+/// without AVX2), the rest left to the scalar loop.
+pub(super) fn read_out_in_lanes(readout: &Readout, depth: &mut [f32], labels: &mut [u16]) -> usize {
+    #[cfg(target_arch = "x86_64")]
+    if lanes_supported() {
+        // SAFETY: the CPU has AVX2, the only feature the lanes are compiled for.
+        return unsafe { avx2::read_out(readout, depth, labels) };
+    }
+    let _ = (readout, depth, labels);
+    0
+}
+
 /// Whether spans fill in lanes on this CPU.
 pub(super) fn lanes_supported() -> bool {
     has_avx2()
@@ -113,7 +126,9 @@ pub(super) fn lanes_supported() -> bool {
 mod avx2 {
     use std::arch::x86_64::*;
 
-    use super::{Edge, RowSpans, Span};
+    use super::{Edge, Readout, RowSpans, Span};
+    use crate::LABEL_ROBOT;
+    use vpush_map::LABEL_NONE;
 
     const LANES: usize = 8;
 
@@ -185,17 +200,69 @@ mod avx2 {
         }
     }
 
-    /// Fills whole groups of eight pixels from `span.first`; returns the first pixel not done.
+    /// [`super::read_out_in_lanes`]: the scalar read-out's tests as masks, in its order (beyond the far plane,
+    /// then the robot, then too near), with its comparisons, which are false for NaN as its branches are.
+    #[target_feature(enable = "avx2")]
+    pub(super) fn read_out(readout: &Readout, depth: &mut [f32], labels: &mut [u16]) -> usize {
+        let (far, near) = (
+            _mm256_set1_ps(readout.far_m),
+            _mm256_set1_ps(readout.min_range_m),
+        );
+        let zero = _mm256_setzero_ps();
+        let (robot, none) = (
+            _mm_set1_epi16(LABEL_ROBOT as i16),
+            _mm_set1_epi16(LABEL_NONE as i16),
+        );
+        let n = depth.len().min(labels.len()) / LANES * LANES;
+        for u in (0..n).step_by(LANES) {
+            let d: __m256 =
+                bytemuck::pod_read_unaligned(bytemuck::cast_slice(&depth[u..u + LANES]));
+            let l: __m128i =
+                bytemuck::pod_read_unaligned(bytemuck::cast_slice(&labels[u..u + LANES]));
+            let beyond = _mm256_cmp_ps(d, far, _CMP_GT_OQ);
+            let d = _mm256_andnot_ps(beyond, d);
+            let l = _mm_blendv_epi8(l, none, narrow(beyond));
+            let is_robot = _mm_cmpeq_epi16(l, robot);
+            let too_near = _mm256_and_ps(
+                _mm256_cmp_ps(d, zero, _CMP_GT_OQ),
+                _mm256_cmp_ps(d, near, _CMP_LT_OQ),
+            );
+            // The robot's pixels read no depth and keep their label; the others too near read none at all.
+            let too_near = _mm_andnot_si128(is_robot, narrow(too_near));
+            let cleared = _mm_or_si128(is_robot, too_near);
+            let d = _mm256_andnot_ps(_mm256_castsi256_ps(_mm256_cvtepi16_epi32(cleared)), d);
+            let l = _mm_blendv_epi8(l, none, too_near);
+            bytemuck::cast_slice_mut(&mut depth[u..u + LANES])
+                .copy_from_slice(bytemuck::bytes_of(&d));
+            bytemuck::cast_slice_mut(&mut labels[u..u + LANES])
+                .copy_from_slice(bytemuck::bytes_of(&l));
+        }
+        n
+    }
+
+    /// Eight lanes' masks of 32 bits as eight of 16.
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    fn narrow(mask: __m256) -> __m128i {
+        let mask = _mm256_castps_si256(mask);
+        _mm_packs_epi32(
+            _mm256_castsi256_si128(mask),
+            _mm256_extracti128_si256::<1>(mask),
+        )
+    }
+
+    /// Fills the span in groups of eight pixels from `span.first`, the last group masked where the row holds
+    /// eight pixels from it; returns the first pixel not done.
     #[target_feature(enable = "avx2")]
     pub(super) fn fill(span: &Span, depth_row: &mut [f32], label_row: &mut [u16]) -> usize {
         let (a, b) = (_mm256_set1_ps(span.a_iz), _mm256_set1_ps(span.b_iz));
         let offsets = _mm256_setr_ps(0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0);
         let (zero, one) = (_mm256_setzero_ps(), _mm256_set1_ps(1.0));
         let label = _mm_set1_epi16(span.label as i16);
-        let mut u = span.first;
-        while u + LANES <= span.last + 1 {
+        let row_len = depth_row.len();
+        // The pixels `u..u + 8` of the span, those of `in_span` (a mask).
+        let mut group = |u: usize, pixel: __m256, in_span: __m256| {
             // `u as f32 + 0.5` of each lane's pixel: u is far below 2^24, so u + k as a float is exact.
-            let pixel = _mm256_add_ps(_mm256_set1_ps(u as f32), offsets);
             let centre = _mm256_add_ps(pixel, _mm256_set1_ps(0.5));
             let inv_z = _mm256_add_ps(_mm256_mul_ps(a, centre), b);
             let z = _mm256_div_ps(one, inv_z);
@@ -203,8 +270,11 @@ mod avx2 {
                 bytemuck::pod_read_unaligned(bytemuck::cast_slice(&depth_row[u..u + LANES]));
             // Both comparisons are false for NaN, as the scalar loop writes nothing for a NaN 1/z.
             let nearer = _mm256_and_ps(
-                _mm256_cmp_ps(inv_z, zero, _CMP_GT_OQ),
-                _mm256_cmp_ps(z, depth, _CMP_LT_OQ),
+                in_span,
+                _mm256_and_ps(
+                    _mm256_cmp_ps(inv_z, zero, _CMP_GT_OQ),
+                    _mm256_cmp_ps(z, depth, _CMP_LT_OQ),
+                ),
             );
             if _mm256_testz_ps(nearer, nearer) == 0 {
                 let depth = _mm256_blendv_ps(depth, z, nearer);
@@ -221,7 +291,21 @@ mod avx2 {
                 bytemuck::cast_slice_mut(&mut label_row[u..u + LANES])
                     .copy_from_slice(bytemuck::bytes_of(&labels));
             }
+        };
+        let all = _mm256_castsi256_ps(_mm256_set1_epi32(-1));
+        let mut u = span.first;
+        while u + LANES <= span.last + 1 {
+            let pixel = _mm256_add_ps(_mm256_set1_ps(u as f32), offsets);
+            group(u, pixel, all);
             u += LANES;
+        }
+        // The span's last pixels, fewer than eight, as one group whose lanes past `last` keep what they hold,
+        // where the row has eight pixels from `u`.
+        if u <= span.last && u + LANES <= row_len {
+            let pixel = _mm256_add_ps(_mm256_set1_ps(u as f32), offsets);
+            let in_span = _mm256_cmp_ps(pixel, _mm256_set1_ps(span.last as f32), _CMP_LE_OQ);
+            group(u, pixel, in_span);
+            u = span.last + 1;
         }
         u
     }
@@ -230,6 +314,60 @@ mod avx2 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_read_out_in_lanes_is_the_scalar_read_out_bit_for_bit() {
+        if !lanes_supported() {
+            return;
+        }
+        let readout = Readout {
+            far_m: 2.0,
+            min_range_m: 0.1,
+        };
+        // Depths at and around both limits, none, NaN and infinity, under the robot's label and others.
+        let depths = [
+            0.0,
+            -0.0,
+            0.05,
+            0.1,
+            0.1000001,
+            0.5,
+            1.9999999,
+            2.0,
+            2.0000002,
+            7.0,
+            f32::INFINITY,
+            f32::NAN,
+        ];
+        let labels = [vpush_map::LABEL_NONE, crate::LABEL_ROBOT, 1, 7];
+        let n = 8 * 60 + 5;
+        let depth: Vec<f32> = (0..n)
+            .map(|i| depths[(i * 7 + i / 13) % depths.len()])
+            .collect();
+        let label: Vec<u16> = (0..n)
+            .map(|i| labels[(i * 5 + i / 11) % labels.len()])
+            .collect();
+        let run = |lanes: bool| {
+            let (mut d, mut l) = (depth.clone(), label.clone());
+            readout.read_band(&mut d, &mut l, lanes);
+            (d.iter().map(|v| v.to_bits()).collect::<Vec<_>>(), l)
+        };
+        let scalar = run(false);
+        assert_eq!(run(true), scalar);
+        // Every case was met: each kind of pixel both cleared and kept.
+        let robot_cleared = (0..n)
+            .filter(|&i| label[i] == crate::LABEL_ROBOT && scalar.0[i] == 0)
+            .count();
+        let near_cleared = (0..n)
+            .filter(|&i| depth[i] == 0.05 && label[i] != crate::LABEL_ROBOT)
+            .count();
+        assert!(robot_cleared > 10 && near_cleared > 10);
+        assert!(scalar
+            .1
+            .iter()
+            .zip(&label)
+            .any(|(after, before)| after != before));
+    }
 
     #[test]
     fn spans_in_lanes_write_what_the_scalar_loop_writes_bit_for_bit() {

@@ -278,6 +278,32 @@ struct Readout {
     min_range_m: f32,
 }
 
+impl Readout {
+    /// What the sensor reads from a drawn band (depths of the nearest surface, `+inf` where none): beyond the
+    /// far plane is no measurement, then [`read_out`]. Eight pixels at a time where the CPU has AVX2 (`lanes`),
+    /// the same values as pixel by pixel.
+    fn read_band(&self, depth: &mut [f32], labels: &mut [u16], lanes: bool) {
+        let done = if lanes {
+            lanes::read_out_in_lanes(self, depth, labels)
+        } else {
+            0
+        };
+        for (d, l) in depth[done..].iter_mut().zip(&mut labels[done..]) {
+            self.read_pixel(d, l);
+        }
+    }
+
+    /// [`Self::read_band`] of one pixel.
+    #[inline]
+    fn read_pixel(&self, d: &mut f32, l: &mut u16) {
+        if *d > self.far_m {
+            *d = 0.0;
+            *l = LABEL_NONE;
+        }
+        read_out(d, l, self.min_range_m);
+    }
+}
+
 /// What the sensor reads at a pixel drawn at depth `d` (within the far plane) with label `l`: the robot cannot
 /// measure the scene through its own gripper and arm, and surfaces closer than the sensor's minimum range read
 /// as no measurement.

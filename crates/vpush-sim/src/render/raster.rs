@@ -10,7 +10,7 @@ use rayon::prelude::*;
 use vpush_map::{PinholeIntrinsics, LABEL_NONE};
 
 use super::lanes::{lanes_supported, RowSpans, Span};
-use super::{read_out, Readout};
+use super::Readout;
 
 /// A triangle in image space, ready to fill.
 struct ScreenTriangle {
@@ -326,30 +326,31 @@ pub(crate) fn rasterise(
     let bins = BandBins::of(&tris, (k.height as usize).div_ceil(BAND_ROWS));
     // Each band is cleared, drawn and read out in turn, so its rows stay in cache; a frame's buffers (1.8 MB at
     // 640 x 480) do not.
-    depth
-        .par_chunks_mut(BAND_ROWS * w)
-        .zip(labels.par_chunks_mut(BAND_ROWS * w))
-        .enumerate()
-        .for_each(|(band, (depth_band, label_band))| {
-            depth_band.fill(f32::INFINITY);
-            label_band.fill(LABEL_NONE);
-            let row0 = band * BAND_ROWS;
-            let rows = depth_band.len() / w;
-            for t in bins.of_band(band).iter().map(|&i| &tris[i as usize]) {
-                let (r_first, r_last) = (t.row_first.max(row0), t.row_last.min(row0 + rows - 1));
-                if r_first <= r_last {
-                    let band = (w, &mut *depth_band, &mut *label_band);
-                    fill_rows(t, (r_first, r_last), row0, band, lanes);
-                }
+    let draw_band = |(band, (depth_band, label_band)): (usize, (&mut [f32], &mut [u16]))| {
+        depth_band.fill(f32::INFINITY);
+        label_band.fill(LABEL_NONE);
+        let row0 = band * BAND_ROWS;
+        let rows = depth_band.len() / w;
+        for t in bins.of_band(band).iter().map(|&i| &tris[i as usize]) {
+            let (r_first, r_last) = (t.row_first.max(row0), t.row_last.min(row0 + rows - 1));
+            if r_first <= r_last {
+                let band = (w, &mut *depth_band, &mut *label_band);
+                fill_rows(t, (r_first, r_last), row0, band, lanes);
             }
-            for (d, l) in depth_band.iter_mut().zip(label_band.iter_mut()) {
-                if *d > readout.far_m {
-                    *d = 0.0;
-                    *l = LABEL_NONE;
-                }
-                read_out(d, l, readout.min_range_m);
-            }
-        });
+        }
+        readout.read_band(depth_band, label_band, lanes);
+    };
+    let band = BAND_ROWS * w;
+    // With one thread to run on, the bands are drawn on the caller's: handed to a pool of one, they ran on its
+    // worker, which woke for each frame, often on the other core, whose cache the frame then came back from
+    // (0.1 ms of a 1.1 ms view's render at 640 x 480 inside `vpush map`).
+    if rayon::current_num_threads() == 1 {
+        let bands = depth.chunks_mut(band).zip(labels.chunks_mut(band));
+        bands.enumerate().for_each(draw_band);
+    } else {
+        let bands = depth.par_chunks_mut(band).zip(labels.par_chunks_mut(band));
+        bands.enumerate().for_each(draw_band);
+    }
 }
 
 #[cfg(test)]
