@@ -25,7 +25,7 @@ pub mod setting;
 pub mod stats;
 
 pub use error::CoreError;
-pub use memory::check_allocation;
+pub use memory::{check_allocation, filled};
 pub use output::{write_atomically, write_atomically_with, AtomicFile, OutputLock};
 pub use seeds::SeedRange;
 pub use setting::SettingError;

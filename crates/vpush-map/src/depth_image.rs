@@ -60,8 +60,9 @@ impl DepthImage {
         Self::new(
             width,
             height,
-            vec![0.0; n],
-            labels.then(|| vec![LABEL_NONE; n]),
+            // Written now: an image is usually drawn into again and again (`filled`).
+            vpush_core::filled(0.0, n),
+            labels.then(|| vpush_core::filled(LABEL_NONE, n)),
         )
     }
 

@@ -1,6 +1,7 @@
 //! The 2.5D occupancy height map: a log-odds layer, an observed mask, a height layer and a label layer.
 
 use serde::{Deserialize, Serialize};
+use vpush_core::filled;
 
 use crate::{CellRect, GridGeometry, HeightUpdate, MapConfig, MapError, LABEL_NONE};
 
@@ -95,10 +96,11 @@ impl OccupancyHeightMap {
             config,
             grid,
             evaluation,
-            log_odds: vec![0.0; n],
-            observations: vec![0; n],
-            height_m: vec![f32::NAN; n],
-            labels: vec![LABEL_NONE; n],
+            // Written here, not left to fault in page by page during the first views (`filled`).
+            log_odds: filled(0.0, n),
+            observations: filled(0, n),
+            height_m: filled(f32::NAN, n),
+            labels: filled(LABEL_NONE, n),
             // Made on the first frame.
             scratch: crate::integrate::FrameScratch::default(),
         })

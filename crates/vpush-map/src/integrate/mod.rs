@@ -25,6 +25,7 @@
 use glam::{Affine3A, Vec3};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
+use vpush_core::filled;
 
 mod footprint;
 mod in_bands;
@@ -71,8 +72,10 @@ struct CellTops {
     top_z: Vec<f32>,
     /// Label of that highest point.
     top_label: Vec<u16>,
-    /// Cells touched during this frame, in first-touch order.
-    touched: Vec<u32>,
+    /// A bit per cell (`index / 64`, bit `index % 64`): touched during this frame. A bit, not a list in touch
+    /// order, so that a touch marks its cell without a branch and the drain visits the cells in index order,
+    /// along the map's arrays (in touch order, its updates jumped across the map and missed the cache).
+    touched: Vec<u64>,
     /// Whether a cell's highest z came from a footprint: in the frame's fixed order every point's touch comes
     /// before every footprint's, and a frame covered band by band on one thread ([`in_bands`]) applies a
     /// band's footprints before the next band's points, so a point's touch that ties a footprint's must still
@@ -240,10 +243,11 @@ impl FrameScratch {
     pub(crate) fn new(cells: usize) -> Self {
         Self {
             cells: CellTops {
-                top_z: vec![f32::NEG_INFINITY; cells],
-                top_label: vec![LABEL_NONE; cells],
-                touched: Vec::new(),
-                by_footprint: vec![false; cells],
+                // Written here, so that the first frame pays no page faults (`filled`).
+                top_z: filled(f32::NEG_INFINITY, cells),
+                top_label: filled(LABEL_NONE, cells),
+                touched: filled(0, cells.div_ceil(64)),
+                by_footprint: filled(false, cells),
             },
             pixels: PixelBuffers::default(),
             band_touches: Vec::new(),
@@ -270,11 +274,10 @@ impl CellTops {
     #[inline(always)]
     fn apply(&mut self, touch: CellTouch, by_footprint: bool) {
         let index = touch.index as usize;
+        self.touched[index / 64] |= 1 << (index % 64);
         let top = &mut self.top_z[index];
-        if *top == f32::NEG_INFINITY {
-            self.touched.push(touch.index);
-        }
         let point_ties_footprint = !by_footprint && touch.z == *top && self.by_footprint[index];
+        // An untouched cell's -inf loses to every height.
         if touch.z > *top || point_ties_footprint {
             *top = touch.z;
             self.top_label[index] = touch.label;
@@ -282,46 +285,55 @@ impl CellTops {
         }
     }
 
-    /// Each touched cell with its highest z and that point's label, in first-touch order; leaves every cell
+    /// The number of cells touched during this frame.
+    fn touched_count(&self) -> usize {
+        self.touched.iter().map(|w| w.count_ones() as usize).sum()
+    }
+
+    /// Each touched cell with its highest z and that point's label, in index order; leaves every cell
     /// untouched for the next frame.
     fn drain(&mut self, mut f: impl FnMut(usize, f32, u16)) {
-        for &index in &self.touched {
-            let index = index as usize;
-            f(index, self.top_z[index], self.top_label[index]);
-            self.top_z[index] = f32::NEG_INFINITY;
-            self.by_footprint[index] = false;
+        for (word, bits) in self.touched.iter_mut().enumerate() {
+            let mut bits = std::mem::take(bits);
+            while bits != 0 {
+                let index = word * 64 + bits.trailing_zeros() as usize;
+                bits &= bits - 1;
+                f(index, self.top_z[index], self.top_label[index]);
+                self.top_z[index] = f32::NEG_INFINITY;
+                self.by_footprint[index] = false;
+            }
         }
-        self.touched.clear();
     }
 
     /// Applies lists of touches in order: the two halves of the grid in parallel, each scanning every list.
     fn apply_lists(&mut self, lists: &[Vec<CellTouch>]) {
-        let mid = self.top_z.len() / 2;
+        // The halves split at a word of the touched bits.
+        let mid_word = self.touched.len() / 2;
+        let mid = (mid_word * 64).min(self.top_z.len());
         let (z_lo, z_hi) = self.top_z.split_at_mut(mid);
         let (l_lo, l_hi) = self.top_label.split_at_mut(mid);
-        let apply = |top_z: &mut [f32], top_label: &mut [u16], begin: usize| {
-            let end = begin + top_z.len();
-            let mut touched = Vec::new();
-            for touch in lists.iter().flatten() {
-                let index = touch.index as usize;
-                if index < begin || index >= end {
-                    continue;
+        let (t_lo, t_hi) = self.touched.split_at_mut(mid_word);
+        let apply =
+            |top_z: &mut [f32], top_label: &mut [u16], touched: &mut [u64], begin: usize| {
+                let end = begin + top_z.len();
+                for touch in lists.iter().flatten() {
+                    let index = touch.index as usize;
+                    if index < begin || index >= end {
+                        continue;
+                    }
+                    let local = index - begin;
+                    touched[local / 64] |= 1 << (local % 64);
+                    let top = &mut top_z[local];
+                    if touch.z > *top {
+                        *top = touch.z;
+                        top_label[local] = touch.label;
+                    }
                 }
-                let top = &mut top_z[index - begin];
-                if *top == f32::NEG_INFINITY {
-                    touched.push(touch.index);
-                }
-                if touch.z > *top {
-                    *top = touch.z;
-                    top_label[index - begin] = touch.label;
-                }
-            }
-            touched
-        };
-        let (a, b) = rayon::join(|| apply(z_lo, l_lo, 0), || apply(z_hi, l_hi, mid));
-        self.touched.clear();
-        self.touched.extend(a);
-        self.touched.extend(b);
+            };
+        rayon::join(
+            || apply(z_lo, l_lo, t_lo, 0),
+            || apply(z_hi, l_hi, t_hi, mid),
+        );
     }
 }
 
@@ -742,7 +754,7 @@ impl OccupancyHeightMap {
     /// Step 4: one update per observed cell, at the highest height the frame measured there.
     fn observe_touched(&mut self, scratch: &mut FrameScratch, stats: &mut FrameIntegration) {
         let (board, occupied) = (self.config.board_top_z_m, self.config.occupied_height_m);
-        stats.observed_cells = scratch.cells.touched.len();
+        stats.observed_cells = scratch.cells.touched_count();
         scratch.cells.drain(|index, top_z, label| {
             let top_height = top_z - board;
             if top_height > occupied {

@@ -190,7 +190,7 @@ impl RevealCounter<'_> {
             }
             let wanted = |index: u32| revealable.contains(index);
             map.touch_frame(scratch, image, intrinsics, world_from_camera, wanted);
-            let revealed = scratch.cells.touched.len() as i64;
+            let revealed = scratch.cells.touched_count() as i64;
             scratch.cells.drain(|_, _, _| ());
             return Ok(revealed);
         }

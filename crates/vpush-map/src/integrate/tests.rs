@@ -430,7 +430,7 @@ fn a_count_touches_the_wanted_cells_that_integrating_every_pixel_touches() {
             });
             let mut scratch = FrameScratch::for_map(&map);
             map.touch_frame(&mut scratch, &image, &k, &pose, |i| wanted.contains(i));
-            let every_pixel = scratch.cells.touched.len();
+            let every_pixel = scratch.cells.touched_count();
             assert!(every_pixel > 0, "{frame}, {name}: no cell");
             for lanes in [false, lanes::has_avx2()] {
                 let mut scratch = FrameScratch::for_map(&map);
