@@ -187,16 +187,17 @@ impl<L: PixelLinks> Footprints<'_, L> {
         sink: &mut impl FnMut(CellTouch),
     ) {
         let label = self.labels.map_or(LABEL_NONE, |l| l[i]);
-        for slot in 0..group.rows * group.cols {
-            if (group.covered[slot] >> lane) & 1 == 1 {
-                let index = group.index[slot][lane] as u32;
-                if wanted(index) {
-                    sink(CellTouch {
-                        index,
-                        z: group.z[slot][lane],
-                        label,
-                    });
-                }
+        let mut slots = group.covered[lane];
+        while slots != 0 {
+            let slot = slots.trailing_zeros() as usize;
+            slots &= slots - 1;
+            let index = group.index[slot][lane] as u32;
+            if wanted(index) {
+                sink(CellTouch {
+                    index,
+                    z: group.z[slot][lane],
+                    label,
+                });
             }
         }
     }

@@ -189,15 +189,18 @@ pub(super) struct CountBoxes {
 
 /// The cells under the footprints of eight pixels, found in lanes ([`FootprintLanes::cover_kept`]): for each
 /// offset `(dr, dc)` of the group's largest box (row-major, `rows x cols`), each lane's cell at that offset of
-/// its own box, the height there and a bit per lane whose footprint covers it on the pixel's side of the
-/// interior's boundary. A lane's offsets in order are its box's cells in the footprint pass's order.
+/// its own box and the height there; and for each lane, a bit per offset whose cell its footprint covers on
+/// the pixel's side of the interior's boundary. A lane's offsets in order are its box's cells in the footprint
+/// pass's order.
 #[derive(Clone, Debug)]
 pub(super) struct CoverGroup {
     pub(super) rows: usize,
     pub(super) cols: usize,
     pub(super) index: [[i32; FootprintLanes::LANES]; CoverGroup::OFFSETS],
     pub(super) z: [[f32; FootprintLanes::LANES]; CoverGroup::OFFSETS],
-    pub(super) covered: [u32; CoverGroup::OFFSETS],
+    /// Lane `k`'s covered offsets, bit `slot` each: a lane's touches are found by its set bits, not by a test
+    /// of every offset of the group's box (the test's branch was a tenth of integration at 320 x 240).
+    pub(super) covered: [u32; FootprintLanes::LANES],
     /// The kept lanes left to the footprint pass: a box of more than [`CoverGroup::BOX_CELLS`] cells a side,
     /// or values out of the lanes' range.
     pub(super) scalar: u32,
@@ -215,7 +218,7 @@ impl CoverGroup {
             cols: 0,
             index: [[0; FootprintLanes::LANES]; Self::OFFSETS],
             z: [[0.0; FootprintLanes::LANES]; Self::OFFSETS],
-            covered: [0; Self::OFFSETS],
+            covered: [0; FootprintLanes::LANES],
             scalar: 0,
         }
     }
@@ -823,11 +826,15 @@ mod avx2 {
             region,
             grid_cols: f.grid.cols as i32,
         };
+        let mut covered = _mm256_setzero_si256();
         for dr in 0..out.rows {
             for dc in 0..out.cols {
-                cells.cover(&quad, (dr, dc), dr * out.cols + dc, out);
+                let slot = dr * out.cols + dc;
+                let lanes = cells.cover(&quad, (dr, dc), slot, out);
+                covered = _mm256_or_si256(covered, _mm256_and_si256(lanes, ints(1 << slot)));
             }
         }
+        out.covered = cast(covered);
     }
 
     /// The boxes of a group's lanes and what decides which of their cells a footprint covers.
@@ -847,9 +854,16 @@ mod avx2 {
     impl CellsToCover {
         /// Offset `(dr, dc)` of every lane's box into `out`'s slot `slot`: the footprint pass's test of the
         /// cell (in its box, on the pixel's side) and its height in the first triangle that holds the centre.
+        /// Returns the lanes that cover their cell there, as a mask.
         #[target_feature(enable = "avx2")]
         #[inline]
-        fn cover(&self, quad: &Quad, (dr, dc): (usize, usize), slot: usize, out: &mut CoverGroup) {
+        fn cover(
+            &self,
+            quad: &Quad,
+            (dr, dc): (usize, usize),
+            slot: usize,
+            out: &mut CoverGroup,
+        ) -> __m256i {
             let ints = _mm256_set1_epi32;
             let (dr, dc) = (dr as i32, dc as i32);
             let row = _mm256_add_epi32(self.r0, ints(dr));
@@ -868,9 +882,9 @@ mod avx2 {
                 _mm256_and_si256(self.lanes, in_box),
                 _mm256_and_si256(same_side, held),
             );
-            out.covered[slot] = _mm256_movemask_ps(_mm256_castsi256_ps(covered)) as u32;
             out.z[slot] = bytemuck::cast(z);
             out.index[slot] = cast(cell_index((row, col), self.grid_cols));
+            covered
         }
     }
 
