@@ -784,21 +784,18 @@ mod avx2 {
         let big = _mm256_movemask_ps(_mm256_castsi256_ps(big)) as u32;
         out.scalar = kept & (!in_range | big);
         let lanes = kept & !out.scalar;
-        // The group's largest box among the lanes it covers (a box may be empty: fewer than one cell).
-        let sizes = (cast::<[i32; LANES]>(rows), cast::<[i32; LANES]>(cols));
-        let largest = |sizes: [i32; LANES]| {
-            (0..LANES)
-                .filter(|&k| (lanes >> k) & 1 == 1)
-                .map(|k| (sizes[k] + 1).max(0) as usize)
-                .max()
-                .unwrap_or(0)
-        };
-        (out.rows, out.cols) = (largest(sizes.0), largest(sizes.1));
         let lane_bits = _mm256_and_si256(
             _mm256_set1_epi32(lanes as i32),
             _mm256_setr_epi32(1, 2, 4, 8, 16, 32, 64, 128),
         );
         let lanes = _mm256_cmpgt_epi32(lane_bits, _mm256_setzero_si256());
+        // The group's largest box among the lanes it covers (a box may be empty: fewer than one cell), by a
+        // lane-wise maximum (as a scalar loop over the lanes, it was a tenth of this function).
+        let largest = |size: __m256i| {
+            let cells = _mm256_max_epi32(_mm256_add_epi32(size, one), ints(0));
+            largest_lane(_mm256_and_si256(cells, lanes)) as usize
+        };
+        (out.rows, out.cols) = (largest(rows), largest(cols));
         let corners = [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)];
         let corner = |c: usize, (su, sv): (f32, f32)| {
             let along = |p: __m256, d: __m256, sign: f32| {
@@ -835,6 +832,16 @@ mod avx2 {
             }
         }
         out.covered = cast(covered);
+    }
+
+    /// The largest of eight lanes.
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    fn largest_lane(v: __m256i) -> i32 {
+        let v = _mm256_max_epi32(v, _mm256_permute2x128_si256::<1>(v, v));
+        let v = _mm256_max_epi32(v, _mm256_shuffle_epi32::<0b01_00_11_10>(v));
+        let v = _mm256_max_epi32(v, _mm256_shuffle_epi32::<0b10_11_00_01>(v));
+        _mm256_cvtsi256_si32(v)
     }
 
     /// The boxes of a group's lanes and what decides which of their cells a footprint covers.
