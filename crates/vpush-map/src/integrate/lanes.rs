@@ -353,13 +353,55 @@ pub(super) fn row_sides(
     }
 }
 
+/// How a frame's observed cells update the map's layers (`OccupancyHeightMap::observe_cell`): the board's
+/// world z, the height above it that is a hit, the log-odds steps and bounds, and whether a cell keeps its
+/// highest height (`HeightUpdate::Max`) or takes the latest.
+pub(super) struct ObserveRule {
+    pub(super) board_top_z_m: f32,
+    pub(super) occupied_height_m: f32,
+    pub(super) log_odds_hit: f32,
+    pub(super) log_odds_miss: f32,
+    pub(super) log_odds_min: f32,
+    pub(super) log_odds_max: f32,
+    pub(super) keep_highest: bool,
+}
+
+/// The map's layers a frame's observations write.
+pub(super) struct MapLayers<'a> {
+    pub(super) log_odds: &'a mut [f32],
+    pub(super) observations: &'a mut [u16],
+    pub(super) height_m: &'a mut [f32],
+    pub(super) labels: &'a mut [u16],
+}
+
+/// Step 4 eight cells at a time: each touched cell of `cells` updates `layers` by `rule`, as
+/// `OccupancyHeightMap::observe_cell` updates it, and is left untouched for the next frame. One update per cell
+/// in any order is the same map, so the cells go in groups of eight along the grid. Returns the cells updated
+/// as hits. Leaves touched the cells it does not do, for the scalar drain: a group that the grid's end cuts
+/// short, and every cell where the CPU has no AVX2.
+pub(super) fn observe_touched(
+    cells: &mut super::CellTops,
+    layers: &mut MapLayers<'_>,
+    rule: &ObserveRule,
+) -> usize {
+    #[cfg(target_arch = "x86_64")]
+    if has_avx2() {
+        // SAFETY: the CPU has AVX2, the only feature the lanes are compiled for.
+        return unsafe { avx2::observe_touched(cells, layers, rule) };
+    }
+    let _ = (cells, layers, rule);
+    0
+}
+
 #[cfg(target_arch = "x86_64")]
 mod avx2 {
     use std::arch::x86_64::*;
 
+    use vpush_core::cpu::avx2::narrow_mask as narrow;
+
     use super::{
-        CountBoxes, CoverGroup, FootprintLanes, InteriorSide, LinkRow, PointCells, PointRow,
-        RowFrame, SurfaceTest,
+        CountBoxes, CoverGroup, FootprintLanes, InteriorSide, LinkRow, MapLayers, ObserveRule,
+        PointCells, PointRow, RowFrame, SurfaceTest,
     };
 
     const LANES: usize = 8;
@@ -832,6 +874,114 @@ mod avx2 {
             }
         }
         out.covered = cast(covered);
+    }
+
+    /// [`super::observe_touched`].
+    #[target_feature(enable = "avx2")]
+    pub(super) fn observe_touched(
+        cells: &mut crate::integrate::CellTops,
+        layers: &mut MapLayers<'_>,
+        rule: &ObserveRule,
+    ) -> usize {
+        let n = cells.top_z.len();
+        let mut hits = 0;
+        for word in 0..cells.touched.len() {
+            let bits = std::mem::take(&mut cells.touched[word]);
+            for group in 0..8 {
+                let byte = (bits >> (8 * group)) as u8;
+                let first = word * 64 + 8 * group;
+                if byte == 0 {
+                    continue;
+                }
+                if first + LANES > n {
+                    // Left to the scalar drain.
+                    cells.touched[word] |= u64::from(byte) << (8 * group);
+                    continue;
+                }
+                hits += observe_group(cells, layers, rule, first, byte);
+            }
+        }
+        hits
+    }
+
+    /// Cells `first..first + 8` of which `byte` has a bit: [`observe_touched`]'s update of each, by the
+    /// scalar update's operations in its order, as masks. Returns the hits.
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    fn observe_group(
+        cells: &mut crate::integrate::CellTops,
+        layers: &mut MapLayers<'_>,
+        rule: &ObserveRule,
+        first: usize,
+        byte: u8,
+    ) -> usize {
+        let set = _mm256_set1_ps;
+        let lane_bits = _mm256_and_si256(
+            _mm256_set1_epi32(i32::from(byte)),
+            _mm256_setr_epi32(1, 2, 4, 8, 16, 32, 64, 128),
+        );
+        let touched = _mm256_castsi256_ps(_mm256_cmpgt_epi32(lane_bits, _mm256_setzero_si256()));
+        let height = _mm256_sub_ps(load(&cells.top_z, first), set(rule.board_top_z_m));
+        let hit = _mm256_cmp_ps(height, set(rule.occupied_height_m), _CMP_GT_OQ);
+        // `(log_odds + step).clamp(min, max)`: below min is min, then above max is max (NaN stays).
+        let log_odds = load(layers.log_odds, first);
+        let step = _mm256_blendv_ps(set(rule.log_odds_miss), set(rule.log_odds_hit), hit);
+        let mut updated = _mm256_add_ps(log_odds, step);
+        let (min, max) = (set(rule.log_odds_min), set(rule.log_odds_max));
+        updated = _mm256_blendv_ps(updated, min, _mm256_cmp_ps(updated, min, _CMP_LT_OQ));
+        updated = _mm256_blendv_ps(updated, max, _mm256_cmp_ps(updated, max, _CMP_GT_OQ));
+        store(
+            layers.log_odds,
+            first,
+            _mm256_blendv_ps(log_odds, updated, touched),
+        );
+        let touched16 = narrow(touched);
+        let observations = load_u16(layers.observations, first);
+        let counted = _mm_adds_epu16(observations, _mm_set1_epi16(1));
+        store_u16(
+            layers.observations,
+            first,
+            _mm_blendv_epi8(observations, counted, touched16),
+        );
+        // The highest height stays unless it is none yet (NaN) or lower; the latest always replaces.
+        let old = load(layers.height_m, first);
+        let replace = if rule.keep_highest {
+            _mm256_or_ps(
+                _mm256_cmp_ps(old, old, _CMP_UNORD_Q),
+                _mm256_cmp_ps(height, old, _CMP_GT_OQ),
+            )
+        } else {
+            _mm256_castsi256_ps(_mm256_set1_epi32(-1))
+        };
+        let replace = _mm256_and_ps(replace, touched);
+        store(
+            layers.height_m,
+            first,
+            _mm256_blendv_ps(old, height, replace),
+        );
+        let labels = load_u16(layers.labels, first);
+        let top_labels = load_u16(&cells.top_label, first);
+        store_u16(
+            layers.labels,
+            first,
+            _mm_blendv_epi8(labels, top_labels, narrow(replace)),
+        );
+        // Untouched cells hold -inf and no footprint already.
+        store(&mut cells.top_z, first, set(f32::NEG_INFINITY));
+        cells.by_footprint[first..first + LANES].fill(false);
+        _mm256_movemask_ps(_mm256_and_ps(hit, touched)).count_ones() as usize
+    }
+
+    /// Eight `u16` from `s[at..]`.
+    #[inline(always)]
+    fn load_u16(s: &[u16], at: usize) -> __m128i {
+        bytemuck::pod_read_unaligned(bytemuck::cast_slice(&s[at..at + LANES]))
+    }
+
+    /// Eight `u16` into `s[at..]`.
+    #[inline(always)]
+    fn store_u16(s: &mut [u16], at: usize, v: __m128i) {
+        bytemuck::cast_slice_mut(&mut s[at..at + LANES]).copy_from_slice(bytemuck::bytes_of(&v));
     }
 
     /// The largest of eight lanes.

@@ -755,6 +755,24 @@ impl OccupancyHeightMap {
     fn observe_touched(&mut self, scratch: &mut FrameScratch, stats: &mut FrameIntegration) {
         let (board, occupied) = (self.config.board_top_z_m, self.config.occupied_height_m);
         stats.observed_cells = scratch.cells.touched_count();
+        let c = &self.config;
+        let rule = lanes::ObserveRule {
+            board_top_z_m: board,
+            occupied_height_m: occupied,
+            log_odds_hit: c.log_odds_hit,
+            log_odds_miss: c.log_odds_miss,
+            log_odds_min: c.log_odds_min,
+            log_odds_max: c.log_odds_max,
+            keep_highest: matches!(c.height_update, crate::HeightUpdate::Max),
+        };
+        let mut layers = lanes::MapLayers {
+            log_odds: &mut self.log_odds,
+            observations: &mut self.observations,
+            height_m: &mut self.height_m,
+            labels: &mut self.labels,
+        };
+        stats.hit_cells = lanes::observe_touched(&mut scratch.cells, &mut layers, &rule);
+        // What the lanes leave, cell by cell.
         scratch.cells.drain(|index, top_z, label| {
             let top_height = top_z - board;
             if top_height > occupied {

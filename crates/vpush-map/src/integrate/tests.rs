@@ -552,3 +552,88 @@ fn a_point_that_ties_a_footprint_of_an_earlier_band_wins_as_in_the_frames_order(
     });
     assert!(tied, "no point won a tie over an earlier band's footprint");
 }
+
+/// A map and a frame's touched cells with values at every edge of the update: log-odds at and beyond their
+/// bounds, counts at their ceiling, no height yet and heights on both sides of the old, heights at the hit
+/// threshold; cells at the grid's end, in a group of eight that the end cuts short.
+fn map_with_touched_cells(
+    height_update: crate::HeightUpdate,
+) -> (OccupancyHeightMap, FrameScratch) {
+    let config = MapConfig {
+        // 501 columns: the grid's last group of eight cells is cut short.
+        x_range_m: [-0.5, 0.502],
+        height_update,
+        ..MapConfig::default()
+    };
+    let mut map = OccupancyHeightMap::new(config).expect("map");
+    let n = map.grid.cell_count();
+    assert!(!n.is_multiple_of(8), "{n} cells");
+    let hash =
+        |i: usize, salt: usize| (i.wrapping_mul(2_654_435_761) ^ salt).wrapping_mul(40_503) % 1000;
+    let (board, occupied) = (map.config.board_top_z_m, map.config.occupied_height_m);
+    // Old heights as a frame measures them, so that some tie the frame's.
+    let measured = |above: f32| (board + above) - board;
+    for i in 0..n {
+        map.log_odds[i] = [-2.0, 3.5, 3.4, -1.9, 0.0, 1.3][hash(i, 1) % 6];
+        map.observations[i] = [0, 1, u16::MAX, u16::MAX - 1][hash(i, 2) % 4];
+        map.height_m[i] = [f32::NAN, measured(0.02), measured(0.05)][hash(i, 3) % 3];
+        map.labels[i] = (hash(i, 4) % 7) as u16;
+    }
+    let mut scratch = FrameScratch::for_map(&map);
+    for i in (0..n).filter(|&i| hash(i, 5) % 3 != 0 || i + 8 > n) {
+        let cells = &mut scratch.cells;
+        cells.touched[i / 64] |= 1 << (i % 64);
+        cells.top_z[i] = board + [occupied, 0.0, 0.05, 0.02, 0.1, -0.01][hash(i, 6) % 6];
+        cells.top_label[i] = (hash(i, 7) % 9) as u16;
+        cells.by_footprint[i] = hash(i, 8) % 2 == 0;
+    }
+    (map, scratch)
+}
+
+#[test]
+fn observing_cells_in_lanes_updates_the_map_as_cell_by_cell() {
+    for rule in [crate::HeightUpdate::Max, crate::HeightUpdate::Latest] {
+        let (mut in_lanes, mut lanes_scratch) = map_with_touched_cells(rule);
+        let (mut one_by_one, mut scratch) = map_with_touched_cells(rule);
+        let mut stats = FrameIntegration::default();
+        in_lanes.observe_touched(&mut lanes_scratch, &mut stats);
+        let (board, occupied) = (
+            one_by_one.config.board_top_z_m,
+            one_by_one.config.occupied_height_m,
+        );
+        let mut hits = 0;
+        let observed = scratch.cells.touched_count();
+        scratch.cells.drain(|i, top_z, label| {
+            hits += usize::from(top_z - board > occupied);
+            one_by_one.observe_cell(i, top_z - board, label);
+        });
+        let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<u32>>();
+        assert!(
+            bits(&in_lanes.log_odds) == bits(&one_by_one.log_odds),
+            "{rule:?}: log-odds"
+        );
+        assert!(
+            bits(&in_lanes.height_m) == bits(&one_by_one.height_m),
+            "{rule:?}: heights"
+        );
+        assert!(
+            in_lanes.observations == one_by_one.observations,
+            "{rule:?}: counts"
+        );
+        assert!(in_lanes.labels == one_by_one.labels, "{rule:?}: labels");
+        assert_eq!(
+            (stats.observed_cells, stats.hit_cells),
+            (observed, hits),
+            "{rule:?}"
+        );
+        assert!(
+            hits > 1000 && observed > hits,
+            "{rule:?}: {hits} hits of {observed}"
+        );
+        // Every cell is left untouched for the next frame.
+        let cells = &lanes_scratch.cells;
+        assert!(cells.touched.iter().all(|&w| w == 0));
+        assert!(cells.top_z.iter().all(|&z| z == f32::NEG_INFINITY));
+        assert!(cells.by_footprint.iter().all(|&f| !f));
+    }
+}

@@ -126,6 +126,8 @@ pub(super) fn lanes_supported() -> bool {
 mod avx2 {
     use std::arch::x86_64::*;
 
+    use vpush_core::cpu::avx2::narrow_mask as narrow;
+
     use super::{Edge, Readout, RowSpans, Span};
     use crate::LABEL_ROBOT;
     use vpush_map::LABEL_NONE;
@@ -240,17 +242,6 @@ mod avx2 {
         n
     }
 
-    /// Eight lanes' masks of 32 bits as eight of 16.
-    #[target_feature(enable = "avx2")]
-    #[inline]
-    fn narrow(mask: __m256) -> __m128i {
-        let mask = _mm256_castps_si256(mask);
-        _mm_packs_epi32(
-            _mm256_castsi256_si128(mask),
-            _mm256_extracti128_si256::<1>(mask),
-        )
-    }
-
     /// Fills the span in groups of eight pixels from `span.first`, the last group masked where the row holds
     /// eight pixels from it; returns the first pixel not done.
     #[target_feature(enable = "avx2")]
@@ -280,11 +271,7 @@ mod avx2 {
                 let depth = _mm256_blendv_ps(depth, z, nearer);
                 bytemuck::cast_slice_mut(&mut depth_row[u..u + LANES])
                     .copy_from_slice(bytemuck::bytes_of(&depth));
-                let mask = _mm256_castps_si256(nearer);
-                let mask16 = _mm_packs_epi32(
-                    _mm256_castsi256_si128(mask),
-                    _mm256_extracti128_si256::<1>(mask),
-                );
+                let mask16 = narrow(nearer);
                 let labels: __m128i =
                     bytemuck::pod_read_unaligned(bytemuck::cast_slice(&label_row[u..u + LANES]));
                 let labels = _mm_blendv_epi8(labels, label, mask16);
