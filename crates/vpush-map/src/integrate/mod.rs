@@ -74,7 +74,7 @@ struct CellTops {
     top_label: Vec<u16>,
     /// A bit per cell (`index / 64`, bit `index % 64`): touched during this frame. A bit, not a list in touch
     /// order, so that a touch marks its cell without a branch and the drain visits the cells in index order,
-    /// along the map's arrays (in touch order, its updates jumped across the map and missed the cache).
+    /// along the map's arrays, eight at a time where it can (`lanes::observe_touched`).
     touched: Vec<u64>,
     /// Whether a cell's highest z came from a footprint: in the frame's fixed order every point's touch comes
     /// before every footprint's, and a frame covered band by band on one thread ([`in_bands`]) applies a
