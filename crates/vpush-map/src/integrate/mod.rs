@@ -763,7 +763,10 @@ impl OccupancyHeightMap {
             log_odds_miss: c.log_odds_miss,
             log_odds_min: c.log_odds_min,
             log_odds_max: c.log_odds_max,
-            keep_highest: matches!(c.height_update, crate::HeightUpdate::Max),
+            keep_highest: match c.height_update {
+                crate::HeightUpdate::Max => true,
+                crate::HeightUpdate::Latest => false,
+            },
         };
         let mut layers = lanes::MapLayers {
             log_odds: &mut self.log_odds,
