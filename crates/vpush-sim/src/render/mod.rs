@@ -85,6 +85,34 @@ pub struct Renderer {
     gripper_in_camera: Vec<primitives::Primitive>,
 }
 
+/// A frame's working memory, kept from frame to frame on its thread ([`SCRATCH`]) so that a frame allocates
+/// nothing once the first has sized it.
+#[derive(Debug, Default)]
+struct RenderScratch {
+    /// The arm's links drawn in this frame.
+    robot: Vec<primitives::Primitive>,
+    /// The gripper's and the links' triangles, in the camera frame.
+    moving: Vec<([Vec3; 3], u16)>,
+    raster: raster::RasterScratch,
+}
+
+thread_local! {
+    /// The working memory of the frames drawn on this thread, by any renderer. Per thread, not per renderer:
+    /// the oracle draws its candidates on every thread, and memory handed from one thread to another came from
+    /// the other core's cache (its step took 1.01 to 1.04 times as long with a pool shared by the threads).
+    static SCRATCH: std::cell::Cell<Option<RenderScratch>> = const { std::cell::Cell::new(None) };
+}
+
+/// A frame's memory: the one this thread's last frame gave back, or a new one (where a frame on this thread
+/// is still being drawn, as when the thread takes up another frame while it waits for its bands).
+fn take_scratch() -> RenderScratch {
+    SCRATCH.with(std::cell::Cell::take).unwrap_or_default()
+}
+
+fn give_back_scratch(scratch: RenderScratch) {
+    SCRATCH.with(|kept| kept.set(Some(scratch)));
+}
+
 impl Renderer {
     /// Prepares a scene for rendering with a camera. Its numbers are validated; where the objects stand is
     /// not (loading and sampling check that, and after a push an object may overhang the board's edge).
@@ -168,51 +196,28 @@ impl Renderer {
         // A link's capsule is a conservative envelope for collision checks; one that contains the camera is the
         // envelope of the wrist the camera is mounted on, which the real camera looks past, so it is not drawn.
         let camera_origin = Vec3::from(world_from_camera.translation);
-        let robot: Vec<primitives::Primitive> = robot
-            .iter()
-            .filter(|c| !c.contains(camera_origin))
-            .filter_map(RobotCapsule::primitive)
-            .collect();
+        let mut scratch = take_scratch();
+        scratch.robot.clear();
+        scratch.robot.extend(
+            robot
+                .iter()
+                .filter(|c| !c.contains(camera_origin))
+                .filter_map(RobotCapsule::primitive),
+        );
         match &self.geometry {
-            Geometry::Triangles { world, camera } => {
-                // The links move with the arm: triangulated per frame, in the camera frame with the gripper.
-                let mut moving = Vec::new();
-                let moving_triangles: &[([Vec3; 3], u16)] = if robot.is_empty() {
-                    camera
-                } else {
-                    moving.extend_from_slice(camera);
-                    let camera_from_world = world_from_camera.inverse();
-                    for p in &robot {
-                        primitives::triangulate(
-                            &p.transformed(&camera_from_world),
-                            16,
-                            &mut moving,
-                        );
-                    }
-                    &moving
-                };
-                // The rasteriser reads each band of rows out as it finishes it, while the band is in cache.
-                let readout = Readout {
-                    far_m: far,
-                    min_range_m: self.camera.near_m,
-                };
-                raster::rasterise(
-                    [world, moving_triangles],
-                    k,
-                    near,
-                    readout,
-                    world_from_camera,
-                    depth,
-                    labels,
-                )
-            }
+            Geometry::Triangles { world, camera } => self.draw_triangles(
+                [world, camera],
+                world_from_camera,
+                (depth, labels),
+                &mut scratch,
+            ),
             Geometry::Shapes(shapes) => {
                 let mut moving: Vec<_> = self
                     .gripper_in_camera
                     .iter()
                     .map(|p| p.transformed(world_from_camera))
                     .collect();
-                moving.extend(robot);
+                moving.extend(scratch.robot.iter().copied());
                 let moving = raycast::placed_shapes(&moving);
                 raycast::raycast(
                     [shapes, &moving],
@@ -229,7 +234,43 @@ impl Renderer {
                 }
             }
         }
+        give_back_scratch(scratch);
         Ok(())
+    }
+
+    /// The rasteriser's frame: the scene's `world` triangles, and the gripper's (`camera`, in the camera frame)
+    /// with the frame's arm links of `scratch`, into `buffers` (depth, labels).
+    fn draw_triangles(
+        &self,
+        [world, camera]: [&[([Vec3; 3], u16)]; 2],
+        world_from_camera: &Affine3A,
+        buffers: (&mut [f32], &mut [u16]),
+        scratch: &mut RenderScratch,
+    ) {
+        let RenderScratch {
+            robot,
+            moving,
+            raster,
+        } = scratch;
+        // The links move with the arm: triangulated per frame, in the camera frame with the gripper.
+        let moving: &[([Vec3; 3], u16)] = if robot.is_empty() {
+            camera
+        } else {
+            moving.clear();
+            moving.extend_from_slice(camera);
+            let camera_from_world = world_from_camera.inverse();
+            for p in robot.iter() {
+                primitives::triangulate(&p.transformed(&camera_from_world), 16, moving);
+            }
+            moving
+        };
+        // The rasteriser reads each band of rows out as it finishes it, while the band is in cache.
+        let readout = Readout {
+            far_m: self.camera.far_m,
+            min_range_m: self.camera.near_m,
+        };
+        let view = (&self.intrinsics, RENDER_NEAR_CLIP_M, readout);
+        raster::rasterise([world, moving], view, world_from_camera, buffers, raster);
     }
 
     /// What the sensor returns: the exact image, plus noise when the noise model is enabled. `frame_seed`

@@ -13,6 +13,7 @@ use super::lanes::{lanes_supported, RowSpans, Span};
 use super::Readout;
 
 /// A triangle in image space, ready to fill.
+#[derive(Debug)]
 struct ScreenTriangle {
     /// 1 / depth at the corners.
     inv_z: [f32; 3],
@@ -29,7 +30,7 @@ struct ScreenTriangle {
 
 /// Edge k of a triangle, between the two corners other than k: its edge function (the barycentric weight of
 /// corner k) at (px, py) is `ea px + eb` with `eb = dx (py - ay) + c`.
-#[derive(Clone, Copy)]
+#[derive(Clone, Copy, Debug)]
 pub(super) struct Edge {
     pub(super) ea: f32,
     pub(super) dx: f32,
@@ -154,14 +155,14 @@ fn screen_triangle(k: &PinholeIntrinsics, p: [Vec3; 3], label: u16) -> Option<Sc
     })
 }
 
-/// Projects and clips every triangle for one camera pose.
+/// Projects and clips every triangle for one camera pose, onto the end of `out`.
 fn screen_triangles(
     triangles: &[([Vec3; 3], u16)],
     k: &PinholeIntrinsics,
     near: f32,
     camera_from_world: &Affine3A,
-) -> Vec<ScreenTriangle> {
-    let mut out = Vec::with_capacity(triangles.len());
+    out: &mut Vec<ScreenTriangle>,
+) {
     for (tri, label) in triangles {
         let p = tri.map(|v| camera_from_world.transform_point3(v));
         if p.iter().all(|v| v.z < near) {
@@ -174,7 +175,6 @@ fn screen_triangles(
             }
         }
     }
-    out
 }
 
 /// The span of triangle `t` on the row whose pixel centres lie at `py`, if it has one.
@@ -264,35 +264,41 @@ fn fill_rows(
 
 /// The triangles of each band of rows, in the list's order (a tie in depth keeps the first triangle drawn):
 /// each band then walks only its own, where every band once tested every triangle of the frame.
+#[derive(Debug, Default)]
 struct BandBins {
     /// Band `b`'s triangles are `indices[starts[b]..starts[b + 1]]`.
     starts: Vec<usize>,
     indices: Vec<u32>,
+    /// Where each band's next triangle goes while the bins are filled.
+    next: Vec<usize>,
 }
 
 impl BandBins {
-    fn of(tris: &[ScreenTriangle], bands: usize) -> Self {
+    /// The bins of `tris` in `bands` bands, in the bins' memory of the frame before.
+    fn fill(&mut self, tris: &[ScreenTriangle], bands: usize) {
         let band_range = |t: &ScreenTriangle| {
             (t.row_first / BAND_ROWS).min(bands)..(t.row_last / BAND_ROWS + 1).min(bands)
         };
-        let mut starts = vec![0usize; bands + 1];
+        self.starts.clear();
+        self.starts.resize(bands + 1, 0);
         for t in tris {
             for b in band_range(t) {
-                starts[b + 1] += 1;
+                self.starts[b + 1] += 1;
             }
         }
         for b in 0..bands {
-            starts[b + 1] += starts[b];
+            self.starts[b + 1] += self.starts[b];
         }
-        let mut next = starts.clone();
-        let mut indices = vec![0u32; starts[bands]];
+        self.next.clear();
+        self.next.extend_from_slice(&self.starts);
+        self.indices.clear();
+        self.indices.resize(self.starts[bands], 0);
         for (i, t) in tris.iter().enumerate() {
             for b in band_range(t) {
-                indices[next[b]] = i as u32;
-                next[b] += 1;
+                self.indices[self.next[b]] = i as u32;
+                self.next[b] += 1;
             }
         }
-        Self { starts, indices }
     }
 
     fn of_band(&self, band: usize) -> &[u32] {
@@ -302,28 +308,33 @@ impl BandBins {
     }
 }
 
+/// What the rasteriser makes for each frame, kept from frame to frame so that a frame allocates nothing once
+/// the first has sized it: the screen triangles and their bands.
+#[derive(Debug, Default)]
+pub(super) struct RasterScratch {
+    tris: Vec<ScreenTriangle>,
+    bins: BandBins,
+}
+
 /// Renders triangles into depth and label buffers (row-major, `k.width * k.height`): `triangles[0]` in the
 /// world frame, `triangles[1]` in the camera frame (what moves with the camera).
+/// The frame's working memory is `scratch`'s.
 pub(crate) fn rasterise(
-    triangles: [&[([Vec3; 3], u16)]; 2],
-    k: &PinholeIntrinsics,
-    near_m: f32,
-    readout: Readout,
+    [world, moving]: [&[([Vec3; 3], u16)]; 2],
+    (k, near_m, readout): (&PinholeIntrinsics, f32, Readout),
     world_from_camera: &Affine3A,
-    depth: &mut [f32],
-    labels: &mut [u16],
+    (depth, labels): (&mut [f32], &mut [u16]),
+    scratch: &mut RasterScratch,
 ) {
     let camera_from_world = world_from_camera.inverse();
-    let mut tris = screen_triangles(triangles[0], k, near_m, &camera_from_world);
-    tris.extend(screen_triangles(
-        triangles[1],
-        k,
-        near_m,
-        &Affine3A::IDENTITY,
-    ));
+    let RasterScratch { tris, bins } = scratch;
+    tris.clear();
+    screen_triangles(world, k, near_m, &camera_from_world, tris);
+    screen_triangles(moving, k, near_m, &Affine3A::IDENTITY, tris);
     let w = k.width as usize;
     let lanes = lanes_supported();
-    let bins = BandBins::of(&tris, (k.height as usize).div_ceil(BAND_ROWS));
+    bins.fill(tris, (k.height as usize).div_ceil(BAND_ROWS));
+    let (tris, bins) = (&*tris, &*bins);
     // Each band is cleared, drawn and read out in turn, so its rows stay in cache; a frame's buffers (1.8 MB at
     // 640 x 480) do not.
     let draw_band = |(band, (depth_band, label_band)): (usize, (&mut [f32], &mut [u16]))| {
