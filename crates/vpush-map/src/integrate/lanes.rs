@@ -199,7 +199,7 @@ pub(super) struct CoverGroup {
     pub(super) index: [[i32; FootprintLanes::LANES]; CoverGroup::OFFSETS],
     pub(super) z: [[f32; FootprintLanes::LANES]; CoverGroup::OFFSETS],
     /// Lane `k`'s covered offsets, bit `slot` each: a lane's touches are found by its set bits, not by a test
-    /// of every offset of the group's box (the test's branch was a tenth of integration at 320 x 240).
+    /// of every offset of the group's box (criterion's `integrate/320x240` 0.99 -> 0.94 ms).
     pub(super) covered: [u32; FootprintLanes::LANES],
     /// The kept lanes left to the footprint pass: a box of more than [`CoverGroup::BOX_CELLS`] cells a side,
     /// or values out of the lanes' range.
@@ -826,11 +826,7 @@ mod avx2 {
         let big = _mm256_movemask_ps(_mm256_castsi256_ps(big)) as u32;
         out.scalar = kept & (!in_range | big);
         let lanes = kept & !out.scalar;
-        let lane_bits = _mm256_and_si256(
-            _mm256_set1_epi32(lanes as i32),
-            _mm256_setr_epi32(1, 2, 4, 8, 16, 32, 64, 128),
-        );
-        let lanes = _mm256_cmpgt_epi32(lane_bits, _mm256_setzero_si256());
+        let lanes = lane_mask(lanes);
         // The group's largest box among the lanes it covers (a box may be empty: fewer than one cell), by a
         // lane-wise maximum (as a scalar loop over the lanes, it was a tenth of this function).
         let largest = |size: __m256i| {
@@ -916,11 +912,7 @@ mod avx2 {
         byte: u8,
     ) -> usize {
         let set = _mm256_set1_ps;
-        let lane_bits = _mm256_and_si256(
-            _mm256_set1_epi32(i32::from(byte)),
-            _mm256_setr_epi32(1, 2, 4, 8, 16, 32, 64, 128),
-        );
-        let touched = _mm256_castsi256_ps(_mm256_cmpgt_epi32(lane_bits, _mm256_setzero_si256()));
+        let touched = _mm256_castsi256_ps(lane_mask(u32::from(byte)));
         let height = _mm256_sub_ps(load(&cells.top_z, first), set(rule.board_top_z_m));
         let hit = _mm256_cmp_ps(height, set(rule.occupied_height_m), _CMP_GT_OQ);
         // `(log_odds + step).clamp(min, max)`: below min is min, then above max is max (NaN stays).
@@ -982,6 +974,17 @@ mod avx2 {
     #[inline(always)]
     fn store_u16(s: &mut [u16], at: usize, v: __m128i) {
         bytemuck::cast_slice_mut(&mut s[at..at + LANES]).copy_from_slice(bytemuck::bytes_of(&v));
+    }
+
+    /// Bit `k` of `bits` (of eight) as lane `k`'s mask: all ones where set.
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    fn lane_mask(bits: u32) -> __m256i {
+        let lane_bits = _mm256_and_si256(
+            _mm256_set1_epi32(bits as i32),
+            _mm256_setr_epi32(1, 2, 4, 8, 16, 32, 64, 128),
+        );
+        _mm256_cmpgt_epi32(lane_bits, _mm256_setzero_si256())
     }
 
     /// The largest of eight lanes.

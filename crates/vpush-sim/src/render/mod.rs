@@ -98,8 +98,8 @@ struct RenderScratch {
 
 thread_local! {
     /// The working memory of the frames drawn on this thread, by any renderer. Per thread, not per renderer:
-    /// the oracle draws its candidates on every thread, and memory handed from one thread to another came from
-    /// the other core's cache (its step took 1.01 to 1.04 times as long with a pool shared by the threads).
+    /// the oracle draws its candidates on every thread, and with one pool shared by the threads (memory handed
+    /// from thread to thread) its step took 1.01 to 1.04 times as long, in two runs.
     static SCRATCH: std::cell::Cell<Option<RenderScratch>> = const { std::cell::Cell::new(None) };
 }
 

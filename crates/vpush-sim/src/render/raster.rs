@@ -353,8 +353,8 @@ pub(crate) fn rasterise(
     };
     let band = BAND_ROWS * w;
     // With one thread to run on, the bands are drawn on the caller's: handed to a pool of one, they ran on its
-    // worker, which woke for each frame, often on the other core, whose cache the frame then came back from
-    // (0.1 ms of a 1.1 ms view's render at 640 x 480 inside `vpush map`).
+    // worker, which had to wake for each frame (alone, this took a view's render inside `vpush map` from 1.26 to
+    // 1.13 ms at 640 x 480).
     if rayon::current_num_threads() == 1 {
         let bands = depth.chunks_mut(band).zip(labels.chunks_mut(band));
         bands.enumerate().for_each(draw_band);
